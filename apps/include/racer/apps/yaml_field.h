@@ -1,0 +1,65 @@
+#pragma once
+// Validated access to YAML input files. Every error is an InputError whose one-line message
+// names the file and the field ("track.yaml: gates[2].center: expected 3 numbers").
+
+#include <yaml-cpp/yaml.h>
+
+#include <Eigen/Core>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace racer::apps {
+
+/// Bad user input: the CLI prints what() on one line and exits with code 2.
+class InputError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+class YamlField {
+ public:
+  YamlField(YAML::Node node, std::string file, std::string path);
+
+  /// Parses a file; throws InputError when it is missing, unreadable or not valid YAML.
+  static YamlField loadFile(const std::string& file);
+
+  const std::string& file() const { return file_; }
+  const std::string& path() const { return path_; }
+  const YAML::Node& node() const { return node_; }
+  /// Directory of the file (for resolving relative paths), with trailing '/', or "".
+  std::string directory() const;
+
+  bool has(const std::string& key) const;
+  /// Required map entry; throws "missing" when absent or null.
+  YamlField operator[](const std::string& key) const;
+  std::optional<YamlField> optional(const std::string& key) const;
+
+  double asDouble() const;  ///< finite number
+  double asPositive() const;  ///< finite number > 0
+  int asInt() const;
+  bool asBool() const;
+  std::string asString() const;
+  Eigen::Vector3d asVector3() const;
+  /// Sequence of numbers; expected_size < 0 accepts any length.
+  Eigen::VectorXd asVector(int expected_size = -1) const;
+  /// Sequence of rows of `cols` numbers; expected_rows < 0 accepts any count.
+  Eigen::MatrixXd asMatrix(int expected_rows, int cols) const;
+  std::vector<YamlField> asSequence() const;
+
+  /// Value with a default when the key is absent.
+  double doubleOr(const std::string& key, double fallback) const;
+  int intOr(const std::string& key, int fallback) const;
+  bool boolOr(const std::string& key, bool fallback) const;
+  std::string stringOr(const std::string& key, const std::string& fallback) const;
+
+  [[noreturn]] void fail(const std::string& reason) const;
+
+ private:
+  YAML::Node node_;
+  std::string file_;
+  std::string path_;
+};
+
+}  // namespace racer::apps

@@ -1,0 +1,105 @@
+// `racer traj INPUT.yaml`: minimum-jerk MINCO through waypoints (DESIGN.md, Interfaces).
+#include <cmath>
+
+#include "racer/apps/command.h"
+#include "racer/apps/yaml_field.h"
+#include "racer/planning/minco.h"
+
+namespace racer::apps {
+namespace {
+
+nlohmann::json coeffsJson(const planning::CoefficientMatrix& C, int num_pieces) {
+  nlohmann::json pieces = nlohmann::json::array();
+  for (int i = 0; i < num_pieces; ++i) {
+    nlohmann::json axes = nlohmann::json::array();
+    for (int axis = 0; axis < 3; ++axis) {
+      std::vector<double> c(6);
+      for (int k = 0; k < 6; ++k) c[k] = C(6 * i + k, axis);
+      axes.push_back(c);
+    }
+    pieces.push_back(axes);
+  }
+  return pieces;
+}
+
+nlohmann::json matrixRowsJson(const Eigen::Matrix3Xd& m) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int c = 0; c < m.cols(); ++c) rows.push_back({m(0, c), m(1, c), m(2, c)});
+  return rows;
+}
+
+nlohmann::json runTraj(const std::string& file) {
+  const YamlField root = YamlField::loadFile(file);
+  const planning::BoundaryState head = root["head"].asMatrix(3, 3).transpose();
+  const planning::BoundaryState tail = root["tail"].asMatrix(3, 3).transpose();
+  const Eigen::MatrixXd waypoint_rows = root["waypoints"].asMatrix(-1, 3);
+  const Eigen::Matrix3Xd waypoints = waypoint_rows.transpose();
+  const bool uniform = root.has("total_time") || root.has("pieces");
+  if (uniform && root.has("durations"))
+    root["durations"].fail("give either durations or total_time with pieces, not both");
+
+  nlohmann::json out;
+  if (uniform) {
+    const double total_time = root["total_time"].asPositive();
+    const int pieces = root["pieces"].asInt();
+    if (pieces < 1 || pieces > 100000) root["pieces"].fail("must be in 1..100000");
+    if (waypoints.cols() != pieces - 1)
+      root["waypoints"].fail("expected " + std::to_string(pieces - 1) + " rows (pieces - 1), got " +
+                             std::to_string(waypoints.cols()));
+    planning::UniformMinco minco;
+    minco.reset(pieces);
+    if (!minco.setParameters(head, tail, waypoints, total_time))
+      root.fail("the trajectory could not be computed (non-finite result)");
+    planning::CoefficientMatrix gc = planning::CoefficientMatrix::Zero(6 * pieces, 3);
+    double gt = 0.0;
+    minco.addEnergyPartials(&gc, &gt);
+    planning::MincoGradient grad;
+    minco.propagateGradient(gc, gt, &grad);
+    out["coeffs"] = coeffsJson(minco.coefficients(), pieces);
+    out["durations"] = std::vector<double>(pieces, minco.pieceDuration());
+    out["energy"] = minco.energy();
+    out["grad_waypoints"] = matrixRowsJson(grad.waypoints);
+    // Every piece lasts T/M, so d/dT_i of each piece equals dE/dT (a shared duration).
+    out["grad_durations"] = std::vector<double>(pieces, grad.durations[0]);
+    out["grad_total_time"] = grad.durations[0];
+  } else {
+    const Eigen::VectorXd durations = root["durations"].asVector();
+    const int pieces = static_cast<int>(durations.size());
+    if (pieces < 1) root["durations"].fail("at least one duration is needed");
+    for (int i = 0; i < pieces; ++i)
+      if (!(durations[i] > 0.0))
+        YamlField(root.node(), file, "durations[" + std::to_string(i) + "]").fail("must be > 0");
+    if (waypoints.cols() != pieces - 1)
+      root["waypoints"].fail("expected " + std::to_string(pieces - 1) +
+                             " rows (durations - 1), got " + std::to_string(waypoints.cols()));
+    planning::Minco minco;
+    minco.reset(pieces);
+    if (!minco.setParameters(head, tail, waypoints, durations))
+      root.fail("the trajectory could not be computed (non-finite result)");
+    planning::CoefficientMatrix gc = planning::CoefficientMatrix::Zero(6 * pieces, 3);
+    Eigen::VectorXd gt = Eigen::VectorXd::Zero(pieces);
+    minco.addEnergyPartials(&gc, &gt);
+    planning::MincoGradient grad;
+    minco.propagateGradient(gc, gt, &grad);
+    out["coeffs"] = coeffsJson(minco.coefficients(), pieces);
+    out["durations"] = std::vector<double>(durations.data(), durations.data() + pieces);
+    out["energy"] = minco.energy();
+    out["grad_waypoints"] = matrixRowsJson(grad.waypoints);
+    out["grad_durations"] =
+        std::vector<double>(grad.durations.data(), grad.durations.data() + pieces);
+  }
+  return out;
+}
+
+}  // namespace
+
+void registerTrajCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("traj", "minimum-jerk MINCO trajectory through waypoints");
+  auto file = std::make_shared<std::string>();
+  sub->add_option("INPUT", *file, "YAML with head, tail, waypoints and durations or "
+                                  "total_time + pieces")
+      ->required();
+  sub->callback([file] { runJsonCommand([file] { return runTraj(*file); }); });
+}
+
+}  // namespace racer::apps

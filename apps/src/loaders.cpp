@@ -1,0 +1,185 @@
+#include "racer/apps/loaders.h"
+
+#include <cmath>
+#include <map>
+#include <memory>
+
+namespace racer::apps {
+
+std::string resolveRelative(const YamlField& referrer, const std::string& path) {
+  if (path.empty() || path[0] == '/') return path;
+  return referrer.directory() + path;
+}
+
+core::TimeFunctionPtr parseMotion(const std::optional<YamlField>& motion,
+                                  const Eigen::Vector3d& center) {
+  if (!motion) return std::make_shared<core::StaticMotion>(center);
+  const YamlField& m = *motion;
+  // Either "motion: static" or "motion: {type: ..., ...}".
+  const std::string type = m.node().IsScalar() ? m.asString() : m["type"].asString();
+  if (type == "static") return std::make_shared<core::StaticMotion>(center);
+  const double phase = m.doubleOr("phase", 0.0);
+  auto axis = [&]() {
+    const Eigen::Vector3d a = m["axis"].asVector3();
+    if (!(a.norm() > 1e-9)) m["axis"].fail("must be a non-zero vector");
+    return a;
+  };
+  if (type == "linear") {
+    return std::make_shared<core::LinearMotion>(center, m["velocity"].asVector3(), phase);
+  }
+  if (type == "back_and_forth") {
+    return std::make_shared<core::BackAndForthMotion>(center, axis(), m["amplitude"].asPositive(),
+                                                      m["speed"].asPositive(), phase);
+  }
+  if (type == "sinusoid") {
+    return std::make_shared<core::SinusoidMotion>(center, axis(), m["amplitude"].asDouble(),
+                                                  m["period"].asPositive(), phase);
+  }
+  if (type == "circle") {
+    return std::make_shared<core::CircleMotion>(center, axis(), m["amplitude"].asPositive(),
+                                                m["period"].asPositive(), phase);
+  }
+  (m.node().IsScalar() ? m : m["type"])
+      .fail("unknown motion type '" + type +
+            "' (static, linear, back_and_forth, sinusoid, circle)");
+}
+
+core::Track parseTrack(const YamlField& root) {
+  core::Track track;
+  track.name = root.stringOr("name", "");
+  const YamlField start = root["start"];
+  track.start_position = start["position"].asVector3();
+  if (start.has("velocity")) track.start_velocity = start["velocity"].asVector3();
+  if (auto finish = root.optional("finish")) track.finish_position = (*finish)["position"].asVector3();
+
+  std::map<std::string, int> index_of;
+  for (const YamlField& g : root["gates"].asSequence()) {
+    core::Gate gate;
+    gate.id = g["id"].asString();
+    if (index_of.count(gate.id)) g["id"].fail("duplicate gate id '" + gate.id + "'");
+    const std::string shape = g["shape"].asString();
+    if (shape == "ring") {
+      gate.shape = core::GateShape::kRing;
+      gate.radius = g["radius"].asPositive();
+      gate.thickness = g.has("thickness") ? g["thickness"].asPositive() : 0.05;
+      if (gate.thickness >= 2.0 * gate.radius) g["thickness"].fail("must be < 2 * radius");
+    } else if (shape == "rectangle") {
+      gate.shape = core::GateShape::kRectangle;
+      const Eigen::VectorXd size = g["size"].asVector(2);
+      if (!(size.array() > 0.0).all()) g["size"].fail("both sides must be > 0");
+      gate.size = size;
+      gate.thickness = g.has("thickness") ? g["thickness"].asPositive() : 0.1;
+    } else {
+      g["shape"].fail("unknown shape '" + shape + "' (ring, rectangle)");
+    }
+    gate.center = g["center"].asVector3();
+    gate.yaw_deg = g.doubleOr("yaw_deg", 0.0);
+    gate.motion = parseMotion(g.optional("motion"), gate.center);
+    gate.prior_uncertainty = g.doubleOr("prior_uncertainty", 0.0);
+    if (gate.prior_uncertainty < 0.0) g["prior_uncertainty"].fail("must be >= 0");
+    if (auto att = g.optional("attitude")) {
+      core::GateAttitude a;
+      const Eigen::Vector3d z = (*att)["z_des"].asVector3();
+      if (!(z.norm() > 1e-9)) (*att)["z_des"].fail("must be a non-zero vector");
+      a.z_des = z.normalized();
+      a.tolerance = (*att)["tolerance"].asDouble();
+      if (!(a.tolerance > 0.0 && a.tolerance < 1.0)) (*att)["tolerance"].fail("must be in (0, 1)");
+      gate.attitude = a;
+    }
+    index_of[gate.id] = static_cast<int>(track.gates.size());
+    track.gates.push_back(std::move(gate));
+  }
+  if (track.gates.empty()) root["gates"].fail("at least one gate is needed");
+
+  for (const YamlField& s : root["sequence"].asSequence()) {
+    const std::string id = s.asString();
+    auto it = index_of.find(id);
+    if (it == index_of.end()) s.fail("unknown gate id '" + id + "'");
+    track.sequence.push_back(it->second);
+  }
+  if (track.sequence.empty()) root["sequence"].fail("at least one gate is needed");
+
+  if (auto obstacles = root.optional("obstacles")) {
+    for (const YamlField& o : obstacles->asSequence()) {
+      core::Obstacle obs;
+      obs.id = o["id"].asString();
+      const std::string shape = o.stringOr("shape", "ellipsoid");
+      if (shape != "ellipsoid") o["shape"].fail("unknown shape '" + shape + "' (ellipsoid)");
+      obs.center = o["center"].asVector3();
+      obs.semi_axes = o["semi_axes"].asVector3();
+      if (!(obs.semi_axes.array() > 0.0).all()) o["semi_axes"].fail("all must be > 0");
+      if (o.has("rpy_deg")) obs.rpy_deg = o["rpy_deg"].asVector3();
+      obs.motion = parseMotion(o.optional("motion"), obs.center);
+      track.obstacles.push_back(std::move(obs));
+    }
+  }
+  return track;
+}
+
+core::QuadrotorParams parseQuadrotor(const YamlField& root) {
+  core::QuadrotorParams q;
+  q.name = root.stringOr("name", "");
+  q.mass = root["mass"].asPositive();
+  q.gravity = root.doubleOr("gravity", core::kGravity);
+  q.thrust_min = root["thrust_min"].asDouble();
+  q.thrust_max = root["thrust_max"].asDouble();
+  q.body_rate_max = root["body_rate_max"].asDouble();
+  if (auto drag = root.optional("drag")) {
+    q.drag.dh = drag->doubleOr("dh", 0.0);
+    q.drag.dv = drag->doubleOr("dv", 0.0);
+    q.drag.cp = drag->doubleOr("cp", 0.0);
+  }
+  if (root.has("inertia")) q.inertia = root["inertia"].asVector3();
+  q.arm_length = root.doubleOr("arm_length", q.arm_length);
+  q.motor_time_constant = root.doubleOr("motor_time_constant", q.motor_time_constant);
+  std::string why;
+  if (!q.isValid(&why)) {
+    const std::string field = why.substr(0, why.find(':'));
+    YamlField(root.node(), root.file(), field).fail(why.substr(why.find(':') + 2));
+  }
+  return q;
+}
+
+core::PinholeCamera parseCamera(const YamlField& root) {
+  core::PinholeCamera c;
+  c.width = root["width"].asInt();
+  c.height = root["height"].asInt();
+  c.fx = root["fx"].asDouble();
+  c.fy = root["fy"].asDouble();
+  c.cx = root["cx"].asDouble();
+  c.cy = root["cy"].asDouble();
+  c.depth_scale = root.doubleOr("depth_scale", 1000.0);
+  c.min_range = root.doubleOr("min_range", c.min_range);
+  c.max_range = root.doubleOr("max_range", c.max_range);
+  if (root.has("T_body_camera")) {
+    const YamlField t = root["T_body_camera"];
+    Eigen::Matrix4d m;
+    // Accept 16 numbers row-major or 4 rows of 4.
+    if (t.node().IsSequence() && t.node().size() == 4 && t.node()[0].IsSequence()) {
+      m = t.asMatrix(4, 4);
+    } else {
+      const Eigen::VectorXd v = t.asVector(16);
+      for (int r = 0; r < 4; ++r)
+        for (int col = 0; col < 4; ++col) m(r, col) = v[4 * r + col];
+    }
+    if (!m.row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1), 1e-9))
+      t.fail("last row must be [0, 0, 0, 1]");
+    c.body_T_camera.matrix() = m;
+  }
+  std::string why;
+  if (!c.isValid(&why)) {
+    const std::string field = why.substr(0, why.find(':'));
+    YamlField(root.node(), root.file(), field).fail(why.substr(why.find(':') + 2));
+  }
+  return c;
+}
+
+core::Track loadTrack(const std::string& file) { return parseTrack(YamlField::loadFile(file)); }
+core::QuadrotorParams loadQuadrotor(const std::string& file) {
+  return parseQuadrotor(YamlField::loadFile(file));
+}
+core::PinholeCamera loadCamera(const std::string& file) {
+  return parseCamera(YamlField::loadFile(file));
+}
+
+}  // namespace racer::apps

@@ -1,0 +1,66 @@
+#pragma once
+// Race track description: gates, their flying order, obstacles, start and finish.
+
+#include <Eigen/Geometry>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "racer/core/time_function.h"
+
+namespace racer::core {
+
+enum class GateShape { kRing, kRectangle };
+
+/// Wanted body z-axis while crossing a narrow gap (paper §IV-B.2).
+struct GateAttitude {
+  Eigen::Vector3d z_des = Eigen::Vector3d::UnitZ();  ///< unit vector, world frame
+  double tolerance = 0.1;                            ///< theta_tol in (0, 1)
+};
+
+struct Gate {
+  std::string id;
+  GateShape shape = GateShape::kRing;
+  double radius = 1.0;     ///< ring: centre-line radius of the tube, m
+  double thickness = 0.05; ///< ring: tube diameter; rectangle: frame bar width, m
+  Eigen::Vector2d size{1.0, 1.0};  ///< rectangle opening [width, height], m
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< centre at rest / motion centre
+  double yaw_deg = 0.0;    ///< heading of the gate normal (flying direction) about z
+  TimeFunctionPtr motion;  ///< centre as a function of time (never null once loaded)
+  double prior_uncertainty = 0.0;  ///< m; prior map is off by up to this per seed
+  std::optional<GateAttitude> attitude;
+
+  /// Unit normal (flying direction) in the world frame.
+  Eigen::Vector3d normal() const;
+  /// Radius of the free opening (ring: radius - thickness/2; rectangle: half the smaller side).
+  double openingRadius() const;
+  bool isMoving() const;
+};
+
+struct Obstacle {
+  std::string id;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  Eigen::Vector3d semi_axes{0.5, 0.5, 0.5};  ///< m
+  Eigen::Vector3d rpy_deg = Eigen::Vector3d::Zero();
+  TimeFunctionPtr motion;  ///< centre as a function of time (never null once loaded)
+
+  /// Rotation of the ellipsoid's axes into the world frame (R = Rz(yaw) Ry(pitch) Rx(roll)).
+  Eigen::Matrix3d worldRotation() const;
+  /// Shape matrix H = R diag(1/a^2, 1/b^2, 1/c^2) R^T so that inside means (x-y)^T H (x-y) < 1.
+  Eigen::Matrix3d shapeMatrix() const;
+};
+
+struct Track {
+  std::string name;
+  Eigen::Vector3d start_position = Eigen::Vector3d::Zero();
+  Eigen::Vector3d start_velocity = Eigen::Vector3d::Zero();
+  std::optional<Eigen::Vector3d> finish_position;
+  std::vector<Gate> gates;
+  std::vector<int> sequence;  ///< indices into gates, flying order (repeats allowed)
+  std::vector<Obstacle> obstacles;
+
+  /// Gate at position k of the flying order.
+  const Gate& sequenceGate(int k) const { return gates[sequence[k]]; }
+};
+
+}  // namespace racer::core

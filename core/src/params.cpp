@@ -1,0 +1,82 @@
+#include <cmath>
+
+#include "racer/core/camera.h"
+#include "racer/core/quadrotor.h"
+#include "racer/core/track.h"
+
+namespace racer::core {
+namespace {
+bool fail(std::string* why, const char* msg) {
+  if (why) *why = msg;
+  return false;
+}
+bool finitePositive(double x) { return std::isfinite(x) && x > 0.0; }
+}  // namespace
+
+bool QuadrotorParams::isValid(std::string* why) const {
+  if (!finitePositive(mass)) return fail(why, "mass: must be > 0");
+  if (!finitePositive(gravity)) return fail(why, "gravity: must be > 0");
+  if (!std::isfinite(thrust_min) || thrust_min < 0.0) return fail(why, "thrust_min: must be >= 0");
+  if (!std::isfinite(thrust_max) || thrust_max <= thrust_min)
+    return fail(why, "thrust_max: must be > thrust_min");
+  if (!finitePositive(body_rate_max)) return fail(why, "body_rate_max: must be > 0");
+  if (!std::isfinite(drag.dh) || drag.dh < 0.0) return fail(why, "drag.dh: must be >= 0");
+  if (!std::isfinite(drag.dv) || drag.dv < 0.0) return fail(why, "drag.dv: must be >= 0");
+  if (!std::isfinite(drag.cp) || drag.cp < 0.0) return fail(why, "drag.cp: must be >= 0");
+  if (!(inertia.array() > 0.0).all() || !inertia.allFinite())
+    return fail(why, "inertia: must be three positive numbers");
+  if (!finitePositive(arm_length)) return fail(why, "arm_length: must be > 0");
+  if (!std::isfinite(motor_time_constant) || motor_time_constant < 0.0)
+    return fail(why, "motor_time_constant: must be >= 0");
+  return true;
+}
+
+double PinholeCamera::horizontalFov() const { return 2.0 * std::atan(0.5 * width / fx); }
+
+bool PinholeCamera::isValid(std::string* why) const {
+  if (width <= 0 || width > 8192) return fail(why, "width: must be in 1..8192");
+  if (height <= 0 || height > 8192) return fail(why, "height: must be in 1..8192");
+  if (!finitePositive(fx)) return fail(why, "fx: must be > 0");
+  if (!finitePositive(fy)) return fail(why, "fy: must be > 0");
+  if (!std::isfinite(cx)) return fail(why, "cx: must be finite");
+  if (!std::isfinite(cy)) return fail(why, "cy: must be finite");
+  if (!finitePositive(depth_scale)) return fail(why, "depth_scale: must be > 0");
+  if (!std::isfinite(min_range) || min_range < 0.0) return fail(why, "min_range: must be >= 0");
+  if (!std::isfinite(max_range) || max_range <= min_range)
+    return fail(why, "max_range: must be > min_range");
+  if (!body_T_camera.matrix().allFinite()) return fail(why, "T_body_camera: must be finite");
+  const Eigen::Matrix3d r = body_T_camera.linear();
+  if (!(r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-6))
+    return fail(why, "T_body_camera: rotation part is not orthonormal");
+  return true;
+}
+
+Eigen::Vector3d Gate::normal() const {
+  const double yaw = yaw_deg * M_PI / 180.0;
+  return {std::cos(yaw), std::sin(yaw), 0.0};
+}
+
+double Gate::openingRadius() const {
+  if (shape == GateShape::kRing) return radius - 0.5 * thickness;
+  return 0.5 * std::min(size.x(), size.y());
+}
+
+bool Gate::isMoving() const {
+  return motion && dynamic_cast<const StaticMotion*>(motion.get()) == nullptr;
+}
+
+Eigen::Matrix3d Obstacle::worldRotation() const {
+  const Eigen::Vector3d r = rpy_deg * M_PI / 180.0;
+  return (Eigen::AngleAxisd(r.z(), Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(r.y(), Eigen::Vector3d::UnitY()) *
+          Eigen::AngleAxisd(r.x(), Eigen::Vector3d::UnitX()))
+      .toRotationMatrix();
+}
+
+Eigen::Matrix3d Obstacle::shapeMatrix() const {
+  const Eigen::Matrix3d r = worldRotation();
+  const Eigen::Vector3d inv_sq = semi_axes.cwiseProduct(semi_axes).cwiseInverse();
+  return r * inv_sq.asDiagonal() * r.transpose();
+}
+
+}  // namespace racer::core

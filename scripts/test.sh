@@ -1,0 +1,7 @@
+#!/usr/bin/env bash
+# Newcomer command 2: install what is missing, build, run every test with ctest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/install_deps.sh
+scripts/build.sh
+ctest --test-dir build --output-on-failure -j"$(nproc)" --timeout 600
