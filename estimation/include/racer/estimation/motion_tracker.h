@@ -1,0 +1,184 @@
+#pragma once
+// Kalman tracking of one moving point (a gate or obstacle centre) with a bank of motion models:
+// a constant-velocity Kalman filter and harmonic EKFs (one per initial frequency hypothesis)
+// whose state carries the oscillation centre, Fourier coefficients and the angular frequency.
+// The model with the highest exponentially-forgotten innovation log-likelihood is selected for
+// prediction (multiple-model selection, Bar-Shalom, Li & Kirubarajan 2001, ch. 11).
+
+#include <Eigen/Core>
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "racer/core/time_function.h"
+
+namespace racer::estimation {
+
+/// A position measurement in the world frame (e.g. a detected gate centre).
+struct PositionMeasurement {
+  double t = 0.0;                                                           ///< absolute time, s
+  Eigen::Vector3d position_world = Eigen::Vector3d::Zero();                 ///< m
+  Eigen::Matrix3d covariance_world = Eigen::Matrix3d::Identity() * 0.0025;  ///< m^2, SPD
+};
+
+enum class MotionModel { kConstantVelocity, kHarmonic };
+const char* toString(MotionModel model);
+
+struct MotionTrackerOptions {
+  // --- constant-velocity model (white-noise acceleration, Bar-Shalom et al. 2001 §6.3.2)
+  /// q of each CV filter in the bank: power spectral density of the white acceleration,
+  /// m^2/s^3. A near-constant-velocity filter (small q, precise for steady motion) and a
+  /// manoeuvring one (large q, follows pushes and unmodelled motion).
+  std::vector<double> cv_acceleration_psds{1e-3, 1.0};
+  // --- prior
+  double initial_speed_std = 2.0;  ///< m/s: prior std of the point's velocity (CV model)
+  /// m: how far the point may be from its map centre because it moves (amplitude scale). Added
+  /// in quadrature to the map's prior uncertainty for the initial position covariance.
+  double initial_motion_std = 1.0;
+  // --- harmonic models
+  bool enable_harmonic = true;
+  int num_harmonics = 5;              ///< K >= 1 Fourier terms (K = 1: the plain harmonic model)
+  double min_period = 1.0;            ///< s: shortest period of the frequency bank (> 0)
+  double max_period = 10.0;           ///< s: longest period of the frequency bank (> min_period)
+  int num_frequency_hypotheses = 16;  ///< >= 1 harmonic EKFs, periods log-spaced in the range
+  double center_psd = 1e-5;           ///< m^2/s: random walk of the oscillation centre
+  double coefficient_psd = 1e-4;      ///< m^2/s: random walk of the k-th coefficient is this / k^4
+  double omega_psd = 1e-5;            ///< (rad/s)^2/s: random walk of the angular frequency
+  // --- model selection
+  /// s: time constant of the exponential forgetting of each model's summed innovation
+  /// log-likelihood (score <- exp(-dt/T) score + log N(innovation; 0, S)).
+  double likelihood_time_constant = 3.0;
+  /// s: each update also scores each model's prediction made about this long ago (from a kept
+  /// snapshot) against the new measurement, log N(z; H x(t | t - h), H P(t | t - h) H^T + R),
+  /// so that selection rewards the long-horizon accuracy the planner needs, not only the
+  /// one-step fit (which flexible models win by following noise). 0 disables.
+  double validation_horizon = 1.0;
+
+  /// False with a reason naming the field when an option is out of range.
+  bool isValid(std::string* why) const;
+};
+
+/// Common interface of the bank's filters (EKF with linear position measurement H x).
+class MotionFilter {
+ public:
+  virtual ~MotionFilter() = default;
+  virtual MotionModel model() const = 0;
+  virtual std::unique_ptr<MotionFilter> clone() const = 0;
+  /// Closed-form prediction of the current state as a function of absolute time.
+  virtual core::TimeFunctionPtr prediction() const = 0;
+
+  double time() const { return t_; }
+  const Eigen::VectorXd& state() const { return x_; }
+  const Eigen::MatrixXd& covariance() const { return P_; }
+
+  /// Propagates state and covariance to absolute time t (no-op when t <= time()).
+  void predictTo(double t);
+  /// Predicted position mean and covariance at t without changing the filter.
+  void predictPosition(double t, Eigen::Vector3d* mean, Eigen::Matrix3d* covariance) const;
+  /// Joseph-form measurement update; returns the innovation log-likelihood log N(y; 0, S).
+  double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world);
+
+  /// Discrete transition over dt: x <- f(x, dt), F = df/dx, Q = process noise.
+  virtual void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
+                         Eigen::MatrixXd* Q) const = 0;
+  /// Position measurement matrix H (3 x n): z = H x.
+  virtual Eigen::MatrixXd measurementMatrix() const = 0;
+
+ protected:
+  virtual void normaliseState() {}
+  double t_ = 0.0;
+  Eigen::VectorXd x_;
+  Eigen::MatrixXd P_;
+};
+
+/// State (p, v), 6-dimensional.
+class ConstantVelocityFilter final : public MotionFilter {
+ public:
+  ConstantVelocityFilter(double t0, const Eigen::Vector3d& position_world, double position_std,
+                         double speed_std, double acceleration_psd);
+  MotionModel model() const override { return MotionModel::kConstantVelocity; }
+  std::unique_ptr<MotionFilter> clone() const override;
+  core::TimeFunctionPtr prediction() const override;
+  void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
+                 Eigen::MatrixXd* Q) const override;
+  Eigen::MatrixXd measurementMatrix() const override;
+
+ private:
+  double acceleration_psd_;
+};
+
+/// Harmonic EKF. State x = [c (3), d_1 (3), e_1 (3), ..., d_K (3), e_K (3), omega], position
+/// p = c + sum_k d_k; over dt each (d_k, e_k) rotates by the angle k omega dt:
+///   d_k' = d_k cos(k w dt) + e_k sin(k w dt),  e_k' = -d_k sin(k w dt) + e_k cos(k w dt),
+/// so the transition is nonlinear only through omega (the EKF's Jacobian column d/d omega).
+class HarmonicFilter final : public MotionFilter {
+ public:
+  HarmonicFilter(double t0, const Eigen::Vector3d& center_world, double center_std,
+                 double amplitude_std, double omega, double omega_std, int num_harmonics,
+                 const MotionTrackerOptions& options);
+  MotionModel model() const override { return MotionModel::kHarmonic; }
+  std::unique_ptr<MotionFilter> clone() const override;
+  core::TimeFunctionPtr prediction() const override;
+  void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
+                 Eigen::MatrixXd* Q) const override;
+  Eigen::MatrixXd measurementMatrix() const override;
+
+  int numHarmonics() const { return num_harmonics_; }
+  double omega() const { return x_(stateSize(num_harmonics_) - 1); }
+  static int stateSize(int num_harmonics) { return 3 + 6 * num_harmonics + 1; }
+  /// Transition x' = f(x, dt) and its analytic Jacobian (when jacobian != nullptr).
+  static Eigen::VectorXd transition(const Eigen::VectorXd& x, double dt, int num_harmonics,
+                                    Eigen::MatrixXd* jacobian);
+
+ protected:
+  void normaliseState() override;
+
+ private:
+  int num_harmonics_;
+  double center_psd_, coefficient_psd_, omega_psd_;
+  double omega_min_, omega_max_;  // rad/s: omega is kept inside to stay identifiable
+};
+
+/// Multiple-model tracker of one point.
+class MotionTracker {
+ public:
+  /// Seeds all models at prior_position_world with std prior_std (m) at time t0 (s).
+  MotionTracker(const Eigen::Vector3d& prior_position_world, double prior_std, double t0,
+                const MotionTrackerOptions& options);
+  MotionTracker(const MotionTracker& other);
+  MotionTracker& operator=(const MotionTracker& other);
+  MotionTracker(MotionTracker&&) = default;
+  MotionTracker& operator=(MotionTracker&&) = default;
+
+  /// Updates all models; false (and no change) when the measurement is older than time().
+  bool update(const PositionMeasurement& measurement);
+  /// Selected model's predicted position mean and covariance at t.
+  void predictPosition(double t, Eigen::Vector3d* mean, Eigen::Matrix3d* covariance) const;
+  /// Squared Mahalanobis distance of a measurement from the selected model's prediction
+  /// (innovation covariance S = P_pos + R).
+  double mahalanobisSquared(const PositionMeasurement& measurement) const;
+  /// Selected model's prediction as a function of absolute time (an immutable snapshot).
+  core::TimeFunctionPtr prediction() const;
+
+  double time() const { return t_; }
+  int numUpdates() const { return num_updates_; }
+  MotionModel selectedModel() const { return filters_[selected_]->model(); }
+  const MotionFilter& selectedFilter() const { return *filters_[selected_]; }
+  int numFilters() const { return static_cast<int>(filters_.size()); }
+  const MotionFilter& filter(int i) const { return *filters_[i]; }
+  const std::vector<double>& scores() const { return scores_; }
+  const MotionTrackerOptions& options() const { return options_; }
+
+ private:
+  MotionTrackerOptions options_;
+  std::vector<std::unique_ptr<MotionFilter>> filters_;
+  std::vector<double> scores_;
+  // Per filter: snapshots (copies) taken after past updates, oldest first, for validation.
+  std::vector<std::deque<std::unique_ptr<MotionFilter>>> history_;
+  int selected_ = 0;
+  double t_ = 0.0;
+  int num_updates_ = 0;
+};
+
+}  // namespace racer::estimation

@@ -1,0 +1,82 @@
+#pragma once
+// Prior-map fusion: one MotionTracker per gate and per obstacle of the prior map, detections
+// associated by gated global nearest neighbour (chi-square gate on the squared Mahalanobis
+// distance, Bar-Shalom et al. 2001 §2.5 / Blackman 1986). Predictions are core::TimeFunctions.
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "racer/core/track.h"
+#include "racer/estimation/motion_tracker.h"
+
+namespace racer::estimation {
+
+/// A detected obstacle: centre (with covariance) and ellipsoid semi-axes in the world frame.
+struct ObstacleMeasurement {
+  PositionMeasurement center;
+  Eigen::Vector3d semi_axes = Eigen::Vector3d::Constant(0.5);  ///< m, > 0
+};
+
+/// Quantile of the chi-square distribution with 3 degrees of freedom, for p in (0, 1).
+/// CDF(x) = erf(sqrt(x/2)) - sqrt(2x/pi) exp(-x/2) (closed form for odd dof), inverted by
+/// bisection. chiSquare3Quantile(0.99) = 11.345, (0.997) = 14.16.
+double chiSquare3Quantile(double p);
+
+/// Gated global nearest neighbour by greedy ascending cost: cost(i, j) is the squared
+/// Mahalanobis distance of detection i to track j; pairs with cost > gate are never made; each
+/// detection and each track is used at most once. Returns, per detection, the track index or -1.
+std::vector<int> associateNearestNeighbour(const Eigen::MatrixXd& cost, double gate);
+
+struct WorldTrackerOptions {
+  MotionTrackerOptions gate_motion;      ///< motion models of gate centres
+  MotionTrackerOptions obstacle_motion;  ///< motion models of obstacle centres
+  /// Probability mass inside the association gate (chi-square, 3 dof); 0.997 -> d^2 <= 14.16.
+  double gate_probability = 0.997;
+  /// m: floor of the prior position std (a prior_uncertainty of 0 is never taken literally).
+  double min_prior_std = 0.05;
+  /// s: time constant of the exponential smoothing of obstacle semi-axes.
+  double extent_time_constant = 0.5;
+
+  bool isValid(std::string* why) const;
+};
+
+/// Tracks the gates and obstacles of a prior map. Indices follow prior_map.gates and
+/// prior_map.obstacles. Not thread-safe; the predictions it returns are.
+class WorldTracker {
+ public:
+  /// Throws std::invalid_argument when options are invalid. t0: time of the prior (s).
+  WorldTracker(const core::Track& prior_map, const WorldTrackerOptions& options, double t0 = 0.0);
+
+  /// Associates one frame of gate detections and updates the matched trackers. Returns, per
+  /// detection, the gate index (into prior_map.gates) or -1 (outside every gate: clutter).
+  std::vector<int> updateGates(const std::vector<PositionMeasurement>& detections);
+  /// Same for obstacle detections (index into prior_map.obstacles or -1).
+  std::vector<int> updateObstacles(const std::vector<ObstacleMeasurement>& detections);
+
+  int numGates() const { return static_cast<int>(gate_trackers_.size()); }
+  int numObstacles() const { return static_cast<int>(obstacle_trackers_.size()); }
+  const MotionTracker& gateTracker(int i) const { return gate_trackers_[i]; }
+  const MotionTracker& obstacleTracker(int i) const { return obstacle_trackers_[i]; }
+  core::TimeFunctionPtr gatePrediction(int i) const { return gate_trackers_[i].prediction(); }
+  core::TimeFunctionPtr obstaclePrediction(int i) const;
+  /// Smoothed semi-axes of obstacle i (prior value until it is detected), m.
+  const Eigen::Vector3d& obstacleSemiAxes(int i) const { return obstacle_semi_axes_[i]; }
+  /// The prior map with every gate's and obstacle's motion replaced by its current prediction
+  /// and obstacle extents by the smoothed ones: what the planner should plan against.
+  core::Track predictedTrack() const;
+  double associationGate() const { return gate_threshold_; }
+
+ private:
+  std::vector<int> associate(const std::vector<MotionTracker>& trackers,
+                             const std::vector<const PositionMeasurement*>& detections) const;
+
+  core::Track prior_map_;
+  WorldTrackerOptions options_;
+  double gate_threshold_;
+  std::vector<MotionTracker> gate_trackers_, obstacle_trackers_;
+  std::vector<Eigen::Vector3d> obstacle_semi_axes_;
+  std::vector<double> obstacle_extent_time_;  // time of the last extent update (NaN: none)
+};
+
+}  // namespace racer::estimation

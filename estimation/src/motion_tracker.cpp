@@ -1,0 +1,353 @@
+#include "racer/estimation/motion_tracker.h"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "racer/estimation/prediction.h"
+
+namespace racer::estimation {
+namespace {
+constexpr double kTwoPi = 2.0 * M_PI;
+constexpr double kLog2Pi = 1.8378770664093453;  // log(2 pi)
+
+bool fail(std::string* why, const char* msg) {
+  if (why) *why = msg;
+  return false;
+}
+bool finiteNonNegative(double x) { return std::isfinite(x) && x >= 0.0; }
+bool finitePositive(double x) { return std::isfinite(x) && x > 0.0; }
+}  // namespace
+
+const char* toString(MotionModel model) {
+  switch (model) {
+    case MotionModel::kConstantVelocity:
+      return "constant_velocity";
+    case MotionModel::kHarmonic:
+      return "harmonic";
+  }
+  return "unknown";
+}
+
+bool MotionTrackerOptions::isValid(std::string* why) const {
+  for (double q : cv_acceleration_psds)
+    if (!finiteNonNegative(q)) return fail(why, "cv_acceleration_psds: must all be >= 0");
+  if (cv_acceleration_psds.empty() && !enable_harmonic)
+    return fail(why, "cv_acceleration_psds: empty while enable_harmonic is false (no model)");
+  if (!finitePositive(initial_speed_std)) return fail(why, "initial_speed_std: must be > 0");
+  if (!finiteNonNegative(initial_motion_std)) return fail(why, "initial_motion_std: must be >= 0");
+  if (num_harmonics < 1 || num_harmonics > 8) return fail(why, "num_harmonics: must be in 1..8");
+  if (!finitePositive(min_period)) return fail(why, "min_period: must be > 0");
+  if (!std::isfinite(max_period) || max_period < min_period)
+    return fail(why, "max_period: must be >= min_period");
+  if (num_frequency_hypotheses < 1 || num_frequency_hypotheses > 64)
+    return fail(why, "num_frequency_hypotheses: must be in 1..64");
+  if (!finiteNonNegative(center_psd)) return fail(why, "center_psd: must be >= 0");
+  if (!finiteNonNegative(coefficient_psd)) return fail(why, "coefficient_psd: must be >= 0");
+  if (!finiteNonNegative(omega_psd)) return fail(why, "omega_psd: must be >= 0");
+  if (!finitePositive(likelihood_time_constant))
+    return fail(why, "likelihood_time_constant: must be > 0");
+  if (!finiteNonNegative(validation_horizon)) return fail(why, "validation_horizon: must be >= 0");
+  return true;
+}
+
+// ---------------------------------------------------------------------------------------------
+// MotionFilter: EKF predict / Joseph-form update (Bar-Shalom et al. 2001, §5.2, eq. 5.2.3-18).
+
+void MotionFilter::predictTo(double t) {
+  const double dt = t - t_;
+  if (!(dt > 0.0)) return;
+  Eigen::MatrixXd F, Q;
+  propagate(dt, &x_, &F, &Q);
+  P_ = F * P_ * F.transpose() + Q;
+  P_ = 0.5 * (P_ + P_.transpose());
+  t_ = t;
+  normaliseState();
+}
+
+void MotionFilter::predictPosition(double t, Eigen::Vector3d* mean,
+                                   Eigen::Matrix3d* covariance) const {
+  const Eigen::MatrixXd H = measurementMatrix();
+  const double dt = t - t_;
+  if (!(dt > 0.0)) {
+    if (mean) *mean = H * x_;
+    if (covariance) *covariance = H * P_ * H.transpose();
+    return;
+  }
+  Eigen::VectorXd x = x_;
+  Eigen::MatrixXd F, Q;
+  propagate(dt, &x, &F, &Q);
+  if (mean) *mean = H * x;
+  if (covariance) {
+    const Eigen::MatrixXd HF = H * F;
+    *covariance = HF * P_ * HF.transpose() + H * Q * H.transpose();
+  }
+}
+
+double MotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) {
+  const Eigen::MatrixXd H = measurementMatrix();
+  const Eigen::Vector3d y = z_world - H * x_;
+  const Eigen::MatrixXd PHt = P_ * H.transpose();
+  Eigen::Matrix3d S = H * PHt + R_world;
+  S = 0.5 * (S + S.transpose());
+  const Eigen::LLT<Eigen::Matrix3d> llt(S);
+  if (llt.info() != Eigen::Success) return -std::numeric_limits<double>::infinity();
+  const Eigen::MatrixXd K = llt.solve(PHt.transpose()).transpose();  // P H^T S^-1
+  x_ += K * y;
+  const Eigen::MatrixXd IKH = Eigen::MatrixXd::Identity(x_.size(), x_.size()) - K * H;
+  P_ = IKH * P_ * IKH.transpose() + K * R_world * K.transpose();
+  P_ = 0.5 * (P_ + P_.transpose());
+  normaliseState();
+  const Eigen::Matrix3d L = llt.matrixL();
+  const double log_det = 2.0 * L.diagonal().array().log().sum();
+  const double maha = y.dot(llt.solve(y));
+  return -0.5 * (maha + log_det + 3.0 * kLog2Pi);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Constant velocity: x = (p, v); discrete white-noise-acceleration model with
+// Q = q [dt^3/3 I, dt^2/2 I; dt^2/2 I, dt I] (Bar-Shalom et al. 2001, eq. 6.2.3-8).
+
+ConstantVelocityFilter::ConstantVelocityFilter(double t0, const Eigen::Vector3d& position_world,
+                                               double position_std, double speed_std,
+                                               double acceleration_psd)
+    : acceleration_psd_(acceleration_psd) {
+  t_ = t0;
+  x_ = Eigen::VectorXd::Zero(6);
+  x_.head<3>() = position_world;
+  P_ = Eigen::MatrixXd::Zero(6, 6);
+  P_.topLeftCorner<3, 3>().diagonal().setConstant(position_std * position_std);
+  P_.bottomRightCorner<3, 3>().diagonal().setConstant(speed_std * speed_std);
+}
+
+std::unique_ptr<MotionFilter> ConstantVelocityFilter::clone() const {
+  return std::make_unique<ConstantVelocityFilter>(*this);
+}
+
+core::TimeFunctionPtr ConstantVelocityFilter::prediction() const {
+  return std::make_shared<ConstantVelocityPrediction>(t_, x_.head<3>(), x_.tail<3>());
+}
+
+void ConstantVelocityFilter::propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
+                                       Eigen::MatrixXd* Q) const {
+  x->head<3>() += dt * x->tail<3>();
+  F->setIdentity(6, 6);
+  F->topRightCorner<3, 3>().diagonal().setConstant(dt);
+  const double q = acceleration_psd_;
+  Q->setZero(6, 6);
+  Q->topLeftCorner<3, 3>().diagonal().setConstant(q * dt * dt * dt / 3.0);
+  Q->topRightCorner<3, 3>().diagonal().setConstant(q * dt * dt / 2.0);
+  Q->bottomLeftCorner<3, 3>().diagonal().setConstant(q * dt * dt / 2.0);
+  Q->bottomRightCorner<3, 3>().diagonal().setConstant(q * dt);
+}
+
+Eigen::MatrixXd ConstantVelocityFilter::measurementMatrix() const {
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, 6);
+  H.leftCols<3>().setIdentity();
+  return H;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Harmonic EKF.
+
+HarmonicFilter::HarmonicFilter(double t0, const Eigen::Vector3d& center_world, double center_std,
+                               double amplitude_std, double omega, double omega_std,
+                               int num_harmonics, const MotionTrackerOptions& options)
+    : num_harmonics_(num_harmonics),
+      center_psd_(options.center_psd),
+      coefficient_psd_(options.coefficient_psd),
+      omega_psd_(options.omega_psd) {
+  // Keep omega within a factor 2 of the bank's range: outside it the model is unidentifiable
+  // (omega -> 0 is a random walk of the centre; large omega aliases at the detection rate).
+  omega_min_ = 0.5 * kTwoPi / options.max_period;
+  omega_max_ = 2.0 * kTwoPi / options.min_period;
+  const int n = stateSize(num_harmonics);
+  t_ = t0;
+  x_ = Eigen::VectorXd::Zero(n);
+  x_.head<3>() = center_world;
+  x_(n - 1) = omega;
+  P_ = Eigen::MatrixXd::Zero(n, n);
+  P_.topLeftCorner<3, 3>().diagonal().setConstant(center_std * center_std);
+  for (int k = 1; k <= num_harmonics; ++k) {
+    // Fourier coefficients of a periodic motion with a kink per half period (a triangle wave)
+    // fall as 1/k^2; smoother motions faster. The prior and random walk use that decay.
+    const double s = amplitude_std / (k * k);
+    P_.block(3 + 6 * (k - 1), 3 + 6 * (k - 1), 6, 6).diagonal().setConstant(s * s);
+  }
+  P_(n - 1, n - 1) = omega_std * omega_std;
+}
+
+std::unique_ptr<MotionFilter> HarmonicFilter::clone() const {
+  return std::make_unique<HarmonicFilter>(*this);
+}
+
+core::TimeFunctionPtr HarmonicFilter::prediction() const {
+  std::vector<Eigen::Vector3d> d(num_harmonics_), e(num_harmonics_);
+  for (int k = 0; k < num_harmonics_; ++k) {
+    d[k] = x_.segment<3>(3 + 6 * k);
+    e[k] = x_.segment<3>(6 + 6 * k);
+  }
+  return std::make_shared<HarmonicPrediction>(t_, x_.head<3>(), omega(), std::move(d),
+                                              std::move(e));
+}
+
+Eigen::VectorXd HarmonicFilter::transition(const Eigen::VectorXd& x, double dt, int num_harmonics,
+                                           Eigen::MatrixXd* jacobian) {
+  const int n = stateSize(num_harmonics);
+  const double omega = x(n - 1);
+  Eigen::VectorXd out = x;
+  if (jacobian) jacobian->setIdentity(n, n);
+  for (int k = 1; k <= num_harmonics; ++k) {
+    const int id = 3 + 6 * (k - 1), ie = id + 3;
+    const double angle = k * omega * dt;
+    const double c = std::cos(angle), s = std::sin(angle);
+    const Eigen::Vector3d d = x.segment<3>(id), e = x.segment<3>(ie);
+    const Eigen::Vector3d d_new = c * d + s * e;
+    const Eigen::Vector3d e_new = -s * d + c * e;
+    out.segment<3>(id) = d_new;
+    out.segment<3>(ie) = e_new;
+    if (jacobian) {
+      Eigen::MatrixXd& J = *jacobian;
+      J.block<3, 3>(id, id).diagonal().setConstant(c);
+      J.block<3, 3>(id, ie).diagonal().setConstant(s);
+      J.block<3, 3>(ie, id).diagonal().setConstant(-s);
+      J.block<3, 3>(ie, ie).diagonal().setConstant(c);
+      // d(angle)/d(omega) = k dt; d/d(angle) of the rotation maps (d', e') to (e', -d').
+      J.block<3, 1>(id, n - 1) = k * dt * e_new;
+      J.block<3, 1>(ie, n - 1) = -k * dt * d_new;
+    }
+  }
+  return out;
+}
+
+void HarmonicFilter::propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
+                               Eigen::MatrixXd* Q) const {
+  *x = transition(*x, dt, num_harmonics_, F);
+  const int n = stateSize(num_harmonics_);
+  Q->setZero(n, n);
+  Q->diagonal().head<3>().setConstant(center_psd_ * dt);
+  for (int k = 1; k <= num_harmonics_; ++k)
+    Q->diagonal().segment(3 + 6 * (k - 1), 6).setConstant(coefficient_psd_ * dt / (k * k * k * k));
+  (*Q)(n - 1, n - 1) = omega_psd_ * dt;
+}
+
+Eigen::MatrixXd HarmonicFilter::measurementMatrix() const {
+  const int n = stateSize(num_harmonics_);
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(3, n);
+  H.leftCols<3>().setIdentity();
+  for (int k = 0; k < num_harmonics_; ++k) H.block<3, 3>(0, 3 + 6 * k).setIdentity();
+  return H;
+}
+
+void HarmonicFilter::normaliseState() {
+  double& omega = x_(stateSize(num_harmonics_) - 1);
+  omega = std::clamp(omega, omega_min_, omega_max_);
+}
+
+// ---------------------------------------------------------------------------------------------
+// MotionTracker.
+
+MotionTracker::MotionTracker(const Eigen::Vector3d& prior_position_world, double prior_std,
+                             double t0, const MotionTrackerOptions& options)
+    : options_(options), t_(t0) {
+  std::string why;
+  if (!options.isValid(&why)) throw std::invalid_argument("MotionTrackerOptions." + why);
+  if (!(prior_std > 0.0) || !prior_position_world.allFinite())
+    throw std::invalid_argument("MotionTracker: prior_std must be > 0 and the prior finite");
+  const double position_std = std::hypot(prior_std, options.initial_motion_std);
+  for (double q : options.cv_acceleration_psds)
+    filters_.push_back(std::make_unique<ConstantVelocityFilter>(
+        t0, prior_position_world, position_std, options.initial_speed_std, q));
+  if (options.enable_harmonic) {
+    const int m = options.num_frequency_hypotheses;
+    const double ratio =
+        m > 1 ? std::pow(options.max_period / options.min_period, 1.0 / (m - 1)) : 1.5;
+    for (int i = 0; i < m; ++i) {
+      const double period = options.min_period * std::pow(ratio, i);
+      const double omega = kTwoPi / period;
+      // Half the spacing between neighbouring hypotheses as the std of the frequency prior.
+      const double omega_std = 0.5 * omega * (ratio - 1.0);
+      filters_.push_back(std::make_unique<HarmonicFilter>(
+          t0, prior_position_world, prior_std, std::max(options.initial_motion_std, 1e-3), omega,
+          omega_std, options.num_harmonics, options));
+    }
+  }
+  scores_.assign(filters_.size(), 0.0);
+  history_.resize(filters_.size());
+}
+
+MotionTracker::MotionTracker(const MotionTracker& other)
+    : options_(other.options_),
+      scores_(other.scores_),
+      selected_(other.selected_),
+      t_(other.t_),
+      num_updates_(other.num_updates_) {
+  for (const auto& f : other.filters_) filters_.push_back(f->clone());
+  history_.resize(other.history_.size());
+  for (size_t i = 0; i < other.history_.size(); ++i)
+    for (const auto& f : other.history_[i]) history_[i].push_back(f->clone());
+}
+
+MotionTracker& MotionTracker::operator=(const MotionTracker& other) {
+  if (this != &other) *this = MotionTracker(other);
+  return *this;
+}
+
+bool MotionTracker::update(const PositionMeasurement& m) {
+  if (!(m.t >= t_) || !m.position_world.allFinite() || !m.covariance_world.allFinite())
+    return false;
+  const double decay = std::exp(-(m.t - t_) / options_.likelihood_time_constant);
+  for (size_t i = 0; i < filters_.size(); ++i) {
+    filters_[i]->predictTo(m.t);
+    double log_likelihood = filters_[i]->update(m.position_world, m.covariance_world);
+    const double h = options_.validation_horizon;
+    if (h > 0.0) {
+      auto& history = history_[i];
+      // Keep the newest snapshot at or before t - h at the front.
+      while (history.size() >= 2 && history[1]->time() <= m.t - h) history.pop_front();
+      if (!history.empty() && m.t - history.front()->time() >= 0.5 * h) {
+        Eigen::Vector3d mean;
+        Eigen::Matrix3d cov;
+        history.front()->predictPosition(m.t, &mean, &cov);
+        const Eigen::Matrix3d S = cov + m.covariance_world;
+        const Eigen::LLT<Eigen::Matrix3d> llt(S);
+        if (llt.info() == Eigen::Success) {
+          const Eigen::Vector3d y = m.position_world - mean;
+          const Eigen::Matrix3d L = llt.matrixL();
+          log_likelihood +=
+              -0.5 * (y.dot(llt.solve(y)) + 2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
+        }
+      }
+      history.push_back(filters_[i]->clone());
+    }
+    scores_[i] = decay * scores_[i] + log_likelihood;
+  }
+  selected_ = static_cast<int>(std::max_element(scores_.begin(), scores_.end()) - scores_.begin());
+  t_ = m.t;
+  ++num_updates_;
+  return true;
+}
+
+void MotionTracker::predictPosition(double t, Eigen::Vector3d* mean,
+                                    Eigen::Matrix3d* covariance) const {
+  filters_[selected_]->predictPosition(t, mean, covariance);
+}
+
+double MotionTracker::mahalanobisSquared(const PositionMeasurement& m) const {
+  Eigen::Vector3d mean;
+  Eigen::Matrix3d cov;
+  predictPosition(m.t, &mean, &cov);
+  const Eigen::Matrix3d S = cov + m.covariance_world;
+  const Eigen::LLT<Eigen::Matrix3d> llt(S);
+  if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+  const Eigen::Vector3d y = m.position_world - mean;
+  return y.dot(llt.solve(y));
+}
+
+core::TimeFunctionPtr MotionTracker::prediction() const {
+  return filters_[selected_]->prediction();
+}
+
+}  // namespace racer::estimation

@@ -1,0 +1,143 @@
+#include "racer/estimation/world_tracker.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <tuple>
+
+namespace racer::estimation {
+namespace {
+bool fail(std::string* why, const char* msg) {
+  if (why) *why = msg;
+  return false;
+}
+
+double chiSquare3Cdf(double x) {
+  if (x <= 0.0) return 0.0;
+  return std::erf(std::sqrt(0.5 * x)) - std::sqrt(2.0 * x / M_PI) * std::exp(-0.5 * x);
+}
+}  // namespace
+
+double chiSquare3Quantile(double p) {
+  if (!(p > 0.0 && p < 1.0)) throw std::invalid_argument("chiSquare3Quantile: p must be in (0,1)");
+  double lo = 0.0, hi = 1.0;
+  while (chiSquare3Cdf(hi) < p) hi *= 2.0;
+  for (int i = 0; i < 200 && hi - lo > 1e-12 * hi; ++i) {
+    const double mid = 0.5 * (lo + hi);
+    (chiSquare3Cdf(mid) < p ? lo : hi) = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+std::vector<int> associateNearestNeighbour(const Eigen::MatrixXd& cost, double gate) {
+  std::vector<std::tuple<double, int, int>> pairs;
+  for (int i = 0; i < cost.rows(); ++i)
+    for (int j = 0; j < cost.cols(); ++j)
+      if (cost(i, j) <= gate) pairs.emplace_back(cost(i, j), i, j);
+  std::sort(pairs.begin(), pairs.end());
+  std::vector<int> assignment(cost.rows(), -1);
+  std::vector<bool> track_used(cost.cols(), false);
+  for (const auto& [c, i, j] : pairs) {
+    if (assignment[i] >= 0 || track_used[j]) continue;
+    assignment[i] = j;
+    track_used[j] = true;
+  }
+  return assignment;
+}
+
+bool WorldTrackerOptions::isValid(std::string* why) const {
+  std::string inner;
+  if (!gate_motion.isValid(&inner)) {
+    if (why) *why = "gate_motion." + inner;
+    return false;
+  }
+  if (!obstacle_motion.isValid(&inner)) {
+    if (why) *why = "obstacle_motion." + inner;
+    return false;
+  }
+  if (!(gate_probability > 0.0 && gate_probability < 1.0))
+    return fail(why, "gate_probability: must be in (0, 1)");
+  if (!(std::isfinite(min_prior_std) && min_prior_std > 0.0))
+    return fail(why, "min_prior_std: must be > 0");
+  if (!(std::isfinite(extent_time_constant) && extent_time_constant >= 0.0))
+    return fail(why, "extent_time_constant: must be >= 0");
+  return true;
+}
+
+WorldTracker::WorldTracker(const core::Track& prior_map, const WorldTrackerOptions& options,
+                           double t0)
+    : prior_map_(prior_map), options_(options) {
+  std::string why;
+  if (!options.isValid(&why)) throw std::invalid_argument("WorldTrackerOptions." + why);
+  gate_threshold_ = chiSquare3Quantile(options.gate_probability);
+  for (const core::Gate& gate : prior_map.gates) {
+    // Seeded from the map's centre (the motion centre), never from the map's motion model.
+    gate_trackers_.emplace_back(gate.center,
+                                std::max(gate.prior_uncertainty, options.min_prior_std), t0,
+                                options.gate_motion);
+  }
+  for (const core::Obstacle& obstacle : prior_map.obstacles) {
+    obstacle_trackers_.emplace_back(obstacle.center, options.min_prior_std, t0,
+                                    options.obstacle_motion);
+    obstacle_semi_axes_.push_back(obstacle.semi_axes);
+    obstacle_extent_time_.push_back(std::numeric_limits<double>::quiet_NaN());
+  }
+}
+
+std::vector<int> WorldTracker::associate(
+    const std::vector<MotionTracker>& trackers,
+    const std::vector<const PositionMeasurement*>& detections) const {
+  Eigen::MatrixXd cost(detections.size(), trackers.size());
+  for (size_t i = 0; i < detections.size(); ++i)
+    for (size_t j = 0; j < trackers.size(); ++j)
+      cost(i, j) = trackers[j].mahalanobisSquared(*detections[i]);
+  return associateNearestNeighbour(cost, gate_threshold_);
+}
+
+std::vector<int> WorldTracker::updateGates(const std::vector<PositionMeasurement>& detections) {
+  std::vector<const PositionMeasurement*> ptrs;
+  for (const auto& d : detections) ptrs.push_back(&d);
+  const std::vector<int> assignment = associate(gate_trackers_, ptrs);
+  for (size_t i = 0; i < detections.size(); ++i)
+    if (assignment[i] >= 0) gate_trackers_[assignment[i]].update(detections[i]);
+  return assignment;
+}
+
+std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasurement>& detections) {
+  std::vector<const PositionMeasurement*> ptrs;
+  for (const auto& d : detections) ptrs.push_back(&d.center);
+  const std::vector<int> assignment = associate(obstacle_trackers_, ptrs);
+  for (size_t i = 0; i < detections.size(); ++i) {
+    const int j = assignment[i];
+    if (j < 0) continue;
+    const ObstacleMeasurement& d = detections[i];
+    if (!obstacle_trackers_[j].update(d.center)) continue;
+    if (!(d.semi_axes.array() > 0.0).all() || !d.semi_axes.allFinite()) continue;
+    // Exponential smoothing with a time constant: alpha = 1 - exp(-dt / T).
+    const double last = obstacle_extent_time_[j];
+    const double alpha =
+        std::isnan(last) || options_.extent_time_constant == 0.0
+            ? 1.0
+            : 1.0 - std::exp(-std::max(d.center.t - last, 0.0) / options_.extent_time_constant);
+    obstacle_semi_axes_[j] += alpha * (d.semi_axes - obstacle_semi_axes_[j]);
+    obstacle_extent_time_[j] = d.center.t;
+  }
+  return assignment;
+}
+
+core::TimeFunctionPtr WorldTracker::obstaclePrediction(int i) const {
+  return obstacle_trackers_[i].prediction();
+}
+
+core::Track WorldTracker::predictedTrack() const {
+  core::Track track = prior_map_;
+  for (size_t i = 0; i < track.gates.size(); ++i) track.gates[i].motion = gatePrediction(i);
+  for (size_t i = 0; i < track.obstacles.size(); ++i) {
+    track.obstacles[i].motion = obstaclePrediction(i);
+    track.obstacles[i].semi_axes = obstacle_semi_axes_[i];
+  }
+  return track;
+}
+
+}  // namespace racer::estimation

@@ -1,0 +1,169 @@
+#include "racer/estimation/world_tracker.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+#include <random>
+
+namespace racer::estimation {
+namespace {
+
+constexpr double kNoiseStd = 0.05;  // m, detection noise
+constexpr double kRate = 30.0;      // Hz
+
+core::Gate makeGate(const std::string& id, const Eigen::Vector3d& center,
+                    core::TimeFunctionPtr motion, double prior_uncertainty) {
+  core::Gate g;
+  g.id = id;
+  g.center = center;
+  g.motion = motion ? motion : std::make_shared<core::StaticMotion>(center);
+  g.prior_uncertainty = prior_uncertainty;
+  return g;
+}
+
+PositionMeasurement detect(const Eigen::Vector3d& p, double t, std::mt19937* rng) {
+  std::normal_distribution<double> n(0.0, kNoiseStd);
+  PositionMeasurement m;
+  m.t = t;
+  m.position_world = p + Eigen::Vector3d(n(*rng), n(*rng), n(*rng));
+  m.covariance_world = Eigen::Matrix3d::Identity() * kNoiseStd * kNoiseStd;
+  return m;
+}
+
+TEST(ChiSquare, KnownQuantiles) {
+  // Tabulated chi-square(3) quantiles (e.g. NIST/SEMATECH e-Handbook, table 1.3.6.7.4).
+  EXPECT_NEAR(chiSquare3Quantile(0.95), 7.815, 1e-3);
+  EXPECT_NEAR(chiSquare3Quantile(0.99), 11.345, 1e-3);
+  EXPECT_NEAR(chiSquare3Quantile(0.999), 16.266, 1e-3);
+}
+
+TEST(Association, GreedyGlobalNearestNeighbour) {
+  Eigen::MatrixXd cost(3, 2);
+  // Detection 0 is closest to track 0 (1.0) but detection 1 is even closer to it (0.5), so
+  // detection 0 falls back to track 1; detection 2 is outside the gate for both.
+  cost << 1.0, 2.0,  //
+      0.5, 9.0,      //
+      20.0, 30.0;
+  const std::vector<int> a = associateNearestNeighbour(cost, 14.0);
+  EXPECT_EQ(a[0], 1);
+  EXPECT_EQ(a[1], 0);
+  EXPECT_EQ(a[2], -1);
+}
+
+// Two gates 3 m apart: each detection goes to its own gate, clutter 2 m away is rejected, and
+// the trackers converge to the true centres despite a 0.3 m prior map error.
+TEST(WorldTracker, PicksRightGateAndRejectsClutter) {
+  constexpr double kConvergedError = 0.05;  // m after 3 s of detections
+  const Eigen::Vector3d a_true(5.0, 0.0, 2.0), b_true(5.0, 3.0, 2.0);
+  const Eigen::Vector3d prior_error(0.2, -0.2, 0.1);
+  core::Track map;
+  map.gates.push_back(makeGate("a", a_true + prior_error, nullptr, 0.3));
+  map.gates.push_back(makeGate("b", b_true - prior_error, nullptr, 0.3));
+  WorldTrackerOptions options;
+  options.gate_motion.initial_motion_std = 0.2;  // static gates expected
+  WorldTracker tracker(map, options);
+  std::mt19937 rng(21);
+  int clutter_rejected = 0, correct = 0, frames = 0;
+  for (int i = 1; i <= 90; ++i) {
+    const double t = i / kRate;
+    std::vector<PositionMeasurement> frame;
+    // Order varies so that association cannot rely on it.
+    if (i % 2) {
+      frame = {detect(b_true, t, &rng), detect(a_true, t, &rng)};
+    } else {
+      frame = {detect(a_true, t, &rng), detect(b_true, t, &rng)};
+    }
+    frame.push_back(detect(Eigen::Vector3d(5.0, 1.5, 4.0), t, &rng));  // clutter between/above
+    const std::vector<int> assignment = tracker.updateGates(frame);
+    const int expected0 = (i % 2) ? 1 : 0;
+    correct += (assignment[0] == expected0) + (assignment[1] == 1 - expected0);
+    clutter_rejected += (assignment[2] == -1);
+    ++frames;
+  }
+  EXPECT_EQ(correct, 2 * frames);
+  EXPECT_EQ(clutter_rejected, frames);
+  EXPECT_LT((tracker.gatePrediction(0)->position(3.0) - a_true).norm(), kConvergedError);
+  EXPECT_LT((tracker.gatePrediction(1)->position(3.0) - b_true).norm(), kConvergedError);
+  // The predicted track carries the predictions (the planner's input).
+  const core::Track predicted = tracker.predictedTrack();
+  EXPECT_LT((predicted.gates[0].motion->position(3.0) - a_true).norm(), kConvergedError);
+}
+
+// A moving gate stays associated through its motion (the gate follows the prediction), while a
+// static clutter point that the gate passes within 1 m of every period is not taken.
+TEST(WorldTracker, TracksMovingGateThroughClutter) {
+  constexpr double kPredictionError = 0.08;  // m, 0.5 s ahead after 10 s
+  // A 99.7% chi-square gate drops 0.3% of true detections by design; allow a few times that.
+  constexpr double kMaxMissRate = 0.015;
+  const Eigen::Vector3d c(4.0, 0.0, 2.0);
+  auto truth = std::make_shared<core::SinusoidMotion>(c, Eigen::Vector3d::UnitY(), 1.0, 3.0, 0.0);
+  core::Track map;
+  map.gates.push_back(makeGate("g", c, truth, 0.2));
+  WorldTracker tracker(map, WorldTrackerOptions());
+  std::mt19937 rng(4);
+  int misses = 0, clutter_taken = 0, counted = 0;
+  const int steps = static_cast<int>(12.0 * kRate);
+  for (int i = 1; i <= steps; ++i) {
+    const double t = i / kRate;
+    std::vector<PositionMeasurement> frame = {detect(truth->position(t), t, &rng),
+                                              detect(c + Eigen::Vector3d(0, 0, 1.0), t, &rng)};
+    const auto a = tracker.updateGates(frame);
+    if (t > 3.0) {
+      misses += (a[0] != 0);
+      clutter_taken += (a[1] != -1);
+      ++counted;
+    }
+  }
+  EXPECT_LE(misses, kMaxMissRate * counted);
+  EXPECT_EQ(clutter_taken, 0);
+  const double t_end = steps / kRate;
+  EXPECT_LT(
+      (tracker.gatePrediction(0)->position(t_end + 0.5) - truth->position(t_end + 0.5)).norm(),
+      kPredictionError);
+}
+
+TEST(WorldTracker, ObstacleExtentIsSmoothed) {
+  constexpr double kExtentError = 0.02;  // m, after 3 s of noisy extents (5 cm noise)
+  constexpr double kCenterError = 0.1;   // m, 0.5 s ahead
+  core::Track map;
+  core::Obstacle o;
+  o.id = "o";
+  o.center = Eigen::Vector3d(3.0, 1.0, 1.5);
+  o.semi_axes = Eigen::Vector3d(0.5, 0.5, 0.5);  // prior extent, wrong
+  o.motion = std::make_shared<core::StaticMotion>(o.center);
+  map.obstacles.push_back(o);
+  const Eigen::Vector3d axes_true(0.6, 0.4, 0.8);
+  auto truth = std::make_shared<core::LinearMotion>(o.center, Eigen::Vector3d(0.0, -0.5, 0.0), 0.0);
+  WorldTracker tracker(map, WorldTrackerOptions());
+  std::mt19937 rng(8);
+  std::normal_distribution<double> n(0.0, 0.05);
+  for (int i = 1; i <= 90; ++i) {
+    const double t = i / kRate;
+    ObstacleMeasurement m;
+    m.center = detect(truth->position(t), t, &rng);
+    m.semi_axes = axes_true + Eigen::Vector3d(n(rng), n(rng), n(rng));
+    ASSERT_EQ(tracker.updateObstacles({m})[0], 0) << t;
+  }
+  EXPECT_LT((tracker.obstacleSemiAxes(0) - axes_true).norm(), kExtentError);
+  EXPECT_LT((tracker.obstaclePrediction(0)->position(3.5) - truth->position(3.5)).norm(),
+            kCenterError);
+  EXPECT_LT((tracker.predictedTrack().obstacles[0].semi_axes - axes_true).norm(), kExtentError);
+}
+
+TEST(WorldTrackerOptions, RejectsInvalid) {
+  WorldTrackerOptions o;
+  std::string why;
+  EXPECT_TRUE(o.isValid(&why));
+  o.gate_probability = 1.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("gate_probability"), std::string::npos);
+  o = WorldTrackerOptions();
+  o.obstacle_motion.min_period = -1.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("obstacle_motion.min_period"), std::string::npos);
+  EXPECT_THROW(WorldTracker(core::Track(), o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace racer::estimation
