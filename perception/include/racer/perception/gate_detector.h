@@ -1,0 +1,83 @@
+#pragma once
+// Gate detector for one depth frame (DESIGN.md "perception"):
+//   validate -> point grid -> ground removal -> image-space connected components ->
+//   per component: PCL SACMODEL_CIRCLE3D RANSAC -> own Gauss-Newton 3-D circle refit on the
+//   full-resolution points with a per-point tube-bias correction -> coverage / hole / fit tests;
+//   otherwise plane RANSAC + rectangular frame fit; whatever is left -> obstacle ellipsoids.
+//
+// PCL 1.13's SampleConsensusModelCircle3D::optimizeModelCoefficients is a no-op, hence the own
+// refit. The camera sees only the near half of the tube: points sampled uniformly across the
+// projected tube sit on average (pi/4) r in front of the centre line (mean of sqrt(1 - x^2) over
+// x in [-1, 1]), so every point is shifted by that amount away from the camera along its ray.
+
+#include <Eigen/Geometry>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "racer/core/camera.h"
+#include "racer/perception/depth_frame.h"
+#include "racer/perception/detections.h"
+#include "racer/perception/obstacle_detector.h"
+#include "racer/perception/segmentation.h"
+
+namespace racer::perception {
+
+struct GateDetectorOptions {
+  SegmentationOptions segmentation;
+  ObstacleDetectorOptions obstacles;
+  bool detect_obstacles = true;
+  bool allow_non_finite = false;  ///< treat NaN/Inf as missing returns instead of rejecting
+
+  // Rings.
+  bool detect_rings = true;
+  double min_radius = 0.3;       ///< m, ring centre-line radius search range
+  double max_radius = 2.0;       ///< m
+  double tube_radius = 0.025;    ///< m, half the tube diameter (bias correction, inlier band)
+  double tube_bias = M_PI / 4.0; ///< shift of each point along its ray, in tube radii
+  double inlier_sigmas = 3.0;    ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
+  int ransac_max_points = 400;   ///< cells handed to RANSAC (subsampled evenly)
+  int ransac_iterations = 300;
+  int refit_rounds = 3;          ///< re-gate inliers + Gauss-Newton rounds
+  int angular_bins = 36;         ///< for the coverage test
+  double min_coverage = 0.8;     ///< occupied / observable bins
+  double min_visible = 0.5;      ///< observable bins / all bins (rejects rings mostly outside)
+  double max_interior = 0.5;     ///< share of occupied interior cells (16) -> disc, sphere
+  int min_ring_inliers = 25;     ///< full-resolution points
+  int max_rings_per_cluster = 2;
+
+  // Rectangles.
+  bool detect_rectangles = true;
+  double min_rect_side = 0.4;    ///< m, outer frame side range
+  double max_rect_side = 4.0;    ///< m
+  double max_bar_ratio = 0.25;   ///< bar width / smaller outer side (above: a solid plate)
+  double min_side_occupancy = 0.75;  ///< share of 8 segments per side holding points
+  double rect_plane_band = 0.06; ///< m; plane inlier band = this + inlier_sigmas sigma(z)
+
+  /// False with "field: reason" when an option is out of range.
+  bool isValid(std::string* why) const;
+};
+
+class GateDetector {
+ public:
+  explicit GateDetector(GateDetectorOptions options = {});
+  ~GateDetector();
+  GateDetector(GateDetector&&) noexcept;
+  GateDetector& operator=(GateDetector&&) noexcept;
+
+  const GateDetectorOptions& options() const { return options_; }
+
+  /// Detects gates and obstacles. Results are in the camera frame, or in the frame of
+  /// world_T_camera when it is given (which also provides the expected up direction for the
+  /// ground). Bad frames give no detections and a status + message in the summary; never
+  /// throws for bad input. Buffers are reused between calls (not thread-safe per instance).
+  FrameDetections detect(const DepthFrame& frame, const core::PinholeCamera& camera,
+                         const Eigen::Isometry3d* world_T_camera = nullptr);
+
+ private:
+  struct Impl;
+  GateDetectorOptions options_;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace racer::perception

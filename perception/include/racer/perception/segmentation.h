@@ -1,0 +1,75 @@
+#pragma once
+// Depth frame -> point grid -> ground removal -> connected components in image space.
+//
+// The frame is sampled on a grid of `stride` x `stride` pixel cells (one back-projected point per
+// cell). The ground is a RANSAC plane (Fischler & Bolles 1981) on a sparse sample of the grid,
+// constrained to be roughly horizontal (normal within max_ground_tilt_deg of the expected up
+// direction) and below the camera, refined by least squares. Non-ground cells are joined into
+// components when 8-neighbours differ in depth by less than a noise-aware jump threshold
+// (image-space region growing; cf. Trevor et al. 2013, "Efficient organized point cloud
+// segmentation with connected components"), which costs ~1 ms instead of PCL's ~20 ms
+// VoxelGrid + EuclideanClusterExtraction.
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "racer/core/camera.h"
+#include "racer/perception/depth_frame.h"
+
+namespace racer::perception {
+
+struct SegmentationOptions {
+  int stride = 2;                      ///< px; grid cell size (>= 1)
+  double noise_k = 0.0015;             ///< 1/m; expected depth noise sigma(z) = noise_k z^2
+  bool remove_ground = true;
+  double ground_distance = 0.05;       ///< m; plus 3 sigma(z) |cos| of the ray to the plane
+  double max_ground_tilt_deg = 25.0;   ///< deg; ground normal vs expected up
+  int ground_sample = 1500;            ///< cells sampled for RANSAC
+  int ground_iterations = 80;
+  double min_ground_share = 0.05;      ///< of the sampled cells, to accept a plane
+  double jump_abs = 0.10;              ///< m; depth jump threshold = jump_abs + jump_rel z
+  double jump_rel = 0.03;              ///<     + jump_sigmas sqrt(2) sigma(z)
+  double jump_sigmas = 4.0;
+  int neighbourhood = 1;               ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
+  int min_cluster_cells = 10;          ///< smaller components are dropped as speckle
+  std::uint32_t seed = 7;              ///< RANSAC sampling (deterministic per frame)
+
+  bool isValid(std::string* why) const;
+  double sigma(double z) const { return noise_k * z * z; }
+};
+
+struct Cluster {
+  std::vector<int> cells;  ///< indices into the grid
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();  ///< camera frame
+};
+
+/// Result of one frame; buffers are reused between frames by FrameSegmenter.
+struct Segmentation {
+  int grid_width = 0, grid_height = 0, stride = 1;
+  std::vector<Eigen::Vector3f> points;  ///< camera frame per cell; z = 0 when the cell is empty
+  std::vector<int> labels;              ///< -1 empty, -2 ground, >= 0 cluster index
+  std::vector<Cluster> clusters;
+  bool ground_found = false;
+  Eigen::Vector4d ground_plane = Eigen::Vector4d::Zero();  ///< camera frame, n up, n.p + d = 0
+  int valid_cells = 0;
+  double cloud_ms = 0.0, ground_ms = 0.0, segment_ms = 0.0;
+};
+
+class FrameSegmenter {
+ public:
+  explicit FrameSegmenter(SegmentationOptions options = {}) : options_(options) {}
+  const SegmentationOptions& options() const { return options_; }
+
+  /// `up_camera`: expected world-up direction in the camera frame (from the pose, or from the
+  /// extrinsics for a level body). The frame must already have passed checkDepthFrame.
+  void segment(const DepthFrame& frame, const core::PinholeCamera& camera,
+               const Eigen::Vector3d& up_camera, Segmentation* out);
+
+ private:
+  SegmentationOptions options_;
+  std::vector<int> queue_, sample_;
+};
+
+}  // namespace racer::perception

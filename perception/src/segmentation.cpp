@@ -1,0 +1,227 @@
+#include "racer/perception/segmentation.h"
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+
+namespace racer::perception {
+namespace {
+
+double msSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+/// xorshift32 (Marsaglia 2003): tiny deterministic generator for RANSAC sampling.
+struct XorShift32 {
+  std::uint32_t s;
+  explicit XorShift32(std::uint32_t seed) : s(seed ? seed : 0x9E3779B9u) {}
+  std::uint32_t next() {
+    s ^= s << 13;
+    s ^= s >> 17;
+    s ^= s << 5;
+    return s;
+  }
+  int below(int n) { return static_cast<int>(next() % static_cast<std::uint32_t>(n)); }
+};
+
+bool fail(std::string* why, const char* m) {
+  if (why) *why = m;
+  return false;
+}
+
+}  // namespace
+
+bool SegmentationOptions::isValid(std::string* why) const {
+  if (stride < 1 || stride > 16) return fail(why, "stride: must be in 1..16");
+  if (!(noise_k >= 0.0) || !std::isfinite(noise_k)) return fail(why, "noise_k: must be >= 0");
+  if (!(ground_distance > 0.0)) return fail(why, "ground_distance: must be > 0");
+  if (!(max_ground_tilt_deg > 0.0 && max_ground_tilt_deg < 90.0))
+    return fail(why, "max_ground_tilt_deg: must be in (0, 90)");
+  if (ground_sample < 10) return fail(why, "ground_sample: must be >= 10");
+  if (ground_iterations < 1) return fail(why, "ground_iterations: must be >= 1");
+  if (!(min_ground_share > 0.0 && min_ground_share < 1.0))
+    return fail(why, "min_ground_share: must be in (0, 1)");
+  if (!(jump_abs > 0.0) || !(jump_rel >= 0.0) || !(jump_sigmas >= 0.0))
+    return fail(why, "jump_abs: must be > 0 (jump_rel, jump_sigmas >= 0)");
+  if (neighbourhood < 1 || neighbourhood > 3) return fail(why, "neighbourhood: must be in 1..3");
+  if (min_cluster_cells < 1) return fail(why, "min_cluster_cells: must be >= 1");
+  return true;
+}
+
+void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera& camera,
+                             const Eigen::Vector3d& up_camera, Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  auto t0 = std::chrono::steady_clock::now();
+  const int s = o.stride;
+  const int gw = frame.width / s, gh = frame.height / s;
+  out->grid_width = gw;
+  out->grid_height = gh;
+  out->stride = s;
+  out->points.assign(static_cast<std::size_t>(gw) * gh, Eigen::Vector3f::Zero());
+  out->labels.assign(static_cast<std::size_t>(gw) * gh, -1);
+  out->clusters.clear();
+  out->ground_found = false;
+  out->ground_plane.setZero();
+  out->valid_cells = 0;
+
+  // 1. Point grid: the first valid pixel of each s x s cell (scan starts at its centre).
+  const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx),
+              cy = float(camera.cy);
+  const float lo = float(camera.min_range), hi = float(camera.max_range);
+  const int c0 = s / 2;
+  for (int gj = 0; gj < gh; ++gj) {
+    for (int gi = 0; gi < gw; ++gi) {
+      for (int k = -1; k < s * s; ++k) {
+        const int du = k < 0 ? c0 : k % s, dv = k < 0 ? c0 : k / s;
+        const int u = gi * s + du, v = gj * s + dv;
+        const float z = frame.at(u, v);
+        if (z >= lo && z <= hi && z > 0.0f) {
+          out->points[gj * gw + gi] = Eigen::Vector3f(z * (u - cx) / fx, z * (v - cy) / fy, z);
+          out->labels[gj * gw + gi] = 0;  // valid, unassigned
+          ++out->valid_cells;
+          break;
+        }
+      }
+    }
+  }
+  out->cloud_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+
+  // 2. Ground plane: RANSAC on a sparse sample, constrained to be near-horizontal and below.
+  const Eigen::Vector3f up = up_camera.normalized().cast<float>();
+  const float cos_tilt = float(std::cos(o.max_ground_tilt_deg * M_PI / 180.0));
+  const float ksig = float(o.noise_k);
+  auto groundBand = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+    const float z = p.z();
+    const float cosang = std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f);
+    return float(o.ground_distance) + 3.0f * ksig * z * z * cosang;
+  };
+  if (o.remove_ground && out->valid_cells >= 30) {
+    sample_.clear();
+    const int step = std::max(1, out->valid_cells / o.ground_sample);
+    int seen = 0;
+    for (int i = 0; i < gw * gh; ++i)
+      if (out->labels[i] == 0 && (seen++ % step) == 0) sample_.push_back(i);
+    XorShift32 rng(o.seed);
+    const int m = static_cast<int>(sample_.size());
+    int best_count = 0;
+    Eigen::Vector3f best_n = Eigen::Vector3f::Zero();
+    float best_d = 0.0f;
+    for (int it = 0; it < o.ground_iterations && m >= 3; ++it) {
+      const Eigen::Vector3f& a = out->points[sample_[rng.below(m)]];
+      const Eigen::Vector3f& b = out->points[sample_[rng.below(m)]];
+      const Eigen::Vector3f& c = out->points[sample_[rng.below(m)]];
+      Eigen::Vector3f n = (b - a).cross(c - a);
+      const float len = n.norm();
+      if (!(len > 1e-9f)) continue;
+      n /= len;
+      if (n.dot(up) < 0.0f) n = -n;
+      if (n.dot(up) < cos_tilt) continue;
+      const float d = -n.dot(a);
+      if (d < 0.1f) continue;  // the camera must be above the plane
+      int count = 0;
+      for (int idx : sample_) {
+        const Eigen::Vector3f& p = out->points[idx];
+        if (std::abs(n.dot(p) + d) < groundBand(p, n)) ++count;
+      }
+      if (count > best_count) {
+        best_count = count;
+        best_n = n;
+        best_d = d;
+      }
+    }
+    if (best_count >= std::max(30, int(o.min_ground_share * m))) {
+      // Least-squares refinement: plane through the inlier centroid along the smallest
+      // principal axis (total least squares).
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      int count = 0;
+      for (int idx : sample_) {
+        const Eigen::Vector3f& p = out->points[idx];
+        if (std::abs(best_n.dot(p) + best_d) < groundBand(p, best_n)) {
+          mean += p.cast<double>();
+          scatter += p.cast<double>() * p.cast<double>().transpose();
+          ++count;
+        }
+      }
+      mean /= count;
+      scatter = scatter / count - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+      Eigen::Vector3d n = eig.eigenvectors().col(0);
+      if (n.dot(up.cast<double>()) < 0.0) n = -n;
+      if (n.dot(up.cast<double>()) >= cos_tilt) {
+        best_n = n.cast<float>();
+        best_d = float(-n.dot(mean));
+      }
+      out->ground_found = best_d > 0.0f;
+      if (out->ground_found) {
+        out->ground_plane << best_n.cast<double>(), double(best_d);
+        for (int i = 0; i < gw * gh; ++i) {
+          if (out->labels[i] != 0) continue;
+          const Eigen::Vector3f& p = out->points[i];
+          // Below-ground points are noise on the ground, remove them too.
+          if (best_n.dot(p) + best_d < groundBand(p, best_n)) out->labels[i] = -2;
+        }
+      }
+    }
+  }
+  out->ground_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+
+  // 3. Connected components over non-ground cells with a depth-jump criterion.
+  const int r = o.neighbourhood;
+  int next_label = 1;  // labels >= 1 during the flood fill, re-based to cluster indices below
+  std::vector<int>& q = queue_;
+  for (int start = 0; start < gw * gh; ++start) {
+    if (out->labels[start] != 0) continue;
+    const int label = next_label++;
+    q.clear();
+    q.push_back(start);
+    out->labels[start] = label;
+    for (std::size_t head = 0; head < q.size(); ++head) {
+      const int cur = q[head];
+      const int ci = cur % gw, cj = cur / gw;
+      const float zc = out->points[cur].z();
+      for (int dj = -r; dj <= r; ++dj) {
+        const int nj = cj + dj;
+        if (nj < 0 || nj >= gh) continue;
+        for (int di = -r; di <= r; ++di) {
+          const int ni = ci + di;
+          if (ni < 0 || ni >= gw || (di == 0 && dj == 0)) continue;
+          const int nb = nj * gw + ni;
+          if (out->labels[nb] != 0) continue;
+          const float zn = out->points[nb].z();
+          const float zmin = std::min(zc, zn);
+          const float jump = float(o.jump_abs + o.jump_rel * zmin) +
+                             float(o.jump_sigmas * M_SQRT2) * ksig * zmin * zmin;
+          if (std::abs(zn - zc) > jump) continue;
+          out->labels[nb] = label;
+          q.push_back(nb);
+        }
+      }
+    }
+    if (static_cast<int>(q.size()) < o.min_cluster_cells) {
+      for (int idx : q) out->labels[idx] = -3;  // speckle
+      continue;
+    }
+    Cluster cl;
+    cl.cells = q;
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    for (int idx : q) sum += out->points[idx];
+    cl.centroid = sum / float(q.size());
+    out->clusters.push_back(std::move(cl));
+    const int index = static_cast<int>(out->clusters.size()) - 1;
+    for (int idx : out->clusters.back().cells) out->labels[idx] = -(1000 + index);
+  }
+  // Re-base: cluster members get their cluster index, speckle becomes empty.
+  for (int& l : out->labels) {
+    if (l <= -1000)
+      l = -(l + 1000);
+    else if (l == -3)
+      l = -1;
+  }
+  out->segment_ms = msSince(t0);
+}
+
+}  // namespace racer::perception

@@ -1,0 +1,1 @@
+racer_add_tests(unit racer::perception racer::sim)
