@@ -12,8 +12,6 @@
 #include <array>
 #include <chrono>
 #include <cmath>
-#include <cstdio>
-#include <cstdlib>
 
 namespace racer::perception {
 namespace {
@@ -51,6 +49,8 @@ struct RingPoint {
   double sigma;
 };
 
+inline double sq(double x) { return x * x; }
+
 double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
   const std::size_t k =
@@ -77,7 +77,10 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (angular_bins < 8 || angular_bins > 360) return fail(why, "angular_bins: must be in 8..360");
   if (!(min_coverage > 0.0 && min_coverage <= 1.0)) return fail(why, "min_coverage: must be in (0, 1]");
   if (!(min_visible > 0.0 && min_visible <= 1.0)) return fail(why, "min_visible: must be in (0, 1]");
-  if (!(max_interior > 0.0 && max_interior <= 1.0)) return fail(why, "max_interior: must be in (0, 1]");
+  if (!(max_blocked > 0.0 && max_blocked <= 1.0)) return fail(why, "max_blocked: must be in (0, 1]");
+  if (refit_max_points < 50) return fail(why, "refit_max_points: must be >= 50");
+  if (!(max_center_share > 0.0 && max_center_share <= 1.0))
+    return fail(why, "max_center_share: must be in (0, 1]");
   if (min_ring_inliers < 5) return fail(why, "min_ring_inliers: must be >= 5");
   if (max_rings_per_cluster < 1) return fail(why, "max_rings_per_cluster: must be >= 1");
   if (!(min_rect_side > 0.0 && max_rect_side > min_rect_side))
@@ -154,6 +157,14 @@ struct GateDetector::Impl {
         }
       }
     }
+    // Even thinning to a bounded count: the refit cost is linear in the points while the
+    // estimate's noise only falls as 1 / sqrt(N).
+    const int cap = options.refit_max_points;
+    const int n = static_cast<int>(ring_points.size());
+    if (n > cap) {
+      for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
+      ring_points.resize(cap);
+    }
   }
 
   /// Per-point inlier bands (axial, radial) for a circle: tube radius + 1 cm + g sigma(z) times
@@ -196,7 +207,7 @@ struct GateDetector::Impl {
       }
       if (inliers < 6) return inliers;
       double lambda = 1e-6;
-      for (int it = 0; it < 10; ++it) {
+      for (int it = 0; it < 5; ++it) {
         Eigen::Vector3d b1, b2;
         tangentBasis(c->normal, &b1, &b2);
         JtJ.setZero();
@@ -211,8 +222,8 @@ struct GateDetector::Impl {
           const double rho = w.norm();
           if (!(rho > 1e-9)) continue;
           const Eigen::Vector3d wh = w / rho;
-          const double sh = std::hypot(st, rp.sigma * rp.ray.dot(c->normal));
-          const double sr = std::hypot(st, rp.sigma * rp.ray.dot(wh));
+          const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
+          const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
           // d h / d(c, a1, a2, R) = (-n, q.b1, q.b2, 0); d rho / d(...) = (-w^, -h w^.b1,
           // -h w^.b2, -1) (normal perturbed as n + a1 b1 + a2 b2).
           Eigen::Matrix<double, 6, 1> J1, J2;
@@ -233,7 +244,7 @@ struct GateDetector::Impl {
         c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
         c->radius += delta[5];
         (void)cost;
-        if (delta.norm() < 1e-7) break;
+        if (delta.norm() < 1e-6 * c->radius) break;
       }
     }
     // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
@@ -246,9 +257,9 @@ struct GateDetector::Impl {
       const Eigen::Vector3d q = rp.p - c->center;
       const double hh = q.dot(c->normal);
       const double rho = (q - hh * c->normal).norm();
-      const double sh = std::hypot(st, rp.sigma * rp.ray.dot(c->normal));
+      const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
       const Eigen::Vector3d wh = (q - hh * c->normal) / std::max(rho, 1e-9);
-      const double sr = std::hypot(st, rp.sigma * rp.ray.dot(wh));
+      const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
       chi2 += (hh / sh) * (hh / sh) + ((rho - c->radius) / sr) * ((rho - c->radius) / sr);
       ++used;
     }
@@ -294,27 +305,32 @@ struct GateDetector::Impl {
     *covered = n_obs > 0 ? double(n_cov) / n_obs : 0.0;
   }
 
-  /// Share of 16 interior cells (8 sectors x 2 radial bands inside 0.6 R) holding cluster points
-  /// near the ring plane (|h| < 1.5 R): a real ring is empty inside, a disc or sphere is not.
-  double interiorShare(const Circle3& c) const {
+  /// Hole test: share of sample rays through the inside of the fitted circle (radius < 0.7 R)
+  /// that hit a surface in front of, or at, the circle's plane. Through a ring the camera sees
+  /// the background (or nothing); a sphere, disc or plate blocks these rays. Samples outside
+  /// the image are skipped; returns 1 when none is observable.
+  double holeBlockedShare(const Circle3& c) const {
     Eigen::Vector3d e1, e2;
     tangentBasis(c.normal, &e1, &e2);
-    std::array<char, 16> cells{};
-    for (const RingPoint& rp : ring_points) {
-      const Eigen::Vector3d q = rp.p - c.center;
-      const double h = q.dot(c.normal);
-      if (std::abs(h) > 1.5 * c.radius) continue;
-      const double x = q.dot(e1), y = q.dot(e2);
-      const double rho = std::hypot(x, y);
-      if (rho >= 0.6 * c.radius) continue;
-      double phi = std::atan2(y, x);
-      if (phi < 0) phi += 2.0 * M_PI;
-      const int sector = std::min(7, int(phi / (2.0 * M_PI) * 8));
-      cells[sector + (rho < 0.3 * c.radius ? 0 : 8)] = 1;
+    const core::PinholeCamera& cam = *camera;
+    int observable = 0, blocked = 0;
+    for (int ir = 0; ir < 4; ++ir) {
+      const double rho = (0.1 + 0.2 * ir) * c.radius;
+      const int n_phi = 4 + 4 * ir;
+      for (int k = 0; k < n_phi; ++k) {
+        const double phi = (k + 0.5 * (ir % 2)) * 2.0 * M_PI / n_phi;
+        const Eigen::Vector3d p = c.center + rho * (std::cos(phi) * e1 + std::sin(phi) * e2);
+        if (p.z() <= cam.min_range) continue;
+        const int u = int(std::lround(cam.fx * p.x() / p.z() + cam.cx));
+        const int v = int(std::lround(cam.fy * p.y() / p.z() + cam.cy));
+        if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+        ++observable;
+        const float z = frame->at(u, v);
+        const double margin = options.tube_radius + 0.05 + options.inlier_sigmas * sigma(p.z());
+        if (z > 0.0f && z < p.z() + margin) ++blocked;
+      }
     }
-    int n = 0;
-    for (char v : cells) n += v;
-    return n / 16.0;
+    return observable > 0 ? double(blocked) / observable : 1.0;
   }
 
   /// Ring hypothesis on the given cells. On success fills `gate` and returns true.
@@ -336,6 +352,17 @@ struct GateDetector::Impl {
     const double r_minor = std::sqrt(2.0 * std::max(0.0, eig.eigenvalues()[1]));
     if (r_major < 0.5 * options.min_radius || r_major > 1.5 * options.max_radius) return false;
     if (r_minor < 0.1 * options.min_radius) return false;  // a line (pole), not a circle
+    // A ring leaves the middle of its principal plane empty; a sphere, disc or box does not.
+    {
+      const Eigen::Vector3d a1 = eig.eigenvectors().col(2), a2 = eig.eigenvectors().col(1);
+      const double r_in = 0.4 * std::min(r_major, r_minor);
+      int inside = 0;
+      for (int idx : cells) {
+        const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
+        if (std::hypot(d.dot(a1), d.dot(a2)) < r_in) ++inside;
+      }
+      if (inside > options.max_center_share * n_cells) return false;
+    }
 
     // PCL RANSAC on an even subsample of the cells.
     const int step = std::max(1, (n_cells + options.ransac_max_points - 1) / options.ransac_max_points);
@@ -366,10 +393,6 @@ struct GateDetector::Impl {
     circle.center = coeff.head<3>().cast<double>();
     circle.radius = coeff[3];
     circle.normal = coeff.tail<3>().cast<double>().normalized();
-    if (std::getenv("RACER_DEBUG"))
-      std::fprintf(stderr, "ransac c=(%.3f %.3f %.3f) R=%.3f n=(%.2f %.2f %.2f) thr %.3f cells %d\n",
-                   circle.center.x(), circle.center.y(), circle.center.z(), circle.radius,
-                   circle.normal.x(), circle.normal.y(), circle.normal.z(), thr, n_cells);
 
     // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
     gatherFullResolution(cells);
@@ -382,7 +405,7 @@ struct GateDetector::Impl {
     double covered, visible;
     coverage(circle, &covered, &visible);
     if (visible < options.min_visible || covered < options.min_coverage) return false;
-    if (interiorShare(circle) > options.max_interior) return false;
+    if (holeBlockedShare(circle) > options.max_blocked) return false;
 
     if (circle.normal.dot(circle.center) < 0.0) circle.normal = -circle.normal;
     gate->shape = core::GateShape::kRing;

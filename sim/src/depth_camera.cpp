@@ -99,6 +99,47 @@ Bounds projectSphere(const core::PinholeCamera& cam, const Eigen::Isometry3d& ca
   return b;
 }
 
+/// Pixel rectangle of an oriented box (centre, half-axis vectors as columns): the convex hull
+/// of its 8 projected corners bounds the projection of anything inside it. A box reaching
+/// behind the image plane falls back to the bounding-sphere rule.
+Bounds projectBox(const core::PinholeCamera& cam, const Eigen::Isometry3d& camera_T_world,
+                  const Eigen::Vector3d& center_world, const Eigen::Matrix3d& half_axes_world) {
+  const Eigen::Vector3d c = camera_T_world * center_world;
+  const Eigen::Matrix3d A = camera_T_world.linear() * half_axes_world;
+  double xmin = kInf, xmax = -kInf, ymin = kInf, ymax = -kInf;
+  for (int k = 0; k < 8; ++k) {
+    const Eigen::Vector3d p = c + ((k & 1) ? 1.0 : -1.0) * A.col(0) +
+                              ((k & 2) ? 1.0 : -1.0) * A.col(1) + ((k & 4) ? 1.0 : -1.0) * A.col(2);
+    if (p.z() <= 1e-3) {
+      const double radius = A.col(0).norm() + A.col(1).norm() + A.col(2).norm();
+      return projectSphere(cam, camera_T_world, center_world, radius);
+    }
+    xmin = std::min(xmin, p.x() / p.z());
+    xmax = std::max(xmax, p.x() / p.z());
+    ymin = std::min(ymin, p.y() / p.z());
+    ymax = std::max(ymax, p.y() / p.z());
+  }
+  auto clampi = [](double x, int lo, int hi) {
+    return static_cast<int>(std::max<double>(lo, std::min<double>(hi, x)));
+  };
+  Bounds b;
+  b.u0 = clampi(std::floor(cam.cx + cam.fx * xmin) - 1, 0, cam.width);
+  b.u1 = clampi(std::ceil(cam.cx + cam.fx * xmax) + 1, -1, cam.width - 1);
+  b.v0 = clampi(std::floor(cam.cy + cam.fy * ymin) - 1, 0, cam.height);
+  b.v1 = clampi(std::ceil(cam.cy + cam.fy * ymax) + 1, -1, cam.height - 1);
+  return b;
+}
+
+/// Half-axis matrix of the box around a torus / cylinder with unit `axis`.
+Eigen::Matrix3d axisBox(const Eigen::Vector3d& axis, double half_along, double half_across) {
+  Eigen::Vector3d t = axis.unitOrthogonal();
+  Eigen::Matrix3d m;
+  m.col(0) = half_along * axis;
+  m.col(1) = half_across * t;
+  m.col(2) = half_across * axis.cross(t);
+  return m;
+}
+
 enum class Kind { kTorus, kBox, kEllipsoid, kCylinder, kSphere };
 struct Item {
   Kind kind;
@@ -260,7 +301,7 @@ double intersectTorus(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
   auto sdf = [&](double l) {
     const double axial = qa + l * da;
     const double rho = std::sqrt(rho2(l));
-    return std::hypot(rho - R, axial) - r;
+    return std::sqrt((rho - R) * (rho - R) + axial * axial) - r;
   };
   double lambda = lo;
   bool hit = false;
@@ -326,31 +367,36 @@ void DepthCamera::render(const Scene& scene, const Eigen::Isometry3d& world_T_ca
   const Eigen::Matrix3d world_R_camera = world_T_camera.linear();
   const Eigen::Vector3d o = world_T_camera.translation();
 
-  // Cull every primitive to a pixel rectangle once per frame.
+  // Cull every primitive to a pixel rectangle once per frame (projected oriented bounding box).
   std::vector<Item> items;
-  auto add = [&](Kind kind, int index, int label, const Eigen::Vector3d& c, double radius) {
-    const Bounds b = projectSphere(cam, camera_T_world, c, radius);
+  auto add = [&](Kind kind, int index, const std::vector<int>& labels, const Eigen::Vector3d& c,
+                 const Eigen::Matrix3d& half_axes) {
+    const Bounds b = projectBox(cam, camera_T_world, c, half_axes);
+    const int label = index < static_cast<int>(labels.size()) ? labels[index] : 0;
     if (b.u0 <= b.u1 && b.v0 <= b.v1) items.push_back({kind, index, label, b});
   };
   for (std::size_t i = 0; i < scene.tori.size(); ++i) {
     const TorusPrimitive& t = scene.tori[i];
-    add(Kind::kTorus, int(i), i < scene.torus_labels.size() ? scene.torus_labels[i] : 0, t.center,
-        t.major_radius + t.minor_radius);
+    add(Kind::kTorus, int(i), scene.torus_labels, t.center,
+        axisBox(t.axis.normalized(), t.minor_radius, t.major_radius + t.minor_radius));
   }
-  for (std::size_t i = 0; i < scene.boxes.size(); ++i)
-    add(Kind::kBox, int(i), i < scene.box_labels.size() ? scene.box_labels[i] : 0,
-        scene.boxes[i].center, scene.boxes[i].half_extent.norm());
-  for (std::size_t i = 0; i < scene.ellipsoids.size(); ++i)
-    add(Kind::kEllipsoid, int(i), i < scene.ellipsoid_labels.size() ? scene.ellipsoid_labels[i] : 0,
-        scene.ellipsoids[i].center, scene.ellipsoids[i].semi_axes.maxCoeff());
+  for (std::size_t i = 0; i < scene.boxes.size(); ++i) {
+    const BoxPrimitive& b = scene.boxes[i];
+    add(Kind::kBox, int(i), scene.box_labels, b.center, b.rotation * b.half_extent.asDiagonal());
+  }
+  for (std::size_t i = 0; i < scene.ellipsoids.size(); ++i) {
+    const EllipsoidPrimitive& e = scene.ellipsoids[i];
+    add(Kind::kEllipsoid, int(i), scene.ellipsoid_labels, e.center,
+        e.rotation * e.semi_axes.asDiagonal());
+  }
   for (std::size_t i = 0; i < scene.cylinders.size(); ++i) {
     const CylinderPrimitive& c = scene.cylinders[i];
-    add(Kind::kCylinder, int(i), i < scene.cylinder_labels.size() ? scene.cylinder_labels[i] : 0,
-        c.base + 0.5 * c.height * c.axis, std::hypot(c.radius, 0.5 * c.height));
+    add(Kind::kCylinder, int(i), scene.cylinder_labels, c.base + 0.5 * c.height * c.axis,
+        axisBox(c.axis.normalized(), 0.5 * c.height, c.radius));
   }
   for (std::size_t i = 0; i < scene.spheres.size(); ++i)
-    add(Kind::kSphere, int(i), i < scene.sphere_labels.size() ? scene.sphere_labels[i] : 0,
-        scene.spheres[i].center, scene.spheres[i].radius);
+    add(Kind::kSphere, int(i), scene.sphere_labels, scene.spheres[i].center,
+        scene.spheres[i].radius * Eigen::Matrix3d::Identity());
 
   const double s_min = 1e-6;
   const double k = options_.noise_k;

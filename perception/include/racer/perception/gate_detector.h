@@ -2,7 +2,7 @@
 // Gate detector for one depth frame (DESIGN.md "perception"):
 //   validate -> point grid -> ground removal -> image-space connected components ->
 //   per component: PCL SACMODEL_CIRCLE3D RANSAC -> own Gauss-Newton 3-D circle refit on the
-//   full-resolution points with a per-point tube-bias correction -> coverage / hole / fit tests;
+//   full-resolution points with a per-point tube-bias correction -> coverage / hole tests;
 //   otherwise plane RANSAC + rectangular frame fit; whatever is left -> obstacle ellipsoids.
 //
 // PCL 1.13's SampleConsensusModelCircle3D::optimizeModelCoefficients is a no-op, hence the own
@@ -39,10 +39,13 @@ struct GateDetectorOptions {
   int ransac_max_points = 400;   ///< cells handed to RANSAC (subsampled evenly)
   int ransac_iterations = 300;
   int refit_rounds = 3;          ///< re-gate inliers + Gauss-Newton rounds
+  int refit_max_points = 800;    ///< full-resolution points used by the refit (thinned evenly)
+  double max_center_share = 0.1; ///< cells within 0.4 R of the centroid (filled blob -> no ring)
   int angular_bins = 36;         ///< for the coverage test
   double min_coverage = 0.8;     ///< occupied / observable bins
   double min_visible = 0.5;      ///< observable bins / all bins (rejects rings mostly outside)
-  double max_interior = 0.5;     ///< share of occupied interior cells (16) -> disc, sphere
+  double max_blocked = 0.25;     ///< hole test: share of rays through the inside that hit
+                                 ///< something in front of the ring plane (sphere, disc, wall)
   int min_ring_inliers = 25;     ///< full-resolution points
   int max_rings_per_cluster = 2;
 
