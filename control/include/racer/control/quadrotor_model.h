@@ -1,0 +1,70 @@
+#pragma once
+// Discrete drag-aware quadrotor model used for prediction by the MPC.
+//
+// State x = (p_world, v_world, world_q_body); input u = (collective thrust f [N], body rates
+// omega_body [rad/s]). Continuous model (same drag as planning/flatness.h and sim/quadrotor):
+//   p' = v,  v' = (f/m) z - g e3 - (dh I + (dv - dh) z z^T) v - cp |v|_e v,  q' = 1/2 q (x) omega
+// with z = R e3 and |v|_e = sqrt(|v|^2 + eps). Discretised over dt with the input held:
+//   q+ = q Exp(omega dt)                       (exact for constant rates)
+//   a  = v'(v, R_mid, f),   R_mid = R Exp(omega dt / 2)   (thrust direction at the midpoint)
+//   v+ = v + a dt,   p+ = p + v dt + a dt^2 / 2.
+// Errors live in the tangent space dx = (dp, dv, dtheta) with q (+) dtheta = q Exp(dtheta)
+// (right perturbation, Sola, Deray & Atchuthan 2018, "A micro Lie theory", §4).
+
+#include <Eigen/Geometry>
+
+#include "racer/core/quadrotor.h"
+
+namespace racer::control {
+
+struct ModelState {
+  Eigen::Vector3d p_world = Eigen::Vector3d::Zero();
+  Eigen::Vector3d v_world = Eigen::Vector3d::Zero();
+  Eigen::Quaterniond world_q_body = Eigen::Quaterniond::Identity();
+};
+
+struct ModelInput {
+  double thrust = 0.0;                                  ///< N
+  Eigen::Vector3d body_rate = Eigen::Vector3d::Zero();  ///< rad/s
+  Eigen::Vector4d vector() const { return {thrust, body_rate.x(), body_rate.y(), body_rate.z()}; }
+  static ModelInput fromVector(const Eigen::Vector4d& u) { return {u(0), u.tail<3>()}; }
+};
+
+using StateJacobian = Eigen::Matrix<double, 9, 9>;
+using InputJacobian = Eigen::Matrix<double, 9, 4>;
+using TangentVector = Eigen::Matrix<double, 9, 1>;
+
+/// SO(3) exponential map of a rotation vector (rad) as a unit quaternion.
+Eigen::Quaterniond expQuaternion(const Eigen::Vector3d& phi);
+/// Inverse of expQuaternion (rotation vector of angle in [0, pi]).
+Eigen::Vector3d logQuaternion(const Eigen::Quaterniond& q);
+/// Right Jacobian of SO(3): Exp(phi + dphi) ~ Exp(phi) Exp(Jr(phi) dphi) (Sola et al. eq. 143).
+Eigen::Matrix3d rightJacobian(const Eigen::Vector3d& phi);
+/// x (-) y = (p_x - p_y, v_x - v_y, Log(q_y^-1 q_x)).
+TangentVector stateDifference(const ModelState& x, const ModelState& y);
+/// x (+) dx.
+ModelState stateRetract(const ModelState& x, const TangentVector& dx);
+
+class QuadrotorModel {
+ public:
+  /// Mass, gravity and drag from params; speed_epsilon (m^2/s^2) smooths |v| at v = 0.
+  explicit QuadrotorModel(const core::QuadrotorParams& params, double speed_epsilon = 1e-4);
+
+  /// Continuous acceleration for velocity v, body z-axis z_world and thrust f (N).
+  Eigen::Vector3d acceleration(const Eigen::Vector3d& v_world, const Eigen::Vector3d& z_world,
+                               double thrust) const;
+  /// One discrete step; with A, B non-null also the tangent-space Jacobians
+  /// A = d(x+ (-) x+_nominal)/d dx, B = d(...)/du (analytic).
+  ModelState step(const ModelState& x, const ModelInput& u, double dt, StateJacobian* A = nullptr,
+                  InputJacobian* B = nullptr) const;
+
+  const core::QuadrotorParams& params() const { return params_; }
+  /// Turns the drag terms off (for comparisons: a drag-unaware controller).
+  void disableDrag() { params_.drag = core::DragParams(); }
+
+ private:
+  core::QuadrotorParams params_;
+  double speed_epsilon_;
+};
+
+}  // namespace racer::control

@@ -1,0 +1,48 @@
+#include "racer/control/flat_reference.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace racer::control {
+
+FlatReference::FlatReference(const core::QuadrotorParams& params, double speed_epsilon)
+    : params_(params), speed_epsilon_(speed_epsilon) {}
+
+ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::Vector3d& v,
+                                        const Eigen::Vector3d& a, const Eigen::Vector3d& j) const {
+  const core::DragParams& d = params_.drag;
+  const double speed = std::sqrt(v.squaredNorm() + speed_epsilon_);
+  const double gain = d.dh + d.cp * speed;
+  const Eigen::Vector3d z_u = a + params_.gravity * Eigen::Vector3d::UnitZ() + gain * v;
+  const Eigen::Vector3d z_u_dot = j + gain * a + d.cp * (v.dot(a) / speed) * v;
+  ReferenceSample r;
+  r.state.p_world = p;
+  r.state.v_world = v;
+  const double n = z_u.norm();
+  if (n < 1e-6) {  // free fall: no thrust direction
+    r.input.thrust = 0.0;
+    return r;
+  }
+  const Eigen::Vector3d z = z_u / n;
+  const Eigen::Vector3d z_dot = (z_u_dot - z * z.dot(z_u_dot)) / n;
+  r.input.thrust = params_.mass * (n + (d.dv - d.dh) * z.dot(v));
+  const double one_plus_z3 = std::max(1.0 + z.z(), 1e-9);
+  const double norm = std::sqrt(2.0 * one_plus_z3);
+  r.state.world_q_body = Eigen::Quaterniond(one_plus_z3 / norm, -z.y() / norm, z.x() / norm, 0.0);
+  r.state.world_q_body.normalize();
+  r.input.body_rate = Eigen::Vector3d(-z_dot.y() + z.y() * z_dot.z() / one_plus_z3,
+                                      z_dot.x() - z.x() * z_dot.z() / one_plus_z3,
+                                      (z.y() * z_dot.x() - z.x() * z_dot.y()) / one_plus_z3);
+  return r;
+}
+
+ReferenceFunction FlatReference::forTrajectory(
+    std::shared_ptr<const core::PiecewisePolynomial> trajectory) const {
+  const FlatReference self = *this;
+  return [self, trajectory](double t) {
+    return self.evaluate(trajectory->position(t), trajectory->velocity(t),
+                         trajectory->acceleration(t), trajectory->jerk(t));
+  };
+}
+
+}  // namespace racer::control

@@ -1,0 +1,1 @@
+racer_add_tests(unit racer::control racer::sim)

@@ -1,0 +1,118 @@
+// Finite-difference checks of the MPC model's analytic Jacobians and of the flat reference.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "racer/control/flat_reference.h"
+#include "racer/control/quadrotor_model.h"
+
+namespace racer::control {
+namespace {
+
+// Central differences with h = 1e-6 on O(1..10) quantities: truncation ~h^2 |f'''| ~ 1e-11,
+// rounding ~1e-16 * 10 / h ~ 1e-9; 1e-6 leaves margin.
+constexpr double kFdStep = 1e-6;
+constexpr double kFdTolerance = 1e-6;
+
+core::QuadrotorParams dragParams() {
+  core::QuadrotorParams p;
+  p.mass = 0.85;
+  p.thrust_max = 30.0;
+  p.body_rate_max = 12.0;
+  p.drag = {0.35, 0.15, 0.02};
+  return p;
+}
+
+TEST(QuadrotorModel, JacobiansMatchFiniteDifferences) {
+  const QuadrotorModel model(dragParams());
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 30; ++trial) {
+    ModelState x;
+    x.p_world = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 5.0;
+    x.v_world = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 6.0;
+    x.world_q_body = expQuaternion(Eigen::Vector3d(u(rng), u(rng), u(rng)) * 1.2);
+    ModelInput in{10.0 + 8.0 * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)) * 5.0};
+    if (trial == 0) in.body_rate.setZero();  // the small-angle branch
+    const double dt = 0.05;
+    StateJacobian A;
+    InputJacobian B;
+    const ModelState next = model.step(x, in, dt, &A, &B);
+    for (int j = 0; j < 9; ++j) {
+      TangentVector d = TangentVector::Zero();
+      d(j) = kFdStep;
+      const TangentVector col = (stateDifference(model.step(stateRetract(x, d), in, dt), next) -
+                                 stateDifference(model.step(stateRetract(x, -d), in, dt), next)) /
+                                (2.0 * kFdStep);
+      EXPECT_LT((col - A.col(j)).norm(), kFdTolerance) << "trial " << trial << " A col " << j;
+    }
+    for (int j = 0; j < 4; ++j) {
+      Eigen::Vector4d d = Eigen::Vector4d::Zero();
+      d(j) = kFdStep;
+      const Eigen::Vector4d uv = in.vector();
+      const TangentVector col =
+          (stateDifference(model.step(x, ModelInput::fromVector(uv + d), dt), next) -
+           stateDifference(model.step(x, ModelInput::fromVector(uv - d), dt), next)) /
+          (2.0 * kFdStep);
+      EXPECT_LT((col - B.col(j)).norm(), kFdTolerance) << "trial " << trial << " B col " << j;
+    }
+  }
+}
+
+TEST(Lie, ExpLogAndRightJacobian) {
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Vector3d phi = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 1.5;
+    EXPECT_LT((logQuaternion(expQuaternion(phi)) - phi).norm(), 1e-12);
+    const Eigen::Matrix3d Jr = rightJacobian(phi);
+    for (int j = 0; j < 3; ++j) {
+      Eigen::Vector3d d = Eigen::Vector3d::Zero();
+      d(j) = kFdStep;
+      const Eigen::Quaterniond base = expQuaternion(phi);
+      const Eigen::Vector3d col = (logQuaternion(base.conjugate() * expQuaternion(phi + d)) -
+                                   logQuaternion(base.conjugate() * expQuaternion(phi - d))) /
+                                  (2.0 * kFdStep);
+      EXPECT_LT((col - Jr.col(j)).norm(), kFdTolerance);
+    }
+  }
+}
+
+// The flat reference must be consistent with the model: thrust and attitude reproduce the
+// acceleration, and the body rates equal R^T R' (finite differences along the trajectory).
+TEST(FlatReference, ConsistentWithModelAndRates) {
+  constexpr double kAccelerationTolerance = 1e-9;  // m/s^2
+  constexpr double kRateTolerance = 1e-5;          // rad/s (FD with h = 1e-5 s)
+  const core::QuadrotorParams params = dragParams();
+  const FlatReference flat(params);
+  const QuadrotorModel model(params);
+  // A smooth 3-D curve with analytic derivatives.
+  auto p = [](double t) {
+    return Eigen::Vector3d(4 * std::sin(t), 3 * std::sin(2 * t), 2 + 0.5 * std::cos(1.5 * t));
+  };
+  auto d1 = [](double t) {
+    return Eigen::Vector3d(4 * std::cos(t), 6 * std::cos(2 * t), -0.75 * std::sin(1.5 * t));
+  };
+  auto d2 = [](double t) {
+    return Eigen::Vector3d(-4 * std::sin(t), -12 * std::sin(2 * t), -1.125 * std::cos(1.5 * t));
+  };
+  auto d3 = [](double t) {
+    return Eigen::Vector3d(-4 * std::cos(t), -24 * std::cos(2 * t), 1.6875 * std::sin(1.5 * t));
+  };
+  auto ref = [&](double t) { return flat.evaluate(p(t), d1(t), d2(t), d3(t)); };
+  for (double t = 0.0; t < 6.0; t += 0.41) {
+    const ReferenceSample r = ref(t);
+    const Eigen::Vector3d z = r.state.world_q_body * Eigen::Vector3d::UnitZ();
+    EXPECT_LT((model.acceleration(d1(t), z, r.input.thrust) - d2(t)).norm(),
+              kAccelerationTolerance);
+    // Zero yaw in the Hopf sense: the quaternion has no z component.
+    EXPECT_NEAR(r.state.world_q_body.z(), 0.0, 1e-12);
+    const double h = 1e-5;
+    const Eigen::Quaterniond qp = ref(t + h).state.world_q_body, qm = ref(t - h).state.world_q_body;
+    const Eigen::Vector3d omega_fd = logQuaternion(qm.conjugate() * qp) / (2 * h);
+    EXPECT_LT((omega_fd - r.input.body_rate).norm(), kRateTolerance) << t;
+  }
+}
+
+}  // namespace
+}  // namespace racer::control
