@@ -9,7 +9,8 @@ FlatReference::FlatReference(const core::QuadrotorParams& params, double speed_e
     : params_(params), speed_epsilon_(speed_epsilon) {}
 
 ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::Vector3d& v,
-                                        const Eigen::Vector3d& a, const Eigen::Vector3d& j) const {
+                                        const Eigen::Vector3d& a, const Eigen::Vector3d& j,
+                                        double yaw, double yaw_rate) const {
   const core::DragParams& d = params_.drag;
   const double speed = std::sqrt(v.squaredNorm() + speed_epsilon_);
   const double gain = d.dh + d.cp * speed;
@@ -19,8 +20,11 @@ ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::V
   r.state.p_world = p;
   r.state.v_world = v;
   const double n = z_u.norm();
+  const Eigen::Quaterniond q_yaw(std::cos(0.5 * yaw), 0.0, 0.0, std::sin(0.5 * yaw));
   if (n < 1e-6) {  // free fall: no thrust direction
     r.input.thrust = 0.0;
+    r.state.world_q_body = q_yaw;
+    r.input.body_rate = Eigen::Vector3d(0.0, 0.0, yaw_rate);
     return r;
   }
   const Eigen::Vector3d z = z_u / n;
@@ -28,11 +32,14 @@ ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::V
   r.input.thrust = params_.mass * (n + (d.dv - d.dh) * z.dot(v));
   const double one_plus_z3 = std::max(1.0 + z.z(), 1e-9);
   const double norm = std::sqrt(2.0 * one_plus_z3);
-  r.state.world_q_body = Eigen::Quaterniond(one_plus_z3 / norm, -z.y() / norm, z.x() / norm, 0.0);
-  r.state.world_q_body.normalize();
-  r.input.body_rate = Eigen::Vector3d(-z_dot.y() + z.y() * z_dot.z() / one_plus_z3,
-                                      z_dot.x() - z.x() * z_dot.z() / one_plus_z3,
-                                      (z.y() * z_dot.x() - z.x() * z_dot.y()) / one_plus_z3);
+  const Eigen::Quaterniond q_tilt(one_plus_z3 / norm, -z.y() / norm, z.x() / norm, 0.0);
+  r.state.world_q_body = (q_tilt * q_yaw).normalized();
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const double k = z_dot.z() / one_plus_z3;
+  r.input.body_rate =
+      Eigen::Vector3d(z_dot.x() * s - z_dot.y() * c - (z.x() * s - z.y() * c) * k,
+                      z_dot.x() * c + z_dot.y() * s - (z.x() * c + z.y() * s) * k,
+                      (z.y() * z_dot.x() - z.x() * z_dot.y()) / one_plus_z3 + yaw_rate);
   return r;
 }
 

@@ -1,6 +1,7 @@
 #include "racer/estimation/motion_tracker.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/SparseCore>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -61,7 +62,11 @@ void MotionFilter::predictTo(double t) {
   if (!(dt > 0.0)) return;
   Eigen::MatrixXd F, Q;
   propagate(dt, &x_, &F, &Q);
-  P_ = F * P_ * F.transpose() + Q;
+  // F is sparse (identity, rotation blocks, one omega column): O(nnz n) instead of O(n^3).
+  const Eigen::SparseMatrix<double> Fs = F.sparseView();
+  const Eigen::MatrixXd FP = Fs * P_;
+  P_ = FP * Fs.transpose();
+  P_ += Q;
   P_ = 0.5 * (P_ + P_.transpose());
   t_ = t;
   normaliseState();
@@ -96,8 +101,10 @@ double MotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::Matrix3
   if (llt.info() != Eigen::Success) return -std::numeric_limits<double>::infinity();
   const Eigen::MatrixXd K = llt.solve(PHt.transpose()).transpose();  // P H^T S^-1
   x_ += K * y;
-  const Eigen::MatrixXd IKH = Eigen::MatrixXd::Identity(x_.size(), x_.size()) - K * H;
-  P_ = IKH * P_ * IKH.transpose() + K * R_world * K.transpose();
+  // Joseph form (I - K H) P (I - K H)^T + K R K^T expanded with P H^T and S = H P H^T + R:
+  // P - K (P H^T)^T - (P H^T) K^T + K S K^T, O(n^2) instead of O(n^3).
+  const Eigen::MatrixXd KS = K * S;
+  P_ += -K * PHt.transpose() - PHt * K.transpose() + KS * K.transpose();
   P_ = 0.5 * (P_ + P_.transpose());
   normaliseState();
   const Eigen::Matrix3d L = llt.matrixL();

@@ -114,5 +114,24 @@ TEST(FlatReference, ConsistentWithModelAndRates) {
   }
 }
 
+// With a time-varying heading the rates must still equal R^T R'.
+TEST(FlatReference, YawedRatesMatchFiniteDifferences) {
+  constexpr double kRateTolerance = 1e-5;  // rad/s
+  const FlatReference flat(dragParams());
+  auto ref = [&](double t) {
+    const Eigen::Vector3d v(2 * std::cos(t), -std::sin(t), 0.3 * std::cos(2 * t));
+    const Eigen::Vector3d a(-2 * std::sin(t), -std::cos(t), -0.6 * std::sin(2 * t));
+    const Eigen::Vector3d j(-2 * std::cos(t), std::sin(t), -1.2 * std::cos(2 * t));
+    return flat.evaluate(Eigen::Vector3d::Zero(), v, a, j, 0.7 * t + 0.2, 0.7);
+  };
+  for (double t = 0.0; t < 6.0; t += 0.37) {
+    const double h = 1e-5;
+    const Eigen::Vector3d omega_fd =
+        logQuaternion(ref(t - h).state.world_q_body.conjugate() * ref(t + h).state.world_q_body) /
+        (2 * h);
+    EXPECT_LT((omega_fd - ref(t).input.body_rate).norm(), kRateTolerance) << t;
+  }
+}
+
 }  // namespace
 }  // namespace racer::control

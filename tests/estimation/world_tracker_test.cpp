@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <random>
@@ -121,6 +122,38 @@ TEST(WorldTracker, TracksMovingGateThroughClutter) {
   EXPECT_LT(
       (tracker.gatePrediction(0)->position(t_end + 0.5) - truth->position(t_end + 0.5)).norm(),
       kPredictionError);
+}
+
+// The drone sees a gate only intermittently: after a 1.5 s occlusion the prediction must still
+// be accurate enough that the first detection after the gap falls inside the association gate.
+TEST(WorldTracker, ReassociatesAfterOcclusion) {
+  constexpr double kGapPredictionError = 0.1;  // m, prediction over the 1.5 s gap
+  const Eigen::Vector3d c(4.0, 0.0, 2.0);
+  auto truth =
+      std::make_shared<core::BackAndForthMotion>(c, Eigen::Vector3d(0, 1, 0), 1.0, 2.0, 0.0);
+  core::Track map;
+  map.gates.push_back(makeGate("g", c, truth, 0.2));
+  WorldTracker tracker(map, WorldTrackerOptions());
+  std::mt19937 rng(6);
+  const double gap_start = 10.0, gap_end = 11.5;
+  core::TimeFunctionPtr before_gap;
+  int associated_after = 0, after = 0;
+  for (int i = 1; i <= static_cast<int>(14.0 * kRate); ++i) {
+    const double t = i / kRate;
+    if (t > gap_start && t < gap_end) continue;
+    if (!before_gap && t > gap_start) before_gap = tracker.gatePrediction(0);
+    const auto a = tracker.updateGates({detect(truth->position(t), t, &rng)});
+    if (t >= gap_end) {
+      associated_after += (a[0] == 0);
+      ++after;
+    }
+  }
+  ASSERT_TRUE(before_gap);
+  double worst = 0.0;
+  for (double t = gap_start; t < gap_end; t += 0.05)
+    worst = std::max(worst, (before_gap->position(t) - truth->position(t)).norm());
+  EXPECT_LT(worst, kGapPredictionError);
+  EXPECT_GE(associated_after, after - 1);  // at most the 0.3% gate miss
 }
 
 TEST(WorldTracker, ObstacleExtentIsSmoothed) {
