@@ -7,8 +7,6 @@
 namespace racer::planning {
 namespace {
 
-constexpr int kBand = 6;  // lower and upper bandwidth of M for s = 3 with the row order below
-
 /// Powers T^0..T^5.
 struct Powers {
   double t[6];
@@ -21,7 +19,7 @@ struct Powers {
 /// Writes the block rows of M(T) for a piece of duration T (Wang et al. 2022, Eq. 54): the
 /// junction after piece i (jerk, snap continuity, waypoint, p, v, a continuity), or the tail.
 /// Row order as in the reference implementation keeps the no-pivot LU stable.
-void fillJunction(BandedSystem& A, int i, const Powers& p) {
+void fillJunction(MincoSystem& A, int i, const Powers& p) {
   const int r = 6 * i + 3, c = 6 * i;
   const double* t = p.t;
   A(r, c + 3) = 6.0;
@@ -42,13 +40,13 @@ void fillJunction(BandedSystem& A, int i, const Powers& p) {
   A(r + 5, c + 8) = -2.0;
 }
 
-void fillHead(BandedSystem& A) {
+void fillHead(MincoSystem& A) {
   A(0, 0) = 1.0;
   A(1, 1) = 1.0;
   A(2, 2) = 2.0;
 }
 
-void fillTail(BandedSystem& A, int num_pieces, const Powers& p) {
+void fillTail(MincoSystem& A, int num_pieces, const Powers& p) {
   const int r = 6 * num_pieces - 3, c = 6 * (num_pieces - 1);
   for (int k = 0; k < 6; ++k) A(r, c + k) = p.t[k];
   for (int k = 1; k < 6; ++k) A(r + 1, c + k) = k * p.t[k - 1];
@@ -110,9 +108,13 @@ double adjointDurationTerm(const CoefficientMatrix& C, const CoefficientMatrix& 
 void fillRightHandSide(const BoundaryState& head, const BoundaryState& tail,
                        const Eigen::Ref<const Eigen::Matrix3Xd>& waypoints, int num_pieces,
                        CoefficientMatrix* b) {
-  b->setZero();
+  // Only the waypoint row of each junction is non-zero (continuity rows are homogeneous).
   b->topRows<3>() = head.transpose();
-  for (int i = 0; i < num_pieces - 1; ++i) b->row(6 * i + 5) = waypoints.col(i).transpose();
+  for (int i = 0; i < num_pieces - 1; ++i) {
+    b->middleRows<2>(6 * i + 3).setZero();
+    b->row(6 * i + 5) = waypoints.col(i).transpose();
+    b->middleRows<3>(6 * i + 6).setZero();
+  }
   b->bottomRows<3>() = tail.transpose();
 }
 
@@ -140,7 +142,15 @@ void checkShapes(int num_pieces, const Eigen::Ref<const Eigen::Matrix3Xd>& waypo
 void Minco::reset(int num_pieces) {
   if (num_pieces < 1) throw std::invalid_argument("Minco::reset: num_pieces must be >= 1");
   num_pieces_ = num_pieces;
-  system_.resize(6 * num_pieces, kBand, kBand);
+  system_.resize(6 * num_pieces);
+  // Structure of the factors from generic (non-cancelling) durations; it is the same for all T.
+  fillHead(system_);
+  for (int i = 0; i < num_pieces; ++i) {
+    const Powers generic(0.7316 + 0.1913 * (i % 7));
+    if (i < num_pieces - 1) fillJunction(system_, i, generic); else fillTail(system_, num_pieces, generic);
+  }
+  if (!system_.factorize()) throw std::logic_error("Minco: generic M(T) is singular");
+  system_.analyzePattern();
   coeffs_.setZero(6 * num_pieces, 3);
   adjoint_.setZero(6 * num_pieces, 3);
   durations_.setZero(num_pieces);
@@ -159,7 +169,7 @@ bool Minco::setParameters(const BoundaryState& head, const BoundaryState& tail,
   fillTail(system_, num_pieces_, Powers(durations[num_pieces_ - 1]));
   fillRightHandSide(head, tail, waypoints, num_pieces_, &coeffs_);
   if (!system_.factorize()) return false;
-  system_.solve(coeffs_);
+  system_.solve<3>(coeffs_.data());
   return coeffs_.allFinite();
 }
 
@@ -180,7 +190,7 @@ void Minco::propagateGradient(const CoefficientMatrix& partial_coeffs,
                               MincoGradient* out) const {
   // Adjoint: G = M^{-T} dF/dC; then dH/db = G and dH/dT_i = dF/dT_i - tr(G^T dM/dT_i C).
   adjoint_ = partial_coeffs;
-  system_.solveTranspose(adjoint_);
+  system_.solveTranspose<3>(adjoint_.data());
   const CoefficientMatrix& G = adjoint_;
   out->head = G.topRows<3>().transpose();
   out->tail = G.bottomRows<3>().transpose();
@@ -202,12 +212,13 @@ core::PiecewisePolynomial Minco::trajectory(double start_time) const {
 void UniformMinco::reset(int num_pieces) {
   if (num_pieces < 1) throw std::invalid_argument("UniformMinco::reset: num_pieces must be >= 1");
   num_pieces_ = num_pieces;
-  unit_system_.resize(6 * num_pieces, kBand, kBand);
+  unit_system_.resize(6 * num_pieces);
   const Powers unit(1.0);
   fillHead(unit_system_);
   for (int i = 0; i < num_pieces - 1; ++i) fillJunction(unit_system_, i, unit);
   fillTail(unit_system_, num_pieces, unit);
   if (!unit_system_.factorize()) throw std::logic_error("UniformMinco: M(1) is singular");
+  unit_system_.analyzePattern();  // solves then skip the zeros of the constant factors
   coeffs_.setZero(6 * num_pieces, 3);
   adjoint_.setZero(6 * num_pieces, 3);
 }
@@ -226,11 +237,12 @@ bool UniformMinco::setParameters(const BoundaryState& head, const BoundaryState&
   const Eigen::Vector3d scale(1.0, h, h * h);
   fillRightHandSide(head * scale.asDiagonal(), tail * scale.asDiagonal(), waypoints, num_pieces_,
                     &coeffs_);
-  unit_system_.solve(coeffs_);
+  unit_system_.solve<3>(coeffs_.data());
   // Back to time-uniform coefficients: c_k = cbar_k / h^k (S_6(M/T)).
   const Powers inv(1.0 / h);
   for (int i = 0; i < num_pieces_; ++i)
-    for (int k = 1; k < 6; ++k) coeffs_.row(6 * i + k) *= inv.t[k];
+    for (int k = 1; k < 6; ++k)
+      for (int a = 0; a < 3; ++a) coeffs_.data()[3 * (6 * i + k) + a] *= inv.t[k];
   return coeffs_.allFinite();
 }
 
@@ -254,16 +266,19 @@ void UniformMinco::propagateGradient(const CoefficientMatrix& partial_coeffs,
   const double h = piece_duration_;
   const Powers inv(1.0 / h);
   // dF/dh through c_k = cbar_k h^-k with cbar fixed: sum_k -k/h (g_k . c_k).
-  double d_h = 0.0;
+  const double* g = partial_coeffs.data();
+  const double* c = coeffs_.data();
+  double* gbar = adjoint_.data();
+  double k_weighted = 0.0;  // sum_k k (g_k . c_k)
   for (int i = 0; i < num_pieces_; ++i) {
-    for (int k = 1; k < 6; ++k) {
-      const int r = 6 * i + k;
-      d_h -= k * partial_coeffs.row(r).dot(coeffs_.row(r)) / h;
-      adjoint_.row(r) = partial_coeffs.row(r) * inv.t[k];  // dF/dcbar
+    for (int k = 0; k < 6; ++k) {
+      const int r = 3 * (6 * i + k);
+      k_weighted += k * (g[r] * c[r] + g[r + 1] * c[r + 1] + g[r + 2] * c[r + 2]);
+      for (int a = 0; a < 3; ++a) gbar[r + a] = g[r + a] * inv.t[k];  // dF/dcbar
     }
-    adjoint_.row(6 * i) = partial_coeffs.row(6 * i);
   }
-  unit_system_.solveTranspose(adjoint_);  // G = M(1)^{-T} dF/dcbar
+  double d_h = -k_weighted * inv.t[1];
+  unit_system_.solveTranspose<3>(adjoint_.data());  // G = M(1)^{-T} dF/dcbar
   const CoefficientMatrix& G = adjoint_;
   const int rt = 6 * num_pieces_ - 3;
   // b depends on h through the scaled boundary derivatives h v and h^2 a.

@@ -14,10 +14,13 @@
 
 namespace racer::planning {
 
+/// Banded 6M x 6M MINCO matrix for s = 3 (6 sub- and super-diagonals with the row order used).
+using MincoSystem = BandedSystem<6, 6>;
+
 /// 3 x 3 boundary state: columns position, velocity, acceleration.
 using BoundaryState = Eigen::Matrix3d;
-/// 6M x 3 coefficient matrix.
-using CoefficientMatrix = Eigen::Matrix<double, Eigen::Dynamic, 3>;
+/// 6M x 3 coefficient matrix, row-major so that one coefficient row (x, y, z) is contiguous.
+using CoefficientMatrix = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 
 /// Gradients of F(C(Q, T, head, tail), T) with respect to the MINCO parameters.
 struct MincoGradient {
@@ -63,16 +66,17 @@ class Minco {
 
  private:
   int num_pieces_ = 0;
-  BandedSystem system_;
+  MincoSystem system_;
   CoefficientMatrix coeffs_;
   Eigen::VectorXd durations_;
   mutable CoefficientMatrix adjoint_;  // scratch for propagateGradient
 };
 
 /// Time-uniform MINCO (paper §III-B, Tab. I): M pieces of equal duration T/M. The normalised
-/// matrix M(1) is factorised once in reset(); setParameters() scales the boundary states by
-/// S_3(T/M), solves with the constant factorisation and scales coefficients back by
-/// S_6(M/T). Gradients use the same factorisation. No allocation after reset().
+/// matrix M(1) is constant for fixed M, so reset() factorises it once (with its sparsity
+/// pattern); setParameters() scales the boundary states by S_3(T/M), solves with the constant
+/// factors and scales the coefficients back by S_6(M/T). The adjoint uses the same factors.
+/// No factorisation or allocation after reset().
 class UniformMinco {
  public:
   static constexpr int kCoeffsPerPiece = 6;
@@ -102,7 +106,7 @@ class UniformMinco {
 
  private:
   int num_pieces_ = 0;
-  BandedSystem unit_system_;  // LU of M(1), constant for fixed M
+  MincoSystem unit_system_;  // LU of M(1), constant for fixed M
   CoefficientMatrix coeffs_;  // of the time-uniform trajectory (not normalised)
   BoundaryState head_, tail_;
   double total_time_ = 0.0, piece_duration_ = 0.0;
