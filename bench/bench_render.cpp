@@ -45,7 +45,10 @@ void BM_RenderClutteredScene(benchmark::State& state) {
   racer::sim::RenderOptions options;
   options.threads = static_cast<int>(state.range(0));
   options.dropout_probability = 0.01;
-  if (state.range(1) == 0) { options.noise_k = 0; options.dropout_probability = 0; }
+  if (state.range(1) == 0) {  // geometry only
+    options.noise_k = 0.0;
+    options.dropout_probability = 0.0;
+  }
   const racer::sim::DepthCamera renderer(camera, options);
   const racer::sim::World world = clutteredWorld();
   const racer::sim::Scene scene = world.scene(0.0);
@@ -59,7 +62,13 @@ void BM_RenderClutteredScene(benchmark::State& state) {
   }
   state.SetLabel("640x480");
 }
-BENCHMARK(BM_RenderClutteredScene)->Args({1, 1})->Args({2, 1})->Args({1, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
+// Args: {threads, noise and dropouts on}.
+BENCHMARK(BM_RenderClutteredScene)
+    ->Args({1, 1})
+    ->Args({2, 1})
+    ->Args({2, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 

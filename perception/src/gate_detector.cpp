@@ -81,6 +81,7 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (refit_max_points < 50) return fail(why, "refit_max_points: must be >= 50");
   if (!(max_center_share > 0.0 && max_center_share <= 1.0))
     return fail(why, "max_center_share: must be in (0, 1]");
+  if (!(max_roundness_rms > 0.0)) return fail(why, "max_roundness_rms: must be > 0");
   if (min_ring_inliers < 5) return fail(why, "min_ring_inliers: must be >= 5");
   if (max_rings_per_cluster < 1) return fail(why, "max_rings_per_cluster: must be >= 1");
   if (!(min_rect_side > 0.0 && max_rect_side > min_rect_side))
@@ -124,6 +125,8 @@ struct GateDetector::Impl {
   std::vector<char> inlier_flags;
   std::vector<int> remaining, kept;
   pcl::Indices ransac_indices;
+  std::vector<double> bin_sum;
+  std::vector<int> bin_count;
   std::vector<double> scratch_a, scratch_b, scratch_e;
   std::vector<Eigen::Vector3f> obstacle_points;
 
@@ -305,6 +308,52 @@ struct GateDetector::Impl {
     *covered = n_obs > 0 ? double(n_cov) / n_obs : 0.0;
   }
 
+  /// Roundness: RMS over angular bins of the mean radial residual of the inliers. A ring's
+  /// profile is flat; a square frame's inliers follow R (1 / cos(phi) - 1) and swing by several
+  /// centimetres between the middle of a side and the band's ends.
+  double roundnessRms(const Circle3& c) {
+    const int bins = options.angular_bins;
+    bin_sum.assign(bins, 0.0);
+    bin_count.assign(bins, 0);
+    Eigen::Vector3d e1, e2;
+    tangentBasis(c.normal, &e1, &e2);
+    for (std::size_t i = 0; i < ring_points.size(); ++i) {
+      if (!inlier_flags[i]) continue;
+      const Eigen::Vector3d q = ring_points[i].p - c.center;
+      const double x = q.dot(e1), y = q.dot(e2);
+      double phi = std::atan2(y, x);
+      if (phi < 0) phi += 2.0 * M_PI;
+      const int b = std::min(bins - 1, int(phi / (2.0 * M_PI) * bins));
+      bin_sum[b] += std::sqrt(x * x + y * y) - c.radius;
+      ++bin_count[b];
+    }
+    double ss = 0.0;
+    int used = 0;
+    for (int b = 0; b < bins; ++b) {
+      if (bin_count[b] < 3) continue;
+      ss += sq(bin_sum[b] / bin_count[b]);
+      ++used;
+    }
+    return used > 0 ? std::sqrt(ss / used) : 0.0;
+  }
+
+  /// Expected roundness RMS from noise alone: 2 x (median radial noise / sqrt(points per bin)).
+  double roundnessNoise(const Circle3& c) const {
+    double sum = 0.0;
+    int n = 0;
+    for (std::size_t i = 0; i < ring_points.size(); ++i) {
+      if (!inlier_flags[i]) continue;
+      const Eigen::Vector3d q = ring_points[i].p - c.center;
+      const Eigen::Vector3d w = q - q.dot(c.normal) * c.normal;
+      const double sr = ring_points[i].sigma * std::abs(ring_points[i].ray.dot(w.normalized()));
+      sum += sr * sr + sq(0.5 * options.tube_radius);
+      ++n;
+    }
+    if (n == 0) return 0.0;
+    const double per_bin = std::max(1.0, double(n) / options.angular_bins);
+    return 2.0 * std::sqrt(sum / n / per_bin);
+  }
+
   /// Hole test: share of sample rays through the inside of the fitted circle (radius < 0.7 R)
   /// that hit a surface in front of, or at, the circle's plane. Through a ring the camera sees
   /// the background (or nothing); a sphere, disc or plate blocks these rays. Samples outside
@@ -384,7 +433,7 @@ struct GateDetector::Impl {
     const double thr = options.tube_radius + 0.01 + options.inlier_sigmas * sigma(mean.z());
     pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(circle_model, thr);
     ransac.setMaxIterations(options.ransac_iterations);
-    ransac.setProbability(0.999);
+    ransac.setProbability(0.99);
     if (!ransac.computeModel()) return false;
     Eigen::VectorXf coeff;
     ransac.getModelCoefficients(coeff);
@@ -402,6 +451,8 @@ struct GateDetector::Impl {
         !circle.normal.allFinite())
       return false;
     if (circle.radius < options.min_radius || circle.radius > options.max_radius) return false;
+    if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle))
+      return false;
     double covered, visible;
     coverage(circle, &covered, &visible);
     if (visible < options.min_visible || covered < options.min_coverage) return false;

@@ -45,8 +45,27 @@ bool ObstacleDetector::fit(const std::vector<Eigen::Vector3f>& points_camera,
   const double x0 = quantile(&xs_, f), x1 = quantile(&xs_, 1.0 - f);
   const double y0 = quantile(&ys_, f), y1 = quantile(&ys_, 1.0 - f);
   const double z0 = quantile(&zs_, f), z1 = quantile(&zs_, 1.0 - f);
+  // Lateral semi-axes from the spread of the trimmed points: the image of a sphere or ellipsoid
+  // is a uniformly sampled ellipse, whose semi-axis is exactly 2 standard deviations (for a
+  // uniform segment, e.g. a pole, 2 sigma over-estimates the half-length by 15 %: conservative).
+  double sx = 0.0, sy = 0.0, mx = 0.0, my = 0.0;
+  int m_count = 0;
+  for (int i = 0; i < n; ++i) {
+    const double x = points_camera[i].x(), y = points_camera[i].y();
+    if (x < x0 || x > x1 || y < y0 || y > y1) continue;
+    mx += x;
+    my += y;
+    sx += x * x;
+    sy += y * y;
+    ++m_count;
+  }
+  if (m_count < 3) return false;
+  mx /= m_count;
+  my /= m_count;
+  const double vx = std::max(0.0, sx / m_count - mx * mx), vy = std::max(0.0, sy / m_count - my * my);
   const double m = options_.min_semi_axis;
-  const double ax = std::max(m, 0.5 * (x1 - x0)), ay = std::max(m, 0.5 * (y1 - y0));
+  const double ax = std::max({m, 2.0 * std::sqrt(vx), 0.5 * (x1 - x0)});
+  const double ay = std::max({m, 2.0 * std::sqrt(vy), 0.5 * (y1 - y0)});
   // Only the front surface is visible: assume the object is at least as deep as its smaller
   // lateral semi-axis and put the centre that far behind the nearest (trimmed) surface.
   const double az = std::max({m, 0.5 * (z1 - z0), std::min(ax, ay)});

@@ -36,9 +36,9 @@ struct GateDetectorOptions {
   double tube_radius = 0.025;    ///< m, half the tube diameter (bias correction, inlier band)
   double tube_bias = M_PI / 4.0; ///< shift of each point along its ray, in tube radii
   double inlier_sigmas = 3.0;    ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
-  int ransac_max_points = 400;   ///< cells handed to RANSAC (subsampled evenly)
+  int ransac_max_points = 200;   ///< cells handed to RANSAC (subsampled evenly)
   int ransac_iterations = 300;
-  int refit_rounds = 3;          ///< re-gate inliers + Gauss-Newton rounds
+  int refit_rounds = 2;          ///< re-gate inliers + Gauss-Newton rounds
   int refit_max_points = 800;    ///< full-resolution points used by the refit (thinned evenly)
   double max_center_share = 0.1; ///< cells within 0.4 R of the centroid (filled blob -> no ring)
   int angular_bins = 36;         ///< for the coverage test
@@ -46,6 +46,8 @@ struct GateDetectorOptions {
   double min_visible = 0.5;      ///< observable bins / all bins (rejects rings mostly outside)
   double max_blocked = 0.25;     ///< hole test: share of rays through the inside that hit
                                  ///< something in front of the ring plane (sphere, disc, wall)
+  double max_roundness_rms = 0.01;  ///< m (+ expected noise): RMS of per-bin mean radial
+                                   ///< residuals; square frames fail it
   int min_ring_inliers = 25;     ///< full-resolution points
   int max_rings_per_cluster = 2;
 

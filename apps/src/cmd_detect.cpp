@@ -1,0 +1,138 @@
+// `racer detect DEPTH.png --camera CAMERA.yaml [--pose px py pz qw qx qy qz]`: one depth frame
+// through the gate / obstacle detector (DESIGN.md, Interfaces). The image is decoded here, at
+// the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
+#include <Eigen/Geometry>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <opencv2/core.hpp>
+#include <opencv2/core/utils/logger.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "racer/apps/command.h"
+#include "racer/apps/loaders.h"
+#include "racer/apps/yaml_field.h"
+#include "racer/perception/gate_detector.h"
+
+namespace racer::apps {
+namespace {
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+struct DetectArgs {
+  std::string depth_file;
+  std::string camera_file;
+  std::vector<double> pose;  // px py pz qw qx qy qz (body in the world)
+  bool allow_nan = false;
+};
+
+/// Decodes the depth file into metres; throws InputError naming the file.
+std::vector<float> readDepth(const std::string& file, const core::PinholeCamera& camera,
+                             const std::string& camera_file) {
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);  // one-line errors
+  if (!std::filesystem::is_regular_file(file))
+    throw InputError(file + ": cannot read depth image (no such file)");
+  cv::Mat image;
+  try {
+    image = cv::imread(file, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw InputError(file + ": cannot decode image (" + std::string(e.what()).substr(0, 80) + ")");
+  }
+  if (image.empty())
+    throw InputError(file + ": cannot read depth image (missing, unreadable or corrupt)");
+  if (image.channels() != 1)
+    throw InputError(file + ": expected a single-channel depth image, got " +
+                     std::to_string(image.channels()) + " channels");
+  if (image.cols != camera.width || image.rows != camera.height)
+    throw InputError(file + ": image is " + std::to_string(image.cols) + "x" +
+                     std::to_string(image.rows) + " but " + camera_file + " says " +
+                     std::to_string(camera.width) + "x" + std::to_string(camera.height));
+  std::vector<float> metres(static_cast<std::size_t>(image.cols) * image.rows);
+  if (image.depth() == CV_16U) {
+    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
+    image.convertTo(f, CV_32F, 1.0 / camera.depth_scale);
+  } else if (image.depth() == CV_32F) {
+    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
+    image.copyTo(f);
+  } else {
+    throw InputError(file + ": expected 16-bit unsigned (PNG) or 32-bit float (TIFF/EXR) depth, "
+                            "got OpenCV depth code " + std::to_string(image.depth()));
+  }
+  return metres;
+}
+
+nlohmann::json runDetect(const DetectArgs& args) {
+  const core::PinholeCamera camera = loadCamera(args.camera_file);
+  std::optional<Eigen::Isometry3d> world_T_camera;
+  if (!args.pose.empty()) {
+    if (args.pose.size() != 7)
+      throw InputError("--pose: expected 7 numbers px py pz qw qx qy qz, got " +
+                       std::to_string(args.pose.size()));
+    for (double v : args.pose)
+      if (!std::isfinite(v)) throw InputError("--pose: values must be finite");
+    Eigen::Quaterniond q(args.pose[3], args.pose[4], args.pose[5], args.pose[6]);
+    if (!(q.norm() > 1e-9)) throw InputError("--pose: quaternion must be non-zero");
+    q.normalize();
+    Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
+    world_T_body.linear() = q.toRotationMatrix();
+    world_T_body.translation() = Eigen::Vector3d(args.pose[0], args.pose[1], args.pose[2]);
+    world_T_camera = world_T_body * camera.body_T_camera;
+  }
+  const std::vector<float> depth = readDepth(args.depth_file, camera, args.camera_file);
+
+  perception::GateDetectorOptions options;
+  options.allow_non_finite = args.allow_nan;
+  perception::GateDetector detector(options);
+  const perception::DepthFrame frame{camera.width, camera.height, depth.data()};
+  const perception::FrameDetections det =
+      detector.detect(frame, camera, world_T_camera ? &*world_T_camera : nullptr);
+
+  nlohmann::json out;
+  out["frame"] = world_T_camera ? "world" : "camera";
+  out["status"] = perception::toString(det.summary.status);
+  if (!det.summary.ok()) out["message"] = args.depth_file + ": " + det.summary.message;
+  nlohmann::json gates = nlohmann::json::array();
+  for (const perception::GateDetection& g : det.gates) {
+    nlohmann::json j;
+    j["shape"] = g.shape == core::GateShape::kRing ? "ring" : "rectangle";
+    j["center"] = vec(g.center);
+    j["normal"] = vec(g.normal);
+    j["radius"] = g.radius;
+    if (g.shape == core::GateShape::kRectangle) j["size"] = {g.size.x(), g.size.y()};
+    j["inliers"] = g.inliers;
+    j["confidence"] = g.confidence;
+    nlohmann::json cov = nlohmann::json::array();
+    for (int r = 0; r < 3; ++r)
+      cov.push_back({g.center_covariance(r, 0), g.center_covariance(r, 1), g.center_covariance(r, 2)});
+    j["center_covariance"] = cov;
+    gates.push_back(j);
+  }
+  nlohmann::json obstacles = nlohmann::json::array();
+  for (const perception::ObstacleDetection& o : det.obstacles)
+    obstacles.push_back({{"center", vec(o.center)}, {"extent", vec(o.extent)}});
+  out["gates"] = gates;
+  out["obstacles"] = obstacles;
+  out["ms"] = det.summary.timings.total_ms;
+  out["ground_found"] = det.summary.ground_found;
+  return out;
+}
+
+}  // namespace
+
+void registerDetectCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("detect", "gates and obstacles in one depth frame");
+  auto args = std::make_shared<DetectArgs>();
+  sub->add_option("DEPTH", args->depth_file,
+                  "depth image: 16-bit PNG (camera depth_scale units) or 32-bit float TIFF/EXR (m)")
+      ->required();
+  sub->add_option("--camera", args->camera_file, "camera YAML (intrinsics, range, T_body_camera)")
+      ->required();
+  sub->add_option("--pose", args->pose,
+                  "body pose in the world: px py pz qw qx qy qz (outputs in the world frame)")
+      ->expected(7);
+  sub->add_flag("--allow-nan", args->allow_nan,
+                "treat NaN/Inf pixels of float images as missing returns instead of rejecting");
+  sub->callback([args] { runJsonCommand([args] { return runDetect(*args); }); });
+}
+
+}  // namespace racer::apps
