@@ -303,6 +303,7 @@ double intersectTorus(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
     const double rho = std::sqrt(rho2(l));
     return std::sqrt((rho - R) * (rho - R) + axial * axial) - r;
   };
+  const double hi_limit = hi + r;
   double lambda = lo;
   bool hit = false;
   for (int it = 0; it < 128; ++it) {
@@ -315,23 +316,39 @@ double intersectTorus(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
     if (lambda > hi) return kMiss;
   }
   if (!hit) return kMiss;
-  // Polish on the quartic g(lambda) = (|p|^2 + R^2 - r^2)^2 - 4 R^2 rho^2 with Newton steps
-  // (quadratic convergence from within 1e-4 m of a simple root); keep the traced value if a
-  // step would wander (near-tangent rays have a double root).
-  const double traced = lambda;
-  for (int it = 0; it < 3; ++it) {
-    const Eigen::Vector3d p = q + lambda * dn;
-    const Eigen::Vector3d pp = qp + lambda * dp;
-    const double k = p.squaredNorm() + R * R - r * r;
-    const double g = k * k - 4.0 * R * R * pp.squaredNorm();
-    const double dg = 4.0 * k * p.dot(dn) - 8.0 * R * R * pp.dot(dp);
-    if (!(std::abs(dg) > 1e-300)) break;
-    const double next = lambda - g / dg;
-    if (!(std::abs(next - traced) < 2e-4)) {
-      lambda = traced;
-      break;
+  // Refine to the exact crossing: bracket the sign change of the implicit distance along the
+  // ray (steps doubling from the remaining distance, so the thin tube is not jumped over),
+  // then Illinois regula falsi (Dowell & Jarratt 1971) to 1e-9 m. A ray that only grazes
+  // within 1e-4 m of the surface keeps the traced value.
+  double a_lo = lambda, f_lo = sdf(a_lo);
+  if (f_lo > 0.0) {
+    double step = std::max(f_lo, 1e-7), a_hi = a_lo + step, f_hi = sdf(a_hi);
+    for (int k = 0; k < 24 && f_hi > 0.0 && a_hi < hi_limit; ++k) {
+      a_lo = a_hi;
+      f_lo = f_hi;
+      step *= 2.0;
+      a_hi = a_lo + step;
+      f_hi = sdf(a_hi);
     }
-    lambda = next;
+    if (f_hi <= 0.0) {
+      int side = 0;
+      for (int it = 0; it < 60 && a_hi - a_lo > 1e-9; ++it) {
+        const double m = (a_lo * f_hi - a_hi * f_lo) / (f_hi - f_lo);
+        const double f_m = sdf(m);
+        if (f_m > 0.0) {
+          a_lo = m;
+          f_lo = f_m;
+          if (side == -1) f_hi *= 0.5;
+          side = -1;
+        } else {
+          a_hi = m;
+          f_hi = f_m;
+          if (side == 1) f_lo *= 0.5;
+          side = 1;
+        }
+      }
+      lambda = a_hi;
+    }
   }
   const double s = lambda / len;
   return (s > s_min && s < s_max) ? s : kMiss;
