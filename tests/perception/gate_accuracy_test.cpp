@@ -27,6 +27,13 @@ constexpr double kMaxCenterMedian = 0.03;  // m
 constexpr double kMaxCenterP95 = 0.08;     // m
 constexpr double kMaxNormalMedianDeg = 3.0;
 constexpr double kMaxRadiusMedian = 0.03;  // m
+// Beyond the acceptance box (reported, looser).
+constexpr double kMinFarRecall = 0.9;
+constexpr double kMinSteepRecall = 0.9;
+// Rectangles (0.1 m bars, plane + frame fit on the stride-2 grid).
+constexpr double kMinRectRecall = 0.95;
+constexpr double kMaxRectCenterMedian = 0.05;   // m
+constexpr double kMaxRectOpeningMedian = 0.05;  // m, half the smaller opening side
 
 core::PinholeCamera testCamera() {
   core::PinholeCamera camera;  // 640x480, fx = fy = 337 (~87 deg HFOV)
@@ -158,6 +165,40 @@ TEST(GateAccuracy, RingsFullyInView2to8mUpTo50Deg) {
   EXPECT_LE(percentile(run.all.center, 0.95), kMaxCenterP95);
   EXPECT_LE(median(run.all.normal_deg), kMaxNormalMedianDeg);
   EXPECT_LE(median(run.all.radius), kMaxRadiusMedian);
+}
+
+TEST(GateAccuracy, RingsBeyondSpecReportedAndStillPrecise) {
+  // 8-10 m and 50-60 deg are outside the acceptance box: report the table, require no false
+  // gates and that most rings are still found.
+  sim::ScenarioOptions far;
+  far.min_distance = 8.0;
+  far.max_distance = 9.7;
+  const SceneRun run_far = runScenes(far, 40, 12);
+  printTables("rings 8-10 m, 0-50 deg (beyond spec)", run_far);
+  sim::ScenarioOptions steep;
+  steep.min_angle_deg = 50.0;
+  steep.max_angle_deg = 60.0;
+  const SceneRun run_steep = runScenes(steep, 40, 13);
+  printTables("rings 2-8 m, 50-60 deg (beyond spec)", run_steep);
+  EXPECT_GE(run_far.all.precision(), kMinPrecision);
+  EXPECT_GE(run_steep.all.precision(), kMinPrecision);
+  EXPECT_GE(run_far.all.recall(), kMinFarRecall);
+  EXPECT_GE(run_steep.all.recall(), kMinSteepRecall);
+  EXPECT_LE(median(run_far.all.center), kMaxCenterP95);
+  EXPECT_LE(median(run_steep.all.center), kMaxCenterMedian);
+}
+
+TEST(GateAccuracy, RectanglesFullyInView) {
+  sim::ScenarioOptions options;
+  options.shape = core::GateShape::kRectangle;  // 0.8-2.4 m openings, 0.1 m bars
+  const SceneRun run = runScenes(options, 60, 14);
+  printTables("rectangles 0.8-2.4 m, 10 cm bars, 2-8 m, 0-50 deg, ground + clutter", run);
+  ASSERT_GE(run.all.truths, 55);
+  EXPECT_GE(run.all.recall(), kMinRectRecall);
+  EXPECT_GE(run.all.precision(), kMinPrecision);
+  EXPECT_LE(median(run.all.center), kMaxRectCenterMedian);
+  EXPECT_LE(median(run.all.normal_deg), kMaxNormalMedianDeg);
+  EXPECT_LE(median(run.all.radius), kMaxRectOpeningMedian);
 }
 
 }  // namespace
