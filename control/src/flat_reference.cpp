@@ -47,8 +47,16 @@ ReferenceFunction FlatReference::forTrajectory(
     std::shared_ptr<const core::PiecewisePolynomial> trajectory) const {
   const FlatReference self = *this;
   return [self, trajectory](double t) {
-    return self.evaluate(trajectory->position(t), trajectory->velocity(t),
-                         trajectory->acceleration(t), trajectory->jerk(t));
+    // Outside [start, end] the polynomial is not extrapolated (it would diverge): the end state
+    // continues with constant acceleration (zero jerk), the start state likewise backwards.
+    const double t_clamped = std::clamp(t, trajectory->startTime(), trajectory->endTime());
+    const double tau = t - t_clamped;
+    const Eigen::Vector3d p = trajectory->position(t_clamped);
+    const Eigen::Vector3d v = trajectory->velocity(t_clamped);
+    const Eigen::Vector3d a = trajectory->acceleration(t_clamped);
+    if (tau == 0.0) return self.evaluate(p, v, a, trajectory->jerk(t_clamped));
+    return self.evaluate(p + v * tau + 0.5 * a * tau * tau, v + a * tau, a,
+                         Eigen::Vector3d::Zero());
   };
 }
 

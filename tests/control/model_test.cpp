@@ -133,5 +133,22 @@ TEST(FlatReference, YawedRatesMatchFiniteDifferences) {
   }
 }
 
+TEST(FlatReference, ContinuesPastTrajectoryEndWithConstantAcceleration) {
+  core::PolynomialPiece piece;
+  piece.duration = 1.0;
+  piece.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
+  piece.coeffs(0, 1) = 2.0;  // x = 2 t + t^2 + t^5 (the t^5 term must not be extrapolated)
+  piece.coeffs(0, 2) = 1.0;
+  piece.coeffs(0, 5) = 1.0;
+  auto trajectory = std::make_shared<const core::PiecewisePolynomial>(
+      0.0, std::vector<core::PolynomialPiece>{piece});
+  const auto ref = FlatReference(dragParams()).forTrajectory(trajectory);
+  // End state: x = 4, v = 2 + 2 + 5 = 9, a = 2 + 20 = 22.
+  const ReferenceSample r = ref(1.5);
+  EXPECT_NEAR(r.state.p_world.x(), 4.0 + 9.0 * 0.5 + 0.5 * 22.0 * 0.25, 1e-12);
+  EXPECT_NEAR(r.state.v_world.x(), 9.0 + 22.0 * 0.5, 1e-12);
+  EXPECT_NEAR(ref(0.5).state.p_world.x(), 1.0 + 0.25 + 0.03125, 1e-12);  // inside: exact
+}
+
 }  // namespace
 }  // namespace racer::control

@@ -37,7 +37,8 @@ class FlatReference {
   ReferenceSample evaluate(const Eigen::Vector3d& p, const Eigen::Vector3d& v,
                            const Eigen::Vector3d& a, const Eigen::Vector3d& j, double yaw = 0.0,
                            double yaw_rate = 0.0) const;
-  /// Samples a trajectory (shared, immutable) on demand.
+  /// Samples a trajectory (shared, immutable) on demand. Past its end (before its start) the
+  /// reference continues from the end (start) state with constant acceleration.
   ReferenceFunction forTrajectory(
       std::shared_ptr<const core::PiecewisePolynomial> trajectory) const;
 
