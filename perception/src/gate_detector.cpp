@@ -123,7 +123,8 @@ struct GateDetector::Impl {
   // Reused buffers.
   std::vector<RingPoint> ring_points;
   std::vector<char> inlier_flags;
-  std::vector<int> remaining, kept;
+  std::vector<int> remaining, kept, candidates;
+  std::vector<char> consumed, in_candidates;  // per grid cell
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
@@ -443,8 +444,23 @@ struct GateDetector::Impl {
     circle.radius = coeff[3];
     circle.normal = coeff.tail<3>().cast<double>().normalized();
 
+    // Completion: an occluder in front of the ring (a pole) cuts it into several components.
+    // Cells of other, unconsumed components that lie on the RANSAC circle join the refit.
+    candidates.assign(cells.begin(), cells.end());
+    for (int idx : cells) in_candidates[idx] = 1;
+    for (const Cluster& other : seg.clusters) {
+      for (int idx : other.cells) {
+        if (in_candidates[idx] || consumed[idx]) continue;
+        if (distanceToCircle(idx, circle) <= thr) {
+          candidates.push_back(idx);
+          in_candidates[idx] = 1;
+        }
+      }
+    }
+    for (int idx : candidates) in_candidates[idx] = 0;
+
     // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
-    gatherFullResolution(cells);
+    gatherFullResolution(candidates);
     Eigen::Matrix3d cov;
     const int inliers = refine(&circle, &cov);
     if (inliers < options.min_ring_inliers || !circle.center.allFinite() ||
@@ -469,19 +485,26 @@ struct GateDetector::Impl {
     gate->confidence = std::clamp(covered * std::sqrt(visible), 0.0, 1.0);
     gate->center_covariance = cov;
 
-    // Cells explained by the ring (within twice the inlier band) are consumed.
+    // Cells explained by the ring (within twice the inlier band) are consumed, in this and in
+    // the completed components.
     kept.clear();
-    for (int idx : cells) {
-      RingPoint rp{seg.points[idx].cast<double>(), seg.points[idx].cast<double>().normalized(),
-                   sigma(seg.points[idx].z())};
-      rp.p += options.tube_bias * options.tube_radius * rp.ray;
-      const Eigen::Vector3d q = rp.p - circle.center;
-      const double h = q.dot(circle.normal);
-      const double radial = (q - h * circle.normal).norm() - circle.radius;
-      const double band = 2.0 * (options.tube_radius + 0.01 + options.inlier_sigmas * rp.sigma);
-      if (std::hypot(h, radial) > band) kept.push_back(idx);
+    for (int idx : candidates) {
+      const double band =
+          2.0 * (options.tube_radius + 0.01 + options.inlier_sigmas * sigma(seg.points[idx].z()));
+      if (distanceToCircle(idx, circle) <= band) consumed[idx] = 1;
     }
+    for (int idx : cells)
+      if (!consumed[idx]) kept.push_back(idx);
     return true;
+  }
+
+  /// Distance of a grid cell's (bias-corrected) point to a circle.
+  double distanceToCircle(int idx, const Circle3& c) const {
+    const Eigen::Vector3d p = seg.points[idx].cast<double>();
+    const Eigen::Vector3d q = p + options.tube_bias * options.tube_radius * p.normalized() - c.center;
+    const double h = q.dot(c.normal);
+    const double radial = (q - h * c.normal).norm() - c.radius;
+    return std::sqrt(h * h + radial * radial);
   }
 
   /// Rectangle hypothesis: plane RANSAC, then a frame test in plane coordinates (horizontal u,
@@ -654,8 +677,12 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   summary.segments = static_cast<int>(im.seg.clusters.size());
 
   const auto t_fit = Clock::now();
+  im.consumed.assign(im.seg.points.size(), 0);
+  im.in_candidates.assign(im.seg.points.size(), 0);
   for (const Cluster& cluster : im.seg.clusters) {
-    im.remaining = cluster.cells;
+    im.remaining.clear();
+    for (int idx : cluster.cells)
+      if (!im.consumed[idx]) im.remaining.push_back(idx);
     bool any_gate = false;
     for (int k = 0; options_.detect_rings && k < options_.max_rings_per_cluster; ++k) {
       if (static_cast<int>(im.remaining.size()) < options_.segmentation.min_cluster_cells) break;
@@ -669,6 +696,7 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       GateDetection gate;
       if (im.tryRectangle(im.remaining, &gate)) {
         out.gates.push_back(gate);
+        for (int idx : im.remaining) im.consumed[idx] = 1;
         im.remaining.clear();
       }
     }
