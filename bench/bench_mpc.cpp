@@ -1,7 +1,7 @@
 // MPC solve time in closed loop: a 5 m/s circle (radius 5 m) with rotor drag flown in the
 // sim/quadrotor simulator, MPC at 100 Hz (warm-started from the previous solve), 20 x 50 ms
 // horizon. Only solve() is timed (manual time); the simulator runs between iterations.
-// Counters: median_ms / p95_ms over all solves, mean iterations, position RMS of the flight.
+// Counters: median_ms / p95_ms over all solves, mean iterations, position RMS after t = 1 s.
 #include <benchmark/benchmark.h>
 
 #include <Eigen/LU>
@@ -67,7 +67,7 @@ void runClosedLoop(benchmark::State& state, MpcOptions::Solver solver) {
   options.solver = solver;
   options.max_iterations = static_cast<int>(state.range(0));
   const double lap = 2.0 * M_PI;
-  auto trajectory = circleTrajectory(1000.0 * lap);
+  auto trajectory = circleTrajectory(10.0 * lap);  // 62 s: more than the 2000 x 10 ms flown
   const racer::control::FlatReference flat(params);
   const auto r0 = flat.evaluate(trajectory->position(0), trajectory->velocity(0),
                                 trajectory->acceleration(0), trajectory->jerk(0));
@@ -82,6 +82,7 @@ void runClosedLoop(benchmark::State& state, MpcOptions::Solver solver) {
   mpc.setReference(trajectory);
   std::vector<double> ms;
   double iterations = 0.0, sum_sq = 0.0;
+  int counted = 0;
   for (auto _ : state) {
     racer::control::ModelState x{sim.state().p_world, sim.state().v_world,
                                  sim.state().world_q_body};
@@ -94,14 +95,17 @@ void runClosedLoop(benchmark::State& state, MpcOptions::Solver solver) {
     ms.push_back(1e3 * seconds);
     iterations += summary.iterations;
     sim.advance({u.thrust, u.body_rate}, 0.01);
-    sum_sq += (sim.state().p_world - trajectory->position(sim.time())).squaredNorm();
+    if (sim.time() >= 1.0) {  // after the initial transient, so that runs of any length compare
+      sum_sq += (sim.state().p_world - trajectory->position(sim.time())).squaredNorm();
+      ++counted;
+    }
   }
   std::vector<double> sorted = ms;
   std::sort(sorted.begin(), sorted.end());
   state.counters["median_ms"] = sorted[sorted.size() / 2];
   state.counters["p95_ms"] = sorted[std::min(sorted.size() - 1, sorted.size() * 95 / 100)];
   state.counters["mean_iterations"] = iterations / ms.size();
-  state.counters["position_rms_m"] = std::sqrt(sum_sq / ms.size());
+  state.counters["position_rms_m"] = std::sqrt(sum_sq / std::max(counted, 1));
 }
 
 void BM_MpcRiccati(benchmark::State& state) { runClosedLoop(state, MpcOptions::Solver::kRiccati); }
@@ -114,14 +118,14 @@ BENCHMARK(BM_MpcRiccati)
     ->Arg(10)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond)
-    ->Iterations(2000);
+    ->Iterations(1500);
 BENCHMARK(BM_MpcCeres)
     ->Arg(1)
     ->Arg(3)
     ->Arg(10)
     ->UseManualTime()
     ->Unit(benchmark::kMillisecond)
-    ->Iterations(500);
+    ->Iterations(1500);
 
 }  // namespace
 
