@@ -124,9 +124,8 @@ bool MpcOptions::isValid(std::string* why) const {
 }
 
 // ---------------------------------------------------------------------------------------------
-// Ceres backend: one residual block over all N inputs (4N parameters), residuals
-// [sqrt(W_k) e_k ; sqrt(R) (u_k - u_ref,k)], Jacobian by forward sensitivities
-// d e_k / d u_j = A_{k-1} ... A_{j+1} B_j (tangent space, Gauss-Newton attitude Jacobian I).
+// Ceres backend: one residual block over all N inputs (4N parameters) evaluating
+// Mpc::residuals (analytic Jacobian by forward sensitivities).
 
 struct Mpc::CeresBackend {
   class Cost final : public ceres::CostFunction {
@@ -139,35 +138,16 @@ struct Mpc::CeresBackend {
     bool Evaluate(double const* const* parameters, double* residuals,
                   double** jacobians) const override {
       const int n = mpc_->options_.horizon_steps;
-      const double dt = mpc_->options_.step;
-      const double* u = parameters[0];
-      std::vector<StateJacobian> A(n);
-      std::vector<InputJacobian> B(n);
-      ModelState x = *x0_;
+      std::vector<Vec4> u(n);
+      for (int k = 0; k < n; ++k) u[k] = Eigen::Map<const Vec4>(parameters[0] + 4 * k);
+      Eigen::VectorXd r;
+      Eigen::MatrixXd J;
       const bool need_j = jacobians && jacobians[0];
-      const Vec4 sqrt_r = mpc_->input_weight_.cwiseSqrt();
-      for (int k = 0; k < n; ++k) {
-        const Vec4 uk = Eigen::Map<const Vec4>(u + 4 * k);
-        x = mpc_->model_.step(x, ModelInput::fromVector(uk), dt, need_j ? &A[k] : nullptr,
-                              need_j ? &B[k] : nullptr);
-        const Vec9 sqrt_w = mpc_->stateWeight(k + 1).cwiseSqrt();
-        const Vec9 e = stateDifference(x, mpc_->reference_[k + 1].state);
-        Eigen::Map<Vec9>(residuals + 9 * k) = sqrt_w.cwiseProduct(e);
-        Eigen::Map<Vec4>(residuals + 9 * n + 4 * k) = sqrt_r.cwiseProduct(uk - mpc_->u_ref_[k]);
-      }
-      if (!need_j) return true;
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>> J(
-          jacobians[0], 13 * n, 4 * n);
-      J.setZero();
-      for (int j = 0; j < n; ++j) {
-        Eigen::Matrix<double, 9, 4> S = B[j];  // d x_{j+1} / d u_j
-        for (int k = j; k < n; ++k) {
-          if (k > j) S = A[k] * S;
-          const Vec9 sqrt_w = mpc_->stateWeight(k + 1).cwiseSqrt();
-          J.block<9, 4>(9 * k, 4 * j) = sqrt_w.asDiagonal() * S;
-        }
-        J.block<4, 4>(9 * n + 4 * j, 4 * j) = sqrt_r.asDiagonal();
-      }
+      mpc_->residuals(*x0_, u, &r, need_j ? &J : nullptr);
+      Eigen::Map<Eigen::VectorXd>(residuals, 13 * n) = r;
+      if (need_j)
+        Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+            jacobians[0], 13 * n, 4 * n) = J;
       return true;
     }
 
@@ -297,6 +277,40 @@ double Mpc::rollout(const ModelState& x0, const std::vector<Vec4>& u,
   return cost;
 }
 
+void Mpc::residuals(const ModelState& x0, const std::vector<Vec4>& u, Eigen::VectorXd* r,
+                    Eigen::MatrixXd* J) const {
+  const int n = options_.horizon_steps;
+  const double dt = options_.step;
+  std::vector<StateJacobian> A(J ? n : 0);
+  std::vector<InputJacobian> B(J ? n : 0);
+  std::vector<Mat9> G(J ? n : 0);  // d e_k / d dx_k
+  const Vec4 sqrt_r = input_weight_.cwiseSqrt();
+  r->resize(13 * n);
+  ModelState x = x0;
+  for (int k = 0; k < n; ++k) {
+    x = model_.step(x, ModelInput::fromVector(u[k]), dt, J ? &A[k] : nullptr, J ? &B[k] : nullptr);
+    const Vec9 e = stateDifference(x, reference_[k + 1].state);
+    const Vec9 sqrt_w = stateWeight(k + 1).cwiseSqrt();
+    r->segment<9>(9 * k) = sqrt_w.cwiseProduct(e);
+    r->segment<4>(9 * n + 4 * k) = sqrt_r.cwiseProduct(u[k] - u_ref_[k]);
+    if (J) {
+      G[k].setIdentity();
+      G[k].block<3, 3>(6, 6) = inverseRightJacobian(e.tail<3>());
+      G[k] = sqrt_w.asDiagonal() * G[k];
+    }
+  }
+  if (!J) return;
+  J->setZero(13 * n, 4 * n);
+  for (int j = 0; j < n; ++j) {
+    Eigen::Matrix<double, 9, 4> S = B[j];  // d dx_{j+1} / d u_j
+    for (int k = j; k < n; ++k) {
+      if (k > j) S = A[k] * S;
+      J->block<9, 4>(9 * k, 4 * j) = G[k] * S;
+    }
+    J->block<4, 4>(9 * n + 4 * j, 4 * j) = sqrt_r.asDiagonal();
+  }
+}
+
 double Mpc::cost(const ModelState& x0, const std::vector<ModelInput>& inputs) const {
   std::vector<Vec4> u(inputs.size());
   for (size_t k = 0; k < inputs.size(); ++k) u[k] = inputs[k].vector();
@@ -351,9 +365,18 @@ MpcSummary Mpc::solveRiccati(const ModelState& x0) {
     // Linearise along the current rollout.
     for (int k = 0; k < n; ++k) model_.step(x[k], ModelInput::fromVector(u_[k]), dt, &A[k], &B[k]);
     // Backward Riccati pass (Gauss-Newton: quadratic model of the cost, linear dynamics).
-    Vec9 w_n = stateWeight(n);
-    Vec9 Vx = w_n.cwiseProduct(stateDifference(x[n], reference_[n].state));
-    Mat9 Vxx = w_n.asDiagonal();
+    // Gauss-Newton terms of 1/2 e^T W e with de/ddx = G = diag(I, I, Jr^-1(e_attitude)).
+    auto stateCost = [&](int k, Vec9* gradient, Mat9* hessian) {
+      const Vec9 e = stateDifference(x[k], reference_[k].state);
+      Mat9 G = Mat9::Identity();
+      G.block<3, 3>(6, 6) = inverseRightJacobian(e.tail<3>());
+      const Vec9 w = stateWeight(k);
+      *gradient = G.transpose() * w.cwiseProduct(e);
+      *hessian = G.transpose() * w.asDiagonal() * G;
+    };
+    Vec9 Vx;
+    Mat9 Vxx;
+    stateCost(n, &Vx, &Vxx);
     double expected_linear = 0.0, expected_quadratic = 0.0;
     for (int k = n - 1; k >= 0; --k) {
       const Vec4 Qu = R * (u_[k] - u_ref_[k]) + B[k].transpose() * Vx;
@@ -363,9 +386,11 @@ MpcSummary Mpc::solveRiccati(const ModelState& x0) {
       Vec9 Qx = A[k].transpose() * Vx;
       Mat9 Qxx = A[k].transpose() * Vxx * A[k];
       if (k > 0) {
-        const Vec9 w = stateWeight(k);
-        Qx += w.cwiseProduct(stateDifference(x[k], reference_[k].state));
-        Qxx.diagonal() += w;
+        Vec9 lx;
+        Mat9 lxx;
+        stateCost(k, &lx, &lxx);
+        Qx += lx;
+        Qxx += lxx;
       }
       bool free[4];
       kff[k] = boxQp(Quu, Qu, u_min_ - u_[k], u_max_ - u_[k], free);

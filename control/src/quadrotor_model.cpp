@@ -42,6 +42,15 @@ Eigen::Matrix3d rightJacobian(const Eigen::Vector3d& phi) {
          (theta - std::sin(theta)) / (t2 * theta) * S * S;
 }
 
+Eigen::Matrix3d inverseRightJacobian(const Eigen::Vector3d& phi) {
+  const double theta = phi.norm();
+  const Eigen::Matrix3d S = skew(phi);
+  if (theta < 1e-5) return Eigen::Matrix3d::Identity() + 0.5 * S + S * S / 12.0;
+  const double coefficient =
+      1.0 / (theta * theta) - (1.0 + std::cos(theta)) / (2.0 * theta * std::sin(theta));
+  return Eigen::Matrix3d::Identity() + 0.5 * S + coefficient * S * S;
+}
+
 TangentVector stateDifference(const ModelState& x, const ModelState& y) {
   TangentVector d;
   d.head<3>() = x.p_world - y.p_world;

@@ -78,6 +78,16 @@ TEST(Lie, ExpLogAndRightJacobian) {
   }
 }
 
+TEST(Lie, InverseRightJacobian) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int i = 0; i < 20; ++i) {
+    const Eigen::Vector3d phi = Eigen::Vector3d(u(rng), u(rng), u(rng)) * (i == 0 ? 1e-7 : 1.5);
+    EXPECT_LT((inverseRightJacobian(phi) * rightJacobian(phi) - Eigen::Matrix3d::Identity()).norm(),
+              1e-12);
+  }
+}
+
 // The flat reference must be consistent with the model: thrust and attitude reproduce the
 // acceleration, and the body rates equal R^T R' (finite differences along the trajectory).
 TEST(FlatReference, ConsistentWithModelAndRates) {

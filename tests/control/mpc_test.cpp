@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <functional>
 #include <memory>
+#include <random>
 
 #include "racer/sim/quadrotor_sim.h"
 
@@ -287,6 +288,48 @@ TEST(Mpc, RiccatiAndCeresReachTheSameOptimum) {
   EXPECT_LT(sa.final_cost, 0.5 * sa.initial_cost);
   EXPECT_NEAR(sa.final_cost, sb.final_cost, kRelativeCostAgreement * sb.final_cost);
   EXPECT_NEAR(a.cost(x0, a.inputs()), sa.final_cost, 1e-9 * sa.final_cost);
+}
+
+// The stacked residual Jacobian (used by the Ceres backend; the Riccati pass uses the same
+// per-step pieces) against central differences, away from the optimum (large attitude errors).
+TEST(Mpc, ResidualJacobianMatchesFiniteDifferences) {
+  constexpr double kFdStep = 1e-6;
+  constexpr double kFdTolerance = 1e-5;  // residuals O(10..100): FD rounding ~1e-16 * 100 / h
+  const core::QuadrotorParams params = testParams();
+  MpcOptions options;
+  options.horizon_steps = 8;
+  Mpc mpc(params, options);
+  mpc.setReference(std::make_shared<const core::PiecewisePolynomial>(
+      hermiteTrajectory(circle(5.0, 5.0, 2.0), 0.0, 3.0, 0.1)));
+  mpc.sampleReference(0.3);
+  ModelState x0;
+  x0.p_world = Eigen::Vector3d(4.0, 1.0, 2.5);
+  x0.v_world = Eigen::Vector3d(1.0, 3.0, -0.5);
+  x0.world_q_body = expQuaternion(Eigen::Vector3d(0.6, -0.4, 0.8));
+  std::mt19937 rng(12);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  std::vector<Eigen::Vector4d> u(options.horizon_steps);
+  for (auto& uk : u)
+    uk = Eigen::Vector4d(9.0 + 4 * unit(rng), 3 * unit(rng), 3 * unit(rng), unit(rng));
+  Eigen::VectorXd r;
+  Eigen::MatrixXd J;
+  mpc.residuals(x0, u, &r, &J);
+  ASSERT_EQ(J.rows(), 13 * options.horizon_steps);
+  ASSERT_EQ(J.cols(), 4 * options.horizon_steps);
+  for (int j = 0; j < J.cols(); ++j) {
+    auto up = u, um = u;
+    up[j / 4](j % 4) += kFdStep;
+    um[j / 4](j % 4) -= kFdStep;
+    Eigen::VectorXd rp, rm;
+    mpc.residuals(x0, up, &rp, nullptr);
+    mpc.residuals(x0, um, &rm, nullptr);
+    const Eigen::VectorXd column = (rp - rm) / (2 * kFdStep);
+    EXPECT_LT((column - J.col(j)).norm(), kFdTolerance * (1.0 + J.col(j).norm())) << "column " << j;
+  }
+  // cost = |r|^2 / 2.
+  std::vector<ModelInput> inputs;
+  for (const auto& uk : u) inputs.push_back(ModelInput::fromVector(uk));
+  EXPECT_NEAR(mpc.cost(x0, inputs), 0.5 * r.squaredNorm(), 1e-9 * r.squaredNorm());
 }
 
 TEST(MpcOptions, RejectsInvalid) {

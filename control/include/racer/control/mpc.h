@@ -90,10 +90,17 @@ class Mpc {
 
   /// Cost J of an input sequence from x0 against the current reference samples (for tests).
   double cost(const ModelState& x0, const std::vector<ModelInput>& inputs) const;
+  /// Samples the reference for a solve at absolute time t (solve() does this itself).
+  void sampleReference(double t);
+  /// Stacked residuals r = [sqrt(W_k) e_k, k = 1..N ; sqrt(R) (u_k - u_ref,k), k = 0..N-1]
+  /// (13 N, cost = |r|^2 / 2) and, when J != nullptr, the exact Jacobian dr/du (13 N x 4 N):
+  /// forward sensitivities d x_k / d u_j = A_{k-1} ... A_{j+1} B_j and the attitude error's
+  /// inverse right Jacobian. u holds (thrust, omega_x, omega_y, omega_z) per step.
+  void residuals(const ModelState& x0, const std::vector<Eigen::Vector4d>& u, Eigen::VectorXd* r,
+                 Eigen::MatrixXd* J) const;
 
  private:
   struct CeresBackend;
-  void sampleReference(double t);
   void warmStart(double t);
   double rollout(const ModelState& x0, const std::vector<Eigen::Vector4d>& u,
                  std::vector<ModelState>* states) const;

@@ -40,6 +40,8 @@ Eigen::Quaterniond expQuaternion(const Eigen::Vector3d& phi);
 Eigen::Vector3d logQuaternion(const Eigen::Quaterniond& q);
 /// Right Jacobian of SO(3): Exp(phi + dphi) ~ Exp(phi) Exp(Jr(phi) dphi) (Sola et al. eq. 143).
 Eigen::Matrix3d rightJacobian(const Eigen::Vector3d& phi);
+/// Inverse right Jacobian: Log(Exp(phi) Exp(d)) ~ phi + Jr^-1(phi) d (Sola et al. eq. 144).
+Eigen::Matrix3d inverseRightJacobian(const Eigen::Vector3d& phi);
 /// x (-) y = (p_x - p_y, v_x - v_y, Log(q_y^-1 q_x)).
 TangentVector stateDifference(const ModelState& x, const ModelState& y);
 /// x (+) dx.
