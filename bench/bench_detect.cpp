@@ -50,7 +50,8 @@ void runDetector(benchmark::State& state, core::GateShape shape) {
   double ground = 0, segment = 0, fit = 0;
   for (auto _ : state) {
     const sim::DepthImage& f = frames[i++ % frames.size()];
-    const perception::FrameDetections det = detector.detect({f.width, f.height, f.depth.data()}, camera);
+    const perception::FrameDetections det =
+        detector.detect({f.width, f.height, f.depth.data()}, camera);
     gates += det.gates.size();
     ground += det.summary.timings.ground_ms;
     segment += det.summary.timings.segment_ms;

@@ -52,8 +52,7 @@ void BM_RenderClutteredScene(benchmark::State& state) {
   const racer::sim::DepthCamera renderer(camera, options);
   const racer::sim::World world = clutteredWorld();
   const racer::sim::Scene scene = world.scene(0.0);
-  const Eigen::Isometry3d world_T_camera =
-      racer::sim::lookAt({0.0, 0.0, 1.5}, {5.0, 0.0, 1.5});
+  const Eigen::Isometry3d world_T_camera = racer::sim::lookAt({0.0, 0.0, 1.5}, {5.0, 0.0, 1.5});
   racer::sim::DepthImage image;
   renderer.render(scene, world_T_camera, &image);  // warm-up, allocates buffers
   for (auto _ : state) {

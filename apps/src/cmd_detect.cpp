@@ -55,8 +55,10 @@ std::vector<float> readDepth(const std::string& file, const core::PinholeCamera&
     cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
     image.copyTo(f);
   } else {
-    throw InputError(file + ": expected 16-bit unsigned (PNG) or 32-bit float (TIFF/EXR) depth, "
-                            "got OpenCV depth code " + std::to_string(image.depth()));
+    throw InputError(file +
+                     ": expected 16-bit unsigned (PNG) or 32-bit float (TIFF/EXR) depth, "
+                     "got OpenCV depth code " +
+                     std::to_string(image.depth()));
   }
   return metres;
 }
@@ -103,7 +105,8 @@ nlohmann::json runDetect(const DetectArgs& args) {
     j["confidence"] = g.confidence;
     nlohmann::json cov = nlohmann::json::array();
     for (int r = 0; r < 3; ++r)
-      cov.push_back({g.center_covariance(r, 0), g.center_covariance(r, 1), g.center_covariance(r, 2)});
+      cov.push_back(
+          {g.center_covariance(r, 0), g.center_covariance(r, 1), g.center_covariance(r, 2)});
     j["center_covariance"] = cov;
     gates.push_back(j);
   }

@@ -8,14 +8,22 @@ namespace racer::perception {
 
 const char* toString(FrameStatus status) {
   switch (status) {
-    case FrameStatus::kOk: return "ok";
-    case FrameStatus::kInvalidCamera: return "invalid_camera";
-    case FrameStatus::kInvalidOptions: return "invalid_options";
-    case FrameStatus::kSizeMismatch: return "size_mismatch";
-    case FrameStatus::kMissingData: return "missing_data";
-    case FrameStatus::kNonFiniteDepth: return "non_finite_depth";
-    case FrameStatus::kNegativeDepth: return "negative_depth";
-    case FrameStatus::kNoValidDepth: return "no_valid_depth";
+    case FrameStatus::kOk:
+      return "ok";
+    case FrameStatus::kInvalidCamera:
+      return "invalid_camera";
+    case FrameStatus::kInvalidOptions:
+      return "invalid_options";
+    case FrameStatus::kSizeMismatch:
+      return "size_mismatch";
+    case FrameStatus::kMissingData:
+      return "missing_data";
+    case FrameStatus::kNonFiniteDepth:
+      return "non_finite_depth";
+    case FrameStatus::kNegativeDepth:
+      return "negative_depth";
+    case FrameStatus::kNoValidDepth:
+      return "no_valid_depth";
   }
   return "unknown";
 }
@@ -36,9 +44,9 @@ FrameCheck checkDepthFrame(const DepthFrame& frame, const core::PinholeCamera& c
   }
   if (frame.width != camera.width || frame.height != camera.height) {
     check.status = FrameStatus::kSizeMismatch;
-    check.message = "frame is " + std::to_string(frame.width) + "x" +
-                    std::to_string(frame.height) + " but the camera is " +
-                    std::to_string(camera.width) + "x" + std::to_string(camera.height);
+    check.message = "frame is " + std::to_string(frame.width) + "x" + std::to_string(frame.height) +
+                    " but the camera is " + std::to_string(camera.width) + "x" +
+                    std::to_string(camera.height);
     return check;
   }
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;

@@ -75,9 +75,12 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (ransac_iterations < 1) return fail(why, "ransac_iterations: must be >= 1");
   if (refit_rounds < 1) return fail(why, "refit_rounds: must be >= 1");
   if (angular_bins < 8 || angular_bins > 360) return fail(why, "angular_bins: must be in 8..360");
-  if (!(min_coverage > 0.0 && min_coverage <= 1.0)) return fail(why, "min_coverage: must be in (0, 1]");
-  if (!(min_visible > 0.0 && min_visible <= 1.0)) return fail(why, "min_visible: must be in (0, 1]");
-  if (!(max_blocked > 0.0 && max_blocked <= 1.0)) return fail(why, "max_blocked: must be in (0, 1]");
+  if (!(min_coverage > 0.0 && min_coverage <= 1.0))
+    return fail(why, "min_coverage: must be in (0, 1]");
+  if (!(min_visible > 0.0 && min_visible <= 1.0))
+    return fail(why, "min_visible: must be in (0, 1]");
+  if (!(max_blocked > 0.0 && max_blocked <= 1.0))
+    return fail(why, "max_blocked: must be in (0, 1]");
   if (refit_max_points < 50) return fail(why, "refit_max_points: must be >= 50");
   if (!(max_center_share > 0.0 && max_center_share <= 1.0))
     return fail(why, "max_center_share: must be in (0, 1]");
@@ -86,7 +89,8 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (max_rings_per_cluster < 1) return fail(why, "max_rings_per_cluster: must be >= 1");
   if (!(min_rect_side > 0.0 && max_rect_side > min_rect_side))
     return fail(why, "min_rect_side: must be > 0 and < max_rect_side");
-  if (!(max_bar_ratio > 0.0 && max_bar_ratio < 0.5)) return fail(why, "max_bar_ratio: must be in (0, 0.5)");
+  if (!(max_bar_ratio > 0.0 && max_bar_ratio < 0.5))
+    return fail(why, "max_bar_ratio: must be in (0, 0.5)");
   if (!(min_side_occupancy > 0.0 && min_side_occupancy <= 1.0))
     return fail(why, "min_side_occupancy: must be in (0, 1]");
   if (!(rect_plane_band > 0.0)) return fail(why, "rect_plane_band: must be > 0");
@@ -415,7 +419,8 @@ struct GateDetector::Impl {
     }
 
     // PCL RANSAC on an even subsample of the cells.
-    const int step = std::max(1, (n_cells + options.ransac_max_points - 1) / options.ransac_max_points);
+    const int step =
+        std::max(1, (n_cells + options.ransac_max_points - 1) / options.ransac_max_points);
     cloud->points.clear();
     for (int i = 0; i < n_cells; i += step) {
       const Eigen::Vector3f& p = seg.points[cells[i]];
@@ -467,8 +472,7 @@ struct GateDetector::Impl {
         !circle.normal.allFinite())
       return false;
     if (circle.radius < options.min_radius || circle.radius > options.max_radius) return false;
-    if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle))
-      return false;
+    if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle)) return false;
     double covered, visible;
     coverage(circle, &covered, &visible);
     if (visible < options.min_visible || covered < options.min_coverage) return false;
@@ -501,7 +505,8 @@ struct GateDetector::Impl {
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const {
     const Eigen::Vector3d p = seg.points[idx].cast<double>();
-    const Eigen::Vector3d q = p + options.tube_bias * options.tube_radius * p.normalized() - c.center;
+    const Eigen::Vector3d q =
+        p + options.tube_bias * options.tube_radius * p.normalized() - c.center;
     const double h = q.dot(c.normal);
     const double radial = (q - h * c.normal).norm() - c.radius;
     return std::sqrt(h * h + radial * radial);

@@ -7,7 +7,8 @@ namespace racer::perception {
 namespace {
 /// Value at quantile f of v (partially sorts v).
 float quantile(std::vector<float>* v, double f) {
-  const std::size_t k = std::min(v->size() - 1, static_cast<std::size_t>(f * (v->size() - 1) + 0.5));
+  const std::size_t k =
+      std::min(v->size() - 1, static_cast<std::size_t>(f * (v->size() - 1) + 0.5));
   std::nth_element(v->begin(), v->begin() + k, v->end());
   return (*v)[k];
 }
@@ -62,7 +63,8 @@ bool ObstacleDetector::fit(const std::vector<Eigen::Vector3f>& points_camera,
   if (m_count < 3) return false;
   mx /= m_count;
   my /= m_count;
-  const double vx = std::max(0.0, sx / m_count - mx * mx), vy = std::max(0.0, sy / m_count - my * my);
+  const double vx = std::max(0.0, sx / m_count - mx * mx),
+               vy = std::max(0.0, sy / m_count - my * my);
   const double m = options_.min_semi_axis;
   const double ax = std::max({m, 2.0 * std::sqrt(vx), 0.5 * (x1 - x0)});
   const double ay = std::max({m, 2.0 * std::sqrt(vy), 0.5 * (y1 - y0)});

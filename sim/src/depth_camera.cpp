@@ -178,9 +178,9 @@ Eigen::Isometry3d worldTCamera(const Eigen::Isometry3d& world_T_body,
 }
 
 Eigen::Isometry3d lookAt(const Eigen::Vector3d& eye, const Eigen::Vector3d& target) {
-  const Eigen::Vector3d z = (target - eye).normalized();             // forward
+  const Eigen::Vector3d z = (target - eye).normalized();                     // forward
   const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();  // right
-  const Eigen::Vector3d y = z.cross(x);                              // down
+  const Eigen::Vector3d y = z.cross(x);                                      // down
   Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
   world_T_camera.linear().col(0) = x;
   world_T_camera.linear().col(1) = y;
@@ -202,8 +202,7 @@ double intersectEllipsoid(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
   const Eigen::Vector3d inv = e.semi_axes.cwiseInverse();
   const Eigen::Vector3d q = (e.rotation.transpose() * (o - e.center)).cwiseProduct(inv);
   const Eigen::Vector3d dd = (e.rotation.transpose() * d).cwiseProduct(inv);
-  return firstQuadraticRoot(dd.squaredNorm(), 2.0 * q.dot(dd), q.squaredNorm() - 1.0, s_min,
-                            s_max);
+  return firstQuadraticRoot(dd.squaredNorm(), 2.0 * q.dot(dd), q.squaredNorm() - 1.0, s_min, s_max);
 }
 
 double intersectBox(const Eigen::Vector3d& o, const Eigen::Vector3d& d, const BoxPrimitive& box,
@@ -449,8 +448,12 @@ void DepthCamera::render(const Scene& scene, const Eigen::Isometry3d& world_T_ca
           const double s_max = best;
           double s = kMiss;
           switch (it->kind) {
-            case Kind::kTorus: s = intersectTorus(o, d, scene.tori[it->index], s_min, s_max); break;
-            case Kind::kBox: s = intersectBox(o, d, scene.boxes[it->index], s_min, s_max); break;
+            case Kind::kTorus:
+              s = intersectTorus(o, d, scene.tori[it->index], s_min, s_max);
+              break;
+            case Kind::kBox:
+              s = intersectBox(o, d, scene.boxes[it->index], s_min, s_max);
+              break;
             case Kind::kEllipsoid:
               s = intersectEllipsoid(o, d, scene.ellipsoids[it->index], s_min, s_max);
               break;
@@ -472,7 +475,8 @@ void DepthCamera::render(const Scene& scene, const Eigen::Isometry3d& world_T_ca
           const std::uint64_t idx = static_cast<std::uint64_t>(v) * W + u;
           const std::uint64_t h = splitmix64(seed_mix ^ idx);
           // Low 14 bits pick the normal variate, the high 50 bits decide the dropout.
-          if (dropout > 0.0 && static_cast<double>(h >> kNormalTableBits) * 0x1p-50 < dropout) continue;
+          if (dropout > 0.0 && static_cast<double>(h >> kNormalTableBits) * 0x1p-50 < dropout)
+            continue;
           if (k > 0.0) z += k * z * z * normal_table[h & (kNormalTableSize - 1)];
         }
         if (options_.quantize) z = std::round(z * scale) / scale;

@@ -112,7 +112,8 @@ Scene World::scene(double t) const {
   }
   for (std::size_t j = 0; j < obstacles_.size(); ++j) {
     const core::Obstacle& o = obstacles_[j];
-    s.ellipsoids.push_back({obstacleCenter(static_cast<int>(j), t), o.worldRotation(), o.semi_axes});
+    s.ellipsoids.push_back(
+        {obstacleCenter(static_cast<int>(j), t), o.worldRotation(), o.semi_axes});
     s.ellipsoid_labels.push_back(kObstacleLabelBase + static_cast<int>(j));
   }
   for (std::size_t k = 0; k < cylinders_.size(); ++k) {

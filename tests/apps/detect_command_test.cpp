@@ -95,8 +95,8 @@ TEST_F(DetectCommand, PngInCameraAndWorldFrames) {
   EXPECT_TRUE(j["ms"].is_number());
 
   // Body at (0, 0, 1.4), identity attitude: outputs in the world frame.
-  const Result world = run("detect " + (dir_ / "depth.png").string() + " --camera " +
-                           camera_file_ + " --pose 0 0 1.4 1 0 0 0");
+  const Result world = run("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
+                           " --pose 0 0 1.4 1 0 0 0");
   ASSERT_EQ(world.code, 0) << world.out;
   const nlohmann::json w = nlohmann::json::parse(world.out);
   EXPECT_EQ(w["frame"], "world");
@@ -118,10 +118,10 @@ TEST_F(DetectCommand, BadInputsExitTwo) {
   EXPECT_EQ(run("detect " + (dir_ / "missing.png").string() + " --camera " + camera_file_).code, 2);
   EXPECT_EQ(run("detect " + (dir_ / "corrupt.png").string() + " --camera " + camera_file_).code, 2);
   EXPECT_EQ(run("detect " + (dir_ / "small.png").string() + " --camera " + camera_file_).code, 2);
-  EXPECT_EQ(run("detect " + (dir_ / "depth.png").string() + " --camera " +
-                (dir_ / "nope.yaml").string())
-                .code,
-            2);
+  EXPECT_EQ(
+      run("detect " + (dir_ / "depth.png").string() + " --camera " + (dir_ / "nope.yaml").string())
+          .code,
+      2);
   EXPECT_EQ(run("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
                 " --pose 0 0 1 0 0 0 0")
                 .code,

@@ -1,10 +1,11 @@
 // Depth frame validation, 16-bit conversion, back-projection (camera and world frames), ground
 // segmentation, obstacle ellipsoids and detection frame transforms.
+#include "racer/perception/depth_frame.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "racer/perception/depth_frame.h"
 #include "racer/perception/detections.h"
 #include "racer/perception/gate_detector.h"
 #include "racer/perception/obstacle_detector.h"
@@ -56,7 +57,8 @@ TEST(DepthFrame, Uint16ToMetresAndBackProjection) {
   const Eigen::Isometry3d world_T_camera = world_T_body * cam.body_T_camera;
   const std::vector<Eigen::Vector3f> p_world = depthToPoints(frame, cam, 1, &world_T_camera);
   ASSERT_EQ(p_world.size(), 1u);
-  EXPECT_TRUE(p_world[0].cast<double>().isApprox(world_T_camera * p_camera[0].cast<double>(), 1e-6));
+  EXPECT_TRUE(
+      p_world[0].cast<double>().isApprox(world_T_camera * p_camera[0].cast<double>(), 1e-6));
   EXPECT_NEAR(p_world[0].x(), 1.0 + 2.5, kTol);  // camera z is body x
   // A wrongly sized frame gives no points.
   EXPECT_TRUE(depthToPoints({10, 10, metres.data()}, cam).empty());
@@ -73,11 +75,12 @@ TEST(Segmentation, GroundPlaneMatchesCameraHeight) {
       sim::DepthCamera(cam).render(world, 0.0, world_T_body * cam.body_T_camera);
   FrameSegmenter segmenter;
   Segmentation seg;
-  segmenter.segment({img.width, img.height, img.depth.data()}, cam, -Eigen::Vector3d::UnitY(), &seg);
+  segmenter.segment({img.width, img.height, img.depth.data()}, cam, -Eigen::Vector3d::UnitY(),
+                    &seg);
   ASSERT_TRUE(seg.ground_found);
-  EXPECT_NEAR(seg.ground_plane[3], height, 0.02);                              // d = height
+  EXPECT_NEAR(seg.ground_plane[3], height, 0.02);                               // d = height
   EXPECT_GT(seg.ground_plane.head<3>().dot(-Eigen::Vector3d::UnitY()), 0.999);  // up = -y
-  ASSERT_EQ(seg.clusters.size(), 1u);  // the sphere
+  ASSERT_EQ(seg.clusters.size(), 1u);                                           // the sphere
   EXPECT_NEAR(seg.clusters[0].centroid.z(), 4.0 - 0.25, 0.15);
 }
 
@@ -91,7 +94,8 @@ TEST(ObstacleDetector, SphereEllipsoidFromFrontSurface) {
   const Eigen::Isometry3d world_T_camera = world_T_body * cam.body_T_camera;
   const sim::DepthImage img = sim::DepthCamera(cam).render(world, 0.0, world_T_camera);
   GateDetector detector;
-  const FrameDetections d = detector.detect({img.width, img.height, img.depth.data()}, cam, &world_T_camera);
+  const FrameDetections d =
+      detector.detect({img.width, img.height, img.depth.data()}, cam, &world_T_camera);
   ASSERT_TRUE(d.gates.empty());
   ASSERT_EQ(d.obstacles.size(), 1u);
   EXPECT_LT((d.obstacles[0].center - c).norm(), 0.15);

@@ -17,9 +17,9 @@
 namespace racer {
 namespace {
 
-constexpr double kNoiseK = 0.0015;        // 1/m, sigma(z) = k z^2
-constexpr double kDropout = 0.005;        // per pixel
-constexpr double kMatchRadiusShare = 0.5; // detection matches truth within 0.5 R
+constexpr double kNoiseK = 0.0015;         // 1/m, sigma(z) = k z^2
+constexpr double kDropout = 0.005;         // per pixel
+constexpr double kMatchRadiusShare = 0.5;  // detection matches truth within 0.5 R
 // Acceptance (issue 4): rings 0.5-1.5 m, 2-8 m, <= 50 deg, ground + clutter.
 constexpr double kMinRecall = 0.98;
 constexpr double kMinPrecision = 0.99;
@@ -133,13 +133,14 @@ SceneRun runScenes(const sim::ScenarioOptions& options, int scenes, std::uint32_
 
 void printRow(const char* label, const Errors& e) {
   std::printf("| %-10s | %4d | %5.3f | %5.3f | %6.2f | %6.2f | %5.2f | %6.2f |\n", label, e.truths,
-              e.recall(), e.precision(), 100.0 * median(e.center), 100.0 * percentile(e.center, 0.95),
-              median(e.normal_deg), 100.0 * median(e.radius));
+              e.recall(), e.precision(), 100.0 * median(e.center),
+              100.0 * percentile(e.center, 0.95), median(e.normal_deg), 100.0 * median(e.radius));
 }
 
 void printTables(const char* title, const SceneRun& run) {
   std::printf("\n%s\n", title);
-  std::printf("| bin        | n    | recall| prec. | c med cm | c p95 cm | n med deg | r med cm |\n");
+  std::printf(
+      "| bin        | n    | recall| prec. | c med cm | c p95 cm | n med deg | r med cm |\n");
   for (const auto& [d, e] : run.by_distance) {
     char label[32];
     std::snprintf(label, sizeof label, "%d-%d m", d, d + 1);

@@ -1,25 +1,26 @@
 // Gate detector behaviour: bad frames, clutter without gates, partial views at the image border,
 // two gates in one frame, noise-free exactness, world-frame output with a pose, options checks.
+#include "racer/perception/gate_detector.h"
+
 #include <gtest/gtest.h>
 
-#include <cmath>
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <random>
 
-#include "racer/perception/gate_detector.h"
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/scenarios.h"
 
 namespace racer {
 namespace {
 
-constexpr double kCenterTol = 0.03;        // m
+constexpr double kCenterTol = 0.03;  // m
 constexpr double kNormalTolDeg = 3.0;
-constexpr double kRadiusTol = 0.03;        // m
-constexpr double kExactCenterTol = 0.005;  // m, noise-free frames
-constexpr double kPartialCenterMax = 0.15; // m, any detection of a partially visible ring
+constexpr double kRadiusTol = 0.03;         // m
+constexpr double kExactCenterTol = 0.005;   // m, noise-free frames
+constexpr double kPartialCenterMax = 0.15;  // m, any detection of a partially visible ring
 
 core::PinholeCamera testCamera() {
   core::PinholeCamera camera;
@@ -39,7 +40,8 @@ core::Gate ring(const Eigen::Vector3d& center, double radius, double yaw_deg) {
 
 Eigen::Isometry3d bodyAt(const Eigen::Vector3d& p, double yaw_deg = 0.0) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  T.linear() =
+      Eigen::AngleAxisd(yaw_deg * M_PI / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   T.translation() = p;
   return T;
 }
@@ -136,7 +138,8 @@ TEST(GateDetectorFrames, RandomGarbageDoesNotCrashOrInventGates) {
   std::vector<float> frame(static_cast<std::size_t>(camera.width) * camera.height);
   for (int k = 0; k < 3; ++k) {
     for (float& z : frame) z = U(rng);
-    const perception::FrameDetections d = detector.detect({camera.width, camera.height, frame.data()}, camera);
+    const perception::FrameDetections d =
+        detector.detect({camera.width, camera.height, frame.data()}, camera);
     EXPECT_TRUE(d.summary.ok());
     EXPECT_TRUE(d.gates.empty());
   }
@@ -170,7 +173,8 @@ TEST(GateDetectorScenes, PolesSpheresObstaclesAndGroundGiveNoGate) {
   for (int i = 0; i < scenes; ++i) {
     sim::World world;
     for (int k = 0; k < 5; ++k)
-      world.addPole({1.5 + 8.0 * U(rng), -4.0 + 8.0 * U(rng)}, 0.03 + 0.15 * U(rng), 1.0 + 3.0 * U(rng));
+      world.addPole({1.5 + 8.0 * U(rng), -4.0 + 8.0 * U(rng)}, 0.03 + 0.15 * U(rng),
+                    1.0 + 3.0 * U(rng));
     for (int k = 0; k < 4; ++k) {
       const double r = 0.15 + 0.7 * U(rng);
       world.addSphere({2.0 + 7.0 * U(rng), -4.0 + 8.0 * U(rng), r + 2.0 * U(rng)}, r);
@@ -209,7 +213,8 @@ TEST(GateDetectorScenes, TwoRingsAndARectangleInOneFrame) {
   for (const core::Gate& truth : {near, far, rect}) {
     const perception::GateDetection* best = nullptr;
     for (const perception::GateDetection& g : d.gates)
-      if (!best || (g.center - truth.center).norm() < (best->center - truth.center).norm()) best = &g;
+      if (!best || (g.center - truth.center).norm() < (best->center - truth.center).norm())
+        best = &g;
     EXPECT_EQ(best->shape, truth.shape);
     EXPECT_LT((best->center - truth.center).norm(), kCenterTol);
     EXPECT_LT(angleDeg(best->normal, truth.normal()), kNormalTolDeg);  // flying direction
@@ -255,7 +260,8 @@ TEST(GateDetectorScenes, PitchedCameraWithPose) {
   world.addGate(ring({4.0, 2.0, 1.2}, 0.7, 20));
   Eigen::Isometry3d world_T_body = bodyAt({0, 0, 2.0}, 25);
   world_T_body.linear() =
-      world_T_body.linear() * Eigen::AngleAxisd(15 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
+      world_T_body.linear() *
+      Eigen::AngleAxisd(15 * M_PI / 180, Eigen::Vector3d::UnitY()).toRotationMatrix();
   const perception::FrameDetections d = detectIn(world, world_T_body, 3, 0.0015, true);
   ASSERT_TRUE(d.summary.ground_found);
   ASSERT_EQ(d.gates.size(), 1u);
@@ -282,13 +288,15 @@ TEST(GateDetectorScenes, PartialViewsAtTheImageBorder) {
     const Eigen::Isometry3d world_T_camera = world_T_body * camera.body_T_camera;
     // Visible share of the ring's centre line.
     const core::Gate& truth = world.gates()[0];
-    const Eigen::Vector3d n = truth.normal(), v = Eigen::Vector3d::UnitZ(), u = v.cross(n).normalized();
+    const Eigen::Vector3d n = truth.normal(), v = Eigen::Vector3d::UnitZ(),
+                          u = v.cross(n).normalized();
     int inside = 0;
     for (int k = 0; k < 72; ++k) {
       const double a = k * 2 * M_PI / 72;
       const Eigen::Vector3d p =
           world_T_camera.inverse() * (truth.center + R * (std::cos(a) * u + std::sin(a) * v));
-      const double px = camera.fx * p.x() / p.z() + camera.cx, py = camera.fy * p.y() / p.z() + camera.cy;
+      const double px = camera.fx * p.x() / p.z() + camera.cx,
+                   py = camera.fy * p.y() / p.z() + camera.cy;
       inside += p.z() > 0 && px >= 0 && px < camera.width && py >= 0 && py < camera.height;
     }
     const double visible = inside / 72.0;
@@ -321,15 +329,17 @@ TEST(GateDetectorScenes, PartialViewsAtTheImageBorder) {
   std::sort(errors.begin(), errors.end());
   ASSERT_FALSE(errors.empty());
   EXPECT_LT(errors[errors.size() / 2], kCenterTol);
-  std::printf("partial views: %d/%d found with >= 80%% visible, %d/%d with < 40%%, median error "
-              "%.2f cm over %zu detections\n",
-              mostly_found, mostly_visible, barely_found, barely_visible,
-              100 * errors[errors.size() / 2], errors.size());
+  std::printf(
+      "partial views: %d/%d found with >= 80%% visible, %d/%d with < 40%%, median error "
+      "%.2f cm over %zu detections\n",
+      mostly_found, mostly_visible, barely_found, barely_visible, 100 * errors[errors.size() / 2],
+      errors.size());
 }
 
 TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
   core::Gate g = ring({5.0, 0.0, 1.8}, 0.8, 0);
-  g.motion = std::make_shared<core::SinusoidMotion>(g.center, Eigen::Vector3d::UnitY(), 1.0, 4.0, 0.0);
+  g.motion =
+      std::make_shared<core::SinusoidMotion>(g.center, Eigen::Vector3d::UnitY(), 1.0, 4.0, 0.0);
   sim::World world;
   world.addGate(g);
   const core::PinholeCamera camera = testCamera();

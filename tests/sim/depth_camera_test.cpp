@@ -1,10 +1,11 @@
 // Depth renderer: exact z-depth of known geometry (ground plane, sphere, torus cross-section,
 // box, cylinder, ellipsoid), range limits, noise statistics, dropouts, determinism.
+#include "racer/sim/depth_camera.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-#include "racer/sim/depth_camera.h"
 #include "racer/sim/scenarios.h"
 
 namespace racer::sim {

@@ -1,12 +1,13 @@
 // sim::World: track gates and obstacles as primitives, moving gates, clutter, and the seeded
 // prior map perturbed within each gate's prior_uncertainty.
+#include "racer/sim/world.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/scenarios.h"
-#include "racer/sim/world.h"
 
 namespace racer::sim {
 namespace {

@@ -23,21 +23,21 @@ struct DepthFrame {
 /// Why a frame produced no detections. kOk frames may still contain no gates.
 enum class FrameStatus {
   kOk,
-  kInvalidCamera,     ///< camera intrinsics fail PinholeCamera::isValid
-  kInvalidOptions,    ///< detector options fail their validity check
-  kSizeMismatch,      ///< frame size differs from camera width x height
-  kMissingData,       ///< null pointer or zero-sized frame
-  kNonFiniteDepth,    ///< NaN / Inf in a 32-bit frame (unless allowed by the options)
-  kNegativeDepth,     ///< negative depth values: a corrupt frame
-  kNoValidDepth,      ///< every pixel is 0 (or outside [min_range, max_range])
+  kInvalidCamera,   ///< camera intrinsics fail PinholeCamera::isValid
+  kInvalidOptions,  ///< detector options fail their validity check
+  kSizeMismatch,    ///< frame size differs from camera width x height
+  kMissingData,     ///< null pointer or zero-sized frame
+  kNonFiniteDepth,  ///< NaN / Inf in a 32-bit frame (unless allowed by the options)
+  kNegativeDepth,   ///< negative depth values: a corrupt frame
+  kNoValidDepth,    ///< every pixel is 0 (or outside [min_range, max_range])
 };
 
 const char* toString(FrameStatus status);
 
 struct FrameCheck {
   FrameStatus status = FrameStatus::kOk;
-  std::string message;     ///< one line, empty when kOk
-  int valid_pixels = 0;    ///< finite, > 0 and inside the camera's range
+  std::string message;   ///< one line, empty when kOk
+  int valid_pixels = 0;  ///< finite, > 0 and inside the camera's range
   int non_finite_pixels = 0;
   bool ok() const { return status == FrameStatus::kOk; }
 };

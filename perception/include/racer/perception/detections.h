@@ -12,12 +12,12 @@ namespace racer::perception {
 
 struct GateDetection {
   core::GateShape shape = core::GateShape::kRing;
-  Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< m, centre of the gate (tube centre-line)
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();   ///< m, centre of the gate (tube centre-line)
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< unit, points away from the camera
   double radius = 0.0;  ///< ring: centre-line radius; rectangle: half the smaller opening side
   Eigen::Vector2d size = Eigen::Vector2d::Zero();  ///< rectangle opening [w, h] (0 for rings)
-  int inliers = 0;      ///< points supporting the model
-  double confidence = 0.0;  ///< in [0, 1]: angular coverage x inlier share
+  int inliers = 0;                                 ///< points supporting the model
+  double confidence = 0.0;                         ///< in [0, 1]: angular coverage x inlier share
   double visible_fraction = 0.0;  ///< share of the outline inside the image and unoccluded
   Eigen::Matrix3d center_covariance = Eigen::Matrix3d::Zero();  ///< m^2
 };
@@ -42,7 +42,7 @@ struct DetectionSummary {
   FrameStatus status = FrameStatus::kOk;
   std::string message;  ///< one line; empty when kOk
   int valid_pixels = 0;
-  int segments = 0;           ///< connected components considered
+  int segments = 0;  ///< connected components considered
   bool ground_found = false;
   Eigen::Vector4d ground_plane_camera = Eigen::Vector4d::Zero();  ///< n (up), d: n.p + d = 0
   DetectionTimings timings;

@@ -31,33 +31,33 @@ struct GateDetectorOptions {
 
   // Rings.
   bool detect_rings = true;
-  double min_radius = 0.3;       ///< m, ring centre-line radius search range
-  double max_radius = 2.0;       ///< m
-  double tube_radius = 0.025;    ///< m, half the tube diameter (bias correction, inlier band)
-  double tube_bias = M_PI / 4.0; ///< shift of each point along its ray, in tube radii
-  double inlier_sigmas = 3.0;    ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
-  int ransac_max_points = 200;   ///< cells handed to RANSAC (subsampled evenly)
+  double min_radius = 0.3;        ///< m, ring centre-line radius search range
+  double max_radius = 2.0;        ///< m
+  double tube_radius = 0.025;     ///< m, half the tube diameter (bias correction, inlier band)
+  double tube_bias = M_PI / 4.0;  ///< shift of each point along its ray, in tube radii
+  double inlier_sigmas = 3.0;     ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
+  int ransac_max_points = 200;    ///< cells handed to RANSAC (subsampled evenly)
   int ransac_iterations = 300;
-  int refit_rounds = 2;          ///< re-gate inliers + Gauss-Newton rounds
-  int refit_max_points = 800;    ///< full-resolution points used by the refit (thinned evenly)
-  double max_center_share = 0.1; ///< cells within 0.4 R of the centroid (filled blob -> no ring)
-  int angular_bins = 36;         ///< for the coverage test
-  double min_coverage = 0.8;     ///< occupied / observable bins
-  double min_visible = 0.5;      ///< observable bins / all bins (rejects rings mostly outside)
-  double max_blocked = 0.25;     ///< hole test: share of rays through the inside that hit
-                                 ///< something in front of the ring plane (sphere, disc, wall)
+  int refit_rounds = 2;             ///< re-gate inliers + Gauss-Newton rounds
+  int refit_max_points = 800;       ///< full-resolution points used by the refit (thinned evenly)
+  double max_center_share = 0.1;    ///< cells within 0.4 R of the centroid (filled blob -> no ring)
+  int angular_bins = 36;            ///< for the coverage test
+  double min_coverage = 0.8;        ///< occupied / observable bins
+  double min_visible = 0.5;         ///< observable bins / all bins (rejects rings mostly outside)
+  double max_blocked = 0.25;        ///< hole test: share of rays through the inside that hit
+                                    ///< something in front of the ring plane (sphere, disc, wall)
   double max_roundness_rms = 0.01;  ///< m (+ expected noise): RMS of per-bin mean radial
-                                   ///< residuals; square frames fail it
-  int min_ring_inliers = 25;     ///< full-resolution points
+                                    ///< residuals; square frames fail it
+  int min_ring_inliers = 25;        ///< full-resolution points
   int max_rings_per_cluster = 2;
 
   // Rectangles.
   bool detect_rectangles = true;
-  double min_rect_side = 0.4;    ///< m, outer frame side range
-  double max_rect_side = 4.0;    ///< m
-  double max_bar_ratio = 0.25;   ///< bar width / smaller outer side (above: a solid plate)
+  double min_rect_side = 0.4;        ///< m, outer frame side range
+  double max_rect_side = 4.0;        ///< m
+  double max_bar_ratio = 0.25;       ///< bar width / smaller outer side (above: a solid plate)
   double min_side_occupancy = 0.75;  ///< share of 8 segments per side holding points
-  double rect_plane_band = 0.06; ///< m; plane inlier band = this + inlier_sigmas sigma(z)
+  double rect_plane_band = 0.06;     ///< m; plane inlier band = this + inlier_sigmas sigma(z)
 
   /// False with "field: reason" when an option is out of range.
   bool isValid(std::string* why) const;

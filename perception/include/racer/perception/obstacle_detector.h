@@ -12,9 +12,9 @@
 namespace racer::perception {
 
 struct ObstacleDetectorOptions {
-  int min_points = 15;            ///< smaller clusters are ignored
-  double trim_fraction = 0.02;    ///< percentile trimmed on each side for robust extents
-  double min_semi_axis = 0.02;    ///< m; floor on every semi-axis
+  int min_points = 15;          ///< smaller clusters are ignored
+  double trim_fraction = 0.02;  ///< percentile trimmed on each side for robust extents
+  double min_semi_axis = 0.02;  ///< m; floor on every semi-axis
   bool isValid(std::string* why) const;
 };
 

@@ -21,27 +21,27 @@
 namespace racer::perception {
 
 struct SegmentationOptions {
-  int stride = 2;                      ///< px; grid cell size (>= 1)
-  double noise_k = 0.0015;             ///< 1/m; expected depth noise sigma(z) = noise_k z^2
+  int stride = 2;           ///< px; grid cell size (>= 1)
+  double noise_k = 0.0015;  ///< 1/m; expected depth noise sigma(z) = noise_k z^2
   bool remove_ground = true;
-  double ground_distance = 0.05;       ///< m; plus 3 sigma(z) |cos| of the ray to the plane
-  double max_ground_tilt_deg = 25.0;   ///< deg; ground normal vs expected up
-  int ground_sample = 1500;            ///< cells sampled for RANSAC
+  double ground_distance = 0.05;      ///< m; plus 3 sigma(z) |cos| of the ray to the plane
+  double max_ground_tilt_deg = 25.0;  ///< deg; ground normal vs expected up
+  int ground_sample = 1500;           ///< cells sampled for RANSAC
   int ground_iterations = 80;
-  double min_ground_share = 0.05;      ///< of the sampled cells, to accept a plane
-  double jump_abs = 0.10;              ///< m; depth jump threshold = jump_abs + jump_rel z
-  double jump_rel = 0.03;              ///<     + jump_sigmas sqrt(2) sigma(z)
+  double min_ground_share = 0.05;  ///< of the sampled cells, to accept a plane
+  double jump_abs = 0.10;          ///< m; depth jump threshold = jump_abs + jump_rel z
+  double jump_rel = 0.03;          ///<     + jump_sigmas sqrt(2) sigma(z)
   double jump_sigmas = 4.0;
-  int neighbourhood = 1;               ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
-  int min_cluster_cells = 10;          ///< smaller components are dropped as speckle
-  std::uint32_t seed = 7;              ///< RANSAC sampling (deterministic per frame)
+  int neighbourhood = 1;       ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
+  int min_cluster_cells = 10;  ///< smaller components are dropped as speckle
+  std::uint32_t seed = 7;      ///< RANSAC sampling (deterministic per frame)
 
   bool isValid(std::string* why) const;
   double sigma(double z) const { return noise_k * z * z; }
 };
 
 struct Cluster {
-  std::vector<int> cells;  ///< indices into the grid
+  std::vector<int> cells;                              ///< indices into the grid
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();  ///< camera frame
 };
 

@@ -20,7 +20,7 @@ namespace racer::sim {
 struct DepthImage {
   int width = 0;
   int height = 0;
-  std::vector<float> depth;  ///< m
+  std::vector<float> depth;           ///< m
   std::vector<std::uint16_t> labels;  ///< primitive label per pixel (only when requested)
 
   float at(int u, int v) const { return depth[static_cast<std::size_t>(v) * width + u]; }
@@ -31,12 +31,12 @@ struct DepthImage {
 std::vector<std::uint16_t> toUint16(const DepthImage& image, double depth_scale);
 
 struct RenderOptions {
-  double noise_k = 0.0015;       ///< 1/m; sigma(z) = noise_k z^2 (m). 0 disables noise.
+  double noise_k = 0.0015;           ///< 1/m; sigma(z) = noise_k z^2 (m). 0 disables noise.
   double dropout_probability = 0.0;  ///< per valid pixel, in [0, 1)
-  bool quantize = true;          ///< round to 1 / camera.depth_scale (the uint16 PNG unit)
-  std::uint64_t seed = 1;        ///< noise and dropouts are a pure function of (seed, pixel)
-  int threads = 2;               ///< worker threads over rows (>= 1)
-  bool write_labels = false;     ///< also fill DepthImage::labels
+  bool quantize = true;              ///< round to 1 / camera.depth_scale (the uint16 PNG unit)
+  std::uint64_t seed = 1;            ///< noise and dropouts are a pure function of (seed, pixel)
+  int threads = 2;                   ///< worker threads over rows (>= 1)
+  bool write_labels = false;         ///< also fill DepthImage::labels
   bool isValid(std::string* why) const;
 };
 

@@ -24,24 +24,24 @@ struct ScenarioOptions {
   double min_radius = 0.5, max_radius = 1.5;         ///< ring centre-line radius, m
   double tube_diameter = 0.05;                       ///< m
   Eigen::Vector2d rect_size_min{0.8, 0.8}, rect_size_max{2.4, 2.4};  ///< opening, m
-  double rect_thickness = 0.1;                       ///< m
-  double max_bearing_deg = 30.0;                     ///< horizontal direction of the gate
-  double camera_height = 1.5;                        ///< m
-  double min_clearance = 0.4;                        ///< m, gate bottom above the ground
-  int poles = 3;                                     ///< clutter (kept out of the gate's view)
+  double rect_thickness = 0.1;                                       ///< m
+  double max_bearing_deg = 30.0;  ///< horizontal direction of the gate
+  double camera_height = 1.5;     ///< m
+  double min_clearance = 0.4;     ///< m, gate bottom above the ground
+  int poles = 3;                  ///< clutter (kept out of the gate's view)
   int spheres = 2;
   bool ground = true;
-  bool require_fully_visible = true;                 ///< gate outline inside the image
-  int max_attempts = 200;                            ///< per scene
+  bool require_fully_visible = true;  ///< gate outline inside the image
+  int max_attempts = 200;             ///< per scene
 };
 
 struct Scenario {
   World world;
-  core::Gate gate;                   ///< ground truth (world frame)
+  core::Gate gate;  ///< ground truth (world frame)
   Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
   Eigen::Isometry3d world_T_camera = Eigen::Isometry3d::Identity();
-  double distance = 0.0;             ///< m
-  double angle_deg = 0.0;            ///< gate normal vs line of sight
+  double distance = 0.0;   ///< m
+  double angle_deg = 0.0;  ///< gate normal vs line of sight
   /// Gate centre / normal (pointing away from the camera) in the camera frame.
   Eigen::Vector3d center_camera = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_camera = Eigen::Vector3d::UnitZ();

@@ -15,7 +15,7 @@ namespace racer::sim {
 struct TorusPrimitive {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Vector3d axis = Eigen::Vector3d::UnitX();
-  double major_radius = 1.0;  ///< m
+  double major_radius = 1.0;    ///< m
   double minor_radius = 0.025;  ///< m
 };
 
@@ -23,7 +23,7 @@ struct TorusPrimitive {
 struct BoxPrimitive {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< box axes in the world (columns)
-  Eigen::Vector3d half_extent{0.5, 0.5, 0.5};  ///< m
+  Eigen::Vector3d half_extent{0.5, 0.5, 0.5};              ///< m
 };
 
 /// Ellipsoid: (p - c)^T R diag(1/a^2) R^T (p - c) <= 1.
