@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <stdexcept>
+#include <string>
 #include <tuple>
 
 namespace racer::estimation {
@@ -62,6 +63,10 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
     return fail(why, "min_prior_std: must be > 0");
   if (!(std::isfinite(extent_time_constant) && extent_time_constant >= 0.0))
     return fail(why, "extent_time_constant: must be >= 0");
+  if (confirm_updates < 0) return fail(why, "confirm_updates: must be >= 0");
+  if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
+  if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
+    return fail(why, "spawn_min_std: must be > 0");
   return true;
 }
 
@@ -78,64 +83,101 @@ WorldTracker::WorldTracker(const core::Track& prior_map, const WorldTrackerOptio
                                 options.gate_motion);
   }
   for (const core::Obstacle& obstacle : prior_map.obstacles) {
-    obstacle_trackers_.emplace_back(obstacle.center, options.min_prior_std, t0,
-                                    options.obstacle_motion);
-    obstacle_semi_axes_.push_back(obstacle.semi_axes);
-    obstacle_extent_time_.push_back(std::numeric_limits<double>::quiet_NaN());
+    obstacles_.push_back(ObstacleTrack{
+        MotionTracker(obstacle.center, options.min_prior_std, t0, options.obstacle_motion),
+        obstacle, true, std::numeric_limits<double>::quiet_NaN(), t0});
   }
 }
 
 std::vector<int> WorldTracker::associate(
-    const std::vector<MotionTracker>& trackers,
+    const std::vector<const MotionTracker*>& trackers,
     const std::vector<const PositionMeasurement*>& detections) const {
   Eigen::MatrixXd cost(detections.size(), trackers.size());
   for (size_t i = 0; i < detections.size(); ++i)
     for (size_t j = 0; j < trackers.size(); ++j)
-      cost(i, j) = trackers[j].mahalanobisSquared(*detections[i]);
+      cost(i, j) = trackers[j]->mahalanobisSquared(*detections[i]);
   return associateNearestNeighbour(cost, gate_threshold_);
 }
 
 std::vector<int> WorldTracker::updateGates(const std::vector<PositionMeasurement>& detections) {
   std::vector<const PositionMeasurement*> ptrs;
   for (const auto& d : detections) ptrs.push_back(&d);
-  const std::vector<int> assignment = associate(gate_trackers_, ptrs);
+  std::vector<const MotionTracker*> trackers;
+  for (const auto& t : gate_trackers_) trackers.push_back(&t);
+  const std::vector<int> assignment = associate(trackers, ptrs);
   for (size_t i = 0; i < detections.size(); ++i)
     if (assignment[i] >= 0) gate_trackers_[assignment[i]].update(detections[i]);
   return assignment;
 }
 
 std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasurement>& detections) {
+  // Drop spawned tracks that have not been seen for drop_after.
+  double t_now = -std::numeric_limits<double>::infinity();
+  for (const auto& d : detections) t_now = std::max(t_now, d.center.t);
+  obstacles_.erase(std::remove_if(obstacles_.begin(), obstacles_.end(),
+                                  [&](const ObstacleTrack& o) {
+                                    return !o.from_prior &&
+                                           t_now - o.last_time > options_.drop_after;
+                                  }),
+                   obstacles_.end());
+
   std::vector<const PositionMeasurement*> ptrs;
   for (const auto& d : detections) ptrs.push_back(&d.center);
-  const std::vector<int> assignment = associate(obstacle_trackers_, ptrs);
+  std::vector<const MotionTracker*> trackers;
+  for (const auto& o : obstacles_) trackers.push_back(&o.tracker);
+  std::vector<int> assignment = associate(trackers, ptrs);
   for (size_t i = 0; i < detections.size(); ++i) {
-    const int j = assignment[i];
-    if (j < 0) continue;
     const ObstacleMeasurement& d = detections[i];
-    if (!obstacle_trackers_[j].update(d.center)) continue;
-    if (!(d.semi_axes.array() > 0.0).all() || !d.semi_axes.allFinite()) continue;
+    const bool extent_ok = (d.semi_axes.array() > 0.0).all() && d.semi_axes.allFinite();
+    const int j = assignment[i];
+    if (j < 0) {
+      if (!options_.spawn_obstacles || !d.center.position_world.allFinite()) continue;
+      const double std_dev = std::max(std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
+                                      options_.spawn_min_std);
+      core::Obstacle description;
+      description.id = "spawned_" + std::to_string(spawned_count_++);
+      description.center = d.center.position_world;
+      if (extent_ok) description.semi_axes = d.semi_axes;
+      obstacles_.push_back(ObstacleTrack{
+          MotionTracker(d.center.position_world, std_dev, d.center.t, options_.obstacle_motion),
+          description, false, extent_ok ? d.center.t : std::numeric_limits<double>::quiet_NaN(),
+          d.center.t});
+      assignment[i] = static_cast<int>(obstacles_.size()) - 1;
+      continue;
+    }
+    ObstacleTrack& o = obstacles_[j];
+    if (!o.tracker.update(d.center)) continue;
+    o.last_time = d.center.t;
+    if (!extent_ok) continue;
     // Exponential smoothing with a time constant: alpha = 1 - exp(-dt / T).
-    const double last = obstacle_extent_time_[j];
-    const double alpha =
-        std::isnan(last) || options_.extent_time_constant == 0.0
-            ? 1.0
-            : 1.0 - std::exp(-std::max(d.center.t - last, 0.0) / options_.extent_time_constant);
-    obstacle_semi_axes_[j] += alpha * (d.semi_axes - obstacle_semi_axes_[j]);
-    obstacle_extent_time_[j] = d.center.t;
+    const double alpha = std::isnan(o.extent_time) || options_.extent_time_constant == 0.0
+                             ? 1.0
+                             : 1.0 - std::exp(-std::max(d.center.t - o.extent_time, 0.0) /
+                                              options_.extent_time_constant);
+    o.description.semi_axes += alpha * (d.semi_axes - o.description.semi_axes);
+    o.extent_time = d.center.t;
   }
   return assignment;
 }
 
+bool WorldTracker::obstacleConfirmed(int i) const {
+  const ObstacleTrack& o = obstacles_[i];
+  return o.from_prior || o.tracker.numUpdates() >= options_.confirm_updates;
+}
+
 core::TimeFunctionPtr WorldTracker::obstaclePrediction(int i) const {
-  return obstacle_trackers_[i].prediction();
+  return obstacles_[i].tracker.prediction();
 }
 
 core::Track WorldTracker::predictedTrack() const {
   core::Track track = prior_map_;
   for (size_t i = 0; i < track.gates.size(); ++i) track.gates[i].motion = gatePrediction(i);
-  for (size_t i = 0; i < track.obstacles.size(); ++i) {
-    track.obstacles[i].motion = obstaclePrediction(i);
-    track.obstacles[i].semi_axes = obstacle_semi_axes_[i];
+  track.obstacles.clear();
+  for (int i = 0; i < numObstacles(); ++i) {
+    if (!obstacleConfirmed(i)) continue;
+    core::Obstacle o = obstacles_[i].description;
+    o.motion = obstaclePrediction(i);
+    track.obstacles.push_back(o);
   }
   return track;
 }

@@ -184,6 +184,45 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
   EXPECT_LT((tracker.predictedTrack().obstacles[0].semi_axes - axes_true).norm(), kExtentError);
 }
 
+// An obstacle missing from the prior map gets a spawned track that is confirmed and predicted;
+// a one-off clutter detection spawns a tentative track that is never reported and is dropped.
+TEST(WorldTracker, SpawnsConfirmsAndDropsObstacleTracks) {
+  constexpr double kPredictionError = 0.1;  // m, 0.5 s ahead after 3 s
+  core::Track map;                          // no obstacles in the prior
+  WorldTrackerOptions options;
+  options.spawn_obstacles = true;
+  WorldTracker tracker(map, options);
+  auto truth = std::make_shared<core::LinearMotion>(Eigen::Vector3d(3, 0, 1.5),
+                                                    Eigen::Vector3d(0.0, 0.8, 0.0), 0.0);
+  std::mt19937 rng(30);
+  for (int i = 1; i <= 90; ++i) {
+    const double t = i / kRate;
+    std::vector<ObstacleMeasurement> frame(1);
+    frame[0].center = detect(truth->position(t), t, &rng);
+    frame[0].semi_axes = Eigen::Vector3d(0.4, 0.4, 0.6);
+    if (i == 10) {  // clutter far away, once
+      ObstacleMeasurement clutter;
+      clutter.center = detect(Eigen::Vector3d(-5, 5, 1), t, &rng);
+      frame.push_back(clutter);
+    }
+    const auto a = tracker.updateObstacles(frame);
+    ASSERT_EQ(a[0], 0) << t;  // the first detection spawns track 0, the rest follow it
+    if (i == 10) {
+      EXPECT_EQ(a[1], 1);
+      EXPECT_FALSE(tracker.obstacleConfirmed(1));
+      EXPECT_EQ(tracker.predictedTrack().obstacles.size(), 1u);  // only the confirmed one
+    }
+  }
+  EXPECT_EQ(tracker.numObstacles(), 1);  // the clutter track was dropped after drop_after
+  EXPECT_EQ(tracker.obstacleId(0), "spawned_0");
+  EXPECT_TRUE(tracker.obstacleConfirmed(0));
+  const core::Track predicted = tracker.predictedTrack();
+  ASSERT_EQ(predicted.obstacles.size(), 1u);
+  EXPECT_LT((predicted.obstacles[0].motion->position(3.5) - truth->position(3.5)).norm(),
+            kPredictionError);
+  EXPECT_LT((predicted.obstacles[0].semi_axes - Eigen::Vector3d(0.4, 0.4, 0.6)).norm(), 1e-9);
+}
+
 TEST(WorldTrackerOptions, RejectsInvalid) {
   WorldTrackerOptions o;
   std::string why;

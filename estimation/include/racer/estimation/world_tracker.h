@@ -37,6 +37,12 @@ struct WorldTrackerOptions {
   double min_prior_std = 0.05;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
+  /// Start a new obstacle track for an obstacle detection outside every obstacle's gate
+  /// (obstacles missing from the prior map). Spawned tracks are tentative until confirmed.
+  bool spawn_obstacles = false;
+  int confirm_updates = 3;     ///< associated detections after the first that confirm a track
+  double drop_after = 2.0;     ///< s without detections after which spawned tracks are dropped
+  double spawn_min_std = 0.1;  ///< m, floor of a spawned track's initial position std
 
   bool isValid(std::string* why) const;
 };
@@ -51,32 +57,51 @@ class WorldTracker {
   /// Associates one frame of gate detections and updates the matched trackers. Returns, per
   /// detection, the gate index (into prior_map.gates) or -1 (outside every gate: clutter).
   std::vector<int> updateGates(const std::vector<PositionMeasurement>& detections);
-  /// Same for obstacle detections (index into prior_map.obstacles or -1).
+  /// Same for obstacle detections: index of the obstacle track or -1. Tracks 0..P-1 are the
+  /// prior map's obstacles (never dropped); with spawn_obstacles, unassociated detections start
+  /// tracks P.. (returned as their index), and spawned tracks not detected for drop_after are
+  /// dropped at the start of a call, which renumbers the later spawned tracks (use obstacleId).
   std::vector<int> updateObstacles(const std::vector<ObstacleMeasurement>& detections);
 
   int numGates() const { return static_cast<int>(gate_trackers_.size()); }
-  int numObstacles() const { return static_cast<int>(obstacle_trackers_.size()); }
+  /// Obstacle tracks: prior ones first, then spawned ones (confirmed or tentative).
+  int numObstacles() const { return static_cast<int>(obstacles_.size()); }
   const MotionTracker& gateTracker(int i) const { return gate_trackers_[i]; }
-  const MotionTracker& obstacleTracker(int i) const { return obstacle_trackers_[i]; }
+  const MotionTracker& obstacleTracker(int i) const { return obstacles_[i].tracker; }
   core::TimeFunctionPtr gatePrediction(int i) const { return gate_trackers_[i].prediction(); }
   core::TimeFunctionPtr obstaclePrediction(int i) const;
   /// Smoothed semi-axes of obstacle i (prior value until it is detected), m.
-  const Eigen::Vector3d& obstacleSemiAxes(int i) const { return obstacle_semi_axes_[i]; }
+  const Eigen::Vector3d& obstacleSemiAxes(int i) const {
+    return obstacles_[i].description.semi_axes;
+  }
+  /// Prior id, or "spawned_<k>" (k counts spawned tracks from 0, never reused).
+  const std::string& obstacleId(int i) const { return obstacles_[i].description.id; }
+  /// Prior obstacles and spawned tracks with at least confirm_updates updates.
+  bool obstacleConfirmed(int i) const;
   /// The prior map with every gate's and obstacle's motion replaced by its current prediction
-  /// and obstacle extents by the smoothed ones: what the planner should plan against.
+  /// and obstacle extents by the smoothed ones, plus confirmed spawned obstacles (appended):
+  /// what the planner should plan against.
   core::Track predictedTrack() const;
   double associationGate() const { return gate_threshold_; }
 
  private:
-  std::vector<int> associate(const std::vector<MotionTracker>& trackers,
+  std::vector<int> associate(const std::vector<const MotionTracker*>& trackers,
                              const std::vector<const PositionMeasurement*>& detections) const;
+
+  struct ObstacleTrack {
+    MotionTracker tracker;
+    core::Obstacle description;  // id, extent (smoothed), orientation; motion unused
+    bool from_prior = true;
+    double extent_time;  // time of the last extent update (NaN: none)
+    double last_time;    // time of the last associated detection (or of the spawn)
+  };
 
   core::Track prior_map_;
   WorldTrackerOptions options_;
   double gate_threshold_;
-  std::vector<MotionTracker> gate_trackers_, obstacle_trackers_;
-  std::vector<Eigen::Vector3d> obstacle_semi_axes_;
-  std::vector<double> obstacle_extent_time_;  // time of the last extent update (NaN: none)
+  std::vector<MotionTracker> gate_trackers_;
+  std::vector<ObstacleTrack> obstacles_;
+  int spawned_count_ = 0;
 };
 
 }  // namespace racer::estimation
