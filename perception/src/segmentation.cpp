@@ -92,17 +92,22 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
   const Eigen::Vector3f up = up_camera.normalized().cast<float>();
   const float cos_tilt = float(std::cos(o.max_ground_tilt_deg * M_PI / 180.0));
   const float ksig = float(o.noise_k);
-  auto groundBand = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
-    const float z = p.z();
-    const float cosang = std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f);
-    return float(o.ground_distance) + 3.0f * ksig * z * z * cosang;
+  // Ground band: ground_distance + 3 sigma(z) |cos(ray, n)|. |n.p| / |p| = |cos| and
+  // sigma = k z^2, so the band is ground_distance + 3 k z^2 |n.p| / |p|; z / |p| is computed
+  // once per cell (inv_len) instead of a square root per RANSAC test.
+  auto groundBand = [&](const Eigen::Vector3f& p, float z_over_len, const Eigen::Vector3f& n) {
+    return float(o.ground_distance) + 3.0f * ksig * p.z() * z_over_len * std::abs(n.dot(p));
   };
+  auto zOverLen = [](const Eigen::Vector3f& p) { return p.z() / std::max(p.norm(), 1e-6f); };
   if (o.remove_ground && out->valid_cells >= 30) {
     sample_.clear();
     const int step = std::max(1, out->valid_cells / o.ground_sample);
     int seen = 0;
     for (int i = 0; i < gw * gh; ++i)
       if (out->labels[i] == 0 && (seen++ % step) == 0) sample_.push_back(i);
+    sample_ratio_.resize(sample_.size());
+    for (std::size_t k = 0; k < sample_.size(); ++k)
+      sample_ratio_[k] = zOverLen(out->points[sample_[k]]);
     XorShift32 rng(o.seed);
     const int m = static_cast<int>(sample_.size());
     int best_count = 0;
@@ -121,9 +126,9 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       const float d = -n.dot(a);
       if (d < 0.1f) continue;  // the camera must be above the plane
       int count = 0;
-      for (int idx : sample_) {
-        const Eigen::Vector3f& p = out->points[idx];
-        if (std::abs(n.dot(p) + d) < groundBand(p, n)) ++count;
+      for (std::size_t k = 0; k < sample_.size(); ++k) {
+        const Eigen::Vector3f& p = out->points[sample_[k]];
+        if (std::abs(n.dot(p) + d) < groundBand(p, sample_ratio_[k], n)) ++count;
       }
       if (count > best_count) {
         best_count = count;
@@ -137,9 +142,9 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       Eigen::Vector3d mean = Eigen::Vector3d::Zero();
       Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
       int count = 0;
-      for (int idx : sample_) {
-        const Eigen::Vector3f& p = out->points[idx];
-        if (std::abs(best_n.dot(p) + best_d) < groundBand(p, best_n)) {
+      for (std::size_t k = 0; k < sample_.size(); ++k) {
+        const Eigen::Vector3f& p = out->points[sample_[k]];
+        if (std::abs(best_n.dot(p) + best_d) < groundBand(p, sample_ratio_[k], best_n)) {
           mean += p.cast<double>();
           scatter += p.cast<double>() * p.cast<double>().transpose();
           ++count;
@@ -161,7 +166,9 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
           if (out->labels[i] != 0) continue;
           const Eigen::Vector3f& p = out->points[i];
           // Below-ground points are noise on the ground, remove them too.
-          if (best_n.dot(p) + best_d < groundBand(p, best_n)) out->labels[i] = -2;
+          const float signed_distance = best_n.dot(p) + best_d;
+          if (signed_distance > float(o.ground_distance) + 3.0f * ksig * p.z() * p.z()) continue;
+          if (signed_distance < groundBand(p, zOverLen(p), best_n)) out->labels[i] = -2;
         }
       }
     }

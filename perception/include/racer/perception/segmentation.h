@@ -70,6 +70,7 @@ class FrameSegmenter {
  private:
   SegmentationOptions options_;
   std::vector<int> queue_, sample_;
+  std::vector<float> sample_ratio_;
 };
 
 }  // namespace racer::perception
