@@ -71,6 +71,15 @@ void FlatnessMap::backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
                            const Eigen::Vector3d& grad_omega, Eigen::Vector3d* grad_vel,
                            Eigen::Vector3d* grad_acc, Eigen::Vector3d* grad_jerk, double* grad_yaw,
                            double* grad_yaw_rate) const {
+  backward(grad_thrust, grad_quat, grad_omega, Eigen::Vector3d::Zero(), grad_vel, grad_acc,
+           grad_jerk, grad_yaw, grad_yaw_rate);
+}
+
+void FlatnessMap::backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
+                           const Eigen::Vector3d& grad_omega,
+                           const Eigen::Vector3d& grad_body_z_rate, Eigen::Vector3d* grad_vel,
+                           Eigen::Vector3d* grad_acc, Eigen::Vector3d* grad_jerk, double* grad_yaw,
+                           double* grad_yaw_rate) const {
   const double dh = drag_.dh, dv = drag_.dv, cp = drag_.cp;
   const double c = cos_yaw_, s = sin_yaw_, p = p_;
   const double z0 = z_.x(), z1 = z_.y();
@@ -82,6 +91,7 @@ void FlatnessMap::backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
   g_dz.x() = g_w0 * s + g_w1 * c + g_w2 * z1 / p;
   g_dz.y() = -g_w0 * c + g_w1 * s - g_w2 * z0 / p;
   g_dz.z() = g_rz / p;
+  g_dz += grad_body_z_rate;
   Eigen::Vector3d g_z;
   g_z.x() = -(g_w0 * s + g_w1 * c) * rz_ - g_w2 * dz_.y() / p;
   g_z.y() = (g_w0 * c - g_w1 * s) * rz_ + g_w2 * dz_.x() / p;

@@ -70,6 +70,18 @@ class FlatnessMap {
                 Eigen::Vector3d* grad_acc, Eigen::Vector3d* grad_jerk, double* grad_yaw,
                 double* grad_yaw_rate) const;
 
+  /// Same, with an extra incoming gradient dL/d(z_b') w.r.t. the body z-axis rate of the last
+  /// forward() (see bodyZRate()).
+  void backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
+                const Eigen::Vector3d& grad_omega, const Eigen::Vector3d& grad_body_z_rate,
+                Eigen::Vector3d* grad_vel, Eigen::Vector3d* grad_acc, Eigen::Vector3d* grad_jerk,
+                double* grad_yaw, double* grad_yaw_rate) const;
+
+  /// Time derivative z_b' of the body z-axis at the last forward() (world frame, 1/s). Its norm
+  /// is the tilt rate sqrt(omega_x^2 + omega_y^2), independent of the yaw parametrisation (and
+  /// free of its upside-down singularity): the body rate when yaw is chosen to cancel omega_z.
+  const Eigen::Vector3d& bodyZRate() const { return dz_; }
+
   double mass() const { return mass_; }
   double gravity() const { return gravity_; }
   const core::DragParams& drag() const { return drag_; }

@@ -1,0 +1,175 @@
+#pragma once
+// Gate-constrained, time-uniform MINCO racing optimiser (paper §IV). One segment per gate
+// ahead, each an M-piece time-uniform MINCO; decision variables are the interior waypoints, the
+// segment durations (through a smooth positive map) and the free velocity/acceleration at
+// segment ends. With hard gates the end position of segment n is g_n(t_n), so
+// d(z_n)_0 / dT_k = g_n'(t_n) for k <= n (paper §IV-C). Cost:
+//   sum_n integral |jerk|^2 + rho sum_n T_n + sum_x lambda_x J_x   (paper Eq. unconstrained).
+// Solved with L-BFGS (Ceres GradientProblemSolver).
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "racer/core/piecewise_polynomial.h"
+#include "racer/core/quadrotor.h"
+#include "racer/core/time_function.h"
+#include "racer/core/track.h"
+#include "racer/planning/flatness.h"
+#include "racer/planning/minco.h"
+#include "racer/planning/penalties.h"
+#include "racer/planning/trajectory_check.h"
+
+namespace racer::planning {
+
+enum class GateConstraintMode { kHard, kSoft };
+
+struct RacingOptions {
+  int pieces_per_segment = 4;       ///< M (paper competition setting: 4)
+  int samples_per_piece = 16;       ///< constraint points per piece (kappa_n = M * this)
+  double time_weight = 1.0e4;       ///< rho, cost per second of flight
+  GateConstraintMode gate_constraint = GateConstraintMode::kHard;
+  double soft_gate_weight = 1.0e4;  ///< lambda_gate of the soft variant, 1/m^2
+  double thrust_weight = 100.0;     ///< lambda_t
+  double body_rate_weight = 100.0;  ///< lambda_b
+  double gap_weight = 1.0e4;        ///< lambda_g
+  double obstacle_weight = 1.0e4;   ///< lambda_d
+  int gap_sample_range = 4;         ///< n_ran: samples each side of an attitude gate
+  double obstacle_margin = 0.3;     ///< m added to every semi-axis (drone radius + safety)
+  double speed_max = 0.0;           ///< m/s; 0 disables the speed penalty
+  /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
+  /// constraint points and for the controller); validation uses the true limits.
+  double limit_margin = 0.97;
+  double initial_speed = 6.0;       ///< m/s, for the initial time allocation without warm start
+  double min_segment_time = 0.05;   ///< s, lower bound of the initial guess
+  int max_iterations = 400;         ///< L-BFGS iterations
+  double function_tolerance = 1e-10;///< relative cost change that stops L-BFGS
+  double gradient_tolerance = 1e-7; ///< absolute
+  int validation_samples_per_piece = 50;
+  double limit_tolerance = 0.03;    ///< relative overshoot allowed by validation
+  double gate_tolerance = 1e-6;     ///< m, hard gates must be met to this (checked)
+  bool free_tail = true;            ///< optimise the end velocity/acceleration (else zero)
+  /// Bound the tilt rate (omega_x, omega_y) only: the heading is a free flat output, and the
+  /// yaw rate that cancels omega_z is always available, so |omega| = |d z_b / dt|. When false,
+  /// body rates are those of zero yaw (Hopf parametrisation), which adds a spurious omega_z at
+  /// large tilt.
+  bool yaw_free_body_rate = true;
+
+  bool isValid(std::string* why) const;
+};
+
+/// What segment n must reach at its end.
+struct GateTarget {
+  core::TimeFunctionPtr center;                 ///< g_n(t), absolute clock
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  ///< flying direction, for initial guesses
+  std::optional<core::GateAttitude> attitude;   ///< SE(3) narrow gap
+};
+
+struct RacingProblem {
+  BoundaryState start = BoundaryState::Zero();  ///< columns p, v, a at start_time
+  double start_time = 0.0;
+  std::vector<GateTarget> gates;                ///< N >= 1
+  std::vector<ObstaclePrediction> obstacles;    ///< shapes without the margin
+};
+
+/// A full set of decision values: initial guess, warm start or solution.
+struct RacingSolution {
+  std::vector<double> durations;              ///< T_n, N
+  std::vector<Eigen::Matrix3Xd> waypoints;    ///< Q_n, 3 x (M-1) each
+  std::vector<Eigen::Vector3d> velocities;    ///< at the end of each segment, N
+  std::vector<Eigen::Vector3d> accelerations; ///< at the end of each segment, N
+  std::vector<Eigen::Vector3d> gate_points;   ///< soft mode: end positions, N
+};
+
+enum class RacingTermination { kConverged, kMaxIterations, kFailed, kInvalidProblem, kInfeasible };
+const char* toString(RacingTermination t);
+
+struct RacingSummary {
+  RacingTermination termination = RacingTermination::kFailed;
+  /// Solved and validated: safe to hand to the controller.
+  bool usable = false;
+  std::string message;
+  int iterations = 0;
+  int evaluations = 0;
+  double compute_ms = 0.0;
+  double total_time = 0.0;  ///< s, sum of durations
+  double cost = 0.0, energy = 0.0, time_cost = 0.0, soft_gate_cost = 0.0;
+  std::vector<std::pair<std::string, double>> penalty_costs;  ///< lambda_x J_x by term
+  std::vector<double> gate_times;   ///< absolute
+  std::vector<double> gate_errors;  ///< |sigma(t_n) - g_n(t_n)|, m
+  TrajectoryStats stats;            ///< dense validation
+};
+
+struct RacingResult {
+  core::PiecewisePolynomial trajectory;  ///< starts at problem.start_time
+  RacingSolution solution;
+  RacingSummary summary;
+};
+
+/// The objective with its analytic gradient over a flat parameter vector (exposed for tests
+/// and for solvers). Not thread-safe per instance; create one per thread.
+class RacingCost {
+ public:
+  RacingCost(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+             const RacingOptions& options);
+
+  int numParameters() const { return num_parameters_; }
+  int numSegments() const { return num_segments_; }
+  /// cost and (if gradient != nullptr) its gradient; false when not finite.
+  bool evaluate(const double* x, double* cost, double* gradient);
+
+  std::vector<double> pack(const RacingSolution& solution) const;
+  RacingSolution unpack(const double* x) const;
+  /// Trajectory of the last evaluate().
+  core::PiecewisePolynomial trajectory() const;
+  /// Cost breakdown of the last evaluate().
+  void fillBreakdown(RacingSummary* summary) const;
+
+  /// Smooth positive map R -> R_+ for durations (T = exp(tau), capped) and its inverse.
+  static double durationFromParameter(double tau, double* dT_dtau = nullptr);
+  static double parameterFromDuration(double duration);
+
+ private:
+  int waypointOffset(int n) const { return 3 * (pieces_ - 1) * n; }
+  int durationOffset() const { return 3 * (pieces_ - 1) * num_segments_; }
+  int junctionOffset() const { return durationOffset() + num_segments_; }
+  int softGateOffset() const { return junctionOffset() + 6 * num_junction_states_; }
+
+  const RacingProblem& problem_;
+  core::QuadrotorParams quadrotor_;
+  RacingOptions options_;
+  int num_segments_ = 0, pieces_ = 0, num_junction_states_ = 0, num_parameters_ = 0;
+
+  FlatnessMap flatness_;
+  std::vector<std::unique_ptr<PenaltyTerm>> terms_;
+  PenaltyAccumulator accumulator_;
+  std::vector<UniformMinco> minco_;
+  // Per-evaluation scratch (allocated once).
+  std::vector<CoefficientMatrix> grad_coeffs_;
+  std::vector<MincoGradient> minco_grad_;
+  std::vector<double> durations_, gate_times_, partial_durations_, time_shift_grad_;
+  std::vector<Eigen::Vector3d> gate_points_, gate_velocities_;
+  double energy_ = 0.0, time_cost_ = 0.0, soft_gate_cost_ = 0.0;
+};
+
+/// Builds the initial guess without warm start: straight lines between gate centres at
+/// initial_speed, end velocities along the gate normals, zero accelerations.
+RacingSolution initialGuess(const RacingProblem& problem, const RacingOptions& options);
+
+class RacingOptimizer {
+ public:
+  RacingOptimizer(const core::QuadrotorParams& quadrotor, const RacingOptions& options);
+  /// Solves from `warm_start` (must match N and M) or from initialGuess(). Never throws on
+  /// infeasible input: the summary says why and `usable` is false.
+  RacingResult solve(const RacingProblem& problem, const RacingSolution* warm_start = nullptr) const;
+
+  const RacingOptions& options() const { return options_; }
+  const core::QuadrotorParams& quadrotor() const { return quadrotor_; }
+
+ private:
+  core::QuadrotorParams quadrotor_;
+  RacingOptions options_;
+};
+
+}  // namespace racer::planning
