@@ -1,0 +1,91 @@
+#pragma once
+// Local replanning (paper §IV-E and §V-B): from the current state and time through the next N
+// gates, warm-started from the previous plan or the global reference, optionally over several
+// topologies around dynamic obstacles optimised in parallel. A result is only accepted when it
+// is usable (solved, finite, within limits, gates met); otherwise the previous trajectory stays
+// and the outcome says why.
+
+#include <string>
+#include <vector>
+
+#include "racer/core/piecewise_polynomial.h"
+#include "racer/planning/racing_optimizer.h"
+
+namespace racer::planning {
+
+struct ReplannerOptions {
+  int horizon = 2;           ///< N gates ahead (paper: 2)
+  RacingOptions racing;      ///< local optimiser settings (paper: M = 4)
+  bool topologies = true;    ///< also try paths around each obstacle between gates
+  /// Candidate initial paths pass an obstacle at its semi-axis + margin + this offset, m.
+  double topology_offset = 0.5;
+  int threads = 2;           ///< parallel candidate optimisations
+  bool isValid(std::string* why) const;
+};
+
+/// One optimised candidate (the direct path or a path around an obstacle).
+struct TopologyCandidate {
+  std::string name;  ///< "direct", "left", "right", "over", "under"
+  bool usable = false;
+  double total_time = 0.0;
+  double compute_ms = 0.0;
+  std::string message;
+};
+
+struct ReplanInput {
+  BoundaryState state = BoundaryState::Zero();  ///< p, v, a at `time`
+  double time = 0.0;
+  std::vector<GateTarget> gates;               ///< the next gates (predictions), first = next
+  std::vector<ObstaclePrediction> obstacles;
+  int next_sequence_index = 0;  ///< sequence index of gates[0] (for warm starts)
+};
+
+struct ReplanOutcome {
+  bool accepted = false;
+  std::string reason;      ///< why it was rejected, or the winning candidate
+  RacingResult best;       ///< the best candidate (accepted or not)
+  std::vector<TopologyCandidate> candidates;
+  double compute_ms = 0.0;  ///< wall time of the whole replan
+};
+
+/// Topology initial guesses: `base` plus, for each obstacle whose predicted position lies
+/// between consecutive targets, copies whose waypoints pass it left, right, over and under
+/// relative to the line of flight.
+std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(
+    const RacingProblem& problem, const RacingSolution& base, const RacingOptions& options,
+    double offset);
+
+/// Initial values for the segments of `problem` sampled from a reference trajectory, with the
+/// gates crossed at `gate_times` (absolute, one per target).
+RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
+                                  const RacingProblem& problem,
+                                  const std::vector<double>& gate_times, int pieces_per_segment);
+
+class Replanner {
+ public:
+  Replanner(const core::QuadrotorParams& quadrotor, const ReplannerOptions& options);
+
+  /// Global reference used to warm-start replans; gate_times[k] is when it crosses sequence
+  /// position k.
+  void setReference(core::PiecewisePolynomial reference, std::vector<double> gate_times);
+
+  ReplanOutcome replan(const ReplanInput& input);
+
+  bool hasTrajectory() const { return !trajectory_.empty(); }
+  /// The last accepted trajectory (the one to fly).
+  const core::PiecewisePolynomial& trajectory() const { return trajectory_; }
+  const ReplannerOptions& options() const { return options_; }
+
+ private:
+  core::QuadrotorParams quadrotor_;
+  ReplannerOptions options_;
+  core::PiecewisePolynomial reference_;
+  std::vector<double> reference_gate_times_;
+  core::PiecewisePolynomial trajectory_;
+  // Last accepted solution and the sequence index its first gate had.
+  RacingSolution last_solution_;
+  std::vector<double> last_gate_times_;
+  int last_first_index_ = -1;
+};
+
+}  // namespace racer::planning
