@@ -7,6 +7,8 @@ target_include_directories(racer_apps PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_apps PUBLIC racer::core racer::planning yaml-cpp nlohmann_json::nlohmann_json
   CLI11::CLI11 PRIVATE racer_build_options)
+target_compile_definitions(racer_apps PRIVATE
+  RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
 foreach(module perception estimation control sim datasets)
   if(TARGET racer::${module})
     target_link_libraries(racer_apps PUBLIC racer::${module})

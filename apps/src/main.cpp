@@ -6,6 +6,7 @@ int main(int argc, char** argv) {
   CLI::App app{"racer: depth perception, moving-gate tracking, time-uniform MINCO planning"};
   app.require_subcommand(1);
   racer::apps::registerTrajCommand(app);
+  racer::apps::registerPlanCommand(app);
   racer::apps::registerDetectCommand(app);
   try {
     app.parse(argc, argv);

@@ -55,11 +55,13 @@ std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(
     const RacingProblem& problem, const RacingSolution& base, const RacingOptions& options,
     double offset);
 
-/// Initial values for the segments of `problem` sampled from a reference trajectory, with the
-/// gates crossed at `gate_times` (absolute, one per target).
+/// Initial values for the segments of `problem` sampled from a reference trajectory:
+/// reference_times[0] is the reference time matching the start, reference_times[n + 1] the one
+/// at which the reference crosses target n (N + 1 increasing values on the reference's clock).
 RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
                                   const RacingProblem& problem,
-                                  const std::vector<double>& gate_times, int pieces_per_segment);
+                                  const std::vector<double>& reference_times,
+                                  int pieces_per_segment);
 
 class Replanner {
  public:

@@ -1,0 +1,35 @@
+# Racing planner defaults. `racer plan` problems override any key under `planner:`.
+# Local replans use the top level (paper competition setting: N = 2 gates ahead, M = 4 pieces,
+# lambda_t = lambda_b = 100, lambda_g = lambda_d = 1e4); `horizon: all` plans one trajectory
+# through every gate of the track (the global reference) with the `global:` overrides.
+horizon: 2                 # gates ahead, or "all"
+gate_constraint: hard      # hard | soft
+pieces_per_segment: 4      # M
+samples_per_piece: 8       # constraint points per piece
+time_weight: 1.0e4         # rho, cost per second
+soft_gate_weight: 1.0e4    # lambda_gate (soft variant), 1/m^2
+thrust_weight: 100.0       # lambda_t
+body_rate_weight: 100.0    # lambda_b
+gap_weight: 1.0e4          # lambda_g
+obstacle_weight: 1.0e4     # lambda_d
+gap_sample_range: 4        # n_ran
+obstacle_margin: 0.3       # m added to obstacle semi-axes
+speed_max: 0.0             # m/s, 0 = no speed limit
+limit_margin: 0.97         # plan against 97% of thrust/body-rate limits
+initial_speed: 6.0         # m/s, initial time allocation
+max_iterations: 200        # L-BFGS iterations
+function_tolerance: 1.0e-10
+gradient_tolerance: 1.0e-7
+validation_samples_per_piece: 50
+limit_tolerance: 0.03      # validated overshoot allowed
+free_tail: true            # optimise the end velocity and acceleration
+yaw_free_body_rate: true   # bound the tilt rate; the heading cancels omega_z
+topologies: true           # local replans: also try paths around obstacles
+topology_offset: 0.5       # m
+threads: 2
+global:
+  pieces_per_segment: 3
+  samples_per_piece: 12
+  time_weight: 1.0e6
+  initial_speed: 10.0
+  max_iterations: 1000

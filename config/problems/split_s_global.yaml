@@ -1,0 +1,8 @@
+# Global plan through every gate of the Split-S benchmark from rest (Foehn et al. 2021).
+track: ../tracks/split_s.yaml
+quadrotor: ../quadrotors/split_s_quadrotor.yaml
+planner:
+  horizon: all
+start:
+  time: 0.0
+  next_gate: 0
