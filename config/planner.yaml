@@ -10,8 +10,8 @@ time_weight: 1.0e4         # rho, cost per second
 soft_gate_weight: 1.0e4    # lambda_gate (soft variant), 1/m^2
 thrust_weight: 100.0       # lambda_t
 body_rate_weight: 100.0    # lambda_b
-gap_weight: 1.0e4          # lambda_g
-obstacle_weight: 1.0e4     # lambda_d
+gap_weight: 1.0e6          # lambda_g (G is O(1): keep lambda / rho = 100)
+obstacle_weight: 1.0e6     # lambda_d (likewise)
 gap_sample_range: 4        # n_ran
 obstacle_margin: 0.3       # m added to obstacle semi-axes
 speed_max: 0.0             # m/s, 0 = no speed limit

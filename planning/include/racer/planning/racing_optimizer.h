@@ -33,8 +33,10 @@ struct RacingOptions {
   double soft_gate_weight = 1.0e4;  ///< lambda_gate of the soft variant, 1/m^2
   double thrust_weight = 100.0;     ///< lambda_t
   double body_rate_weight = 100.0;  ///< lambda_b
-  double gap_weight = 1.0e4;        ///< lambda_g
-  double obstacle_weight = 1.0e4;   ///< lambda_d
+  /// lambda_g and lambda_d. The paper's 1e4 goes with its time weight; G_g and G_d are O(1)
+  /// (dimensionless), so they must outweigh rho: we keep lambda / rho = 100.
+  double gap_weight = 1.0e6;        ///< lambda_g
+  double obstacle_weight = 1.0e6;   ///< lambda_d
   int gap_sample_range = 4;         ///< n_ran: samples each side of an attitude gate
   double obstacle_margin = 0.3;     ///< m added to every semi-axis (drone radius + safety)
   double speed_max = 0.0;           ///< m/s; 0 disables the speed penalty

@@ -1,0 +1,281 @@
+#include "racer/planning/racing_optimizer.h"
+
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <random>
+
+#include "racer/planning/replanner.h"
+
+namespace racer::planning {
+namespace {
+
+constexpr double kGradientTolerance = 1e-5;  // relative, vs central differences
+constexpr double kFdStep = 1e-6;
+constexpr double kGateTolerance = 1e-6;      // m, hard gate constraint
+constexpr double kLimitOvershoot = 0.03;     // relative, dense validation
+
+core::QuadrotorParams testQuadrotor(bool drag) {
+  core::QuadrotorParams q;
+  q.mass = 1.0;
+  q.thrust_min = 1.0;
+  q.thrust_max = 25.0;
+  q.body_rate_max = 8.0;
+  if (drag) q.drag = {0.3, 0.1, 0.01};
+  return q;
+}
+
+std::shared_ptr<core::TimeFunction> staticAt(double x, double y, double z) {
+  return std::make_shared<core::StaticMotion>(Eigen::Vector3d(x, y, z));
+}
+
+/// Three gates, the middle one moving back and forth at 2 m/s, an obstacle moving across the
+/// route, an attitude gate: every term of the cost is active.
+RacingProblem fullProblem() {
+  RacingProblem p;
+  p.start.col(0) = Eigen::Vector3d(0, 0, 1.5);
+  p.start.col(1) = Eigen::Vector3d(2, 0, 0);
+  p.start_time = 0.5;
+  GateTarget g1{staticAt(6, 1, 2), Eigen::Vector3d::UnitX(), std::nullopt};
+  GateTarget g2{std::make_shared<core::BackAndForthMotion>(Eigen::Vector3d(12, -1, 2),
+                                                           Eigen::Vector3d::UnitY(), 1.0, 2.0, 0.3),
+                Eigen::Vector3d::UnitX(), std::nullopt};
+  GateTarget g3{staticAt(18, 2, 1.5), Eigen::Vector3d::UnitX(),
+                core::GateAttitude{Eigen::Vector3d(0, 0.6, 0.8).normalized(), 0.2}};
+  p.gates = {g1, g2, g3};
+  ObstaclePrediction o;
+  o.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(9, 0, 2),
+                                                    Eigen::Vector3d::UnitY(), 1.5, 3.0, 0.0);
+  o.shape = Eigen::Vector3d(1 / 0.64, 1 / 0.64, 1 / 0.64).asDiagonal();
+  o.min_semi_axis = 0.8;
+  p.obstacles = {o};
+  return p;
+}
+
+struct GradientCase {
+  std::string name;
+  GateConstraintMode mode;
+  bool drag;
+  bool yaw_free;
+};
+
+class RacingCostGradientTest : public ::testing::TestWithParam<GradientCase> {};
+
+TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
+  const GradientCase& c = GetParam();
+  const RacingProblem problem = fullProblem();
+  RacingOptions options;
+  options.gate_constraint = c.mode;
+  options.yaw_free_body_rate = c.yaw_free;
+  options.samples_per_piece = 6;
+  options.initial_speed = 9.0;  // fast enough that thrust/rate penalties are active
+  const core::QuadrotorParams quadrotor = testQuadrotor(c.drag);
+  RacingCost cost(problem, quadrotor, options);
+  std::vector<double> x = cost.pack(initialGuess(problem, options));
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.05);
+  for (double& v : x) v += noise(rng);
+  std::vector<double> grad(x.size());
+  double value = 0.0;
+  ASSERT_TRUE(cost.evaluate(x.data(), &value, grad.data()));
+  RacingSummary breakdown;
+  cost.fillBreakdown(&breakdown);
+  int active_terms = 0;
+  for (const auto& term : breakdown.penalty_costs) active_terms += term.second > 0.0;
+  EXPECT_GE(active_terms, 3) << "the test point should exercise most penalties";
+  double err = 0.0, scale = 0.0;
+  for (std::size_t a = 0; a < x.size(); ++a) {
+    const double h = kFdStep * std::max(1.0, std::abs(x[a]));
+    std::vector<double> xp = x, xm = x;
+    xp[a] += h;
+    xm[a] -= h;
+    double fp = 0.0, fm = 0.0;
+    ASSERT_TRUE(cost.evaluate(xp.data(), &fp, nullptr));
+    ASSERT_TRUE(cost.evaluate(xm.data(), &fm, nullptr));
+    const double fd = (fp - fm) / (2 * h);
+    err += (fd - grad[a]) * (fd - grad[a]);
+    scale += fd * fd;
+  }
+  EXPECT_LT(std::sqrt(err / std::max(scale, 1.0)), kGradientTolerance)
+      << "cost " << value << " over " << x.size() << " parameters";
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Variants, RacingCostGradientTest,
+    ::testing::Values(GradientCase{"hard", GateConstraintMode::kHard, false, true},
+                      GradientCase{"hard_drag", GateConstraintMode::kHard, true, true},
+                      GradientCase{"soft_drag", GateConstraintMode::kSoft, true, true},
+                      GradientCase{"hard_zero_yaw_rates", GateConstraintMode::kHard, true, false}),
+    [](const auto& info) { return info.param.name; });
+
+TEST(RacingCost, DurationMapIsPositiveAndInvertible) {
+  for (double T : {0.01, 0.5, 1.0, 3.0, 40.0}) {
+    const double tau = RacingCost::parameterFromDuration(T);
+    double d = 0.0;
+    EXPECT_NEAR(RacingCost::durationFromParameter(tau, &d), T, 1e-12 * T);
+    const double h = 1e-6;
+    EXPECT_NEAR(d,
+                (RacingCost::durationFromParameter(tau + h) -
+                 RacingCost::durationFromParameter(tau - h)) / (2 * h),
+                1e-6 * std::max(1.0, d));
+  }
+}
+
+class RacingOptimizerTest : public ::testing::TestWithParam<bool> {};
+
+TEST_P(RacingOptimizerTest, HardGatesAreMetExactlyAndLimitsHold) {
+  const bool moving = GetParam();
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  if (!moving) problem.gates[1].center = staticAt(12, -1, 2);
+  RacingOptions options;
+  options.max_iterations = 300;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult r = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(r.summary.usable) << r.summary.message;
+  ASSERT_EQ(r.summary.gate_errors.size(), 3u);
+  for (double e : r.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
+  // Independent dense check at 50 samples per piece.
+  const TrajectoryStats stats = checkTrajectory(r.trajectory, quadrotor, 50);
+  EXPECT_LE(stats.max_thrust, quadrotor.thrust_max * (1 + kLimitOvershoot));
+  EXPECT_GE(stats.min_thrust, quadrotor.thrust_min * (1 - kLimitOvershoot));
+  EXPECT_LE(stats.max_body_rate, quadrotor.body_rate_max * (1 + kLimitOvershoot));
+  EXPECT_NEAR(r.trajectory.startTime(), problem.start_time, 1e-12);
+  EXPECT_NEAR(r.summary.total_time, r.trajectory.totalDuration(), 1e-9);
+}
+
+INSTANTIATE_TEST_SUITE_P(StaticAndMoving, RacingOptimizerTest, ::testing::Bool(),
+                         [](const auto& info) { return info.param ? "moving" : "static"; });
+
+TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
+  const RacingProblem problem = fullProblem();
+  RacingOptions options;
+  options.max_iterations = 400;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult r = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(r.summary.usable) << r.summary.message << " clearance "
+                                << r.summary.stats.min_obstacle_clearance;
+  EXPECT_GE(r.summary.stats.min_obstacle_clearance, 0.0);
+  // Body z-axis at the attitude gate within the tolerance: |z_b - z_des|^2 <= theta_tol.
+  FlatnessMap map(quadrotor);
+  const double t3 = r.summary.gate_times[2];
+  double thrust;
+  Eigen::Vector4d quat;
+  map.forward(r.trajectory.velocity(t3), r.trajectory.acceleration(t3), r.trajectory.jerk(t3), 0,
+              0, &thrust, &quat, nullptr);
+  const Eigen::Vector3d z_b = bodyZAxis(quat);
+  EXPECT_LE((z_b - problem.gates[2].attitude->z_des).squaredNorm(),
+            problem.gates[2].attitude->tolerance * 1.1);
+}
+
+TEST(RacingOptimizer, SoftGatesTradeAccuracyForTime) {
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  RacingOptions hard;
+  hard.max_iterations = 300;
+  RacingOptions soft = hard;
+  soft.gate_constraint = GateConstraintMode::kSoft;
+  soft.soft_gate_weight = 1e2;
+  const core::QuadrotorParams quadrotor = testQuadrotor(false);
+  const RacingResult rh = RacingOptimizer(quadrotor, hard).solve(problem);
+  const RacingResult rs = RacingOptimizer(quadrotor, soft).solve(problem);
+  ASSERT_TRUE(rh.summary.usable) << rh.summary.message;
+  double soft_error = 0.0;
+  for (double e : rs.summary.gate_errors) soft_error = std::max(soft_error, e);
+  EXPECT_GT(soft_error, 1e-3);  // a weak soft weight misses the centres ...
+  EXPECT_LT(rs.summary.total_time, rh.summary.total_time);  // ... and flies faster
+}
+
+TEST(RacingOptimizer, QuadrotorThatCannotHoverIsInfeasible) {
+  core::QuadrotorParams q = testQuadrotor(false);
+  q.thrust_max = 0.9 * q.mass * q.gravity;
+  const RacingResult r = RacingOptimizer(q, RacingOptions{}).solve(fullProblem());
+  EXPECT_FALSE(r.summary.usable);
+  EXPECT_EQ(r.summary.termination, RacingTermination::kInfeasible);
+  EXPECT_NE(r.summary.message.find("cannot hover"), std::string::npos);
+}
+
+TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
+  // A gate running away at 200 m/s cannot be caught within the thrust limits and drag.
+  RacingProblem problem;
+  problem.start.col(0) = Eigen::Vector3d(0, 0, 1);
+  problem.gates.push_back({std::make_shared<core::LinearMotion>(Eigen::Vector3d(5, 0, 1),
+                                                               Eigen::Vector3d(200, 0, 0), 0.0),
+                           Eigen::Vector3d::UnitX(), std::nullopt});
+  RacingOptions options;
+  options.max_iterations = 100;
+  // With rotor drag the top speed is bounded (~80 m/s here), so the gate is never caught.
+  const RacingResult r = RacingOptimizer(testQuadrotor(true), options).solve(problem);
+  EXPECT_FALSE(r.summary.usable) << r.summary.message << " T=" << r.summary.total_time
+                                 << " thrust " << r.summary.stats.max_thrust << " rate "
+                                 << r.summary.stats.max_body_rate;
+  EXPECT_FALSE(r.summary.message.empty());
+  if (!r.trajectory.empty()) EXPECT_TRUE(r.trajectory.position(r.trajectory.endTime()).allFinite());
+}
+
+TEST(RacingOptimizer, InvalidInputIsRejectedWithReason) {
+  RacingProblem problem = fullProblem();
+  problem.start(0, 0) = std::nan("");
+  const RacingResult r = RacingOptimizer(testQuadrotor(false), RacingOptions{}).solve(problem);
+  EXPECT_EQ(r.summary.termination, RacingTermination::kInvalidProblem);
+  EXPECT_FALSE(r.summary.usable);
+  RacingOptions bad;
+  bad.pieces_per_segment = 0;
+  std::string why;
+  EXPECT_FALSE(bad.isValid(&why));
+  EXPECT_FALSE(why.empty());
+}
+
+TEST(Replanner, KeepsLastGoodTrajectoryWhenAReplanFails) {
+  ReplannerOptions options;
+  options.racing.max_iterations = 200;
+  Replanner replanner(testQuadrotor(false), options);
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  ReplanInput input;
+  input.state = problem.start;
+  input.time = problem.start_time;
+  input.gates = problem.gates;
+  const ReplanOutcome first = replanner.replan(input);
+  ASSERT_TRUE(first.accepted) << first.reason;
+  const double end_before = replanner.trajectory().endTime();
+  // A NaN state cannot be planned from: rejected, the previous trajectory stays.
+  input.state(1, 1) = std::nan("");
+  const ReplanOutcome second = replanner.replan(input);
+  EXPECT_FALSE(second.accepted);
+  EXPECT_FALSE(second.reason.empty());
+  EXPECT_DOUBLE_EQ(replanner.trajectory().endTime(), end_before);
+}
+
+TEST(Replanner, TopologiesAroundAnObstacleAreAllReportedAndFastestWins) {
+  RacingProblem problem;
+  problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
+  problem.gates.push_back({staticAt(8, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt});
+  problem.gates.push_back({staticAt(16, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt});
+  ObstaclePrediction o;
+  o.motion = staticAt(12, 0.3, 2.2);
+  o.shape = Eigen::Matrix3d::Identity();  // 1 m sphere on the line of flight
+  o.min_semi_axis = 1.0;
+  problem.obstacles = {o};
+  ReplannerOptions options;
+  options.racing.max_iterations = 300;
+  Replanner replanner(testQuadrotor(false), options);
+  ReplanInput input;
+  input.state = problem.start;
+  input.gates = problem.gates;
+  input.obstacles = problem.obstacles;
+  const ReplanOutcome outcome = replanner.replan(input);
+  ASSERT_GE(outcome.candidates.size(), 5u);  // direct + left, right, over, under
+  ASSERT_TRUE(outcome.accepted) << outcome.reason;
+  double fastest = std::numeric_limits<double>::infinity();
+  for (const auto& c : outcome.candidates)
+    if (c.usable) fastest = std::min(fastest, c.total_time);
+  EXPECT_DOUBLE_EQ(outcome.best.summary.total_time, fastest);
+  EXPECT_GE(outcome.best.summary.stats.min_obstacle_clearance, 0.0);
+}
+
+}  // namespace
+}  // namespace racer::planning
