@@ -15,3 +15,10 @@ target_include_directories(racer_perception SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS}
 target_compile_definitions(racer_perception PRIVATE ${PCL_DEFINITIONS})
 target_link_libraries(racer_perception PUBLIC racer::core ${OpenCV_LIBS}
   PRIVATE ${PCL_LIBRARIES} racer_build_options)
+if(RACER_SANITIZE)
+  # Under AddressSanitizer Eigen drops its "glibc malloc is 16-byte aligned" assumption and
+  # switches to its own offset allocation, while the prebuilt (non-ASan) PCL frees Eigen buffers
+  # that cross the library boundary with plain free(): keep this target on plain malloc
+  # (ASan's allocator is 16-byte aligned too). Public headers only use fixed-size Eigen types.
+  target_compile_definitions(racer_perception PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
