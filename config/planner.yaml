@@ -15,10 +15,10 @@ obstacle_weight: 1.0e6     # lambda_d (likewise)
 gap_sample_range: 4        # n_ran
 obstacle_margin: 0.3       # m added to obstacle semi-axes
 speed_max: 0.0             # m/s, 0 = no speed limit
-limit_margin: 0.97         # plan against 97% of thrust/body-rate limits
+limit_margin: 0.93         # plan against 93% of thrust/body-rate limits
 initial_speed: 6.0         # m/s, initial time allocation
 max_iterations: 200        # L-BFGS iterations
-function_tolerance: 1.0e-10
+function_tolerance: 1.0e-5   # relative cost change that ends a local replan
 gradient_tolerance: 1.0e-7
 validation_samples_per_piece: 50
 limit_tolerance: 0.03      # validated overshoot allowed
@@ -30,6 +30,9 @@ threads: 2
 global:
   pieces_per_segment: 3
   samples_per_piece: 12
+  limit_margin: 0.97
   time_weight: 1.0e6
   initial_speed: 10.0
   max_iterations: 1000
+  function_tolerance: 1.0e-10
+

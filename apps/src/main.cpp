@@ -7,7 +7,9 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   racer::apps::registerTrajCommand(app);
   racer::apps::registerPlanCommand(app);
+  racer::apps::registerExperimentCommand(app);
   racer::apps::registerDetectCommand(app);
+  racer::apps::registerSimulateCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

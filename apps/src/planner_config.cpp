@@ -33,6 +33,11 @@ const std::map<std::string, Setter>& racingSetters() {
       {"limit_margin", [](const YamlField& f, O* o) { o->limit_margin = f.asDouble(); }},
       {"initial_speed", [](const YamlField& f, O* o) { o->initial_speed = f.asDouble(); }},
       {"max_iterations", [](const YamlField& f, O* o) { o->max_iterations = f.asInt(); }},
+      {"initial_speed_factors",
+       [](const YamlField& f, O* o) {
+         const Eigen::VectorXd v = f.asVector();
+         o->initial_speed_factors.assign(v.data(), v.data() + v.size());
+       }},
       {"function_tolerance",
        [](const YamlField& f, O* o) { o->function_tolerance = f.asDouble(); }},
       {"gradient_tolerance",

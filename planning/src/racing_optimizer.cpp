@@ -90,6 +90,9 @@ bool RacingOptions::isValid(std::string* why) const {
   if (!(speed_max >= 0.0)) return fail(why, "speed_max must be >= 0");
   if (!(limit_margin > 0.0 && limit_margin <= 1.0)) return fail(why, "limit_margin must be in (0, 1]");
   if (!(initial_speed > 0.0)) return fail(why, "initial_speed must be > 0");
+  if (initial_speed_factors.empty()) return fail(why, "initial_speed_factors must not be empty");
+  for (double f : initial_speed_factors)
+    if (!(f > 0.0)) return fail(why, "initial_speed_factors must be > 0");
   if (!(min_segment_time > 0.0)) return fail(why, "min_segment_time must be > 0");
   if (max_iterations < 1) return fail(why, "max_iterations must be >= 1");
   if (!(function_tolerance >= 0.0) || !(gradient_tolerance >= 0.0))
@@ -499,6 +502,32 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     out << "thrust_max " << quadrotor_.thrust_max << " N cannot hover " << quadrotor_.mass
         << " kg (needs " << quadrotor_.mass * quadrotor_.gravity << " N)";
     summary.message = out.str();
+    return finish();
+  }
+
+  if (!warm_start && options_.initial_speed_factors.size() > 1) {
+    // Multi-start over the initial time allocation: moving gates make the cost multimodal in
+    // the crossing times; keep the best usable result (else the lowest cost).
+    RacingResult best;
+    bool have = false;
+    for (double factor : options_.initial_speed_factors) {
+      RacingOptions single = options_;
+      single.initial_speed = options_.initial_speed * factor;
+      single.initial_speed_factors = {1.0};
+      RacingResult r = RacingOptimizer(quadrotor_, single).solve(problem);
+      const bool better =
+          !have || (r.summary.usable && !best.summary.usable) ||
+          (r.summary.usable == best.summary.usable && r.summary.cost < best.summary.cost);
+      summary.iterations += r.summary.iterations;
+      summary.evaluations += r.summary.evaluations;
+      if (better) {
+        best = std::move(r);
+        have = true;
+      }
+    }
+    best.summary.iterations = summary.iterations;
+    best.summary.evaluations = summary.evaluations;
+    result = std::move(best);
     return finish();
   }
 

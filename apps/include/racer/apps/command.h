@@ -20,5 +20,6 @@ void registerTrajCommand(CLI::App& app);
 void registerPlanCommand(CLI::App& app);
 void registerDetectCommand(CLI::App& app);
 void registerSimulateCommand(CLI::App& app);
+void registerExperimentCommand(CLI::App& app);
 
 }  // namespace racer::apps

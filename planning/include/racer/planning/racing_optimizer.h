@@ -44,6 +44,9 @@ struct RacingOptions {
   /// constraint points and for the controller); validation uses the true limits.
   double limit_margin = 0.97;
   double initial_speed = 6.0;       ///< m/s, for the initial time allocation without warm start
+  /// Multi-start without warm start: one solve per factor on initial_speed, best kept
+  /// (moving gates make the crossing times multimodal).
+  std::vector<double> initial_speed_factors{1.0};
   double min_segment_time = 0.05;   ///< s, lower bound of the initial guess
   int max_iterations = 400;         ///< L-BFGS iterations
   double function_tolerance = 1e-10;///< relative cost change that stops L-BFGS
