@@ -1,0 +1,271 @@
+// `racer simulate [TRACK.yaml] [--seed K] [--seeds K..L] [--out DIR] [--known-gates]
+// [--measured-latency] [--drop-frames F] [--detection-latency S]`: the closed loop of
+// racer::apps::ClosedLoop (pipeline.h) on simulated time (DESIGN.md, Interfaces). This file
+// only parses, resolves files and prints; the pipeline lives in pipeline.cpp.
+//
+// Files: with no TRACK, <config-dir>/tracks/default.yaml. The track may name its quadrotor and
+// camera with the optional keys `quadrotor:` and `camera:` (relative to the track file);
+// otherwise <config-dir>/quadrotors/racer.yaml and <config-dir>/cameras/d435_640x480.yaml.
+// --quadrotor / --camera override both.
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <mutex>
+#include <numeric>
+#include <thread>
+
+#include "racer/apps/command.h"
+#include "racer/apps/loaders.h"
+#include "racer/apps/pipeline.h"
+#include "racer/apps/planner_config.h"
+#include "racer/apps/yaml_field.h"
+
+namespace racer::apps {
+namespace {
+
+struct SimulateArgs {
+  std::string track_file;
+  std::string config_dir;  // empty: defaultConfigDir()
+  std::string quadrotor_file, camera_file;
+  int seed = 1;
+  std::string seeds;  // "K..L"
+  std::string out_dir;
+  bool known_gates = false;
+  bool measured_latency = false;
+  double drop_frames = 0.0;
+  double detection_latency = -1.0;  // < 0: the pipeline's default
+  double timeout = -1.0;
+  int threads = 2;
+};
+
+nlohmann::json timing(const TimingStats& s) {
+  return {{"count", s.count}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
+}
+
+nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nullptr; }
+
+nlohmann::json summaryJson(const ClosedLoopSummary& s, int seed) {
+  nlohmann::json j;
+  j["seed"] = seed;
+  j["completed"] = s.completed;
+  if (!s.failure.empty()) j["failure"] = s.failure;
+  j["lap_time"] = s.lap_time;
+  j["gates_passed"] = s.gates_passed;
+  j["gates_total"] = s.gates_total;
+  nlohmann::json errors = nlohmann::json::array(), crossings = nlohmann::json::array();
+  for (const GateCrossing& c : s.crossings) {
+    errors.push_back(c.error);
+    crossings.push_back({{"sequence_index", c.sequence_index},
+                         {"gate", c.gate_id},
+                         {"t", c.t},
+                         {"error", c.error},
+                         {"inside", c.inside}});
+  }
+  j["gate_errors"] = errors;
+  j["crossings"] = crossings;
+  j["collisions"] = static_cast<int>(s.collisions.size());
+  j["min_obstacle_clearance"] = finiteOrNull(s.min_obstacle_clearance);
+  j["max_speed"] = s.max_speed;
+  j["replan_ms"] = timing(s.replan_ms);
+  j["detect_ms"] = timing(s.detect_ms);
+  j["mpc_ms"] = timing(s.mpc_ms);
+  j["render_ms"] = timing(s.render_ms);
+  j["replans"] = s.replans;
+  j["replans_rejected"] = s.replans_rejected;
+  j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
+  nlohmann::json reasons = nlohmann::json::array();
+  for (std::size_t i = 0; i < s.reject_reasons.size() && i < 20; ++i)
+    reasons.push_back(s.reject_reasons[i]);
+  j["reject_reasons"] = reasons;
+  j["frames"] = s.frames;
+  j["frames_dropped"] = s.frames_dropped;
+  j["global_reference"] = {
+      {"usable", s.global_usable}, {"lap_time", s.global_lap}, {"compute_ms", s.global_plan_ms}};
+  j["sim_time"] = s.sim_time;
+  j["wall_s"] = s.wall_s;
+  return j;
+}
+
+void writeJson(const nlohmann::json& j, const std::string& file) {
+  std::ofstream out(file);
+  if (!out) throw std::runtime_error(file + ": cannot write");
+  out << j.dump(2) << std::endl;
+}
+
+void writeOutputs(const ClosedLoopSummary& s, const nlohmann::json& j, const core::Track& track,
+                  const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  writeJson(j, dir + "/summary.json");
+  writeLogCsv(s, dir + "/log.csv");
+  if (!writePlot(s, track, dir + "/plot.png"))
+    std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
+}
+
+nlohmann::json stats(std::vector<double> v) {
+  if (v.empty()) return nullptr;
+  std::sort(v.begin(), v.end());
+  const double mean = std::accumulate(v.begin(), v.end(), 0.0) / v.size();
+  double var = 0.0;
+  for (double x : v) var += (x - mean) * (x - mean);
+  const std::size_t n = v.size();
+  return {{"count", n},
+          {"mean", mean},
+          {"std", n > 1 ? std::sqrt(var / (n - 1)) : 0.0},
+          {"median", n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2])},
+          {"min", v.front()},
+          {"max", v.back()}};
+}
+
+nlohmann::json runSimulate(const SimulateArgs& in) {
+  SimulateArgs args = in;
+  if (args.config_dir.empty()) args.config_dir = defaultConfigDir();
+  const std::string track_file =
+      args.track_file.empty() ? args.config_dir + "/tracks/default.yaml" : args.track_file;
+  const YamlField root = YamlField::loadFile(track_file);
+  const core::Track track = parseTrack(root);
+  std::string quad_file = args.quadrotor_file, camera_file = args.camera_file;
+  if (quad_file.empty())
+    quad_file = root.has("quadrotor") ? resolveRelative(root, root["quadrotor"].asString())
+                                      : args.config_dir + "/quadrotors/racer.yaml";
+  if (camera_file.empty())
+    camera_file = root.has("camera") ? resolveRelative(root, root["camera"].asString())
+                                     : args.config_dir + "/cameras/d435_640x480.yaml";
+  const core::QuadrotorParams quadrotor = loadQuadrotor(quad_file);
+  const core::PinholeCamera camera = loadCamera(camera_file);
+
+  ClosedLoopOptions options;
+  // Planner settings: <config-dir>/planner.yaml (local replans and the global reference).
+  const PlannerConfig planner = loadPlannerConfig(args.config_dir + "/planner.yaml");
+  options.replanner = planner.replanner;
+  options.global = planner.global;
+  options.known_gates = args.known_gates;
+  options.measured_latency = args.measured_latency;
+  options.drop_frames = args.drop_frames;
+  if (args.detection_latency >= 0.0) options.detection_latency = args.detection_latency;
+  if (args.timeout > 0.0) options.timeout = args.timeout;
+  if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
+    throw InputError("--drop-frames: must be in [0, 1)");
+  if (args.threads < 1) throw InputError("--threads: must be >= 1");
+
+  int first = args.seed, last = args.seed;
+  const bool batch = !args.seeds.empty();
+  if (batch) {
+    const auto dots = args.seeds.find("..");
+    try {
+      if (dots == std::string::npos) throw std::invalid_argument("no ..");
+      first = std::stoi(args.seeds.substr(0, dots));
+      last = std::stoi(args.seeds.substr(dots + 2));
+    } catch (const std::exception&) {
+      throw InputError("--seeds: expected K..L (e.g. 1..20), got '" + args.seeds + "'");
+    }
+    if (last < first || first < 0) throw InputError("--seeds: expected 0 <= K <= L");
+  }
+  if (first < 0) throw InputError("--seed: must be >= 0");
+
+  if (!batch) {
+    options.seed = static_cast<std::uint32_t>(first);
+    options.threads = args.threads;
+    std::string why;
+    if (!options.isValid(&why)) throw InputError("options: " + why);
+    const ClosedLoop loop(track, quadrotor, camera, options);
+    const ClosedLoopSummary s =
+        loop.run([](const std::string& line) { std::cerr << line << std::endl; });
+    nlohmann::json j = summaryJson(s, first);
+    j["track"] = track_file;
+    if (!args.out_dir.empty()) writeOutputs(s, j, track, args.out_dir);
+    return j;
+  }
+
+  // Monte-Carlo batch: `threads` workers, one run each (each run single-threaded).
+  const int count = last - first + 1;
+  std::vector<nlohmann::json> runs(count);
+  std::mutex mutex;
+  int next = 0;
+  auto worker = [&]() {
+    for (;;) {
+      int k;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (next >= count) return;
+        k = next++;
+      }
+      ClosedLoopOptions o = options;
+      o.seed = static_cast<std::uint32_t>(first + k);
+      o.threads = 1;
+      const ClosedLoop loop(track, quadrotor, camera, o);
+      const ClosedLoopSummary s = loop.run();
+      nlohmann::json j = summaryJson(s, first + k);
+      if (!args.out_dir.empty())
+        writeOutputs(s, j, track, args.out_dir + "/seed_" + std::to_string(first + k));
+      std::lock_guard<std::mutex> lock(mutex);
+      std::cerr << "seed " << first + k << ": "
+                << (s.completed ? "completed" : "FAILED (" + s.failure + ")") << ", lap "
+                << s.lap_time << " s, " << s.gates_passed << "/" << s.gates_total
+                << " gates, replan median " << s.replan_ms.median << " ms, wall " << s.wall_s
+                << " s" << std::endl;
+      runs[k] = std::move(j);
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int i = 0; i < std::min(args.threads, count); ++i) pool.emplace_back(worker);
+  for (std::thread& t : pool) t.join();
+
+  std::vector<double> laps, walls, replan_medians;
+  int completed = 0, collisions = 0;
+  for (const nlohmann::json& r : runs) {
+    if (r["completed"].get<bool>()) {
+      ++completed;
+      laps.push_back(r["lap_time"].get<double>());
+    }
+    collisions += r["collisions"].get<int>();
+    walls.push_back(r["wall_s"].get<double>());
+    if (r["replan_ms"]["count"].get<int>() > 0)
+      replan_medians.push_back(r["replan_ms"]["median"].get<double>());
+  }
+  nlohmann::json j;
+  j["track"] = track_file;
+  j["seeds"] = {first, last};
+  j["runs"] = count;
+  j["completed"] = completed;
+  j["completion_rate"] = double(completed) / count;
+  j["collisions"] = collisions;
+  j["lap_time"] = stats(laps);
+  j["replan_ms_median"] = stats(replan_medians);
+  j["wall_s"] = stats(walls);
+  j["per_seed"] = runs;
+  if (!args.out_dir.empty()) {
+    std::filesystem::create_directories(args.out_dir);
+    writeJson(j, args.out_dir + "/summary.json");
+  }
+  return j;
+}
+
+}  // namespace
+
+void registerSimulateCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand("simulate", "closed-loop race on simulated time with perception");
+  auto args = std::make_shared<SimulateArgs>();
+  sub->add_option("TRACK", args->track_file,
+                  "track YAML (default: <config-dir>/tracks/default.yaml)");
+  sub->add_option("--seed", args->seed, "seed of the prior map, depth noise, dropped frames, wind");
+  sub->add_option("--seeds", args->seeds, "Monte-Carlo batch over seeds K..L (2 runs in parallel)");
+  sub->add_option("--out", args->out_dir, "write summary.json, log.csv and plot.png here");
+  sub->add_flag("--known-gates", args->known_gates,
+                "perception off: the planner uses the true gate and obstacle motions");
+  sub->add_flag("--measured-latency", args->measured_latency,
+                "apply the measured detection / planning compute time on the simulated clock");
+  sub->add_option("--drop-frames", args->drop_frames, "fraction of depth frames lost, [0, 1)");
+  sub->add_option("--detection-latency", args->detection_latency,
+                  "fixed detection latency on the simulated clock, s (default 0.03)");
+  sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");
+  sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
+  sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
+  sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");
+  sub->add_option("--camera", args->camera_file, "camera YAML (overrides the track's)");
+  sub->callback([args] { runJsonCommand([args] { return runSimulate(*args); }); });
+}
+
+}  // namespace racer::apps

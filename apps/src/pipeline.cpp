@@ -1,0 +1,710 @@
+#include "racer/apps/pipeline.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <fstream>
+#include <iomanip>
+#include <limits>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+
+#include "racer/planning/track_problem.h"
+
+namespace racer::apps {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double msSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+bool fail(std::string* why, const std::string& reason) {
+  if (why) *why = reason;
+  return false;
+}
+
+using LocalPlanner = planning::Replanner;
+
+// Gate-frame axes: normal n, horizontal in-plane h = normalise(e_z x n), vertical w = n x h.
+void gateAxes(const core::Gate& gate, Eigen::Vector3d* n, Eigen::Vector3d* h, Eigen::Vector3d* w) {
+  *n = gate.normal();
+  Eigen::Vector3d hh = Eigen::Vector3d::UnitZ().cross(*n);
+  if (hh.norm() < 1e-9) hh = Eigen::Vector3d::UnitY();
+  *h = hh.normalized();
+  *w = n->cross(*h);
+}
+
+// Extent of a gate in its plane (ring: radius; rectangle: half the larger side), m.
+double gateScale(const core::Gate& gate) {
+  return gate.shape == core::GateShape::kRing ? gate.radius : 0.5 * gate.size.maxCoeff();
+}
+
+bool insideOpening(const core::Gate& gate, const Eigen::Vector3d& offset) {
+  Eigen::Vector3d n, h, w;
+  gateAxes(gate, &n, &h, &w);
+  if (gate.shape == core::GateShape::kRing) return offset.norm() < gate.openingRadius();
+  return std::abs(offset.dot(h)) < 0.5 * gate.size.x() &&
+         std::abs(offset.dot(w)) < 0.5 * gate.size.y();
+}
+
+double wrapAngle(double a) { return std::atan2(std::sin(a), std::cos(a)); }
+
+// MPC reference for a plan with the heading looking ahead along it: yaw(t) is the direction of
+// p(t + lookahead) - p(t) in the horizontal plane, so the forward camera sees where the drone
+// is going (the planner leaves the heading free: RacingOptions::yaw_free_body_rate). The yaw
+// rate is its central difference. Past the plan's end: constant velocity from its end state.
+control::ReferenceFunction headingReference(const core::QuadrotorParams& quadrotor,
+                                            std::shared_ptr<const core::PiecewisePolynomial> plan,
+                                            double lookahead, double fallback_yaw) {
+  const auto flat = std::make_shared<control::FlatReference>(quadrotor);
+  auto position = [plan](double t) {
+    const double end = plan->endTime();
+    if (t <= end) return Eigen::Vector3d(plan->position(std::max(t, plan->startTime())));
+    return Eigen::Vector3d(plan->position(end) + plan->velocity(end) * (t - end));
+  };
+  auto heading = [position, lookahead, fallback_yaw](double t) {
+    const Eigen::Vector3d d = position(t + lookahead) - position(t);
+    return d.head<2>().norm() > 0.05 ? std::atan2(d.y(), d.x()) : fallback_yaw;
+  };
+  return [flat, plan, position, heading](double t) {
+    const double end = plan->endTime();
+    const double h = 0.01;  // s, central difference of the heading
+    const double yaw = heading(t);
+    const double yaw_rate = wrapAngle(heading(t + h) - heading(t - h)) / (2.0 * h);
+    if (t > end) {
+      return flat->evaluate(position(t), plan->velocity(end), Eigen::Vector3d::Zero(),
+                            Eigen::Vector3d::Zero(), yaw, 0.0);
+    }
+    const double tc = std::max(t, plan->startTime());
+    return flat->evaluate(plan->position(tc), plan->velocity(tc), plan->acceleration(tc),
+                          plan->jerk(tc), yaw, yaw_rate);
+  };
+}
+
+struct PendingDetections {
+  double available = 0.0;  // simulated time at which the tracker gets them
+  std::vector<estimation::PositionMeasurement> gates;
+  std::vector<estimation::ObstacleMeasurement> obstacles;
+};
+
+struct PendingPlan {
+  double available = 0.0;
+  std::shared_ptr<const core::PiecewisePolynomial> trajectory;
+};
+
+// What the last accepted plan assumed about a gate: where its prediction put the gate at the
+// planned crossing time.
+struct PlannedGate {
+  int sequence_index = 0;
+  double time = 0.0;
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();
+};
+
+}  // namespace
+
+ClosedLoopOptions::ClosedLoopOptions() {
+  // The MPC's hard input box is the quadrotor's limits; the planner plans inside them
+  // (RacingOptions::limit_margin). Competition parameters of the paper (Table "Parameters of
+  // Planning"): N = 2, M = 4 are the Replanner/RacingOptions defaults.
+  replanner.horizon = 2;
+}
+
+bool ClosedLoopOptions::isValid(std::string* why) const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  if (!positive(camera_rate)) return fail(why, "camera_rate: must be > 0");
+  if (!positive(mpc_rate)) return fail(why, "mpc_rate: must be > 0");
+  if (!positive(replan_rate)) return fail(why, "replan_rate: must be > 0");
+  if (!positive(replan_gate_shift)) return fail(why, "replan_gate_shift: must be > 0");
+  if (!non_negative(freeze_before_gate)) return fail(why, "freeze_before_gate: must be >= 0");
+  if (!non_negative(detection_latency)) return fail(why, "detection_latency: must be >= 0");
+  if (!non_negative(planning_latency)) return fail(why, "planning_latency: must be >= 0");
+  if (!non_negative(extra_detection_latency))
+    return fail(why, "extra_detection_latency: must be >= 0");
+  if (!(drop_frames >= 0.0 && drop_frames < 1.0))
+    return fail(why, "drop_frames: must be in [0, 1)");
+  if (!positive(timeout)) return fail(why, "timeout: must be > 0");
+  if (!positive(crossing_zone)) return fail(why, "crossing_zone: must be > 0");
+  if (!positive(finish_radius)) return fail(why, "finish_radius: must be > 0");
+  if (!positive(replan_from_state_distance))
+    return fail(why, "replan_from_state_distance: must be > 0");
+  if (!non_negative(log_rate)) return fail(why, "log_rate: must be >= 0");
+  if (!non_negative(speed_limit)) return fail(why, "speed_limit: must be >= 0");
+  if (!positive(heading_lookahead)) return fail(why, "heading_lookahead: must be > 0");
+  if (threads < 1) return fail(why, "threads: must be >= 1");
+  if (!positive(gate_radius_tolerance)) return fail(why, "gate_radius_tolerance: must be > 0");
+  if (!(sim.step > 0.0) || 1.0 / mpc_rate < sim.step)
+    return fail(why, "mpc_rate: the MPC period must be at least one simulator step");
+  std::string inner;
+  if (!replanner.isValid(&inner)) return fail(why, "replanner." + inner);
+  if (!global.isValid(&inner)) return fail(why, "global." + inner);
+  if (!mpc.isValid(&inner)) return fail(why, "mpc." + inner);
+  if (!sim.isValid(&inner)) return fail(why, "sim." + inner);
+  if (!render.isValid(&inner)) return fail(why, "render." + inner);
+  if (!detector.isValid(&inner)) return fail(why, "detector." + inner);
+  if (!tracker.isValid(&inner)) return fail(why, "tracker." + inner);
+  if (!detection_noise.isValid(&inner)) return fail(why, "detection_noise." + inner);
+  return true;
+}
+
+TimingStats TimingStats::of(std::vector<double> values) {
+  TimingStats s;
+  s.count = static_cast<int>(values.size());
+  if (values.empty()) return s;
+  std::sort(values.begin(), values.end());
+  const std::size_t n = values.size();
+  s.median = n % 2 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+  const std::size_t i95 = static_cast<std::size_t>(std::ceil(0.95 * n)) - 1;
+  s.p95 = values[std::min(i95, n - 1)];
+  s.max = values.back();
+  return s;
+}
+
+ClosedLoop::ClosedLoop(core::Track track, core::QuadrotorParams quadrotor,
+                       core::PinholeCamera camera, ClosedLoopOptions options)
+    : track_(std::move(track)),
+      quadrotor_(std::move(quadrotor)),
+      camera_(std::move(camera)),
+      options_(std::move(options)) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("closed loop options: " + why);
+  if (!quadrotor_.isValid(&why)) throw std::invalid_argument("quadrotor: " + why);
+  if (!camera_.isValid(&why)) throw std::invalid_argument("camera: " + why);
+  if (track_.gates.empty() || track_.sequence.empty())
+    throw std::invalid_argument("track: needs gates and a sequence");
+}
+
+ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>& progress) const {
+  const auto wall_start = Clock::now();
+  const ClosedLoopOptions& o = options_;
+  auto say = [&](const std::string& line) {
+    if (progress) progress(line);
+  };
+  auto fmt = [](double v, int digits = 2) {
+    std::ostringstream s;
+    s << std::fixed << std::setprecision(digits) << v;
+    return s.str();
+  };
+
+  ClosedLoopSummary S;
+  const int num_sequence = static_cast<int>(track_.sequence.size());
+  S.gates_total = num_sequence;
+  S.min_obstacle_clearance = std::numeric_limits<double>::infinity();
+
+  // --- prior map: gates shifted within prior_uncertainty (seeded); obstacles known only by
+  // where they are at rest (their motion is for the tracker to find).
+  sim::World world(track_);
+  core::Track prior = track_;
+  prior.gates = world.priorMap(o.seed);
+  for (core::Obstacle& obstacle : prior.obstacles)
+    obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
+  for (const core::Gate& g : prior.gates) S.prior_gate_centers.push_back(g.center);
+  const core::Track& plan_map = o.known_gates ? track_ : prior;
+
+  // --- global reference over all gates of the map (paper §IV-E "Global Planning").
+  std::vector<double> global_gate_times;
+  planning::BoundaryState start = planning::BoundaryState::Zero();
+  start.col(0) = track_.start_position;
+  start.col(1) = track_.start_velocity;
+  {
+    const planning::RacingProblem problem =
+        planning::trackProblem(plan_map, start, 0.0, 0, num_sequence + 1, true);
+    planning::RacingOptions global_options = o.global;
+    if (o.speed_limit > 0.0) global_options.speed_max = o.speed_limit;
+    const planning::RacingOptimizer optimizer(quadrotor_, global_options);
+    const auto t0 = Clock::now();
+    planning::RacingResult global = optimizer.solve(problem);
+    S.global_plan_ms = msSince(t0);
+    S.global_usable = global.summary.usable;
+    S.global_lap = global.summary.total_time;
+    S.global_reference = global.trajectory;
+    global_gate_times = global.summary.gate_times;
+    say("global reference: " + std::string(planning::toString(global.summary.termination)) +
+        (global.summary.usable ? ", usable" : ", NOT usable (" + global.summary.message + ")") +
+        ", lap " + fmt(global.summary.total_time) + " s, " + fmt(S.global_plan_ms, 0) + " ms");
+  }
+  planning::ReplannerOptions replanner_options = o.replanner;
+  replanner_options.threads = std::min(replanner_options.threads, o.threads);
+  if (o.stop_at_horizon) replanner_options.racing.free_tail = false;
+  if (o.speed_limit > 0.0) replanner_options.racing.speed_max = o.speed_limit;
+  LocalPlanner replanner(quadrotor_, replanner_options);
+  // Warm starts of the replans come from the global reference (its gate_times are one per
+  // target: sequence positions, then the finish).
+  if (!S.global_reference.empty() && S.global_reference.endTime() > 0.0)
+    replanner.setReference(S.global_reference, global_gate_times);
+
+  // --- modules
+  sim::QuadrotorSimOptions sim_options = o.sim;
+  sim_options.wind.seed = o.seed * 7919u + 13u;
+  sim::QuadrotorState initial;
+  initial.p_world = track_.start_position;
+  initial.v_world = track_.start_velocity;
+  initial.thrust = quadrotor_.mass * quadrotor_.gravity;
+  sim::QuadrotorSim quad(quadrotor_, sim_options, initial, 0.0);
+  quad.setTrack(&track_);
+  control::Mpc mpc(quadrotor_, o.mpc);
+  sim::DepthCamera depth_camera(camera_, o.render);
+  perception::GateDetector detector(o.detector);
+  estimation::WorldTracker tracker(prior, o.tracker, 0.0);
+  std::mt19937_64 drop_rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o.seed) << 20));
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+
+  std::vector<double> replan_ms, detect_ms, render_ms, mpc_ms;
+  std::deque<PendingDetections> pending_detections;
+  std::optional<PendingPlan> pending_plan;
+  std::shared_ptr<const core::PiecewisePolynomial> active;
+  std::vector<PlannedGate> planned_gates;
+  std::vector<double> planned_time(num_sequence + 1, std::numeric_limits<double>::quiet_NaN());
+  double last_detection_available = 0.0;
+
+  const double dt = sim_options.step;
+  const long steps_per_mpc = std::max(1L, std::lround(1.0 / (o.mpc_rate * dt)));
+  const long max_steps = std::lround(o.timeout / dt);
+  const long steps_per_log =
+      o.log_rate > 0 ? std::max(1L, std::lround(1.0 / (o.log_rate * dt))) : 0;
+  long frame_index = 0;
+  double next_replan = 0.0;
+  bool replan_triggered = true;
+
+  int next_gate = 0;  // sequence index of the next gate to cross
+  bool have_prev_side = false;
+  double prev_side = 0.0;
+  Eigen::Vector3d prev_p = track_.start_position, prev_c = Eigen::Vector3d::Zero();
+  bool finished = false;
+  sim::QuadrotorCommand command;
+  command.thrust = quadrotor_.mass * quadrotor_.gravity;
+
+  auto currentYaw = [&]() {
+    const Eigen::Vector3d x = quad.state().world_q_body * Eigen::Vector3d::UnitX();
+    return std::atan2(x.y(), x.x());
+  };
+  auto estimatedTrack = [&]() { return o.known_gates ? track_ : tracker.predictedTrack(); };
+
+  auto replan = [&](double t) {
+    if (finished) return;
+    if (next_gate >= num_sequence && !track_.finish_position) return;
+    const double t_next = planned_time[std::min(next_gate, num_sequence)];
+    if (active && std::isfinite(t_next) && t_next > t && t_next - t < o.freeze_before_gate) return;
+    const double ts = t + o.planning_latency;
+    const sim::QuadrotorState& st = quad.state();
+    planning::BoundaryState x0;
+    if (active && (active->position(t) - st.p_world).norm() < o.replan_from_state_distance) {
+      // Continue the plan in flight (continuous reference for the MPC).
+      x0.col(0) = active->position(ts);
+      x0.col(1) = active->velocity(ts);
+      x0.col(2) = active->acceleration(ts);
+    } else {
+      x0.col(0) = st.p_world + st.v_world * (ts - t);
+      x0.col(1) = st.v_world;
+      x0.col(2) = active ? active->acceleration(ts) : Eigen::Vector3d::Zero();
+    }
+    const core::Track estimate = estimatedTrack();
+    const planning::RacingProblem problem =
+        planning::trackProblem(estimate, x0, ts, next_gate, o.replanner.horizon, true);
+    if (problem.gates.empty()) return;
+    planning::ReplanInput input;
+    input.state = x0;
+    input.time = ts;
+    input.gates = problem.gates;
+    input.obstacles = problem.obstacles;
+    input.next_sequence_index = next_gate;
+    const auto t0 = Clock::now();
+    const planning::ReplanOutcome outcome = replanner.replan(input);
+    const double ms = msSince(t0);
+    replan_ms.push_back(outcome.compute_ms > 0.0 ? outcome.compute_ms : ms);
+    ++S.replans;
+    S.topologies_tried += static_cast<int>(outcome.candidates.size());
+    if (!outcome.accepted) {
+      ++S.replans_rejected;
+      const std::string reason =
+          "t=" + fmt(t) + " gate " + std::to_string(next_gate) + ": " +
+          (outcome.reason.empty() ? outcome.best.summary.message : outcome.reason);
+      if (S.reject_reasons.size() < 200) S.reject_reasons.push_back(reason);
+      say("replan rejected: " + reason);
+      return;
+    }
+    PendingPlan plan;
+    plan.available = t + (o.measured_latency ? ms / 1000.0 : o.planning_latency);
+    plan.trajectory = std::make_shared<core::PiecewisePolynomial>(replanner.trajectory());
+    pending_plan = plan;
+    planned_gates.clear();
+    const std::vector<double>& times = outcome.best.summary.gate_times;
+    for (std::size_t j = 0; j < times.size() && j < input.gates.size(); ++j) {
+      const int seq = next_gate + static_cast<int>(j);
+      if (seq <= num_sequence) planned_time[seq] = times[j];
+      if (seq < num_sequence)
+        planned_gates.push_back({seq, times[j], input.gates[j].center->position(times[j])});
+    }
+  };
+
+  auto detectFrame = [&](double t) {
+    ++S.frames;
+    if (o.drop_frames > 0.0 && unit(drop_rng) < o.drop_frames) {
+      ++S.frames_dropped;
+      return;
+    }
+    const sim::QuadrotorState& st = quad.state();
+    Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
+    world_T_body.linear() = st.world_q_body.normalized().toRotationMatrix();
+    world_T_body.translation() = st.p_world;
+    const Eigen::Isometry3d world_T_camera = sim::worldTCamera(world_T_body, camera_);
+    sim::RenderOptions render = o.render;
+    render.seed =
+        (static_cast<std::uint64_t>(o.seed) << 32) ^ static_cast<std::uint64_t>(frame_index);
+    render.threads = o.threads;
+    depth_camera.setOptions(render);
+    sim::DepthImage image;
+    const auto r0 = Clock::now();
+    depth_camera.render(world.scene(t), world_T_camera, &image);
+    render_ms.push_back(msSince(r0));
+    const perception::DepthFrame frame{image.width, image.height, image.depth.data()};
+    const auto d0 = Clock::now();
+    const perception::FrameDetections det = detector.detect(frame, camera_, &world_T_camera);
+    const double ms = msSince(d0);
+    detect_ms.push_back(ms);
+    PendingDetections pending;
+    const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
+    for (const perception::GateDetection& g : det.gates) {
+      bool plausible = false;  // a gate of the map with this shape and size
+      for (const core::Gate& m : track_.gates) {
+        if (m.shape != g.shape) continue;
+        if (m.shape == core::GateShape::kRing)
+          plausible |= std::abs(m.radius - g.radius) < o.gate_radius_tolerance;
+        else
+          plausible |= (m.size - g.size).cwiseAbs().maxCoeff() < o.gate_radius_tolerance;
+      }
+      if (!plausible) continue;
+      pending.gates.push_back(estimation::cameraToWorldMeasurement(
+          camera_T_world * g.center, t, world_T_body, camera_.body_T_camera, o.detection_noise));
+    }
+    for (const perception::ObstacleDetection& ob : det.obstacles) {
+      estimation::ObstacleMeasurement m;
+      m.center = estimation::cameraToWorldMeasurement(camera_T_world * ob.center, t, world_T_body,
+                                                      camera_.body_T_camera, o.detection_noise);
+      m.semi_axes = ob.extent.cwiseMax(0.05);
+      pending.obstacles.push_back(m);
+    }
+    const double latency =
+        (o.measured_latency ? ms / 1000.0 : o.detection_latency) + o.extra_detection_latency;
+    // Results are consumed in capture order.
+    pending.available = std::max(last_detection_available, t + latency);
+    last_detection_available = pending.available;
+    pending_detections.push_back(std::move(pending));
+  };
+
+  auto consumeDetections = [&](double t) {
+    while (!pending_detections.empty() && pending_detections.front().available <= t + 1e-12) {
+      const PendingDetections& d = pending_detections.front();
+      if (!d.gates.empty()) tracker.updateGates(d.gates);
+      if (!d.obstacles.empty()) tracker.updateObstacles(d.obstacles);
+      pending_detections.pop_front();
+      for (const PlannedGate& g : planned_gates) {
+        if (g.sequence_index < next_gate) continue;
+        const Eigen::Vector3d now =
+            tracker.gatePrediction(track_.sequence[g.sequence_index])->position(g.time);
+        if ((now - g.position).norm() > o.replan_gate_shift) replan_triggered = true;
+      }
+    }
+  };
+
+  say(std::string("flying ") + (track_.name.empty() ? "track" : track_.name) + ": " +
+      std::to_string(num_sequence) + " gates, seed " + std::to_string(o.seed) +
+      (o.known_gates ? ", known gates" : ", perception on"));
+
+  long step = 0;
+  for (; step <= max_steps; ++step) {
+    const double t = step * dt;
+    // Perception at camera_rate (frame k at k / camera_rate).
+    if (!o.known_gates) {
+      while (frame_index / o.camera_rate <= t + 1e-12) {
+        detectFrame(t);
+        ++frame_index;
+      }
+      consumeDetections(t);
+    }
+    // Plans become effective after their latency.
+    if (pending_plan && pending_plan->available <= t + 1e-12) {
+      active = pending_plan->trajectory;
+      mpc.setReference(headingReference(quadrotor_, active, o.heading_lookahead, currentYaw()));
+      pending_plan.reset();
+    }
+    if (replan_triggered || t >= next_replan - 1e-12) {
+      replan_triggered = false;
+      next_replan = t + 1.0 / o.replan_rate;
+      replan(t);
+      if (!active && pending_plan && pending_plan->available <= t + 1e-12) {
+        active = pending_plan->trajectory;
+        mpc.setReference(headingReference(quadrotor_, active, o.heading_lookahead, currentYaw()));
+        pending_plan.reset();
+      }
+    }
+    // Control.
+    if (step % steps_per_mpc == 0) {
+      const sim::QuadrotorState& st = quad.state();
+      if (active) {
+        control::ModelState x0;
+        x0.p_world = st.p_world;
+        x0.v_world = st.v_world;
+        x0.world_q_body = st.world_q_body;
+        control::ModelInput u;
+        const control::MpcSummary ms = mpc.solve(t, x0, &u);
+        mpc_ms.push_back(ms.solve_time_ms);
+        command.thrust = u.thrust;
+        command.body_rate = u.body_rate;
+      } else {
+        // Hover until the first plan arrives.
+        command.thrust = quadrotor_.mass * quadrotor_.gravity;
+        command.body_rate = -2.0 * st.omega_body;
+      }
+    }
+    if (steps_per_log > 0 && step % steps_per_log == 0) {
+      const sim::QuadrotorState& st = quad.state();
+      LogRow row;
+      row.t = t;
+      row.p = st.p_world;
+      row.v = st.v_world;
+      row.q = st.world_q_body;
+      row.p_ref = active ? active->position(t) : st.p_world;
+      row.thrust_cmd = command.thrust;
+      row.rate_cmd = command.body_rate;
+      row.next_gate = next_gate;
+      if (next_gate < num_sequence) {
+        const int gi = track_.sequence[next_gate];
+        row.next_gate_true = world.gateCenter(gi, t);
+        row.next_gate_estimate =
+            o.known_gates ? row.next_gate_true : tracker.gatePrediction(gi)->position(t);
+      }
+      S.log.push_back(row);
+    }
+
+    quad.step(command);
+    const double t1 = (step + 1) * dt;
+    const sim::QuadrotorState& st = quad.state();
+    const Eigen::Vector3d& p = st.p_world;
+    if (!p.allFinite() || !st.v_world.allFinite() || !std::isfinite(command.thrust)) {
+      S.failure = "non-finite state at t=" + fmt(t1, 3);
+      break;
+    }
+    S.max_speed = std::max(S.max_speed, st.v_world.norm());
+    for (const core::Obstacle& ob : track_.obstacles) {
+      const double e = sim::obstacleEllipsoidValue(ob, t1, p, 0.0);
+      S.min_obstacle_clearance = std::min(
+          S.min_obstacle_clearance, (std::sqrt(std::max(e, 0.0)) - 1.0) * ob.semi_axes.minCoeff());
+    }
+    if (!quad.collisions().empty()) {
+      S.collisions = quad.collisions();
+      const sim::Collision& c = S.collisions.front();
+      S.failure = std::string("collision with ") + sim::toString(c.kind) +
+                  (c.index >= 0 ? " " + std::to_string(c.index) : "") + " at t=" + fmt(c.t, 3);
+      say(S.failure);
+      break;
+    }
+    // Gate passage: sign change of n . (p - c(t)) for the next gate, near the gate.
+    if (next_gate < num_sequence) {
+      const core::Gate& gate = track_.sequenceGate(next_gate);
+      const Eigen::Vector3d c = world.gateCenter(track_.sequence[next_gate], t1);
+      const double side = gate.normal().dot(p - c);
+      if (have_prev_side && prev_side < 0.0 && side >= 0.0) {
+        const double a = -prev_side / (side - prev_side);
+        const Eigen::Vector3d offset = (prev_p + a * (p - prev_p)) - (prev_c + a * (c - prev_c));
+        if (offset.norm() < o.crossing_zone * gateScale(gate)) {
+          GateCrossing crossing;
+          crossing.sequence_index = next_gate;
+          crossing.gate_id = gate.id;
+          crossing.t = t + a * dt;
+          crossing.error = offset.norm();
+          crossing.inside = insideOpening(gate, offset);
+          S.crossings.push_back(crossing);
+          if (crossing.inside) {
+            ++S.gates_passed;
+          } else {
+            S.failure = "missed gate " + gate.id + " (sequence " + std::to_string(next_gate) +
+                        ") by " + fmt(crossing.error) + " m";
+            say("t=" + fmt(crossing.t) + " " + S.failure);
+            break;
+          }
+          say("t=" + fmt(crossing.t) + " gate " + std::to_string(next_gate + 1) + "/" +
+              std::to_string(num_sequence) + " " + gate.id +
+              (crossing.inside ? " passed" : " MISSED") + ", error " + fmt(crossing.error, 3) +
+              " m, speed " + fmt(st.v_world.norm(), 1) + " m/s");
+          ++next_gate;
+          have_prev_side = false;
+          replan_triggered = true;
+          if (next_gate == num_sequence && !track_.finish_position) {
+            finished = true;
+            S.lap_time = crossing.t;
+            break;
+          }
+          prev_p = p;
+          continue;
+        }
+      }
+      prev_side = side;
+      prev_c = c;
+      have_prev_side = true;
+    } else if (track_.finish_position) {
+      if ((p - *track_.finish_position).norm() < o.finish_radius) {
+        finished = true;
+        S.lap_time = t1;
+        say("t=" + fmt(t1) + " finish reached");
+        break;
+      }
+    }
+    prev_p = p;
+  }
+
+  S.sim_time = std::min(step, max_steps) * dt;
+  if (!finished && S.failure.empty()) S.failure = "timeout after " + fmt(o.timeout, 1) + " s";
+  S.completed = finished && S.failure.empty() && S.gates_passed == num_sequence;
+  S.replan_ms = TimingStats::of(replan_ms);
+  S.detect_ms = TimingStats::of(detect_ms);
+  S.render_ms = TimingStats::of(render_ms);
+  S.mpc_ms = TimingStats::of(mpc_ms);
+  S.wall_s = msSince(wall_start) / 1000.0;
+  say(std::string(S.completed ? "completed" : "FAILED: " + S.failure) + ", lap " + fmt(S.lap_time) +
+      " s, " + std::to_string(S.gates_passed) + "/" + std::to_string(num_sequence) + " gates, " +
+      std::to_string(S.replans) + " replans (" + std::to_string(S.replans_rejected) +
+      " rejected), wall " + fmt(S.wall_s, 1) + " s");
+  return S;
+}
+
+// ------------------------------------------------------------------------------------------
+// Outputs
+
+void writeLogCsv(const ClosedLoopSummary& summary, const std::string& file) {
+  std::ofstream out(file);
+  if (!out) throw std::runtime_error(file + ": cannot write");
+  out << "t,px,py,pz,vx,vy,vz,qw,qx,qy,qz,ref_px,ref_py,ref_pz,cmd_thrust,cmd_wx,cmd_wy,cmd_wz,"
+         "next_gate,gate_est_x,gate_est_y,gate_est_z,gate_true_x,gate_true_y,gate_true_z\n";
+  out << std::setprecision(6);
+  for (const LogRow& r : summary.log) {
+    out << r.t << ',' << r.p.x() << ',' << r.p.y() << ',' << r.p.z() << ',' << r.v.x() << ','
+        << r.v.y() << ',' << r.v.z() << ',' << r.q.w() << ',' << r.q.x() << ',' << r.q.y() << ','
+        << r.q.z() << ',' << r.p_ref.x() << ',' << r.p_ref.y() << ',' << r.p_ref.z() << ','
+        << r.thrust_cmd << ',' << r.rate_cmd.x() << ',' << r.rate_cmd.y() << ',' << r.rate_cmd.z()
+        << ',' << r.next_gate << ',' << r.next_gate_estimate.x() << ',' << r.next_gate_estimate.y()
+        << ',' << r.next_gate_estimate.z() << ',' << r.next_gate_true.x() << ','
+        << r.next_gate_true.y() << ',' << r.next_gate_true.z() << '\n';
+  }
+}
+
+namespace {
+// Jet colour map for s in [0, 1] (blue -> cyan -> yellow -> red), BGR.
+cv::Scalar jet(double s) {
+  s = std::clamp(s, 0.0, 1.0);
+  const double r = std::clamp(1.5 - std::abs(4.0 * s - 3.0), 0.0, 1.0);
+  const double g = std::clamp(1.5 - std::abs(4.0 * s - 2.0), 0.0, 1.0);
+  const double b = std::clamp(1.5 - std::abs(4.0 * s - 1.0), 0.0, 1.0);
+  return cv::Scalar(255 * b, 255 * g, 255 * r);
+}
+}  // namespace
+
+bool writePlot(const ClosedLoopSummary& summary, const core::Track& track,
+               const std::string& file) {
+  const int width = 1000, top_height = 900, speed_height = 260;
+  cv::Mat image(top_height + speed_height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  // Bounds of everything drawn in the top view.
+  Eigen::AlignedBox2d box;
+  box.extend(track.start_position.head<2>());
+  if (track.finish_position) box.extend(track.finish_position->head<2>());
+  for (const core::Gate& g : track.gates) box.extend(g.center.head<2>());
+  for (const core::Obstacle& ob : track.obstacles) box.extend(ob.center.head<2>());
+  for (const LogRow& r : summary.log) box.extend(r.p.head<2>());
+  const double margin = 3.0;
+  const Eigen::Vector2d lo = box.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d span = box.sizes() + Eigen::Vector2d::Constant(2 * margin);
+  const double scale = std::min((width - 20) / span.x(), (top_height - 40) / span.y());
+  auto px = [&](const Eigen::Vector3d& p) {
+    return cv::Point(static_cast<int>(10 + (p.x() - lo.x()) * scale),
+                     static_cast<int>(top_height - 10 - (p.y() - lo.y()) * scale));
+  };
+  // Obstacles: their paths over 10 s and the ellipse at rest.
+  for (const core::Obstacle& ob : track.obstacles) {
+    std::vector<cv::Point> path;
+    for (int k = 0; k <= 200; ++k) path.push_back(px(ob.motion->position(0.05 * k)));
+    cv::polylines(image, path, false, cv::Scalar(180, 180, 250), 1, cv::LINE_AA);
+    cv::ellipse(image, px(ob.center),
+                cv::Size(static_cast<int>(ob.semi_axes.x() * scale),
+                         static_cast<int>(ob.semi_axes.y() * scale)),
+                -ob.rpy_deg.z(), 0, 360, cv::Scalar(60, 60, 220), cv::FILLED, cv::LINE_AA);
+  }
+  // Global reference (grey) and the flown reference (green).
+  if (!summary.global_reference.empty()) {
+    std::vector<cv::Point> path;
+    for (const Eigen::Vector3d& p : summary.global_reference.sample(600)) path.push_back(px(p));
+    cv::polylines(image, path, false, cv::Scalar(170, 170, 170), 1, cv::LINE_AA);
+  }
+  {
+    std::vector<cv::Point> path;
+    for (const LogRow& r : summary.log) path.push_back(px(r.p_ref));
+    if (path.size() > 1) cv::polylines(image, path, false, cv::Scalar(0, 160, 0), 1, cv::LINE_AA);
+  }
+  // Gates: true (black bar across the opening, motion path) and prior (orange cross).
+  for (std::size_t i = 0; i < track.gates.size(); ++i) {
+    const core::Gate& g = track.gates[i];
+    Eigen::Vector3d n, h, w;
+    gateAxes(g, &n, &h, &w);
+    const double half = gateScale(g);
+    if (g.isMoving()) {
+      std::vector<cv::Point> path;
+      for (int k = 0; k <= 200; ++k) path.push_back(px(g.motion->position(0.05 * k)));
+      cv::polylines(image, path, false, cv::Scalar(120, 120, 120), 1, cv::LINE_AA);
+    }
+    cv::line(image, px(g.center - half * h), px(g.center + half * h), cv::Scalar(0, 0, 0), 3,
+             cv::LINE_AA);
+    cv::arrowedLine(image, px(g.center), px(g.center + 1.2 * n), cv::Scalar(0, 0, 0), 1,
+                    cv::LINE_AA);
+    cv::putText(image, g.id, px(g.center + 1.5 * h), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    if (i < summary.prior_gate_centers.size())
+      cv::drawMarker(image, px(summary.prior_gate_centers[i]), cv::Scalar(0, 140, 255),
+                     cv::MARKER_TILTED_CROSS, 10, 2);
+  }
+  // Flown path coloured by speed.
+  const double vmax = std::max(1.0, summary.max_speed);
+  for (std::size_t k = 1; k < summary.log.size(); ++k)
+    cv::line(image, px(summary.log[k - 1].p), px(summary.log[k].p),
+             jet(summary.log[k].v.norm() / vmax), 2, cv::LINE_AA);
+  cv::circle(image, px(track.start_position), 5, cv::Scalar(0, 150, 0), cv::FILLED);
+  if (track.finish_position)
+    cv::circle(image, px(*track.finish_position), 5, cv::Scalar(0, 0, 200), cv::FILLED);
+  std::ostringstream title;
+  title << std::fixed << std::setprecision(2) << (summary.completed ? "completed" : "FAILED")
+        << "  lap " << summary.lap_time << " s  gates " << summary.gates_passed << "/"
+        << summary.gates_total << "  max speed " << summary.max_speed << " m/s  (colour: speed 0.."
+        << vmax << ")";
+  cv::putText(image, title.str(), cv::Point(10, 22), cv::FONT_HERSHEY_SIMPLEX, 0.55,
+              cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  // Speed over time.
+  const int y0 = top_height + 10, y1 = top_height + speed_height - 25;
+  const double tmax = summary.log.empty() ? 1.0 : std::max(1.0, summary.log.back().t);
+  cv::rectangle(image, cv::Point(50, y0), cv::Point(width - 10, y1), cv::Scalar(0, 0, 0), 1);
+  auto sp = [&](double t, double v) {
+    return cv::Point(static_cast<int>(50 + t / tmax * (width - 60)),
+                     static_cast<int>(y1 - v / vmax * (y1 - y0)));
+  };
+  for (std::size_t k = 1; k < summary.log.size(); ++k)
+    cv::line(image, sp(summary.log[k - 1].t, summary.log[k - 1].v.norm()),
+             sp(summary.log[k].t, summary.log[k].v.norm()), cv::Scalar(200, 60, 0), 1, cv::LINE_AA);
+  for (const GateCrossing& c : summary.crossings)
+    cv::line(image, sp(c.t, 0), sp(c.t, vmax), cv::Scalar(200, 200, 200), 1);
+  std::ostringstream axes;
+  axes << std::fixed << std::setprecision(1) << "speed (0.." << vmax << " m/s) over t (0.." << tmax
+       << " s); grey lines: gate crossings";
+  cv::putText(image, axes.str(), cv::Point(50, top_height + speed_height - 6),
+              cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  try {
+    return cv::imwrite(file, image);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+}
+
+}  // namespace racer::apps
