@@ -1,0 +1,90 @@
+// `racer plan` end to end on the bundled problems and on malformed files.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "racer_process.h"
+
+namespace {
+
+using racer::testing::runRacer;
+
+constexpr int kBadInputExit = 2;
+constexpr double kGateTolerance = 1e-6;  // m
+
+
+std::string writeProblem(const std::string& name, const std::string& body) {
+  const std::string path = ::testing::TempDir() + "/" + name;
+  std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\n"
+                      << "quadrotor: " << RACER_CONFIG_DIR
+                      << "/quadrotors/split_s_quadrotor.yaml\n"
+                      << body;
+  return path;
+}
+
+TEST(PlanCommand, LocalReplanThroughTwoGatesMeetsThemExactly) {
+  const auto run = runRacer("plan " + std::string(RACER_CONFIG_DIR) +
+                           "/problems/split_s_replan.yaml");
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto json = nlohmann::json::parse(run.out);
+  EXPECT_EQ(json["status"], "ok") << json["message"];
+  ASSERT_EQ(json["gate_errors"].size(), 2u);
+  for (const auto& e : json["gate_errors"]) EXPECT_LE(e.get<double>(), kGateTolerance);
+  // gate_times are absolute on the start clock (start.time = 2 s).
+  EXPECT_GT(json["gate_times"][0].get<double>(), 2.0);
+  EXPECT_DOUBLE_EQ(json["trajectory"]["start_time"].get<double>(), 2.0);
+  EXPECT_FALSE(json["topologies"].empty());
+}
+
+struct BadCase {
+  std::string name, body, field;
+};
+class PlanBadInputTest : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(PlanBadInputTest, ExitsTwoNamingFileAndField) {
+  const BadCase& c = GetParam();
+  const std::string file = writeProblem("plan_" + c.name + ".yaml", c.body);
+  const auto run = runRacer("plan " + file);
+  EXPECT_EQ(run.exit_code, kBadInputExit) << run.out;
+  EXPECT_NE(run.err.find(c.field), std::string::npos) << run.err;
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, PlanBadInputTest,
+    ::testing::Values(BadCase{"missing_start", "planner: {horizon: 2}\n", "start"},
+                      BadCase{"bad_horizon", "planner: {horizon: 0}\nstart: {time: 0}\n",
+                              "horizon"},
+                      BadCase{"unknown_option", "planner: {warp_speed: 9}\nstart: {time: 0}\n",
+                              "warp_speed"},
+                      BadCase{"bad_mode", "planner: {gate_constraint: maybe}\nstart: {time: 0}\n",
+                              "gate_constraint"},
+                      BadCase{"next_gate", "start: {time: 0, next_gate: 99}\n", "next_gate"},
+                      BadCase{"nan_position", "start: {position: [0, .nan, 1]}\n",
+                              "start.position[1]"}),
+    [](const auto& info) { return info.param.name; });
+
+TEST(PlanCommand, MissingTrackFileIsNamed) {
+  const std::string path = ::testing::TempDir() + "/plan_no_track.yaml";
+  std::ofstream(path) << "track: missing_track.yaml\nquadrotor: q.yaml\nstart: {time: 0}\n";
+  const auto run = runRacer("plan " + path);
+  EXPECT_EQ(run.exit_code, kBadInputExit);
+  EXPECT_NE(run.err.find("missing_track.yaml"), std::string::npos) << run.err;
+}
+
+TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
+  const std::string quad = ::testing::TempDir() + "/weak_quad.yaml";
+  std::ofstream(quad) << "mass: 1.0\nthrust_min: 0\nthrust_max: 5.0\nbody_rate_max: 10\n";
+  const std::string path = ::testing::TempDir() + "/plan_weak.yaml";
+  std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\nquadrotor: "
+                      << quad << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
+  const auto run = runRacer("plan " + path);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto json = nlohmann::json::parse(run.out);
+  EXPECT_EQ(json["status"], "infeasible");
+  EXPECT_NE(json["message"].get<std::string>().find("hover"), std::string::npos);
+}
+
+}  // namespace
