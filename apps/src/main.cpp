@@ -10,7 +10,6 @@ int main(int argc, char** argv) {
   racer::apps::registerExperimentCommand(app);
   racer::apps::registerDetectCommand(app);
   racer::apps::registerSimulateCommand(app);
-  racer::apps::registerSimulateCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
