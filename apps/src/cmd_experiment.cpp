@@ -118,21 +118,19 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
   const planning::ReplanOutcome outcome = replanner.replan(input);
   std::ofstream csv = openCsv(out_dir, "topologies");
   csv << "topology,usable,execution_time_s,length_m,compute_ms\n";
-  std::cerr << "topology  usable  time[s]  compute[ms]\n";
+  std::cerr << "topology  usable  time[s]  length[m] compute[ms]\n";
   nlohmann::json rows = nlohmann::json::array();
   for (const auto& c : outcome.candidates) {
-    csv << c.name << "," << c.usable << "," << c.total_time << ",," << c.compute_ms << "\n";
+    csv << c.name << "," << c.usable << "," << c.total_time << "," << c.length << ","
+        << c.compute_ms << "\n";
     std::cerr << std::left << std::setw(10) << c.name << std::setw(8) << c.usable << std::setw(9)
-              << c.total_time << c.compute_ms << "\n";
-    rows.push_back({{"name", c.name}, {"usable", c.usable}, {"total_time", c.total_time}});
+              << c.total_time << std::setw(10) << c.length << c.compute_ms << "\n";
+    rows.push_back({{"name", c.name}, {"usable", c.usable}, {"total_time", c.total_time},
+                    {"length", c.length}});
   }
-  // Path length of the winner by dense sampling.
   double length = 0.0;
-  const auto& traj = outcome.best.trajectory;
-  if (!traj.empty()) {
-    const auto points = traj.sample(2000);
-    for (std::size_t k = 1; k < points.size(); ++k) length += (points[k] - points[k - 1]).norm();
-  }
+  for (const auto& c : outcome.candidates)
+    if (c.name == outcome.reason) length = c.length;
   std::cerr << "chosen: " << outcome.reason << " (" << outcome.best.summary.total_time << " s, "
             << length << " m)\n";
   return {{"experiment", "topologies"}, {"candidates", rows}, {"chosen", outcome.reason},

@@ -71,7 +71,7 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
     const planning::RacingOptimizer optimizer(quadrotor, config.global);
     result = optimizer.solve(problem);
     candidates.push_back({"direct", result.summary.usable, result.summary.total_time,
-                          result.summary.compute_ms, result.summary.message});
+                          result.summary.compute_ms, 0.0, result.summary.message});
   } else {
     planning::Replanner replanner(quadrotor, config.replanner);
     planning::ReplanInput input;
@@ -109,7 +109,8 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
     topologies.push_back({{"name", c.name},
                           {"usable", c.usable},
                           {"total_time", c.total_time},
-                          {"compute_ms", c.compute_ms}});
+                          {"compute_ms", c.compute_ms},
+                          {"length", c.length}});
   out["topologies"] = topologies;
   return out;
 }

@@ -10,6 +10,7 @@ namespace {
 
 constexpr double kMinGuessDuration = 0.05;  // s
 constexpr double kMinClearanceHeight = 0.3;  // m: "under" candidates must stay above ground
+constexpr int kLengthSamples = 400;          // for the reported path length
 
 double elapsedMs(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
@@ -193,8 +194,13 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   int best = -1;
   for (std::size_t c = 0; c < results.size(); ++c) {
     const RacingSummary& s = results[c].summary;
+    double length = 0.0;
+    if (!results[c].trajectory.empty()) {
+      const auto points = results[c].trajectory.sample(kLengthSamples);
+      for (std::size_t k = 1; k < points.size(); ++k) length += (points[k] - points[k - 1]).norm();
+    }
     outcome.candidates.push_back(
-        {guesses[c].first, s.usable, s.total_time, s.compute_ms, s.message});
+        {guesses[c].first, s.usable, s.total_time, s.compute_ms, length, s.message});
     if (!s.usable) continue;
     if (best < 0 || s.total_time < results[best].summary.total_time) best = static_cast<int>(c);
   }

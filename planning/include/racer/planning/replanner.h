@@ -29,6 +29,7 @@ struct TopologyCandidate {
   bool usable = false;
   double total_time = 0.0;
   double compute_ms = 0.0;
+  double length = 0.0;  ///< m, path length of the optimised candidate
   std::string message;
 };
 
