@@ -441,6 +441,7 @@ namespace {
 constexpr int kMaxGuessSlowdowns = 12;
 constexpr double kGuessSlowdown = 1.3;
 constexpr int kMaxRestarts = 8;
+constexpr double kCoincident = 1e-6;  // m
 
 class CeresObjective final : public ceres::FirstOrderFunction {
  public:
@@ -492,6 +493,21 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     if (!g.center) {
       summary.termination = RacingTermination::kInvalidProblem;
       summary.message = "gate without a position function";
+      return finish();
+    }
+  }
+  // Consecutive targets at one place (both static) would need a zero-length segment.
+  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
+    const core::TimeFunction& a = *problem.gates[n].center;
+    const bool a_static = dynamic_cast<const core::StaticMotion*>(&a) != nullptr;
+    const Eigen::Vector3d from = n == 0 ? Eigen::Vector3d(problem.start.col(0))
+                                        : problem.gates[n - 1].center->position(problem.start_time);
+    const bool prev_static = n == 0 || dynamic_cast<const core::StaticMotion*>(
+                                           problem.gates[n - 1].center.get()) != nullptr;
+    if (a_static && prev_static && (a.position(problem.start_time) - from).norm() < kCoincident) {
+      summary.termination = RacingTermination::kInfeasible;
+      summary.message = "target " + std::to_string(n) + " coincides with " +
+                        (n == 0 ? std::string("the start") : "target " + std::to_string(n - 1));
       return finish();
     }
   }

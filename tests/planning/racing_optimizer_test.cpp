@@ -197,6 +197,15 @@ TEST(RacingOptimizer, QuadrotorThatCannotHoverIsInfeasible) {
   EXPECT_NE(r.summary.message.find("cannot hover"), std::string::npos);
 }
 
+TEST(RacingOptimizer, CoincidentGatesAreInfeasible) {
+  RacingProblem problem = fullProblem();
+  problem.gates[1].center = problem.gates[0].center;
+  const RacingResult r = RacingOptimizer(testQuadrotor(false), RacingOptions{}).solve(problem);
+  EXPECT_FALSE(r.summary.usable);
+  EXPECT_EQ(r.summary.termination, RacingTermination::kInfeasible);
+  EXPECT_NE(r.summary.message.find("coincides"), std::string::npos) << r.summary.message;
+}
+
 TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
   // A gate running away at 200 m/s cannot be caught within the thrust limits and drag.
   RacingProblem problem;
