@@ -39,6 +39,9 @@ struct SimulateArgs {
   double detection_latency = -1.0;  // < 0: the pipeline's default
   double timeout = -1.0;
   int threads = 2;
+  bool verbose = false;
+  double speed_limit = -1.0;  // < 0: the pipeline's default
+  bool stop_at_horizon = false;
 };
 
 nlohmann::json timing(const TimingStats& s) {
@@ -75,6 +78,7 @@ nlohmann::json summaryJson(const ClosedLoopSummary& s, int seed) {
   j["render_ms"] = timing(s.render_ms);
   j["replans"] = s.replans;
   j["replans_rejected"] = s.replans_rejected;
+  j["replans_kept_previous"] = s.replans_kept_previous;
   j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
   nlohmann::json reasons = nlohmann::json::array();
   for (std::size_t i = 0; i < s.reject_reasons.size() && i < 20; ++i)
@@ -146,6 +150,9 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   options.drop_frames = args.drop_frames;
   if (args.detection_latency >= 0.0) options.detection_latency = args.detection_latency;
   if (args.timeout > 0.0) options.timeout = args.timeout;
+  options.verbose = args.verbose;
+  if (args.speed_limit >= 0.0) options.speed_limit = args.speed_limit;
+  if (args.stop_at_horizon) options.stop_at_horizon = true;
   if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
     throw InputError("--drop-frames: must be in [0, 1)");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
@@ -262,6 +269,11 @@ void registerSimulateCommand(CLI::App& app) {
                   "fixed detection latency on the simulated clock, s (default 0.03)");
   sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
+  sub->add_option("--speed-limit", args->speed_limit,
+                  "speed bound of the plans, m/s (default 10; 0: the planner settings')");
+  sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
+                "local plans end at rest at their last gate instead of with a free velocity");
+  sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");
   sub->add_option("--camera", args->camera_file, "camera YAML (overrides the track's)");

@@ -88,9 +88,73 @@ control::ReferenceFunction headingReference(const core::QuadrotorParams& quadrot
   };
 }
 
+// Gate tracking with the association done here: each detection goes to the gate of the same
+// shape whose current prediction is nearest (one detection per gate and frame, the nearest),
+// and every gate has its own WorldTracker (seeded from the prior map), whose chi-square gate
+// still rejects detections far from its prediction. WorldTracker's joint association by
+// Mahalanobis distance alone let a converged gate's detection update the wide-prior track of
+// the next gate 10 m away. Obstacles use one WorldTracker.
+class GateTrackers {
+ public:
+  GateTrackers(const core::Track& prior, const estimation::WorldTrackerOptions& options)
+      : prior_(prior) {
+    for (const core::Gate& gate : prior.gates) {
+      core::Track one = prior;
+      one.gates = {gate};
+      one.sequence = {0};
+      one.obstacles.clear();
+      gates_.push_back(std::make_unique<estimation::WorldTracker>(one, options, 0.0));
+    }
+    if (!prior.obstacles.empty()) {
+      core::Track obstacles = prior;
+      obstacles.gates = {prior.gates.front()};  // unused
+      obstacles.sequence = {0};
+      obstacles_ = std::make_unique<estimation::WorldTracker>(obstacles, options, 0.0);
+    }
+  }
+  /// Detections of one frame (all taken at time t) with their shapes.
+  void updateGates(const std::vector<estimation::PositionMeasurement>& detections,
+                   const std::vector<core::GateShape>& shapes, double t) {
+    std::vector<int> best(gates_.size(), -1);
+    std::vector<double> best_distance(gates_.size(), 0.0);
+    for (std::size_t d = 0; d < detections.size(); ++d) {
+      int nearest = -1;
+      double nearest_distance = std::numeric_limits<double>::infinity();
+      for (std::size_t g = 0; g < gates_.size(); ++g) {
+        if (prior_.gates[g].shape != shapes[d]) continue;
+        const double dist = (gatePrediction(g)->position(t) - detections[d].position_world).norm();
+        if (dist < nearest_distance) nearest = static_cast<int>(g), nearest_distance = dist;
+      }
+      if (nearest < 0) continue;
+      if (best[nearest] < 0 || nearest_distance < best_distance[nearest])
+        best[nearest] = static_cast<int>(d), best_distance[nearest] = nearest_distance;
+    }
+    for (std::size_t g = 0; g < gates_.size(); ++g)
+      if (best[g] >= 0) gates_[g]->updateGates({detections[best[g]]});
+  }
+  void updateObstacles(const std::vector<estimation::ObstacleMeasurement>& detections) {
+    if (obstacles_ && !detections.empty()) obstacles_->updateObstacles(detections);
+  }
+  core::TimeFunctionPtr gatePrediction(int gate) const { return gates_[gate]->gatePrediction(0); }
+  /// The prior map with predicted gate motions and tracked obstacles.
+  core::Track predictedTrack() const {
+    core::Track track = prior_;
+    for (std::size_t i = 0; i < track.gates.size(); ++i) track.gates[i].motion = gatePrediction(i);
+    if (obstacles_) track.obstacles = obstacles_->predictedTrack().obstacles;
+    return track;
+  }
+
+ private:
+  core::Track prior_;
+  std::vector<std::unique_ptr<estimation::WorldTracker>> gates_;
+  std::unique_ptr<estimation::WorldTracker> obstacles_;
+};
+
 struct PendingDetections {
   double available = 0.0;  // simulated time at which the tracker gets them
+  double capture = 0.0;
   std::vector<estimation::PositionMeasurement> gates;
+  std::vector<core::GateShape> shapes;
   std::vector<estimation::ObstacleMeasurement> obstacles;
 };
 
@@ -139,6 +203,10 @@ bool ClosedLoopOptions::isValid(std::string* why) const {
   if (!non_negative(speed_limit)) return fail(why, "speed_limit: must be >= 0");
   if (!positive(heading_lookahead)) return fail(why, "heading_lookahead: must be > 0");
   if (threads < 1) return fail(why, "threads: must be >= 1");
+  if (!positive(duplicate_distance)) return fail(why, "duplicate_distance: must be > 0");
+  if (!non_negative(max_detour_ratio)) return fail(why, "max_detour_ratio: must be >= 0");
+  if (!positive(detour_min_speed)) return fail(why, "detour_min_speed: must be > 0");
+  if (!non_negative(keep_better_plan)) return fail(why, "keep_better_plan: must be >= 0");
   if (!positive(gate_radius_tolerance)) return fail(why, "gate_radius_tolerance: must be > 0");
   if (!(sim.step > 0.0) || 1.0 / mpc_rate < sim.step)
     return fail(why, "mpc_rate: the MPC period must be at least one simulator step");
@@ -252,7 +320,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   control::Mpc mpc(quadrotor_, o.mpc);
   sim::DepthCamera depth_camera(camera_, o.render);
   perception::GateDetector detector(o.detector);
-  estimation::WorldTracker tracker(prior, o.tracker, 0.0);
+  GateTrackers tracker(prior, o.tracker);
   std::mt19937_64 drop_rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o.seed) << 20));
   std::uniform_real_distribution<double> unit(0.0, 1.0);
 
@@ -287,7 +355,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   };
   auto estimatedTrack = [&]() { return o.known_gates ? track_ : tracker.predictedTrack(); };
 
-  auto replan = [&](double t) {
+  auto replan = [&](double t, bool triggered) {
     if (finished) return;
     if (next_gate >= num_sequence && !track_.finish_position) return;
     const double t_next = planned_time[std::min(next_gate, num_sequence)];
@@ -295,15 +363,25 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     const double ts = t + o.planning_latency;
     const sim::QuadrotorState& st = quad.state();
     planning::BoundaryState x0;
-    if (active && (active->position(t) - st.p_world).norm() < o.replan_from_state_distance) {
-      // Continue the plan in flight (continuous reference for the MPC).
-      x0.col(0) = active->position(ts);
-      x0.col(1) = active->velocity(ts);
-      x0.col(2) = active->acceleration(ts);
+    // The plan in flight at time tau; past its end, constant velocity from its end state (the
+    // polynomial's own extrapolation diverges).
+    auto planState = [&](double tau) {
+      planning::BoundaryState x = planning::BoundaryState::Zero();
+      const double end = active->endTime();
+      if (tau <= end) {
+        x << active->position(tau), active->velocity(tau), active->acceleration(tau);
+      } else {
+        x.col(1) = active->velocity(end);
+        x.col(0) = active->position(end) + x.col(1) * (tau - end);
+      }
+      return x;
+    };
+    if (active && (planState(t).col(0) - st.p_world).norm() < o.replan_from_state_distance) {
+      x0 = planState(ts);  // continue the plan in flight (continuous MPC reference)
     } else {
       x0.col(0) = st.p_world + st.v_world * (ts - t);
       x0.col(1) = st.v_world;
-      x0.col(2) = active ? active->acceleration(ts) : Eigen::Vector3d::Zero();
+      x0.col(2) = active ? Eigen::Vector3d(planState(ts).col(2)) : Eigen::Vector3d::Zero();
     }
     const core::Track estimate = estimatedTrack();
     const planning::RacingProblem problem =
@@ -329,6 +407,40 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       if (S.reject_reasons.size() < 200) S.reject_reasons.push_back(reason);
       say("replan rejected: " + reason);
       return;
+    }
+    // Periodic replans that arrive later than the plan in flight at the farthest gate both
+    // cover are not flown (the optimiser can fall into a slower local minimum); replans
+    // triggered by moved gate estimates always are.
+    const std::vector<double>& new_times = outcome.best.summary.gate_times;
+    if (!triggered && active && o.keep_better_plan > 0.0) {
+      for (int j = static_cast<int>(std::min(new_times.size(), input.gates.size())) - 1; j >= 0;
+           --j) {
+        const int seq = next_gate + j;
+        if (seq > num_sequence || !std::isfinite(planned_time[seq])) continue;
+        if (new_times[j] > planned_time[seq] + o.keep_better_plan) {
+          ++S.replans_kept_previous;
+          return;
+        }
+        break;
+      }
+    }
+    // A plan that reaches the next gate much later than flying straight at the current speed
+    // would take is a detour (a loop found by the optimiser around a moving target); keep the
+    // plan in flight instead.
+    if (active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
+      const double distance = (input.gates[0].center->position(new_times[0]) - x0.col(0)).norm();
+      const double straight = distance / std::max(x0.col(1).norm(), o.detour_min_speed);
+      if (new_times[0] - ts > std::max(o.max_detour_ratio * straight, straight + 1.0)) {
+        ++S.replans_kept_previous;
+        return;
+      }
+    }
+    if (o.verbose) {
+      std::string times;
+      for (double g : outcome.best.summary.gate_times) times += " " + fmt(g);
+      say("t=" + fmt(t) + " plan from gate " + std::to_string(next_gate) + " (" + outcome.reason +
+          ", " + fmt(outcome.compute_ms, 1) + " ms): v0 " + fmt(x0.col(1).norm(), 1) +
+          " m/s, gate times" + times);
     }
     PendingPlan plan;
     plan.available = t + (o.measured_latency ? ms / 1000.0 : o.planning_latency);
@@ -370,6 +482,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     const double ms = msSince(d0);
     detect_ms.push_back(ms);
     PendingDetections pending;
+    pending.capture = t;
     const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
     for (const perception::GateDetection& g : det.gates) {
       bool plausible = false;  // a gate of the map with this shape and size
@@ -381,6 +494,11 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
           plausible |= (m.size - g.size).cwiseAbs().maxCoeff() < o.gate_radius_tolerance;
       }
       if (!plausible) continue;
+      bool duplicate = false;  // two fits of one gate in the same frame
+      for (const estimation::PositionMeasurement& m : pending.gates)
+        duplicate |= (m.position_world - g.center).norm() < o.duplicate_distance;
+      if (duplicate) continue;
+      pending.shapes.push_back(g.shape);
       pending.gates.push_back(estimation::cameraToWorldMeasurement(
           camera_T_world * g.center, t, world_T_body, camera_.body_T_camera, o.detection_noise));
     }
@@ -402,8 +520,8 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   auto consumeDetections = [&](double t) {
     while (!pending_detections.empty() && pending_detections.front().available <= t + 1e-12) {
       const PendingDetections& d = pending_detections.front();
-      if (!d.gates.empty()) tracker.updateGates(d.gates);
-      if (!d.obstacles.empty()) tracker.updateObstacles(d.obstacles);
+      tracker.updateGates(d.gates, d.shapes, d.capture);
+      tracker.updateObstacles(d.obstacles);
       pending_detections.pop_front();
       for (const PlannedGate& g : planned_gates) {
         if (g.sequence_index < next_gate) continue;
@@ -436,9 +554,10 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       pending_plan.reset();
     }
     if (replan_triggered || t >= next_replan - 1e-12) {
+      const bool triggered = replan_triggered;
       replan_triggered = false;
       next_replan = t + 1.0 / o.replan_rate;
-      replan(t);
+      replan(t, triggered);
       if (!active && pending_plan && pending_plan->available <= t + 1e-12) {
         active = pending_plan->trajectory;
         mpc.setReference(headingReference(quadrotor_, active, o.heading_lookahead, currentYaw()));

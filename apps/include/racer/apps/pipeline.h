@@ -66,9 +66,20 @@ struct ClosedLoopOptions {
   double replan_from_state_distance = 0.5;
   double log_rate = 100.0;  ///< Hz, rows of Summary::log (0: no log)
   int threads = 2;          ///< renderer rows and replanner candidates
+  bool verbose = false;     ///< progress line per accepted plan
   /// m: gate detections whose ring radius differs from the map's by more than this are
   /// discarded (they are clutter or partial fits).
   double gate_radius_tolerance = 0.3;
+  /// m: gate detections of one frame closer than this to an earlier one are dropped.
+  double duplicate_distance = 0.5;
+  /// s: a periodic (untriggered) replan is not flown when it reaches the farthest gate it
+  /// shares with the plan in flight later than that plan by more than this; 0 disables.
+  double keep_better_plan = 0.05;
+  /// A new plan is not flown (the one in flight is kept) when it reaches the next gate later
+  /// than max(ratio x, 1 s +) the straight-line time at max(current speed, detour_min_speed);
+  /// 0 disables.
+  double max_detour_ratio = 2.0;
+  double detour_min_speed = 2.0;  ///< m/s
 
   /// s: the MPC's heading reference looks this far ahead along the plan (forward camera).
   double heading_lookahead = 0.4;
@@ -80,7 +91,7 @@ struct ClosedLoopOptions {
   /// stoppable inside the horizon; the receding horizon never lets the drone actually stop).
   /// false: free end velocity/acceleration (replanner.racing.free_tail), which with N = 2 can
   /// arrive at the horizon's end too fast to turn for the gates behind it.
-  bool stop_at_horizon = true;
+  bool stop_at_horizon = false;
 
   // --- module options (defaults: the modules' own, with the paper's N = 2, M = 4)
   planning::ReplannerOptions replanner;
@@ -139,6 +150,7 @@ struct ClosedLoopSummary {
   TimingStats replan_ms, detect_ms, render_ms, mpc_ms;
   int frames = 0, frames_dropped = 0;
   int replans = 0, replans_rejected = 0;
+  int replans_kept_previous = 0;  ///< accepted but slower than the plan in flight (not flown)
   std::vector<std::string> reject_reasons;  ///< "t=..: reason" of rejected replans
   int topologies_tried = 0;                 ///< candidates over all replans
   double global_plan_ms = 0.0;
