@@ -79,6 +79,7 @@ nlohmann::json summaryJson(const ClosedLoopSummary& s, int seed) {
   j["replans"] = s.replans;
   j["replans_rejected"] = s.replans_rejected;
   j["replans_kept_previous"] = s.replans_kept_previous;
+  j["track_resets"] = s.track_resets;
   j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
   nlohmann::json reasons = nlohmann::json::array();
   for (std::size_t i = 0; i < s.reject_reasons.size() && i < 20; ++i)

@@ -96,15 +96,12 @@ control::ReferenceFunction headingReference(const core::QuadrotorParams& quadrot
 // the next gate 10 m away. Obstacles use one WorldTracker.
 class GateTrackers {
  public:
-  GateTrackers(const core::Track& prior, const estimation::WorldTrackerOptions& options)
-      : prior_(prior) {
-    for (const core::Gate& gate : prior.gates) {
-      core::Track one = prior;
-      one.gates = {gate};
-      one.sequence = {0};
-      one.obstacles.clear();
-      gates_.push_back(std::make_unique<estimation::WorldTracker>(one, options, 0.0));
-    }
+  GateTrackers(const core::Track& prior, const estimation::WorldTrackerOptions& options,
+               int reset_after, double reset_std)
+      : prior_(prior), options_(options), reset_after_(reset_after), reset_std_(reset_std) {
+    for (const core::Gate& gate : prior.gates) gates_.push_back(makeTracker(gate, 0.0));
+    rejected_.assign(gates_.size(), 0);
+    recent_.resize(gates_.size());
     if (!prior.obstacles.empty()) {
       core::Track obstacles = prior;
       obstacles.gates = {prior.gates.front()};  // unused
@@ -112,6 +109,8 @@ class GateTrackers {
       obstacles_ = std::make_unique<estimation::WorldTracker>(obstacles, options, 0.0);
     }
   }
+  int resets() const { return resets_; }
+
   /// Detections of one frame (all taken at time t) with their shapes.
   void updateGates(const std::vector<estimation::PositionMeasurement>& detections,
                    const std::vector<core::GateShape>& shapes, double t) {
@@ -129,8 +128,31 @@ class GateTrackers {
       if (best[nearest] < 0 || nearest_distance < best_distance[nearest])
         best[nearest] = static_cast<int>(d), best_distance[nearest] = nearest_distance;
     }
-    for (std::size_t g = 0; g < gates_.size(); ++g)
-      if (best[g] >= 0) gates_[g]->updateGates({detections[best[g]]});
+    for (std::size_t g = 0; g < gates_.size(); ++g) {
+      if (best[g] < 0) continue;
+      const estimation::PositionMeasurement& m = detections[best[g]];
+      std::deque<estimation::PositionMeasurement>& recent = recent_[g];
+      recent.push_back(m);
+      while (recent.size() > static_cast<std::size_t>(std::max(reset_after_, 1)) + 2)
+        recent.pop_front();
+      if (gates_[g]->updateGates({m}).front() >= 0) {
+        rejected_[g] = 0;
+        continue;
+      }
+      // Track reset: a gate whose filter rejects reset_after consecutive detections that are
+      // nearest to it has lost lock (a wrong motion model drifted away): restart it at the
+      // latest detection and replay the recent ones.
+      if (reset_after_ > 0 && ++rejected_[g] >= reset_after_) {
+        core::Gate seed = prior_.gates[g];
+        seed.center = m.position_world;
+        seed.motion = std::make_shared<core::StaticMotion>(m.position_world);
+        seed.prior_uncertainty = reset_std_;
+        gates_[g] = makeTracker(seed, recent.front().t);
+        for (const estimation::PositionMeasurement& r : recent) gates_[g]->updateGates({r});
+        rejected_[g] = 0;
+        ++resets_;
+      }
+    }
   }
   void updateObstacles(const std::vector<estimation::ObstacleMeasurement>& detections) {
     if (obstacles_ && !detections.empty()) obstacles_->updateObstacles(detections);
@@ -145,8 +167,22 @@ class GateTrackers {
   }
 
  private:
+  std::unique_ptr<estimation::WorldTracker> makeTracker(const core::Gate& gate, double t0) const {
+    core::Track one = prior_;
+    one.gates = {gate};
+    one.sequence = {0};
+    one.obstacles.clear();
+    return std::make_unique<estimation::WorldTracker>(one, options_, t0);
+  }
+
   core::Track prior_;
+  estimation::WorldTrackerOptions options_;
+  int reset_after_;
+  double reset_std_;
+  int resets_ = 0;
   std::vector<std::unique_ptr<estimation::WorldTracker>> gates_;
+  std::vector<int> rejected_;
+  std::vector<std::deque<estimation::PositionMeasurement>> recent_;
   std::unique_ptr<estimation::WorldTracker> obstacles_;
 };
 
@@ -203,6 +239,8 @@ bool ClosedLoopOptions::isValid(std::string* why) const {
   if (!non_negative(speed_limit)) return fail(why, "speed_limit: must be >= 0");
   if (!positive(heading_lookahead)) return fail(why, "heading_lookahead: must be > 0");
   if (threads < 1) return fail(why, "threads: must be >= 1");
+  if (track_reset_after < 0) return fail(why, "track_reset_after: must be >= 0");
+  if (!positive(track_reset_std)) return fail(why, "track_reset_std: must be > 0");
   if (!positive(duplicate_distance)) return fail(why, "duplicate_distance: must be > 0");
   if (!non_negative(max_detour_ratio)) return fail(why, "max_detour_ratio: must be >= 0");
   if (!positive(detour_min_speed)) return fail(why, "detour_min_speed: must be > 0");
@@ -320,7 +358,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   control::Mpc mpc(quadrotor_, o.mpc);
   sim::DepthCamera depth_camera(camera_, o.render);
   perception::GateDetector detector(o.detector);
-  GateTrackers tracker(prior, o.tracker);
+  GateTrackers tracker(prior, o.tracker, o.track_reset_after, o.track_reset_std);
   std::mt19937_64 drop_rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o.seed) << 20));
   std::uniform_real_distribution<double> unit(0.0, 1.0);
 
@@ -686,6 +724,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   S.detect_ms = TimingStats::of(detect_ms);
   S.render_ms = TimingStats::of(render_ms);
   S.mpc_ms = TimingStats::of(mpc_ms);
+  S.track_resets = tracker.resets();
   S.wall_s = msSince(wall_start) / 1000.0;
   say(std::string(S.completed ? "completed" : "FAILED: " + S.failure) + ", lap " + fmt(S.lap_time) +
       " s, " + std::to_string(S.gates_passed) + "/" + std::to_string(num_sequence) + " gates, " +

@@ -72,6 +72,10 @@ struct ClosedLoopOptions {
   double gate_radius_tolerance = 0.3;
   /// m: gate detections of one frame closer than this to an earlier one are dropped.
   double duplicate_distance = 0.5;
+  /// A gate track that rejects this many consecutive detections associated with it (nearest
+  /// prediction) is restarted at the latest one and the recent ones are replayed; 0 disables.
+  int track_reset_after = 3;
+  double track_reset_std = 0.5;  ///< m, prior std of a restarted gate track
   /// s: a periodic (untriggered) replan is not flown when it reaches the farthest gate it
   /// shares with the plan in flight later than that plan by more than this; 0 disables.
   double keep_better_plan = 0.05;
@@ -150,7 +154,9 @@ struct ClosedLoopSummary {
   TimingStats replan_ms, detect_ms, render_ms, mpc_ms;
   int frames = 0, frames_dropped = 0;
   int replans = 0, replans_rejected = 0;
-  int replans_kept_previous = 0;  ///< accepted but slower than the plan in flight (not flown)
+  int replans_kept_previous = 0;
+  int track_resets = 0;  ///< gate tracks restarted after losing lock  ///< accepted but slower than
+                         ///< the plan in flight (not flown)
   std::vector<std::string> reject_reasons;  ///< "t=..: reason" of rejected replans
   int topologies_tried = 0;                 ///< candidates over all replans
   double global_plan_ms = 0.0;
