@@ -42,6 +42,7 @@ struct SimulateArgs {
   bool verbose = false;
   double speed_limit = -1.0;  // < 0: the pipeline's default
   bool stop_at_horizon = false;
+  bool learn_motion = false;
 };
 
 nlohmann::json timing(const TimingStats& s) {
@@ -154,6 +155,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   options.verbose = args.verbose;
   if (args.speed_limit >= 0.0) options.speed_limit = args.speed_limit;
   if (args.stop_at_horizon) options.stop_at_horizon = true;
+  if (args.learn_motion) options.prior_motion = false;
   if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
     throw InputError("--drop-frames: must be in [0, 1)");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
@@ -274,6 +276,8 @@ void registerSimulateCommand(CLI::App& app) {
                   "speed bound of the plans, m/s (default 10; 0: the planner settings')");
   sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
                 "local plans end at rest at their last gate instead of with a free velocity");
+  sub->add_flag("--learn-motion", args->learn_motion,
+                "moving gates: learn the motion from detections only (ignore the prior pattern)");
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");

@@ -97,9 +97,15 @@ control::ReferenceFunction headingReference(const core::QuadrotorParams& quadrot
 class GateTrackers {
  public:
   GateTrackers(const core::Track& prior, const estimation::WorldTrackerOptions& options,
-               int reset_after, double reset_std)
+               int reset_after, double reset_std, bool prior_motion)
       : prior_(prior), options_(options), reset_after_(reset_after), reset_std_(reset_std) {
-    for (const core::Gate& gate : prior.gates) gates_.push_back(makeTracker(gate, 0.0));
+    for (const core::Gate& gate : prior.gates) {
+      gates_.push_back(makeTracker(gate, 0.0));
+      // Prior motion pattern with an estimated constant offset (see ClosedLoopOptions).
+      offset_.push_back(
+          {prior_motion && gate.isMoving(), Eigen::Vector3d::Zero(),
+           Eigen::Matrix3d::Identity() * std::pow(std::max(gate.prior_uncertainty, 0.05), 2), 0.0});
+    }
     rejected_.assign(gates_.size(), 0);
     recent_.resize(gates_.size());
     if (!prior.obstacles.empty()) {
@@ -135,6 +141,10 @@ class GateTrackers {
       recent.push_back(m);
       while (recent.size() > static_cast<std::size_t>(std::max(reset_after_, 1)) + 2)
         recent.pop_front();
+      if (offset_[g].enabled) {
+        updateOffset(g, m);
+        continue;
+      }
       if (gates_[g]->updateGates({m}).front() >= 0) {
         rejected_[g] = 0;
         continue;
@@ -157,7 +167,11 @@ class GateTrackers {
   void updateObstacles(const std::vector<estimation::ObstacleMeasurement>& detections) {
     if (obstacles_ && !detections.empty()) obstacles_->updateObstacles(detections);
   }
-  core::TimeFunctionPtr gatePrediction(int gate) const { return gates_[gate]->gatePrediction(0); }
+  core::TimeFunctionPtr gatePrediction(int gate) const {
+    if (offset_[gate].enabled)
+      return std::make_shared<sim::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
+    return gates_[gate]->gatePrediction(0);
+  }
   /// The prior map with predicted gate motions and tracked obstacles.
   core::Track predictedTrack() const {
     core::Track track = prior_;
@@ -167,6 +181,41 @@ class GateTrackers {
   }
 
  private:
+  // Kalman filter of a constant offset between the prior motion and the detections (random
+  // walk of kOffsetPsd), chi-square gated like WorldTracker (3 dof, 99.7 %), reset after
+  // reset_after_ consecutive rejections.
+  void updateOffset(int g, const estimation::PositionMeasurement& m) {
+    constexpr double kOffsetPsd = 0.01;  // m^2/s
+    constexpr double kGate = 14.16;      // chi-square 3 dof, p = 0.997
+    Offset& o = offset_[g];
+    o.covariance += Eigen::Matrix3d::Identity() * kOffsetPsd * std::max(0.0, m.t - o.time);
+    o.time = m.t;
+    const Eigen::Vector3d predicted = prior_.gates[g].motion->position(m.t) + o.value;
+    const Eigen::Vector3d innovation = m.position_world - predicted;
+    const Eigen::Matrix3d S = o.covariance + m.covariance_world;
+    if (innovation.dot(S.ldlt().solve(innovation)) > kGate) {
+      if (reset_after_ > 0 && ++rejected_[g] >= reset_after_) {
+        o.value = m.position_world - prior_.gates[g].motion->position(m.t);
+        o.covariance = Eigen::Matrix3d::Identity() * reset_std_ * reset_std_;
+        rejected_[g] = 0;
+        ++resets_;
+      }
+      return;
+    }
+    rejected_[g] = 0;
+    const Eigen::Matrix3d K = o.covariance * S.inverse();
+    o.value += K * innovation;
+    o.covariance = (Eigen::Matrix3d::Identity() - K) * o.covariance;
+  }
+
+  struct Offset {
+    bool enabled = false;
+    Eigen::Vector3d value = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
+    double time = 0.0;
+  };
+  std::vector<Offset> offset_;
+
   std::unique_ptr<estimation::WorldTracker> makeTracker(const core::Gate& gate, double t0) const {
     core::Track one = prior_;
     one.gates = {gate};
@@ -358,7 +407,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   control::Mpc mpc(quadrotor_, o.mpc);
   sim::DepthCamera depth_camera(camera_, o.render);
   perception::GateDetector detector(o.detector);
-  GateTrackers tracker(prior, o.tracker, o.track_reset_after, o.track_reset_std);
+  GateTrackers tracker(prior, o.tracker, o.track_reset_after, o.track_reset_std, o.prior_motion);
   std::mt19937_64 drop_rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o.seed) << 20));
   std::uniform_real_distribution<double> unit(0.0, 1.0);
 

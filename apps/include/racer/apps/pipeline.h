@@ -75,6 +75,12 @@ struct ClosedLoopOptions {
   /// A gate track that rejects this many consecutive detections associated with it (nearest
   /// prediction) is restarted at the latest one and the recent ones are replayed; 0 disables.
   int track_reset_after = 3;
+  /// Moving gates: predict with the prior map's motion pattern plus an estimated constant
+  /// offset (a 3-state Kalman filter on detection - prior motion) instead of the WorldTracker's
+  /// motion models. sim::World::priorMap shifts a gate's motion with its centre, so the
+  /// pattern (type, amplitude, period, phase) is prior knowledge and only the position is
+  /// uncertain. false: WorldTracker for every gate (motion learnt from detections only).
+  bool prior_motion = true;
   double track_reset_std = 0.5;  ///< m, prior std of a restarted gate track
   /// s: a periodic (untriggered) replan is not flown when it reaches the farthest gate it
   /// shares with the plan in flight later than that plan by more than this; 0 disables.
