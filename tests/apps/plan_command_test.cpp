@@ -16,7 +16,7 @@ constexpr double kGateTolerance = 1e-6;  // m
 
 
 std::string writeProblem(const std::string& name, const std::string& body) {
-  const std::string path = ::testing::TempDir() + "/" + name;
+  const std::string path = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_" + name;
   std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\n"
                       << "quadrotor: " << RACER_CONFIG_DIR
                       << "/quadrotors/split_s_quadrotor.yaml\n"
@@ -67,7 +67,8 @@ INSTANTIATE_TEST_SUITE_P(
     [](const auto& info) { return info.param.name; });
 
 TEST(PlanCommand, MissingTrackFileIsNamed) {
-  const std::string path = ::testing::TempDir() + "/plan_no_track.yaml";
+  const std::string path =
+      ::testing::TempDir() + "/" + std::to_string(getpid()) + "_plan_no_track.yaml";
   std::ofstream(path) << "track: missing_track.yaml\nquadrotor: q.yaml\nstart: {time: 0}\n";
   const auto run = runRacer("plan " + path);
   EXPECT_EQ(run.exit_code, kBadInputExit);
@@ -75,9 +76,10 @@ TEST(PlanCommand, MissingTrackFileIsNamed) {
 }
 
 TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
-  const std::string quad = ::testing::TempDir() + "/weak_quad.yaml";
+  const std::string quad =
+      ::testing::TempDir() + "/" + std::to_string(getpid()) + "_weak_quad.yaml";
   std::ofstream(quad) << "mass: 1.0\nthrust_min: 0\nthrust_max: 5.0\nbody_rate_max: 10\n";
-  const std::string path = ::testing::TempDir() + "/plan_weak.yaml";
+  const std::string path = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_plan_weak.yaml";
   std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\nquadrotor: "
                       << quad << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
   const auto run = runRacer("plan " + path);

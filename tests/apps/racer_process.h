@@ -9,6 +9,8 @@
 #include <iterator>
 #include <string>
 
+#include <unistd.h>
+
 namespace racer::testing {
 
 struct CommandRun {
@@ -19,7 +21,10 @@ struct CommandRun {
 
 /// Runs `racer ARGS` and captures stdout, stderr and the exit code.
 inline CommandRun runRacer(const std::string& args) {
-  const std::string err_file = ::testing::TempDir() + "/racer_cli_stderr.txt";
+  // Unique per process and call: ctest runs test cases as parallel processes.
+  static int calls = 0;
+  const std::string err_file = ::testing::TempDir() + "/racer_cli_stderr_" +
+                               std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt";
   const std::string cmd = std::string(RACER_BINARY) + " " + args + " 2>" + err_file;
   CommandRun run;
   FILE* pipe = popen(cmd.c_str(), "r");
@@ -35,7 +40,7 @@ inline CommandRun runRacer(const std::string& args) {
 
 /// Writes `text` to a file in the test's temporary directory and returns its path.
 inline std::string writeTempFile(const std::string& name, const std::string& text) {
-  const std::string path = ::testing::TempDir() + "/" + name;
+  const std::string path = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_" + name;
   std::ofstream(path) << text;
   return path;
 }
