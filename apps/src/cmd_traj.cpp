@@ -59,8 +59,19 @@ nlohmann::json runTraj(const std::string& file) {
     out["durations"] = std::vector<double>(pieces, minco.pieceDuration());
     out["energy"] = minco.energy();
     out["grad_waypoints"] = matrixRowsJson(grad.waypoints);
-    // Every piece lasts T/M, so d/dT_i of each piece equals dE/dT (a shared duration).
-    out["grad_durations"] = std::vector<double>(pieces, grad.durations[0]);
+    // Per-piece gradients dE/dT_i at the equal durations (general MINCO, same trajectory);
+    // grad_total_time = sum_i dE/dT_i / M from the time-uniform propagation.
+    planning::Minco general;
+    general.reset(pieces);
+    const Eigen::VectorXd equal = Eigen::VectorXd::Constant(pieces, minco.pieceDuration());
+    general.setParameters(head, tail, waypoints, equal);
+    planning::CoefficientMatrix gc_general = planning::CoefficientMatrix::Zero(6 * pieces, 3);
+    Eigen::VectorXd gt_general = Eigen::VectorXd::Zero(pieces);
+    general.addEnergyPartials(&gc_general, &gt_general);
+    planning::MincoGradient grad_general;
+    general.propagateGradient(gc_general, gt_general, &grad_general);
+    out["grad_durations"] = std::vector<double>(grad_general.durations.data(),
+                                                grad_general.durations.data() + pieces);
     out["grad_total_time"] = grad.durations[0];
   } else {
     const Eigen::VectorXd durations = root["durations"].asVector();

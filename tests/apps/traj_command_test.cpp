@@ -47,6 +47,10 @@ TEST(TrajCommand, TimeUniformInputReportsTotalTimeGradient) {
   EXPECT_NEAR(json["durations"][1].get<double>(), 1.5, kTolerance);
   // More time, less jerk: the energy falls with T.
   EXPECT_LT(json["grad_total_time"].get<double>(), 0.0);
+  // T_i = T / M for every piece, so dE/dT is the mean of the per-piece gradients.
+  double mean = 0.0;
+  for (const auto& g : json["grad_durations"]) mean += g.get<double>() / 3.0;
+  EXPECT_NEAR(json["grad_total_time"].get<double>(), mean, 1e-9 * std::abs(mean));
 }
 
 struct BadCase {
