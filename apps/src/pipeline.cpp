@@ -389,11 +389,18 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   replanner_options.threads = std::min(replanner_options.threads, o.threads);
   if (o.stop_at_horizon) replanner_options.racing.free_tail = false;
   if (o.speed_limit > 0.0) replanner_options.racing.speed_max = o.speed_limit;
-  LocalPlanner replanner(quadrotor_, replanner_options);
+  // Recreated (forgetting its last plan, so that the next warm start comes from the global
+  // reference) whenever a plan it accepted is not flown.
+  auto replanner = std::make_unique<LocalPlanner>(quadrotor_, replanner_options);
   // Warm starts of the replans come from the global reference (its gate_times are one per
   // target: sequence positions, then the finish).
   if (!S.global_reference.empty() && S.global_reference.endTime() > 0.0)
-    replanner.setReference(S.global_reference, global_gate_times);
+    replanner->setReference(S.global_reference, global_gate_times);
+  auto forgetLastPlan = [&]() {
+    replanner = std::make_unique<LocalPlanner>(quadrotor_, replanner_options);
+    if (!S.global_reference.empty() && S.global_reference.endTime() > 0.0)
+      replanner->setReference(S.global_reference, global_gate_times);
+  };
 
   // --- modules
   sim::QuadrotorSimOptions sim_options = o.sim;
@@ -442,7 +449,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   };
   auto estimatedTrack = [&]() { return o.known_gates ? track_ : tracker.predictedTrack(); };
 
-  auto replan = [&](double t, bool triggered) {
+  std::function<void(double, bool, bool)> replan = [&](double t, bool triggered, bool retry) {
     if (finished) return;
     if (next_gate >= num_sequence && !track_.finish_position) return;
     const double t_next = planned_time[std::min(next_gate, num_sequence)];
@@ -481,7 +488,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     input.obstacles = problem.obstacles;
     input.next_sequence_index = next_gate;
     const auto t0 = Clock::now();
-    const planning::ReplanOutcome outcome = replanner.replan(input);
+    const planning::ReplanOutcome outcome = replanner->replan(input);
     const double ms = msSince(t0);
     replan_ms.push_back(outcome.compute_ms > 0.0 ? outcome.compute_ms : ms);
     ++S.replans;
@@ -506,6 +513,11 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
         if (seq > num_sequence || !std::isfinite(planned_time[seq])) continue;
         if (new_times[j] > planned_time[seq] + o.keep_better_plan) {
           ++S.replans_kept_previous;
+          if (o.verbose)
+            say("t=" + fmt(t) + " kept the plan in flight (new one slower: " + fmt(new_times[j]) +
+                " > " + fmt(planned_time[seq]) + ")");
+          forgetLastPlan();
+          if (retry) replan(t, triggered, false);
           return;
         }
         break;
@@ -514,11 +526,16 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     // A plan that reaches the next gate much later than flying straight at the current speed
     // would take is a detour (a loop found by the optimiser around a moving target); keep the
     // plan in flight instead.
-    if (active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
+    if (!triggered && active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
       const double distance = (input.gates[0].center->position(new_times[0]) - x0.col(0)).norm();
       const double straight = distance / std::max(x0.col(1).norm(), o.detour_min_speed);
       if (new_times[0] - ts > std::max(o.max_detour_ratio * straight, straight + 1.0)) {
         ++S.replans_kept_previous;
+        if (o.verbose)
+          say("t=" + fmt(t) + " kept the plan in flight (detour: " + fmt(new_times[0] - ts) +
+              " s to the next gate, straight " + fmt(straight) + " s)");
+        forgetLastPlan();
+        if (retry) replan(t, triggered, false);
         return;
       }
     }
@@ -531,7 +548,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     }
     PendingPlan plan;
     plan.available = t + (o.measured_latency ? ms / 1000.0 : o.planning_latency);
-    plan.trajectory = std::make_shared<core::PiecewisePolynomial>(replanner.trajectory());
+    plan.trajectory = std::make_shared<core::PiecewisePolynomial>(replanner->trajectory());
     pending_plan = plan;
     planned_gates.clear();
     const std::vector<double>& times = outcome.best.summary.gate_times;
@@ -644,7 +661,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       const bool triggered = replan_triggered;
       replan_triggered = false;
       next_replan = t + 1.0 / o.replan_rate;
-      replan(t, triggered);
+      replan(t, triggered, true);
       if (!active && pending_plan && pending_plan->available <= t + 1e-12) {
         active = pending_plan->trajectory;
         mpc.setReference(headingReference(quadrotor_, active, o.heading_lookahead, currentYaw()));

@@ -85,7 +85,7 @@ struct ClosedLoopOptions {
   /// s: a periodic (untriggered) replan is not flown when it reaches the farthest gate it
   /// shares with the plan in flight later than that plan by more than this; 0 disables.
   double keep_better_plan = 0.05;
-  /// A new plan is not flown (the one in flight is kept) when it reaches the next gate later
+  /// A periodic replan is not flown (the one in flight is kept) when it reaches the next gate later
   /// than max(ratio x, 1 s +) the straight-line time at max(current speed, detour_min_speed);
   /// 0 disables.
   double max_detour_ratio = 2.0;
