@@ -57,8 +57,8 @@ nlohmann::json gatesExperiment(const std::string& config_dir, const std::string&
   const core::QuadrotorParams quadrotor = loadDefaultQuadrotor(config_dir);
   RacingProblem problem;
   problem.start.col(0) = Eigen::Vector3d(0, 0, 1.5);
-  const Eigen::Vector3d centres[5] = {{6, 2, 1.5}, {12, -2, 2.0}, {18, 0, 1.5},
-                                      {24, 2, 2.5}, {30, -1, 1.5}};
+  const Eigen::Vector3d centres[5] = {
+      {6, 2, 1.5}, {12, -2, 2.0}, {18, 0, 1.5}, {24, 2, 2.5}, {30, -1, 1.5}};
   for (int n = 0; n < 5; ++n) {
     GateTarget g;
     g.center = n == 2 ? std::make_shared<core::BackAndForthMotion>(
@@ -88,8 +88,11 @@ nlohmann::json gatesExperiment(const std::string& config_dir, const std::string&
     std::cerr << std::left << std::setw(7) << name << std::setw(9) << rho << std::setw(13)
               << (mode == planning::GateConstraintMode::kHard ? 0.0 : lambda) << std::setw(13)
               << mean << r.summary.total_time << "\n";
-    rows.push_back({{"mode", name}, {"rho", rho}, {"lambda_gate", lambda},
-                    {"mean_gate_error", mean}, {"flight_time", r.summary.total_time},
+    rows.push_back({{"mode", name},
+                    {"rho", rho},
+                    {"lambda_gate", lambda},
+                    {"mean_gate_error", mean},
+                    {"flight_time", r.summary.total_time},
                     {"usable", r.summary.usable}});
   };
   for (double rho : {1e3, 1e4, 1e5}) {
@@ -107,8 +110,8 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
   input.gates.push_back({staticAt({5, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt});
   input.gates.push_back({staticAt({15, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt});
   planning::ObstaclePrediction obstacle;
-  obstacle.motion = std::make_shared<core::SinusoidMotion>(
-      Eigen::Vector3d(10, 0, 2), Eigen::Vector3d::UnitY(), 1.0, 4.0, 0.0);
+  obstacle.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(10, 0, 2),
+                                                           Eigen::Vector3d::UnitY(), 1.0, 4.0, 0.0);
   obstacle.shape = Eigen::Vector3d(1 / 1.0, 1 / 2.25, 1 / 1.0).asDiagonal();  // 1 x 1.5 x 1 m
   obstacle.min_semi_axis = 1.0;
   input.obstacles = {obstacle};
@@ -125,7 +128,9 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
         << c.compute_ms << "\n";
     std::cerr << std::left << std::setw(10) << c.name << std::setw(8) << c.usable << std::setw(9)
               << c.total_time << std::setw(10) << c.length << c.compute_ms << "\n";
-    rows.push_back({{"name", c.name}, {"usable", c.usable}, {"total_time", c.total_time},
+    rows.push_back({{"name", c.name},
+                    {"usable", c.usable},
+                    {"total_time", c.total_time},
                     {"length", c.length}});
   }
   double length = 0.0;
@@ -133,8 +138,11 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
     if (c.name == outcome.reason) length = c.length;
   std::cerr << "chosen: " << outcome.reason << " (" << outcome.best.summary.total_time << " s, "
             << length << " m)\n";
-  return {{"experiment", "topologies"}, {"candidates", rows}, {"chosen", outcome.reason},
-          {"chosen_length", length}, {"accepted", outcome.accepted}};
+  return {{"experiment", "topologies"},
+          {"candidates", rows},
+          {"chosen", outcome.reason},
+          {"chosen_length", length},
+          {"accepted", outcome.accepted}};
 }
 
 // (c) Replan latency along a whole Split-S flight (global plan sampled at 10 Hz), with and
@@ -148,10 +156,12 @@ nlohmann::json replanExperiment(const std::string& config_dir, const std::string
   const auto global_problem =
       planning::trackProblem(track, start, 0.0, 0, static_cast<int>(track.sequence.size()));
   const auto global = planning::RacingOptimizer(quadrotor, config.global).solve(global_problem);
-  if (!global.summary.usable) throw std::runtime_error("global plan failed: " + global.summary.message);
+  if (!global.summary.usable)
+    throw std::runtime_error("global plan failed: " + global.summary.message);
   std::ofstream csv = openCsv(out_dir, "replan");
   csv << "variant,t,next_gate,accepted,compute_ms,iterations,reject_reason\n";
-  nlohmann::json result = {{"experiment", "replan"}, {"global_lap", global.summary.total_time},
+  nlohmann::json result = {{"experiment", "replan"},
+                           {"global_lap", global.summary.total_time},
                            {"global_ms", global.summary.compute_ms}};
   for (const bool gap : {false, true}) {
     core::Track variant = track;

@@ -41,9 +41,9 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   const YamlField start = root["start"];
   planning::BoundaryState state = planning::BoundaryState::Zero();
   state.col(0) = start.has("position") ? start["position"].asVector3() : track.start_position;
-  state.col(1) = start.has("velocity") ? start["velocity"].asVector3()
+  state.col(1) = start.has("velocity")   ? start["velocity"].asVector3()
                  : start.has("position") ? Eigen::Vector3d::Zero()
-                                          : track.start_velocity;
+                                         : track.start_velocity;
   if (start.has("acceleration")) state.col(2) = start["acceleration"].asVector3();
   const double start_time = start.doubleOr("time", 0.0);
   const int next_gate = start.intOr("next_gate", 0);
@@ -61,9 +61,8 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   }
 
   const bool global = config.horizon <= 0;
-  const planning::RacingProblem problem =
-      planning::trackProblem(track, state, start_time, next_gate,
-                             global ? sequence_length : config.horizon, global);
+  const planning::RacingProblem problem = planning::trackProblem(
+      track, state, start_time, next_gate, global ? sequence_length : config.horizon, global);
   nlohmann::json out;
   planning::RacingResult result;
   std::vector<planning::TopologyCandidate> candidates;
@@ -102,8 +101,8 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   for (const auto& [name, value] : s.penalty_costs) costs[name] = value;
   if (s.soft_gate_cost > 0.0) costs["soft_gate"] = s.soft_gate_cost;
   out["cost"] = costs;
-  out["trajectory"] = result.trajectory.empty() ? nlohmann::json(nullptr)
-                                                : trajectoryJson(result.trajectory);
+  out["trajectory"] =
+      result.trajectory.empty() ? nlohmann::json(nullptr) : trajectoryJson(result.trajectory);
   nlohmann::json topologies = nlohmann::json::array();
   for (const auto& c : candidates)
     topologies.push_back({{"name", c.name},

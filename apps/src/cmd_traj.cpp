@@ -70,8 +70,8 @@ nlohmann::json runTraj(const std::string& file) {
     general.addEnergyPartials(&gc_general, &gt_general);
     planning::MincoGradient grad_general;
     general.propagateGradient(gc_general, gt_general, &grad_general);
-    out["grad_durations"] = std::vector<double>(grad_general.durations.data(),
-                                                grad_general.durations.data() + pieces);
+    out["grad_durations"] =
+        std::vector<double>(grad_general.durations.data(), grad_general.durations.data() + pieces);
     out["grad_total_time"] = grad.durations[0];
   } else {
     const Eigen::VectorXd durations = root["durations"].asVector();
@@ -107,8 +107,9 @@ nlohmann::json runTraj(const std::string& file) {
 void registerTrajCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("traj", "minimum-jerk MINCO trajectory through waypoints");
   auto file = std::make_shared<std::string>();
-  sub->add_option("INPUT", *file, "YAML with head, tail, waypoints and durations or "
-                                  "total_time + pieces")
+  sub->add_option("INPUT", *file,
+                  "YAML with head, tail, waypoints and durations or "
+                  "total_time + pieces")
       ->required();
   sub->callback([file] { runJsonCommand([file] { return runTraj(*file); }); });
 }

@@ -50,7 +50,8 @@ core::Track parseTrack(const YamlField& root) {
   const YamlField start = root["start"];
   track.start_position = start["position"].asVector3();
   if (start.has("velocity")) track.start_velocity = start["velocity"].asVector3();
-  if (auto finish = root.optional("finish")) track.finish_position = (*finish)["position"].asVector3();
+  if (auto finish = root.optional("finish"))
+    track.finish_position = (*finish)["position"].asVector3();
 
   std::map<std::string, int> index_of;
   for (const YamlField& g : root["gates"].asSequence()) {

@@ -286,6 +286,7 @@ bool ClosedLoopOptions::isValid(std::string* why) const {
     return fail(why, "replan_from_state_distance: must be > 0");
   if (!non_negative(log_rate)) return fail(why, "log_rate: must be >= 0");
   if (!non_negative(speed_limit)) return fail(why, "speed_limit: must be >= 0");
+  if (!non_negative(ground_clearance)) return fail(why, "ground_clearance: must be >= 0");
   if (!positive(heading_lookahead)) return fail(why, "heading_lookahead: must be > 0");
   if (threads < 1) return fail(why, "threads: must be >= 1");
   if (track_reset_after < 0) return fail(why, "track_reset_after: must be >= 0");
@@ -364,13 +365,32 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   const core::Track& plan_map = o.known_gates ? track_ : prior;
 
   // --- global reference over all gates of the map (paper §IV-E "Global Planning").
+  // The ground as a planner obstacle (the planner has no ground term): a flat ellipsoid whose
+  // margin-inflated top surface is at ground_clearance, wide enough (kGroundHalfWidth) to be
+  // flat over any track.
+  std::optional<planning::ObstaclePrediction> ground;
+  if (o.ground_clearance > 0.0) {
+    constexpr double kGroundHalfWidth = 1000.0;  // m
+    constexpr double kGroundHalfDepth = 3.0;     // m (sets the penalty's slope below the top)
+    const double top = kGroundHalfDepth + o.replanner.racing.obstacle_margin;
+    planning::ObstaclePrediction g;
+    g.motion = std::make_shared<core::StaticMotion>(
+        Eigen::Vector3d(track_.start_position.x(), track_.start_position.y(),
+                        o.ground_clearance - top));
+    g.shape = Eigen::Vector3d(1.0 / std::pow(kGroundHalfWidth, 2), 1.0 / std::pow(kGroundHalfWidth, 2),
+                              1.0 / std::pow(kGroundHalfDepth, 2))
+                  .asDiagonal();
+    g.min_semi_axis = kGroundHalfDepth;
+    ground = g;
+  }
   std::vector<double> global_gate_times;
   planning::BoundaryState start = planning::BoundaryState::Zero();
   start.col(0) = track_.start_position;
   start.col(1) = track_.start_velocity;
   {
-    const planning::RacingProblem problem =
+    planning::RacingProblem problem =
         planning::trackProblem(plan_map, start, 0.0, 0, num_sequence + 1, true);
+    if (ground) problem.obstacles.push_back(*ground);
     planning::RacingOptions global_options = o.global;
     if (o.speed_limit > 0.0) global_options.speed_max = o.speed_limit;
     const planning::RacingOptimizer optimizer(quadrotor_, global_options);
@@ -387,6 +407,8 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   }
   planning::ReplannerOptions replanner_options = o.replanner;
   replanner_options.threads = std::min(replanner_options.threads, o.threads);
+  // Topologies are paths around the track's obstacles, never around the ground.
+  if (track_.obstacles.empty()) replanner_options.topologies = false;
   if (o.stop_at_horizon) replanner_options.racing.free_tail = false;
   if (o.speed_limit > 0.0) replanner_options.racing.speed_max = o.speed_limit;
   // Recreated (forgetting its last plan, so that the next warm start comes from the global
@@ -486,6 +508,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     input.time = ts;
     input.gates = problem.gates;
     input.obstacles = problem.obstacles;
+    if (ground && !replanner_options.topologies) input.obstacles.push_back(*ground);
     input.next_sequence_index = next_gate;
     const auto t0 = Clock::now();
     const planning::ReplanOutcome outcome = replanner->replan(input);
@@ -526,7 +549,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     // A plan that reaches the next gate much later than flying straight at the current speed
     // would take is a detour (a loop found by the optimiser around a moving target); keep the
     // plan in flight instead.
-    if (!triggered && active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
+    if (active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
       const double distance = (input.gates[0].center->position(new_times[0]) - x0.col(0)).norm();
       const double straight = distance / std::max(x0.col(1).norm(), o.detour_min_speed);
       if (new_times[0] - ts > std::max(o.max_detour_ratio * straight, straight + 1.0)) {

@@ -18,9 +18,12 @@ const std::map<std::string, Setter>& racingSetters() {
       {"gate_constraint",
        [](const YamlField& f, O* o) {
          const std::string v = f.asString();
-         if (v == "hard") o->gate_constraint = planning::GateConstraintMode::kHard;
-         else if (v == "soft") o->gate_constraint = planning::GateConstraintMode::kSoft;
-         else f.fail("expected hard or soft, got '" + v + "'");
+         if (v == "hard")
+           o->gate_constraint = planning::GateConstraintMode::kHard;
+         else if (v == "soft")
+           o->gate_constraint = planning::GateConstraintMode::kSoft;
+         else
+           f.fail("expected hard or soft, got '" + v + "'");
        }},
       {"soft_gate_weight", [](const YamlField& f, O* o) { o->soft_gate_weight = f.asDouble(); }},
       {"thrust_weight", [](const YamlField& f, O* o) { o->thrust_weight = f.asDouble(); }},
@@ -46,8 +49,7 @@ const std::map<std::string, Setter>& racingSetters() {
        [](const YamlField& f, O* o) { o->validation_samples_per_piece = f.asInt(); }},
       {"limit_tolerance", [](const YamlField& f, O* o) { o->limit_tolerance = f.asDouble(); }},
       {"free_tail", [](const YamlField& f, O* o) { o->free_tail = f.asBool(); }},
-      {"yaw_free_body_rate",
-       [](const YamlField& f, O* o) { o->yaw_free_body_rate = f.asBool(); }},
+      {"yaw_free_body_rate", [](const YamlField& f, O* o) { o->yaw_free_body_rate = f.asBool(); }},
   };
   return setters;
 }
@@ -100,7 +102,8 @@ void applyPlannerConfig(const YamlField& node, PlannerConfig* config) {
   if (global_given) {
     const YamlField g = node["global"];
     if (!g.node().IsMap()) g.fail("expected a map of planner options");
-    for (const auto& entry : g.node()) applyRacing(g, entry.first.as<std::string>(), &config->global);
+    for (const auto& entry : g.node())
+      applyRacing(g, entry.first.as<std::string>(), &config->global);
     validate(g, config->global);
   }
   validate(node, config->replanner.racing);

@@ -10,7 +10,8 @@ constexpr double kTwoPi = 2.0 * M_PI;
 
 Eigen::Vector3d normalisedAxis(const Eigen::Vector3d& axis) {
   const double n = axis.norm();
-  if (!(n > 1e-12) || !std::isfinite(n)) throw std::invalid_argument("motion axis must be non-zero");
+  if (!(n > 1e-12) || !std::isfinite(n))
+    throw std::invalid_argument("motion axis must be non-zero");
   return axis / n;
 }
 }  // namespace
@@ -34,7 +35,10 @@ KinematicState LinearMotion::evaluate(double t) const {
 
 BackAndForthMotion::BackAndForthMotion(const Eigen::Vector3d& center, const Eigen::Vector3d& axis,
                                        double amplitude, double speed, double phase)
-    : center_(center), axis_(normalisedAxis(axis)), amplitude_(amplitude), speed_(speed),
+    : center_(center),
+      axis_(normalisedAxis(axis)),
+      amplitude_(amplitude),
+      speed_(speed),
       phase_(phase) {
   if (!(amplitude > 0.0) || !(speed > 0.0))
     throw std::invalid_argument("back_and_forth needs amplitude > 0 and speed > 0");
@@ -64,7 +68,10 @@ KinematicState BackAndForthMotion::evaluate(double t) const {
 
 SinusoidMotion::SinusoidMotion(const Eigen::Vector3d& center, const Eigen::Vector3d& axis,
                                double amplitude, double period, double phase)
-    : center_(center), axis_(normalisedAxis(axis)), amplitude_(amplitude), omega_(0.0),
+    : center_(center),
+      axis_(normalisedAxis(axis)),
+      amplitude_(amplitude),
+      omega_(0.0),
       phase_(phase) {
   if (!(period > 0.0)) throw std::invalid_argument("sinusoid needs period > 0");
   omega_ = kTwoPi / period;

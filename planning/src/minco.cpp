@@ -75,8 +75,8 @@ double pieceEnergy(const CoefficientMatrix& C, int i, const Powers& p) {
   const auto c3 = C.row(6 * i + 3), c4 = C.row(6 * i + 4), c5 = C.row(6 * i + 5);
   const double* t = p.t;
   return 36.0 * c3.squaredNorm() * t[1] + 144.0 * c3.dot(c4) * t[2] +
-         192.0 * c4.squaredNorm() * t[3] + 240.0 * c3.dot(c5) * t[3] +
-         720.0 * c4.dot(c5) * t[4] + 720.0 * c5.squaredNorm() * t[5];
+         192.0 * c4.squaredNorm() * t[3] + 240.0 * c3.dot(c5) * t[3] + 720.0 * c4.dot(c5) * t[4] +
+         720.0 * c5.squaredNorm() * t[5];
 }
 
 /// Adds d(pieceEnergy)/dC to g; returns d(pieceEnergy)/dT (= |jerk(T)|^2).
@@ -147,7 +147,10 @@ void Minco::reset(int num_pieces) {
   fillHead(system_);
   for (int i = 0; i < num_pieces; ++i) {
     const Powers generic(0.7316 + 0.1913 * (i % 7));
-    if (i < num_pieces - 1) fillJunction(system_, i, generic); else fillTail(system_, num_pieces, generic);
+    if (i < num_pieces - 1)
+      fillJunction(system_, i, generic);
+    else
+      fillTail(system_, num_pieces, generic);
   }
   if (!system_.factorize()) throw std::logic_error("Minco: generic M(T) is singular");
   system_.analyzePattern();
@@ -186,8 +189,7 @@ void Minco::addEnergyPartials(CoefficientMatrix* grad_coeffs,
 }
 
 void Minco::propagateGradient(const CoefficientMatrix& partial_coeffs,
-                              const Eigen::VectorXd& partial_durations,
-                              MincoGradient* out) const {
+                              const Eigen::VectorXd& partial_durations, MincoGradient* out) const {
   // Adjoint: G = M^{-T} dF/dC; then dH/db = G and dH/dT_i = dF/dT_i - tr(G^T dM/dT_i C).
   adjoint_ = partial_coeffs;
   system_.solveTranspose<3>(adjoint_.data());
@@ -198,13 +200,14 @@ void Minco::propagateGradient(const CoefficientMatrix& partial_coeffs,
   for (int i = 0; i < num_pieces_ - 1; ++i) out->waypoints.col(i) = G.row(6 * i + 5).transpose();
   out->durations.resize(num_pieces_);
   for (int i = 0; i < num_pieces_; ++i) {
-    out->durations[i] = partial_durations[i] - adjointDurationTerm(coeffs_, G, i, num_pieces_,
-                                                                   Powers(durations_[i]));
+    out->durations[i] = partial_durations[i] -
+                        adjointDurationTerm(coeffs_, G, i, num_pieces_, Powers(durations_[i]));
   }
 }
 
 core::PiecewisePolynomial Minco::trajectory(double start_time) const {
-  return toTrajectory(coeffs_, num_pieces_, [this](int i) { return durations_[i]; }, start_time);
+  return toTrajectory(
+      coeffs_, num_pieces_, [this](int i) { return durations_[i]; }, start_time);
 }
 
 // ---------------------------------------------------------------- time-uniform
@@ -257,7 +260,8 @@ void UniformMinco::addEnergyPartials(CoefficientMatrix* grad_coeffs,
                                      double* grad_total_time) const {
   const Powers p(piece_duration_);
   double d_piece = 0.0;
-  for (int i = 0; i < num_pieces_; ++i) d_piece += addPieceEnergyPartials(coeffs_, i, p, grad_coeffs);
+  for (int i = 0; i < num_pieces_; ++i)
+    d_piece += addPieceEnergyPartials(coeffs_, i, p, grad_coeffs);
   *grad_total_time += d_piece / num_pieces_;  // every piece lasts T / M
 }
 
@@ -294,7 +298,8 @@ void UniformMinco::propagateGradient(const CoefficientMatrix& partial_coeffs,
 }
 
 core::PiecewisePolynomial UniformMinco::trajectory(double start_time) const {
-  return toTrajectory(coeffs_, num_pieces_, [this](int) { return piece_duration_; }, start_time);
+  return toTrajectory(
+      coeffs_, num_pieces_, [this](int) { return piece_duration_; }, start_time);
 }
 
 }  // namespace racer::planning

@@ -68,11 +68,16 @@ Eigen::Matrix3d inflatedShape(const Eigen::Matrix3d& shape, double margin) {
 
 const char* toString(RacingTermination t) {
   switch (t) {
-    case RacingTermination::kConverged: return "converged";
-    case RacingTermination::kMaxIterations: return "max_iterations";
-    case RacingTermination::kFailed: return "failed";
-    case RacingTermination::kInvalidProblem: return "invalid_problem";
-    case RacingTermination::kInfeasible: return "infeasible";
+    case RacingTermination::kConverged:
+      return "converged";
+    case RacingTermination::kMaxIterations:
+      return "max_iterations";
+    case RacingTermination::kFailed:
+      return "failed";
+    case RacingTermination::kInvalidProblem:
+      return "invalid_problem";
+    case RacingTermination::kInfeasible:
+      return "infeasible";
   }
   return "unknown";
 }
@@ -82,13 +87,15 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "pieces_per_segment must be in 1..50");
   if (samples_per_piece < 1 || samples_per_piece > 1000)
     return fail(why, "samples_per_piece must be in 1..1000");
-  if (!(time_weight >= 0.0) || !std::isfinite(time_weight)) return fail(why, "time_weight must be >= 0");
+  if (!(time_weight >= 0.0) || !std::isfinite(time_weight))
+    return fail(why, "time_weight must be >= 0");
   for (double w : {soft_gate_weight, thrust_weight, body_rate_weight, gap_weight, obstacle_weight})
     if (!(w >= 0.0) || !std::isfinite(w)) return fail(why, "penalty weights must be >= 0");
   if (gap_sample_range < 0) return fail(why, "gap_sample_range must be >= 0");
   if (!(obstacle_margin >= 0.0)) return fail(why, "obstacle_margin must be >= 0");
   if (!(speed_max >= 0.0)) return fail(why, "speed_max must be >= 0");
-  if (!(limit_margin > 0.0 && limit_margin <= 1.0)) return fail(why, "limit_margin must be in (0, 1]");
+  if (!(limit_margin > 0.0 && limit_margin <= 1.0))
+    return fail(why, "limit_margin must be in (0, 1]");
   if (!(initial_speed > 0.0)) return fail(why, "initial_speed must be > 0");
   if (initial_speed_factors.empty()) return fail(why, "initial_speed_factors must not be empty");
   for (double f : initial_speed_factors)
@@ -97,7 +104,8 @@ bool RacingOptions::isValid(std::string* why) const {
   if (max_iterations < 1) return fail(why, "max_iterations must be >= 1");
   if (!(function_tolerance >= 0.0) || !(gradient_tolerance >= 0.0))
     return fail(why, "tolerances must be >= 0");
-  if (validation_samples_per_piece < 1) return fail(why, "validation_samples_per_piece must be >= 1");
+  if (validation_samples_per_piece < 1)
+    return fail(why, "validation_samples_per_piece must be >= 1");
   if (!(limit_tolerance >= 0.0)) return fail(why, "limit_tolerance must be >= 0");
   return true;
 }
@@ -127,7 +135,8 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   ThrustPenaltyOptions thrust = ThrustPenaltyOptions::fromQuadrotor(quadrotor);
   const double band = (1.0 - options.limit_margin) * quadrotor.thrust_max;
   thrust.thrust_max = quadrotor.thrust_max - band;
-  thrust.thrust_min = std::min(quadrotor.thrust_min + band, 0.5 * (thrust.thrust_max + quadrotor.thrust_min));
+  thrust.thrust_min =
+      std::min(quadrotor.thrust_min + band, 0.5 * (thrust.thrust_max + quadrotor.thrust_min));
   thrust.weight = options.thrust_weight;
   terms_.push_back(std::make_unique<ThrustPenalty>(thrust));
   BodyRatePenaltyOptions rate = BodyRatePenaltyOptions::fromQuadrotor(quadrotor);
@@ -137,7 +146,7 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   for (int n = 0; n < num_segments_; ++n) {
     if (!problem.gates[n].attitude) continue;
     auto gap = GapTiltPenaltyOptions::fromGateAttitude(*problem.gates[n].attitude, n + 1,
-                                                        options.gap_sample_range);
+                                                       options.gap_sample_range);
     gap.weight = options.gap_weight;
     terms_.push_back(std::make_unique<GapTiltPenalty>(gap));
   }
@@ -228,8 +237,9 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
     gate_times_[n] = t;
     const core::KinematicState g = problem_.gates[n].center->evaluate(t);
     gate_velocities_[n] = g.velocity;
-    gate_points_[n] = soft ? Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n))
-                           : g.position;
+    gate_points_[n] =
+        soft ? Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n))
+             : g.position;
   }
   auto junctionVel = [&](int n) -> Eigen::Vector3d {
     return n < num_junction_states_
@@ -309,9 +319,10 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
       }
       addSampleCoefficientGradient(g, i, tau, &grad_coeffs_[n]);
       // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
-      partial_durations_[n] += (g.pos.dot(s.vel) + g.vel.dot(s.acc) + g.acc.dot(s.jerk) +
-                                g.jerk.dot(s.snap)) * step / M +
-                               unscaled * weight / kappa + g.t * j / kappa;
+      partial_durations_[n] +=
+          (g.pos.dot(s.vel) + g.vel.dot(s.acc) + g.acc.dot(s.jerk) + g.jerk.dot(s.snap)) * step /
+              M +
+          unscaled * weight / kappa + g.t * j / kappa;
       time_shift_grad_[n] += g.t;  // d t / d T_k = 1 for every earlier segment k < n
     }
     segment_start += durations_[n];
@@ -469,8 +480,9 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   RacingResult result;
   RacingSummary& summary = result.summary;
   auto finish = [&]() -> RacingResult& {
-    summary.compute_ms = std::chrono::duration<double, std::milli>(
-                             std::chrono::steady_clock::now() - t_begin).count();
+    summary.compute_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t_begin)
+            .count();
     return result;
   };
   std::string why;
@@ -635,9 +647,9 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     summary.gate_errors.push_back(
         (result.trajectory.position(tn) - problem.gates[n].center->position(tn)).norm());
   }
-  summary.stats = checkTrajectory(result.trajectory, quadrotor_,
-                                  options_.validation_samples_per_piece, problem.obstacles,
-                                  options_.yaw_free_body_rate);
+  summary.stats =
+      checkTrajectory(result.trajectory, quadrotor_, options_.validation_samples_per_piece,
+                      problem.obstacles, options_.yaw_free_body_rate);
   std::ostringstream message;
   message << toString(summary.termination) << " (" << ceres_summary.message << ")";
   bool usable = summary.termination != RacingTermination::kFailed;

@@ -8,7 +8,7 @@
 namespace racer::planning {
 namespace {
 
-constexpr double kMinGuessDuration = 0.05;  // s
+constexpr double kMinGuessDuration = 0.05;   // s
 constexpr double kMinClearanceHeight = 0.3;  // m: "under" candidates must stay above ground
 constexpr int kLengthSamples = 400;          // for the reported path length
 
@@ -58,9 +58,10 @@ RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
   return s;
 }
 
-std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(
-    const RacingProblem& problem, const RacingSolution& base, const RacingOptions& options,
-    double offset) {
+std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(const RacingProblem& problem,
+                                                                    const RacingSolution& base,
+                                                                    const RacingOptions& options,
+                                                                    double offset) {
   std::vector<std::pair<std::string, RacingSolution>> out;
   const int N = static_cast<int>(problem.gates.size());
   const int M = options.pieces_per_segment;

@@ -14,19 +14,17 @@ using racer::testing::runRacer;
 constexpr int kBadInputExit = 2;
 constexpr double kGateTolerance = 1e-6;  // m
 
-
 std::string writeProblem(const std::string& name, const std::string& body) {
   const std::string path = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_" + name;
   std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\n"
-                      << "quadrotor: " << RACER_CONFIG_DIR
-                      << "/quadrotors/split_s_quadrotor.yaml\n"
+                      << "quadrotor: " << RACER_CONFIG_DIR << "/quadrotors/split_s_quadrotor.yaml\n"
                       << body;
   return path;
 }
 
 TEST(PlanCommand, LocalReplanThroughTwoGatesMeetsThemExactly) {
-  const auto run = runRacer("plan " + std::string(RACER_CONFIG_DIR) +
-                           "/problems/split_s_replan.yaml");
+  const auto run =
+      runRacer("plan " + std::string(RACER_CONFIG_DIR) + "/problems/split_s_replan.yaml");
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto json = nlohmann::json::parse(run.out);
   EXPECT_EQ(json["status"], "ok") << json["message"];
@@ -54,16 +52,14 @@ TEST_P(PlanBadInputTest, ExitsTwoNamingFileAndField) {
 
 INSTANTIATE_TEST_SUITE_P(
     Cases, PlanBadInputTest,
-    ::testing::Values(BadCase{"missing_start", "planner: {horizon: 2}\n", "start"},
-                      BadCase{"bad_horizon", "planner: {horizon: 0}\nstart: {time: 0}\n",
-                              "horizon"},
-                      BadCase{"unknown_option", "planner: {warp_speed: 9}\nstart: {time: 0}\n",
-                              "warp_speed"},
-                      BadCase{"bad_mode", "planner: {gate_constraint: maybe}\nstart: {time: 0}\n",
-                              "gate_constraint"},
-                      BadCase{"next_gate", "start: {time: 0, next_gate: 99}\n", "next_gate"},
-                      BadCase{"nan_position", "start: {position: [0, .nan, 1]}\n",
-                              "start.position[1]"}),
+    ::testing::Values(
+        BadCase{"missing_start", "planner: {horizon: 2}\n", "start"},
+        BadCase{"bad_horizon", "planner: {horizon: 0}\nstart: {time: 0}\n", "horizon"},
+        BadCase{"unknown_option", "planner: {warp_speed: 9}\nstart: {time: 0}\n", "warp_speed"},
+        BadCase{"bad_mode", "planner: {gate_constraint: maybe}\nstart: {time: 0}\n",
+                "gate_constraint"},
+        BadCase{"next_gate", "start: {time: 0, next_gate: 99}\n", "next_gate"},
+        BadCase{"nan_position", "start: {position: [0, .nan, 1]}\n", "start.position[1]"}),
     [](const auto& info) { return info.param.name; });
 
 TEST(PlanCommand, MissingTrackFileIsNamed) {
@@ -79,9 +75,11 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
   const std::string quad =
       ::testing::TempDir() + "/" + std::to_string(getpid()) + "_weak_quad.yaml";
   std::ofstream(quad) << "mass: 1.0\nthrust_min: 0\nthrust_max: 5.0\nbody_rate_max: 10\n";
-  const std::string path = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_plan_weak.yaml";
-  std::ofstream(path) << "track: " << RACER_CONFIG_DIR << "/tracks/split_s.yaml\nquadrotor: "
-                      << quad << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
+  const std::string path =
+      ::testing::TempDir() + "/" + std::to_string(getpid()) + "_plan_weak.yaml";
+  std::ofstream(path) << "track: " << RACER_CONFIG_DIR
+                      << "/tracks/split_s.yaml\nquadrotor: " << quad
+                      << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
   const auto run = runRacer("plan " + path);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto json = nlohmann::json::parse(run.out);

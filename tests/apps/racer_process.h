@@ -2,14 +2,13 @@
 // Runs the `racer` binary (path from CMake) as a child process for CLI tests.
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
 #include <fstream>
 #include <iterator>
 #include <string>
-
-#include <unistd.h>
 
 namespace racer::testing {
 

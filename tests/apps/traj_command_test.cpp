@@ -15,8 +15,6 @@ using racer::testing::runRacer;
 constexpr int kBadInputExit = 2;
 constexpr double kTolerance = 1e-9;
 
-
-
 const char* kHead = "head: [[0, 0, 0], [0, 0, 0], [0, 0, 0]]\n";
 const char* kTail = "tail: [[3, 1, 0], [0, 0, 0], [0, 0, 0]]\n";
 
@@ -28,8 +26,8 @@ TEST(TrajCommand, GeneralDurationsGiveCoefficientsEnergyAndGradients) {
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto json = nlohmann::json::parse(run.out);
   ASSERT_EQ(json["coeffs"].size(), 3u);
-  EXPECT_EQ(json["coeffs"][0].size(), 3u);     // axes
-  EXPECT_EQ(json["coeffs"][0][0].size(), 6u);  // c0..c5
+  EXPECT_EQ(json["coeffs"][0].size(), 3u);                              // axes
+  EXPECT_EQ(json["coeffs"][0][0].size(), 6u);                           // c0..c5
   EXPECT_NEAR(json["coeffs"][1][0][0].get<double>(), 1.0, kTolerance);  // piece 1 starts at q1
   EXPECT_GT(json["energy"].get<double>(), 0.0);
   EXPECT_EQ(json["grad_waypoints"].size(), 2u);
@@ -37,10 +35,10 @@ TEST(TrajCommand, GeneralDurationsGiveCoefficientsEnergyAndGradients) {
 }
 
 TEST(TrajCommand, TimeUniformInputReportsTotalTimeGradient) {
-  const std::string file =
-      racer::testing::writeTempFile("traj_uniform.yaml", std::string(kHead) + kTail +
-                                         "waypoints: [[1, 0, 0], [2, 1, 0]]\ntotal_time: 4.5\n"
-                                         "pieces: 3\n");
+  const std::string file = racer::testing::writeTempFile(
+      "traj_uniform.yaml", std::string(kHead) + kTail +
+                               "waypoints: [[1, 0, 0], [2, 1, 0]]\ntotal_time: 4.5\n"
+                               "pieces: 3\n");
   const auto run = runRacer("traj " + file);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto json = nlohmann::json::parse(run.out);
@@ -74,16 +72,21 @@ const std::string kWaypoints = "waypoints: [[1, 0, 0]]\n";
 INSTANTIATE_TEST_SUITE_P(
     Cases, TrajBadInputTest,
     ::testing::Values(
-        BadCase{"head_rows", "head: [[0, 0, 0], [0, 0, 0]]\n" + std::string(kTail) + kWaypoints +
-                                 "durations: [1, 1]\n", "head"},
-        BadCase{"row_length", std::string(kHead) + kTail + "waypoints: [[1, 0]]\ndurations: [1, 1]\n",
+        BadCase{"head_rows",
+                "head: [[0, 0, 0], [0, 0, 0]]\n" + std::string(kTail) + kWaypoints +
+                    "durations: [1, 1]\n",
+                "head"},
+        BadCase{"row_length",
+                std::string(kHead) + kTail + "waypoints: [[1, 0]]\ndurations: [1, 1]\n",
                 "waypoints[0]"},
-        BadCase{"waypoint_count",
-                std::string(kHead) + kTail + "waypoints: [[1, 0, 0], [2, 0, 0]]\ndurations: [1, 1]\n",
-                "waypoints"},
+        BadCase{
+            "waypoint_count",
+            std::string(kHead) + kTail + "waypoints: [[1, 0, 0], [2, 0, 0]]\ndurations: [1, 1]\n",
+            "waypoints"},
         BadCase{"nonpositive", std::string(kHead) + kTail + kWaypoints + "durations: [1, -1]\n",
                 "durations[1]"},
-        BadCase{"nan", std::string(kHead) + kTail + "waypoints: [[1, .nan, 0]]\ndurations: [1, 1]\n",
+        BadCase{"nan",
+                std::string(kHead) + kTail + "waypoints: [[1, .nan, 0]]\ndurations: [1, 1]\n",
                 "waypoints[0][1]"},
         BadCase{"missing_tail", std::string(kHead) + kWaypoints + "durations: [1, 1]\n", "tail"},
         BadCase{"missing_durations", std::string(kHead) + kTail + kWaypoints, "durations"},

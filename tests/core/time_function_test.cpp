@@ -45,34 +45,35 @@ const Eigen::Vector3d kCenter(1.0, -2.0, 3.0);
 
 INSTANTIATE_TEST_SUITE_P(
     Motions, TimeFunctionTest,
-    ::testing::Values(
-        MotionCase{"static", [] { return std::make_shared<StaticMotion>(kCenter); }},
-        MotionCase{"linear",
-                   [] {
-                     return std::make_shared<LinearMotion>(kCenter, Eigen::Vector3d(1, 2, -0.5),
-                                                           0.3);
-                   }},
-        MotionCase{"back_and_forth",
-                   [] {
-                     return std::make_shared<BackAndForthMotion>(
-                         kCenter, Eigen::Vector3d(0, 1, 0), 1.0, 2.0, 0.1);
-                   }},
-        MotionCase{"sinusoid",
-                   [] {
-                     return std::make_shared<SinusoidMotion>(kCenter, Eigen::Vector3d(0, 0, 2),
-                                                             0.8, 3.0, 0.4);
-                   }},
-        MotionCase{"circle",
-                   [] {
-                     return std::make_shared<CircleMotion>(kCenter, Eigen::Vector3d(1, 1, 0), 1.5,
-                                                           4.0, 0.2);
-                   }},
-        MotionCase{"trajectory",
-                   [] {
-                     // One piece: a random two-piece polynomial jumps at the junction.
-                     PolynomialPiece a{1.5, Eigen::Matrix<double, 3, 6>::Random()};
-                     return std::make_shared<TrajectoryMotion>(PiecewisePolynomial(-1.0, {a}));
-                   }}),
+    ::testing::Values(MotionCase{"static", [] { return std::make_shared<StaticMotion>(kCenter); }},
+                      MotionCase{"linear",
+                                 [] {
+                                   return std::make_shared<LinearMotion>(
+                                       kCenter, Eigen::Vector3d(1, 2, -0.5), 0.3);
+                                 }},
+                      MotionCase{"back_and_forth",
+                                 [] {
+                                   return std::make_shared<BackAndForthMotion>(
+                                       kCenter, Eigen::Vector3d(0, 1, 0), 1.0, 2.0, 0.1);
+                                 }},
+                      MotionCase{"sinusoid",
+                                 [] {
+                                   return std::make_shared<SinusoidMotion>(
+                                       kCenter, Eigen::Vector3d(0, 0, 2), 0.8, 3.0, 0.4);
+                                 }},
+                      MotionCase{"circle",
+                                 [] {
+                                   return std::make_shared<CircleMotion>(
+                                       kCenter, Eigen::Vector3d(1, 1, 0), 1.5, 4.0, 0.2);
+                                 }},
+                      MotionCase{"trajectory",
+                                 [] {
+                                   // One piece: a random two-piece polynomial jumps at the
+                                   // junction.
+                                   PolynomialPiece a{1.5, Eigen::Matrix<double, 3, 6>::Random()};
+                                   return std::make_shared<TrajectoryMotion>(
+                                       PiecewisePolynomial(-1.0, {a}));
+                                 }}),
     [](const auto& info) { return info.param.name; });
 
 TEST(BackAndForthMotion, FollowsTriangleWaveOfDesign) {

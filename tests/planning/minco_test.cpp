@@ -7,10 +7,10 @@
 namespace racer::planning {
 namespace {
 
-constexpr double kConditionTolerance = 1e-9;   // relative, boundary/waypoint/continuity
-constexpr double kEnergyTolerance = 1e-9;      // relative, vs Gauss-Legendre quadrature
-constexpr double kGradientTolerance = 1e-5;    // relative, vs central differences
-constexpr double kUniformTolerance = 1e-10;    // relative, uniform vs general MINCO
+constexpr double kConditionTolerance = 1e-9;  // relative, boundary/waypoint/continuity
+constexpr double kEnergyTolerance = 1e-9;     // relative, vs Gauss-Legendre quadrature
+constexpr double kGradientTolerance = 1e-5;   // relative, vs central differences
+constexpr double kUniformTolerance = 1e-10;   // relative, uniform vs general MINCO
 constexpr double kFdRelativeStep = 1e-6;
 
 struct Problem {
@@ -142,8 +142,8 @@ TEST_P(MincoTest, GradientsMatchCentralDifferences) {
   Eigen::Matrix3Xd fd_q(3, pieces - 1);
   for (int i = 0; i < pieces - 1; ++i)
     for (int k = 0; k < 3; ++k)
-      fd_q(k, i) = central([i, k](Problem& q, double h) { q.waypoints(k, i) += h; },
-                           p.waypoints(k, i));
+      fd_q(k, i) =
+          central([i, k](Problem& q, double h) { q.waypoints(k, i) += h; }, p.waypoints(k, i));
   if (pieces > 1) EXPECT_LT(relativeError(grad.waypoints, fd_q), kGradientTolerance);
   BoundaryState fd_head, fd_tail;
   for (int k = 0; k < 3; ++k)
@@ -220,8 +220,7 @@ TEST_P(MincoTest, UniformGradientsMatchCentralDifferences) {
     return (eval(plus, t_plus) - eval(minus, t_minus)) / (2 * h);
   };
   const double fd_total = central([](Problem&, double& T, double h) { T += h; }, total_time);
-  EXPECT_NEAR(grad.durations[0], fd_total,
-              kGradientTolerance * std::max(1.0, std::abs(fd_total)));
+  EXPECT_NEAR(grad.durations[0], fd_total, kGradientTolerance * std::max(1.0, std::abs(fd_total)));
   Eigen::Matrix3Xd fd_q(3, pieces - 1);
   for (int i = 0; i < pieces - 1; ++i)
     for (int k = 0; k < 3; ++k)

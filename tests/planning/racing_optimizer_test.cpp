@@ -12,8 +12,8 @@ namespace {
 
 constexpr double kGradientTolerance = 1e-5;  // relative, vs central differences
 constexpr double kFdStep = 1e-6;
-constexpr double kGateTolerance = 1e-6;      // m, hard gate constraint
-constexpr double kLimitOvershoot = 0.03;     // relative, dense validation
+constexpr double kGateTolerance = 1e-6;   // m, hard gate constraint
+constexpr double kLimitOvershoot = 0.03;  // relative, dense validation
 
 core::QuadrotorParams testQuadrotor(bool drag) {
   core::QuadrotorParams q;
@@ -114,10 +114,11 @@ TEST(RacingCost, DurationMapIsPositiveAndInvertible) {
     double d = 0.0;
     EXPECT_NEAR(RacingCost::durationFromParameter(tau, &d), T, 1e-12 * T);
     const double h = 1e-6;
-    EXPECT_NEAR(d,
-                (RacingCost::durationFromParameter(tau + h) -
-                 RacingCost::durationFromParameter(tau - h)) / (2 * h),
-                1e-6 * std::max(1.0, d));
+    EXPECT_NEAR(
+        d,
+        (RacingCost::durationFromParameter(tau + h) - RacingCost::durationFromParameter(tau - h)) /
+            (2 * h),
+        1e-6 * std::max(1.0, d));
   }
 }
 
@@ -162,8 +163,8 @@ TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
   const double t3 = r.summary.gate_times[2];
   double thrust;
   Eigen::Vector4d quat;
-  map.forward(r.trajectory.velocity(t3), r.trajectory.acceleration(t3), r.trajectory.jerk(t3), 0,
-              0, &thrust, &quat, nullptr);
+  map.forward(r.trajectory.velocity(t3), r.trajectory.acceleration(t3), r.trajectory.jerk(t3), 0, 0,
+              &thrust, &quat, nullptr);
   const Eigen::Vector3d z_b = bodyZAxis(quat);
   EXPECT_LE((z_b - problem.gates[2].attitude->z_des).squaredNorm(),
             problem.gates[2].attitude->tolerance * 1.1);
@@ -211,14 +212,14 @@ TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
   RacingProblem problem;
   problem.start.col(0) = Eigen::Vector3d(0, 0, 1);
   problem.gates.push_back({std::make_shared<core::LinearMotion>(Eigen::Vector3d(5, 0, 1),
-                                                               Eigen::Vector3d(200, 0, 0), 0.0),
+                                                                Eigen::Vector3d(200, 0, 0), 0.0),
                            Eigen::Vector3d::UnitX(), std::nullopt});
   RacingOptions options;
   options.max_iterations = 100;
   // With rotor drag the top speed is bounded (~80 m/s here), so the gate is never caught.
   const RacingResult r = RacingOptimizer(testQuadrotor(true), options).solve(problem);
-  EXPECT_FALSE(r.summary.usable) << r.summary.message << " T=" << r.summary.total_time
-                                 << " thrust " << r.summary.stats.max_thrust << " rate "
+  EXPECT_FALSE(r.summary.usable) << r.summary.message << " T=" << r.summary.total_time << " thrust "
+                                 << r.summary.stats.max_thrust << " rate "
                                  << r.summary.stats.max_body_rate;
   EXPECT_FALSE(r.summary.message.empty());
   if (!r.trajectory.empty()) EXPECT_TRUE(r.trajectory.position(r.trajectory.endTime()).allFinite());

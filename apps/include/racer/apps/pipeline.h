@@ -85,7 +85,7 @@ struct ClosedLoopOptions {
   /// s: a periodic (untriggered) replan is not flown when it reaches the farthest gate it
   /// shares with the plan in flight later than that plan by more than this; 0 disables.
   double keep_better_plan = 0.05;
-  /// A periodic replan is not flown (the one in flight is kept) when it reaches the next gate later
+  /// A new plan is not flown (the one in flight is kept) when it reaches the next gate later
   /// than max(ratio x, 1 s +) the straight-line time at max(current speed, detour_min_speed);
   /// 0 disables.
   double max_detour_ratio = 2.0;
@@ -97,6 +97,10 @@ struct ClosedLoopOptions {
   /// a gate first seen at the camera's range (<= 10 m) leaves time to correct a prior error of
   /// up to 2 m; 0 keeps the planner settings' value.
   double speed_limit = 10.0;
+  /// m: plans are penalised below this height (the ground as a flat ellipsoid obstacle of the
+  /// planner). Only used without topology search (tracks without obstacles), whose candidate
+  /// paths would go around it. 0 disables.
+  double ground_clearance = 0.6;
   /// Local plans end at rest at their last gate (a terminal constraint that keeps every plan
   /// stoppable inside the horizon; the receding horizon never lets the drone actually stop).
   /// false: free end velocity/acceleration (replanner.racing.free_tail), which with N = 2 can

@@ -9,7 +9,7 @@
 namespace racer::apps {
 
 struct PlannerConfig {
-  int horizon = 2;       ///< gates ahead; <= 0 means all
+  int horizon = 2;                       ///< gates ahead; <= 0 means all
   planning::ReplannerOptions replanner;  ///< local settings (replanner.racing)
   planning::RacingOptions global;        ///< settings for horizon: all
 };

@@ -36,7 +36,7 @@ class YamlField {
   YamlField operator[](const std::string& key) const;
   std::optional<YamlField> optional(const std::string& key) const;
 
-  double asDouble() const;  ///< finite number
+  double asDouble() const;    ///< finite number
   double asPositive() const;  ///< finite number > 0
   int asInt() const;
   bool asBool() const;

@@ -8,7 +8,7 @@ namespace racer::core {
 
 /// One polynomial piece: p(tau) = sum_k coeffs.col(k) * tau^k for tau in [0, duration].
 struct PolynomialPiece {
-  double duration = 0.0;                         ///< s, > 0
+  double duration = 0.0;                            ///< s, > 0
   Eigen::Matrix<double, 3, Eigen::Dynamic> coeffs;  ///< 3 x (degree+1), ascending powers
 };
 

@@ -19,11 +19,11 @@ struct DragParams {
 
 struct QuadrotorParams {
   std::string name;
-  double mass = 1.0;                  ///< kg
-  double gravity = kGravity;          ///< m/s^2
-  double thrust_min = 0.0;            ///< collective thrust lower bound, N
-  double thrust_max = 30.0;           ///< collective thrust upper bound, N
-  double body_rate_max = 10.0;        ///< rad/s, bound on |omega|
+  double mass = 1.0;            ///< kg
+  double gravity = kGravity;    ///< m/s^2
+  double thrust_min = 0.0;      ///< collective thrust lower bound, N
+  double thrust_max = 30.0;     ///< collective thrust upper bound, N
+  double body_rate_max = 10.0;  ///< rad/s, bound on |omega|
   DragParams drag;
   Eigen::Vector3d inertia{0.001, 0.001, 0.0017};  ///< kg m^2, diagonal (simulator only)
   double arm_length = 0.15;                       ///< m (simulator only)

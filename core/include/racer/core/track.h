@@ -21,12 +21,12 @@ struct GateAttitude {
 struct Gate {
   std::string id;
   GateShape shape = GateShape::kRing;
-  double radius = 1.0;     ///< ring: centre-line radius of the tube, m
-  double thickness = 0.05; ///< ring: tube diameter; rectangle: frame bar width, m
+  double radius = 1.0;             ///< ring: centre-line radius of the tube, m
+  double thickness = 0.05;         ///< ring: tube diameter; rectangle: frame bar width, m
   Eigen::Vector2d size{1.0, 1.0};  ///< rectangle opening [width, height], m
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< centre at rest / motion centre
-  double yaw_deg = 0.0;    ///< heading of the gate normal (flying direction) about z
-  TimeFunctionPtr motion;  ///< centre as a function of time (never null once loaded)
+  double yaw_deg = 0.0;            ///< heading of the gate normal (flying direction) about z
+  TimeFunctionPtr motion;          ///< centre as a function of time (never null once loaded)
   double prior_uncertainty = 0.0;  ///< m; prior map is off by up to this per seed
   std::optional<GateAttitude> attitude;
 

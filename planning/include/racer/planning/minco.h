@@ -106,7 +106,7 @@ class UniformMinco {
 
  private:
   int num_pieces_ = 0;
-  MincoSystem unit_system_;  // LU of M(1), constant for fixed M
+  MincoSystem unit_system_;   // LU of M(1), constant for fixed M
   CoefficientMatrix coeffs_;  // of the time-uniform trajectory (not normalised)
   BoundaryState head_, tail_;
   double total_time_ = 0.0, piece_duration_ = 0.0;

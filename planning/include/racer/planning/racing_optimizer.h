@@ -26,35 +26,35 @@ namespace racer::planning {
 enum class GateConstraintMode { kHard, kSoft };
 
 struct RacingOptions {
-  int pieces_per_segment = 4;       ///< M (paper competition setting: 4)
-  int samples_per_piece = 16;       ///< constraint points per piece (kappa_n = M * this)
-  double time_weight = 1.0e4;       ///< rho, cost per second of flight
+  int pieces_per_segment = 4;  ///< M (paper competition setting: 4)
+  int samples_per_piece = 16;  ///< constraint points per piece (kappa_n = M * this)
+  double time_weight = 1.0e4;  ///< rho, cost per second of flight
   GateConstraintMode gate_constraint = GateConstraintMode::kHard;
   double soft_gate_weight = 1.0e4;  ///< lambda_gate of the soft variant, 1/m^2
   double thrust_weight = 100.0;     ///< lambda_t
   double body_rate_weight = 100.0;  ///< lambda_b
   /// lambda_g and lambda_d. The paper's 1e4 goes with its time weight; G_g and G_d are O(1)
   /// (dimensionless), so they must outweigh rho: we keep lambda / rho = 100.
-  double gap_weight = 1.0e6;        ///< lambda_g
-  double obstacle_weight = 1.0e6;   ///< lambda_d
-  int gap_sample_range = 4;         ///< n_ran: samples each side of an attitude gate
-  double obstacle_margin = 0.3;     ///< m added to every semi-axis (drone radius + safety)
-  double speed_max = 0.0;           ///< m/s; 0 disables the speed penalty
+  double gap_weight = 1.0e6;       ///< lambda_g
+  double obstacle_weight = 1.0e6;  ///< lambda_d
+  int gap_sample_range = 4;        ///< n_ran: samples each side of an attitude gate
+  double obstacle_margin = 0.3;    ///< m added to every semi-axis (drone radius + safety)
+  double speed_max = 0.0;          ///< m/s; 0 disables the speed penalty
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits.
   double limit_margin = 0.97;
-  double initial_speed = 6.0;       ///< m/s, for the initial time allocation without warm start
+  double initial_speed = 6.0;  ///< m/s, for the initial time allocation without warm start
   /// Multi-start without warm start: one solve per factor on initial_speed, best kept
   /// (moving gates make the crossing times multimodal).
   std::vector<double> initial_speed_factors{1.0};
-  double min_segment_time = 0.05;   ///< s, lower bound of the initial guess
-  int max_iterations = 400;         ///< L-BFGS iterations
-  double function_tolerance = 1e-10;///< relative cost change that stops L-BFGS
-  double gradient_tolerance = 1e-7; ///< absolute
+  double min_segment_time = 0.05;     ///< s, lower bound of the initial guess
+  int max_iterations = 400;           ///< L-BFGS iterations
+  double function_tolerance = 1e-10;  ///< relative cost change that stops L-BFGS
+  double gradient_tolerance = 1e-7;   ///< absolute
   int validation_samples_per_piece = 50;
-  double limit_tolerance = 0.03;    ///< relative overshoot allowed by validation
-  double gate_tolerance = 1e-6;     ///< m, hard gates must be met to this (checked)
-  bool free_tail = true;            ///< optimise the end velocity/acceleration (else zero)
+  double limit_tolerance = 0.03;  ///< relative overshoot allowed by validation
+  double gate_tolerance = 1e-6;   ///< m, hard gates must be met to this (checked)
+  bool free_tail = true;          ///< optimise the end velocity/acceleration (else zero)
   /// Bound the tilt rate (omega_x, omega_y) only: the heading is a free flat output, and the
   /// yaw rate that cancels omega_z is always available, so |omega| = |d z_b / dt|. When false,
   /// body rates are those of zero yaw (Hopf parametrisation), which adds a spurious omega_z at
@@ -66,25 +66,25 @@ struct RacingOptions {
 
 /// What segment n must reach at its end.
 struct GateTarget {
-  core::TimeFunctionPtr center;                 ///< g_n(t), absolute clock
+  core::TimeFunctionPtr center;                       ///< g_n(t), absolute clock
   Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  ///< flying direction, for initial guesses
-  std::optional<core::GateAttitude> attitude;   ///< SE(3) narrow gap
+  std::optional<core::GateAttitude> attitude;         ///< SE(3) narrow gap
 };
 
 struct RacingProblem {
   BoundaryState start = BoundaryState::Zero();  ///< columns p, v, a at start_time
   double start_time = 0.0;
-  std::vector<GateTarget> gates;                ///< N >= 1
-  std::vector<ObstaclePrediction> obstacles;    ///< shapes without the margin
+  std::vector<GateTarget> gates;              ///< N >= 1
+  std::vector<ObstaclePrediction> obstacles;  ///< shapes without the margin
 };
 
 /// A full set of decision values: initial guess, warm start or solution.
 struct RacingSolution {
-  std::vector<double> durations;              ///< T_n, N
-  std::vector<Eigen::Matrix3Xd> waypoints;    ///< Q_n, 3 x (M-1) each
-  std::vector<Eigen::Vector3d> velocities;    ///< at the end of each segment, N
-  std::vector<Eigen::Vector3d> accelerations; ///< at the end of each segment, N
-  std::vector<Eigen::Vector3d> gate_points;   ///< soft mode: end positions, N
+  std::vector<double> durations;               ///< T_n, N
+  std::vector<Eigen::Matrix3Xd> waypoints;     ///< Q_n, 3 x (M-1) each
+  std::vector<Eigen::Vector3d> velocities;     ///< at the end of each segment, N
+  std::vector<Eigen::Vector3d> accelerations;  ///< at the end of each segment, N
+  std::vector<Eigen::Vector3d> gate_points;    ///< soft mode: end positions, N
 };
 
 enum class RacingTermination { kConverged, kMaxIterations, kFailed, kInvalidProblem, kInfeasible };
@@ -101,9 +101,9 @@ struct RacingSummary {
   double total_time = 0.0;  ///< s, sum of durations
   double cost = 0.0, energy = 0.0, time_cost = 0.0, soft_gate_cost = 0.0;
   std::vector<std::pair<std::string, double>> penalty_costs;  ///< lambda_x J_x by term
-  std::vector<double> gate_times;   ///< absolute
-  std::vector<double> gate_errors;  ///< |sigma(t_n) - g_n(t_n)|, m
-  TrajectoryStats stats;            ///< dense validation
+  std::vector<double> gate_times;                             ///< absolute
+  std::vector<double> gate_errors;                            ///< |sigma(t_n) - g_n(t_n)|, m
+  TrajectoryStats stats;                                      ///< dense validation
 };
 
 struct RacingResult {
@@ -167,7 +167,8 @@ class RacingOptimizer {
   RacingOptimizer(const core::QuadrotorParams& quadrotor, const RacingOptions& options);
   /// Solves from `warm_start` (must match N and M) or from initialGuess(). Never throws on
   /// infeasible input: the summary says why and `usable` is false.
-  RacingResult solve(const RacingProblem& problem, const RacingSolution* warm_start = nullptr) const;
+  RacingResult solve(const RacingProblem& problem,
+                     const RacingSolution* warm_start = nullptr) const;
 
   const RacingOptions& options() const { return options_; }
   const core::QuadrotorParams& quadrotor() const { return quadrotor_; }

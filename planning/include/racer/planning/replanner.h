@@ -14,12 +14,12 @@
 namespace racer::planning {
 
 struct ReplannerOptions {
-  int horizon = 2;           ///< N gates ahead (paper: 2)
-  RacingOptions racing;      ///< local optimiser settings (paper: M = 4)
-  bool topologies = true;    ///< also try paths around each obstacle between gates
+  int horizon = 2;         ///< N gates ahead (paper: 2)
+  RacingOptions racing;    ///< local optimiser settings (paper: M = 4)
+  bool topologies = true;  ///< also try paths around each obstacle between gates
   /// Candidate initial paths pass an obstacle at its semi-axis + margin + this offset, m.
   double topology_offset = 0.5;
-  int threads = 2;           ///< parallel candidate optimisations
+  int threads = 2;  ///< parallel candidate optimisations
   bool isValid(std::string* why) const;
 };
 
@@ -36,15 +36,15 @@ struct TopologyCandidate {
 struct ReplanInput {
   BoundaryState state = BoundaryState::Zero();  ///< p, v, a at `time`
   double time = 0.0;
-  std::vector<GateTarget> gates;               ///< the next gates (predictions), first = next
+  std::vector<GateTarget> gates;  ///< the next gates (predictions), first = next
   std::vector<ObstaclePrediction> obstacles;
   int next_sequence_index = 0;  ///< sequence index of gates[0] (for warm starts)
 };
 
 struct ReplanOutcome {
   bool accepted = false;
-  std::string reason;      ///< why it was rejected, or the winning candidate
-  RacingResult best;       ///< the best candidate (accepted or not)
+  std::string reason;  ///< why it was rejected, or the winning candidate
+  RacingResult best;   ///< the best candidate (accepted or not)
   std::vector<TopologyCandidate> candidates;
   double compute_ms = 0.0;  ///< wall time of the whole replan
 };
@@ -52,9 +52,10 @@ struct ReplanOutcome {
 /// Topology initial guesses: `base` plus, for each obstacle whose predicted position lies
 /// between consecutive targets, copies whose waypoints pass it left, right, over and under
 /// relative to the line of flight.
-std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(
-    const RacingProblem& problem, const RacingSolution& base, const RacingOptions& options,
-    double offset);
+std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(const RacingProblem& problem,
+                                                                    const RacingSolution& base,
+                                                                    const RacingOptions& options,
+                                                                    double offset);
 
 /// Initial values for the segments of `problem` sampled from a reference trajectory:
 /// reference_times[0] is the reference time matching the start, reference_times[n + 1] the one

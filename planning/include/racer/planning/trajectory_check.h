@@ -20,10 +20,10 @@ struct ObstaclePrediction {
 
 struct TrajectoryStats {
   bool finite = true;
-  double max_thrust = 0.0;      ///< N
-  double min_thrust = 0.0;      ///< N
-  double max_body_rate = 0.0;   ///< rad/s
-  double max_speed = 0.0;       ///< m/s
+  double max_thrust = 0.0;     ///< N
+  double min_thrust = 0.0;     ///< N
+  double max_body_rate = 0.0;  ///< rad/s
+  double max_speed = 0.0;      ///< m/s
   /// Lower bound of the distance to the nearest obstacle surface, (sqrt(E) - 1) * a_min, m;
   /// +inf without obstacles (negative inside).
   double min_obstacle_clearance = 0.0;
