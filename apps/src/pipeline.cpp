@@ -374,12 +374,12 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     constexpr double kGroundHalfDepth = 3.0;     // m (sets the penalty's slope below the top)
     const double top = kGroundHalfDepth + o.replanner.racing.obstacle_margin;
     planning::ObstaclePrediction g;
-    g.motion = std::make_shared<core::StaticMotion>(
-        Eigen::Vector3d(track_.start_position.x(), track_.start_position.y(),
-                        o.ground_clearance - top));
-    g.shape = Eigen::Vector3d(1.0 / std::pow(kGroundHalfWidth, 2), 1.0 / std::pow(kGroundHalfWidth, 2),
-                              1.0 / std::pow(kGroundHalfDepth, 2))
-                  .asDiagonal();
+    g.motion = std::make_shared<core::StaticMotion>(Eigen::Vector3d(
+        track_.start_position.x(), track_.start_position.y(), o.ground_clearance - top));
+    g.shape =
+        Eigen::Vector3d(1.0 / std::pow(kGroundHalfWidth, 2), 1.0 / std::pow(kGroundHalfWidth, 2),
+                        1.0 / std::pow(kGroundHalfDepth, 2))
+            .asDiagonal();
     g.min_semi_axis = kGroundHalfDepth;
     ground = g;
   }
@@ -539,8 +539,10 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
           if (o.verbose)
             say("t=" + fmt(t) + " kept the plan in flight (new one slower: " + fmt(new_times[j]) +
                 " > " + fmt(planned_time[seq]) + ")");
-          forgetLastPlan();
-          if (retry) replan(t, triggered, false);
+          if (o.forget_unflown_plans) {
+            forgetLastPlan();
+            if (retry) replan(t, triggered, false);
+          }
           return;
         }
         break;
@@ -557,8 +559,10 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
         if (o.verbose)
           say("t=" + fmt(t) + " kept the plan in flight (detour: " + fmt(new_times[0] - ts) +
               " s to the next gate, straight " + fmt(straight) + " s)");
-        forgetLastPlan();
-        if (retry) replan(t, triggered, false);
+        if (o.forget_unflown_plans) {
+          forgetLastPlan();
+          if (retry) replan(t, triggered, false);
+        }
         return;
       }
     }

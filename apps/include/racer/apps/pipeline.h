@@ -90,6 +90,10 @@ struct ClosedLoopOptions {
   /// 0 disables.
   double max_detour_ratio = 2.0;
   double detour_min_speed = 2.0;  ///< m/s
+  /// When a plan is not flown (slower or detour), recreate the Replanner so that its next warm
+  /// start comes from the global reference instead of that plan, and retry once. Off by
+  /// default: on the default track it lowered the completion rate (apps/RESULTS.md).
+  bool forget_unflown_plans = false;
 
   /// s: the MPC's heading reference looks this far ahead along the plan (forward camera).
   double heading_lookahead = 0.4;
@@ -99,8 +103,9 @@ struct ClosedLoopOptions {
   double speed_limit = 10.0;
   /// m: plans are penalised below this height (the ground as a flat ellipsoid obstacle of the
   /// planner). Only used without topology search (tracks without obstacles), whose candidate
-  /// paths would go around it. 0 disables.
-  double ground_clearance = 0.6;
+  /// paths would go around it. 0 disables (default: on Split-S it made validation reject most
+  /// replans, see apps/RESULTS.md).
+  double ground_clearance = 0.0;
   /// Local plans end at rest at their last gate (a terminal constraint that keeps every plan
   /// stoppable inside the horizon; the receding horizon never lets the drone actually stop).
   /// false: free end velocity/acceleration (replanner.racing.free_tail), which with N = 2 can
