@@ -43,6 +43,7 @@ struct SimulateArgs {
   double speed_limit = -1.0;  // < 0: the pipeline's default
   bool stop_at_horizon = false;
   bool learn_motion = false;
+  double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
 
 nlohmann::json timing(const TimingStats& s) {
@@ -156,6 +157,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   if (args.speed_limit >= 0.0) options.speed_limit = args.speed_limit;
   if (args.stop_at_horizon) options.stop_at_horizon = true;
   if (args.learn_motion) options.prior_motion = false;
+  if (args.obstacle_margin > 0.0) options.obstacle_margin = args.obstacle_margin;
   if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
     throw InputError("--drop-frames: must be in [0, 1)");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
@@ -276,6 +278,8 @@ void registerSimulateCommand(CLI::App& app) {
                   "speed bound of the plans, m/s (default 10; 0: the planner settings')");
   sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
                 "local plans end at rest at their last gate instead of with a free velocity");
+  sub->add_option("--obstacle-margin", args->obstacle_margin,
+                  "obstacle margin of the local plans, m (default: planner.yaml's)");
   sub->add_flag("--learn-motion", args->learn_motion,
                 "moving gates: learn the motion from detections only (ignore the prior pattern)");
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");

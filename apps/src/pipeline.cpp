@@ -411,6 +411,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   if (track_.obstacles.empty()) replanner_options.topologies = false;
   if (o.stop_at_horizon) replanner_options.racing.free_tail = false;
   if (o.speed_limit > 0.0) replanner_options.racing.speed_max = o.speed_limit;
+  if (o.obstacle_margin > 0.0) replanner_options.racing.obstacle_margin = o.obstacle_margin;
   // Recreated (forgetting its last plan, so that the next warm start comes from the global
   // reference) whenever a plan it accepted is not flown.
   auto replanner = std::make_unique<LocalPlanner>(quadrotor_, replanner_options);

@@ -101,6 +101,9 @@ struct ClosedLoopOptions {
   /// a gate first seen at the camera's range (<= 10 m) leaves time to correct a prior error of
   /// up to 2 m; 0 keeps the planner settings' value.
   double speed_limit = 10.0;
+  /// m: obstacle margin of the local plans (RacingOptions::obstacle_margin: drone radius plus
+  /// the error of the learnt obstacle motion); <= 0 keeps the planner settings' value.
+  double obstacle_margin = 0.0;
   /// m: plans are penalised below this height (the ground as a flat ellipsoid obstacle of the
   /// planner). Only used without topology search (tracks without obstacles), whose candidate
   /// paths would go around it. 0 disables (default: on Split-S it made validation reject most
