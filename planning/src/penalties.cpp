@@ -146,4 +146,16 @@ double SpeedPenalty::constraint(const PenaltySample& s, PenaltyGradient* grad) c
   return s.vel.squaredNorm() - options_.speed_max * options_.speed_max;
 }
 
+FloorPenalty::FloorPenalty(const FloorPenaltyOptions& options) : options_(options) {
+  setWeight(options.weight);
+}
+
+double FloorPenalty::constraint(const PenaltySample& s, PenaltyGradient* grad) const {
+  if (grad != nullptr) {
+    grad->setZero();
+    grad->pos.z() = -1.0;
+  }
+  return options_.height - s.pos.z();
+}
+
 }  // namespace racer::planning

@@ -89,7 +89,8 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "samples_per_piece must be in 1..1000");
   if (!(time_weight >= 0.0) || !std::isfinite(time_weight))
     return fail(why, "time_weight must be >= 0");
-  for (double w : {soft_gate_weight, thrust_weight, body_rate_weight, gap_weight, obstacle_weight})
+  for (double w : {soft_gate_weight, thrust_weight, body_rate_weight, gap_weight, obstacle_weight,
+                   floor_weight})
     if (!(w >= 0.0) || !std::isfinite(w)) return fail(why, "penalty weights must be >= 0");
   if (gap_sample_range < 0) return fail(why, "gap_sample_range must be >= 0");
   if (!(obstacle_margin >= 0.0)) return fail(why, "obstacle_margin must be >= 0");
@@ -157,6 +158,12 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
     o.threshold = 1.0;
     o.weight = options.obstacle_weight;
     terms_.push_back(std::make_unique<EllipsoidObstaclePenalty>(o));
+  }
+  if (std::isfinite(options.floor_height)) {
+    FloorPenaltyOptions floor;
+    floor.height = options.floor_height;
+    floor.weight = options.floor_weight;
+    terms_.push_back(std::make_unique<FloorPenalty>(floor));
   }
   if (options.speed_max > 0.0) {
     SpeedPenaltyOptions s;

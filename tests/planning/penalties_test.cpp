@@ -587,3 +587,31 @@ TEST(PenaltyHotPaths, DoNotAllocate) {
 
 }  // namespace
 }  // namespace racer::planning
+
+namespace racer::planning {
+namespace {
+
+TEST(FloorPenalty, ValueAndGradientOfGroundClearance) {
+  constexpr double kTolerance = 1e-12;
+  FloorPenaltyOptions options;
+  options.height = 0.4;
+  const FloorPenalty term(options);
+  PenaltySample s;
+  s.pos = Eigen::Vector3d(1.0, 2.0, 0.1);
+  PenaltyGradient g;
+  EXPECT_NEAR(term.constraint(s, &g), 0.3, kTolerance);  // 0.3 m below the floor: violated
+  s.pos.z() = 2.0;
+  EXPECT_LT(term.constraint(s, nullptr), 0.0);  // well above: satisfied
+  // G is linear in z: the gradient is exact for any step.
+  const double h = 0.25;
+  PenaltySample up = s;
+  up.pos.z() += h;
+  EXPECT_NEAR((term.constraint(up, nullptr) - term.constraint(s, nullptr)) / h, g.pos.z(),
+              kTolerance);
+  EXPECT_EQ(g.pos.x(), 0.0);
+  EXPECT_EQ(g.t, 0.0);
+  EXPECT_DOUBLE_EQ(term.weight(), options.weight);
+}
+
+}  // namespace
+}  // namespace racer::planning

@@ -134,4 +134,23 @@ class SpeedPenalty final : public PenaltyTerm {
   SpeedPenaltyOptions options_;
 };
 
+// ---------------------------------------------------------------------------------------------
+struct FloorPenaltyOptions {
+  double height = 0.3;     ///< z_floor, m: lowest allowed altitude of the trajectory
+  double weight = 1.0e6;   ///< lambda_z (G is in metres: keep it well above rho)
+};
+
+/// Ground clearance: G_z = z_floor - p_z (m). Not in the paper, whose tracks have no low gates;
+/// without it a time-optimal plan dives through the ground on split-S manoeuvres.
+class FloorPenalty final : public PenaltyTerm {
+ public:
+  explicit FloorPenalty(const FloorPenaltyOptions& options = {});
+  const char* name() const override { return "floor"; }
+  double constraint(const PenaltySample& s, PenaltyGradient* grad) const override;
+  const FloorPenaltyOptions& options() const { return options_; }
+
+ private:
+  FloorPenaltyOptions options_;
+};
+
 }  // namespace racer::planning

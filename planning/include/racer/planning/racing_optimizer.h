@@ -40,6 +40,9 @@ struct RacingOptions {
   int gap_sample_range = 4;        ///< n_ran: samples each side of an attitude gate
   double obstacle_margin = 0.3;    ///< m added to every semi-axis (drone radius + safety)
   double speed_max = 0.0;          ///< m/s; 0 disables the speed penalty
+  /// Lowest allowed altitude, m (ground clearance, penalised with floor_weight); NaN disables.
+  double floor_height = 0.3;
+  double floor_weight = 1.0e6;  ///< lambda_z, 1/m^3 per second
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits.
   double limit_margin = 0.97;
