@@ -2,6 +2,7 @@
 
 #include <cstdlib>
 #include <functional>
+#include <limits>
 #include <map>
 
 namespace racer::apps {
@@ -33,7 +34,11 @@ const std::map<std::string, Setter>& racingSetters() {
       {"gap_sample_range", [](const YamlField& f, O* o) { o->gap_sample_range = f.asInt(); }},
       {"obstacle_margin", [](const YamlField& f, O* o) { o->obstacle_margin = f.asDouble(); }},
       {"speed_max", [](const YamlField& f, O* o) { o->speed_max = f.asDouble(); }},
-      {"floor_height", [](const YamlField& f, O* o) { o->floor_height = f.asDouble(); }},
+      {"floor_height",
+       [](const YamlField& f, O* o) {
+         const bool off = f.node().IsScalar() && f.node().Scalar() == "off";
+         o->floor_height = off ? std::numeric_limits<double>::quiet_NaN() : f.asDouble();
+       }},
       {"floor_weight", [](const YamlField& f, O* o) { o->floor_weight = f.asDouble(); }},
       {"limit_margin", [](const YamlField& f, O* o) { o->limit_margin = f.asDouble(); }},
       {"initial_speed", [](const YamlField& f, O* o) { o->initial_speed = f.asDouble(); }},

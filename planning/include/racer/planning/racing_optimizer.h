@@ -7,6 +7,7 @@
 //   sum_n integral |jerk|^2 + rho sum_n T_n + sum_x lambda_x J_x   (paper Eq. unconstrained).
 // Solved with L-BFGS (Ceres GradientProblemSolver).
 
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -41,7 +42,7 @@ struct RacingOptions {
   double obstacle_margin = 0.3;    ///< m added to every semi-axis (drone radius + safety)
   double speed_max = 0.0;          ///< m/s; 0 disables the speed penalty
   /// Lowest allowed altitude, m (ground clearance, penalised with floor_weight); NaN disables.
-  double floor_height = 0.3;
+  double floor_height = std::numeric_limits<double>::quiet_NaN();
   double floor_weight = 1.0e6;  ///< lambda_z, 1/m^3 per second
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits.
