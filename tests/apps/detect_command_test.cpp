@@ -11,6 +11,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "racer_process.h"
 #include "racer/apps/loaders.h"
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/world.h"
@@ -21,22 +22,9 @@ namespace {
 constexpr double kCenterTolerance = 0.03;  // m
 constexpr double kRadiusTolerance = 0.03;  // m
 
-struct Result {
-  int code = -1;
-  std::string out;
-};
+using racer::testing::CommandRun;
+using racer::testing::runRacer;
 
-Result run(const std::string& args) {
-  const std::string cmd = std::string(RACER_BINARY) + " " + args + " 2>/dev/null";
-  Result r;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return r;
-  char buf[4096];
-  while (std::fgets(buf, sizeof buf, pipe)) r.out += buf;
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
 
 class DetectCommand : public ::testing::Test {
  protected:
@@ -78,8 +66,8 @@ class DetectCommand : public ::testing::Test {
 };
 
 TEST_F(DetectCommand, PngInCameraAndWorldFrames) {
-  const Result cam = run("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_);
-  ASSERT_EQ(cam.code, 0) << cam.out;
+  const CommandRun cam = runRacer("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_);
+  ASSERT_EQ(cam.exit_code, 0) << cam.out;
   const nlohmann::json j = nlohmann::json::parse(cam.out);
   EXPECT_EQ(j["frame"], "camera");
   ASSERT_EQ(j["gates"].size(), 1u) << cam.out;
@@ -95,9 +83,9 @@ TEST_F(DetectCommand, PngInCameraAndWorldFrames) {
   EXPECT_TRUE(j["ms"].is_number());
 
   // Body at (0, 0, 1.4), identity attitude: outputs in the world frame.
-  const Result world = run("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
+  const CommandRun world = runRacer("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
                            " --pose 0 0 1.4 1 0 0 0");
-  ASSERT_EQ(world.code, 0) << world.out;
+  ASSERT_EQ(world.exit_code, 0) << world.out;
   const nlohmann::json w = nlohmann::json::parse(world.out);
   EXPECT_EQ(w["frame"], "world");
   ASSERT_EQ(w["gates"].size(), 1u);
@@ -109,32 +97,27 @@ TEST_F(DetectCommand, PngInCameraAndWorldFrames) {
 }
 
 TEST_F(DetectCommand, FloatTiff) {
-  const Result r = run("detect " + (dir_ / "depth.tiff").string() + " --camera " + camera_file_);
-  ASSERT_EQ(r.code, 0) << r.out;
+  const CommandRun r = runRacer("detect " + (dir_ / "depth.tiff").string() + " --camera " + camera_file_);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_EQ(nlohmann::json::parse(r.out)["gates"].size(), 1u);
 }
 
 TEST_F(DetectCommand, BadInputsExitTwo) {
-  EXPECT_EQ(run("detect " + (dir_ / "missing.png").string() + " --camera " + camera_file_).code, 2);
-  EXPECT_EQ(run("detect " + (dir_ / "corrupt.png").string() + " --camera " + camera_file_).code, 2);
-  EXPECT_EQ(run("detect " + (dir_ / "small.png").string() + " --camera " + camera_file_).code, 2);
+  EXPECT_EQ(runRacer("detect " + (dir_ / "missing.png").string() + " --camera " + camera_file_).exit_code, 2);
+  EXPECT_EQ(runRacer("detect " + (dir_ / "corrupt.png").string() + " --camera " + camera_file_).exit_code, 2);
+  EXPECT_EQ(runRacer("detect " + (dir_ / "small.png").string() + " --camera " + camera_file_).exit_code, 2);
   EXPECT_EQ(
-      run("detect " + (dir_ / "depth.png").string() + " --camera " + (dir_ / "nope.yaml").string())
-          .code,
+      runRacer("detect " + (dir_ / "depth.png").string() + " --camera " + (dir_ / "nope.yaml").string())
+          .exit_code,
       2);
-  EXPECT_EQ(run("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
+  EXPECT_EQ(runRacer("detect " + (dir_ / "depth.png").string() + " --camera " + camera_file_ +
                 " --pose 0 0 1 0 0 0 0")
-                .code,
+                .exit_code,
             2);
   // The one-line reason names the file.
-  const std::string cmd = std::string(RACER_BINARY) + " detect " + (dir_ / "small.png").string() +
-                          " --camera " + camera_file_ + " 2>&1 >/dev/null";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  ASSERT_NE(pipe, nullptr);
-  char buf[1024] = {0};
-  ASSERT_NE(std::fgets(buf, sizeof buf, pipe), nullptr);
-  pclose(pipe);
-  EXPECT_NE(std::string(buf).find("small.png"), std::string::npos) << buf;
+  const CommandRun bad =
+      runRacer("detect " + (dir_ / "small.png").string() + " --camera " + camera_file_);
+  EXPECT_NE(bad.err.find("small.png"), std::string::npos) << bad.err;
 }
 
 }  // namespace
