@@ -186,6 +186,9 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   time_shift_grad_.assign(num_segments_, 0.0);
   gate_points_.assign(num_segments_, Eigen::Vector3d::Zero());
   gate_velocities_.assign(num_segments_, Eigen::Vector3d::Zero());
+  duration_slopes_.assign(num_segments_, 0.0);
+  duration_grad_.assign(num_segments_, 0.0);
+  soft_residuals_.assign(num_segments_, Eigen::Vector3d::Zero());
 }
 
 std::vector<double> RacingCost::pack(const RacingSolution& s) const {
@@ -235,7 +238,7 @@ RacingSolution RacingCost::unpack(const double* x) const {
 bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
   const int N = num_segments_, M = pieces_;
   const bool soft = options_.gate_constraint == GateConstraintMode::kSoft;
-  std::vector<double> dT_dtau(N);  // small; N <= a few dozen
+  std::vector<double>& dT_dtau = duration_slopes_;
   double t = problem_.start_time;
   for (int n = 0; n < N; ++n) {
     durations_[n] = durationFromParameter(x[durationOffset() + n], &dT_dtau[n]);
@@ -337,7 +340,7 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
 
   double total = energy_ + time_cost_ + accumulator_.total();
   // Soft gates: lambda |sigma(t_n) - g_n(t_n)|^2.
-  std::vector<Eigen::Vector3d> soft_residual(soft ? N : 0);
+  std::vector<Eigen::Vector3d>& soft_residual = soft_residuals_;
   if (soft) {
     for (int n = 0; n < N; ++n) {
       soft_residual[n] = gate_points_[n] - problem_.gates[n].center->position(gate_times_[n]);
@@ -353,7 +356,8 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
   std::fill(gradient, gradient + num_parameters_, 0.0);
   for (int n = 0; n < N; ++n)
     minco_[n].propagateGradient(grad_coeffs_[n], partial_durations_[n], &minco_grad_[n]);
-  std::vector<double> dT(N, 0.0);
+  std::vector<double>& dT = duration_grad_;
+  std::fill(dT.begin(), dT.end(), 0.0);
   double shift = 0.0;  // sum over later segments of their explicit-time gradient
   for (int n = N - 1; n >= 0; --n) {
     dT[n] += minco_grad_[n].durations[0] + shift;

@@ -216,7 +216,6 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   outcome.accepted = true;
   outcome.reason = guesses[best].first;
   trajectory_ = outcome.best.trajectory;
-  last_solution_ = outcome.best.solution;
   last_gate_times_ = outcome.best.summary.gate_times;
   last_first_index_ = first;
   return outcome;

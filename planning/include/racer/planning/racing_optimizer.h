@@ -158,7 +158,8 @@ class RacingCost {
   std::vector<CoefficientMatrix> grad_coeffs_;
   std::vector<MincoGradient> minco_grad_;
   std::vector<double> durations_, gate_times_, partial_durations_, time_shift_grad_;
-  std::vector<Eigen::Vector3d> gate_points_, gate_velocities_;
+  std::vector<Eigen::Vector3d> gate_points_, gate_velocities_, soft_residuals_;
+  std::vector<double> duration_slopes_, duration_grad_;  // dT/dtau, dcost/dT
   double energy_ = 0.0, time_cost_ = 0.0, soft_gate_cost_ = 0.0;
 };
 

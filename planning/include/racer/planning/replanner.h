@@ -86,8 +86,7 @@ class Replanner {
   core::PiecewisePolynomial reference_;
   std::vector<double> reference_gate_times_;
   core::PiecewisePolynomial trajectory_;
-  // Last accepted solution and the sequence index its first gate had.
-  RacingSolution last_solution_;
+  // Gate times of the last accepted plan and the sequence index of its first gate.
   std::vector<double> last_gate_times_;
   int last_first_index_ = -1;
 };
