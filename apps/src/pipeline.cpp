@@ -608,6 +608,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     const auto r0 = Clock::now();
     depth_camera.render(world.scene(t), world_T_camera, &image);
     render_ms.push_back(msSince(r0));
+    if (frame_observer_) frame_observer_(t, image, world_T_body);
     const perception::DepthFrame frame{image.width, image.height, image.depth.data()};
     const auto d0 = Clock::now();
     const perception::FrameDetections det = detector.detect(frame, camera_, &world_T_camera);

@@ -192,6 +192,12 @@ class ClosedLoop {
   /// Throws std::invalid_argument when options or parameters are invalid.
   ClosedLoop(core::Track track, core::QuadrotorParams quadrotor, core::PinholeCamera camera,
              ClosedLoopOptions options = {});
+  /// Called for every rendered depth frame (after dropped-frame faults) with its capture time,
+  /// the image and the true body pose at capture: how `racer record` writes datasets.
+  using FrameObserver = std::function<void(double t, const sim::DepthImage& image,
+                                           const Eigen::Isometry3d& world_T_body)>;
+  void setFrameObserver(FrameObserver observer) { frame_observer_ = std::move(observer); }
+
   /// One lap; `progress` (may be empty) gets human-readable lines.
   ClosedLoopSummary run(const std::function<void(const std::string&)>& progress = {}) const;
 
@@ -203,6 +209,7 @@ class ClosedLoop {
   core::QuadrotorParams quadrotor_;
   core::PinholeCamera camera_;
   ClosedLoopOptions options_;
+  FrameObserver frame_observer_;
 };
 
 /// CSV flight log (header row; t, px..qz, then reference, commands, gate estimates).

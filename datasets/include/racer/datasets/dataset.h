@@ -1,0 +1,78 @@
+#pragma once
+// Shared types of recorded and live depth data (DESIGN.md "Datasets"): depth images in metres
+// with their capture time, body poses in the world, and a log of what was skipped and why.
+// Every reader (TUM layout, ROS1 bag) and every live device produces these, so replay and live
+// run one processing path.
+
+#include <Eigen/Geometry>
+#include <map>
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "racer/core/camera.h"
+#include "racer/core/track.h"
+
+namespace racer::datasets {
+
+/// Pose of the body in the world at time t (s, the dataset's clock).
+struct StampedPose {
+  double t = 0.0;
+  Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
+};
+
+/// One depth image: CV_32FC1 z-depth in metres, 0 = no return (converted from 16UC1 with the
+/// camera's depth_scale, or from 32FC1 with NaN / Inf mapped to 0).
+struct DepthImage {
+  double t = 0.0;      ///< s, capture time on the dataset's clock
+  cv::Mat depth_m;     ///< CV_32FC1, camera width x height
+  std::string origin;  ///< file name, bag message index or device frame number (for messages)
+};
+
+/// Items (frames, pose lines, messages) that were skipped, counted by reason, with the first few
+/// details kept for messages ("depth/17.png: truncated PNG").
+class SkipLog {
+ public:
+  void add(const std::string& reason, const std::string& detail);
+  int total() const;
+  int count(const std::string& reason) const;
+  const std::map<std::string, int>& counts() const { return counts_; }
+  const std::vector<std::string>& examples() const { return examples_; }
+  void merge(const SkipLog& other);
+
+ private:
+  std::map<std::string, int> counts_;
+  std::vector<std::string> examples_;  ///< at most kMaxExamples
+  static constexpr std::size_t kMaxExamples = 20;
+};
+
+/// Poses in time order, queried by time with linear / slerp interpolation.
+class PoseHistory {
+ public:
+  /// Poses need not arrive sorted; duplicates (same t) keep the first one.
+  void add(const StampedPose& pose);
+  std::size_t size() const;
+  bool empty() const { return size() == 0; }
+  /// Interpolated pose at t, or nullopt when t lies outside the poses or the two poses around
+  /// it are more than max_gap (s) apart.
+  std::optional<Eigen::Isometry3d> at(double t, double max_gap) const;
+  const std::vector<StampedPose>& poses() const;
+
+ private:
+  mutable std::vector<StampedPose> poses_;
+  mutable bool sorted_ = true;
+};
+
+/// A source of depth images in non-decreasing time order. Bad items are skipped inside the
+/// source and counted in skipped(); next() returns false at the end of the data.
+class DepthSource {
+ public:
+  virtual ~DepthSource() = default;
+  virtual bool next(DepthImage* image) = 0;
+  virtual const SkipLog& skipped() const = 0;
+  /// Intrinsics, depth scale, range and body_T_camera the images were taken with.
+  virtual const core::PinholeCamera& camera() const = 0;
+};
+
+}  // namespace racer::datasets
