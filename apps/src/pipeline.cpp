@@ -1,5 +1,6 @@
 #include "racer/apps/pipeline.h"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -172,11 +173,29 @@ class GateTrackers {
       return std::make_shared<sim::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
     return gates_[gate]->gatePrediction(0);
   }
-  /// The prior map with predicted gate motions and tracked obstacles.
-  core::Track predictedTrack() const {
+  /// The prior map with predicted gate motions and tracked obstacles at time t. Obstacle
+  /// semi-axes grow by sigmas x the largest std of the predicted centre `lookahead` s after t
+  /// (capped at max_inflation): a learnt motion seen for a second is uncertain, and the
+  /// planner should keep away from where the obstacle may be, not only where it is expected.
+  core::Track predictedTrack(double t, double sigmas, double lookahead,
+                             double max_inflation) const {
     core::Track track = prior_;
     for (std::size_t i = 0; i < track.gates.size(); ++i) track.gates[i].motion = gatePrediction(i);
-    if (obstacles_) track.obstacles = obstacles_->predictedTrack().obstacles;
+    if (!obstacles_) return track;
+    track.obstacles = obstacles_->predictedTrack().obstacles;
+    if (sigmas > 0.0 && static_cast<int>(track.obstacles.size()) == obstacles_->numObstacles()) {
+      for (int i = 0; i < obstacles_->numObstacles(); ++i) {
+        Eigen::Vector3d mean;
+        Eigen::Matrix3d covariance;
+        obstacles_->obstacleTracker(i).predictPosition(t + lookahead, &mean, &covariance);
+        const double std_max =
+            std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance)
+                                        .eigenvalues()
+                                        .maxCoeff()));
+        const double grow = std::min(max_inflation, sigmas * std_max);
+        if (std::isfinite(grow)) track.obstacles[i].semi_axes.array() += grow;
+      }
+    }
     return track;
   }
 
@@ -294,6 +313,13 @@ bool ClosedLoopOptions::isValid(std::string* why) const {
   if (!positive(duplicate_distance)) return fail(why, "duplicate_distance: must be > 0");
   if (!non_negative(max_detour_ratio)) return fail(why, "max_detour_ratio: must be >= 0");
   if (!positive(detour_min_speed)) return fail(why, "detour_min_speed: must be > 0");
+  if (!(keep_clearance >= 0.0)) return fail(why, "keep_clearance: must be >= 0");
+  if (!non_negative(obstacle_sigmas)) return fail(why, "obstacle_sigmas: must be >= 0");
+  if (!non_negative(obstacle_sigma_lookahead))
+    return fail(why, "obstacle_sigma_lookahead: must be >= 0");
+  if (!non_negative(obstacle_max_inflation))
+    return fail(why, "obstacle_max_inflation: must be >= 0");
+  if (!positive(keep_gate_error)) return fail(why, "keep_gate_error: must be > 0");
   if (!non_negative(keep_better_plan)) return fail(why, "keep_better_plan: must be >= 0");
   if (!positive(gate_radius_tolerance)) return fail(why, "gate_radius_tolerance: must be > 0");
   if (!(sim.step > 0.0) || 1.0 / mpc_rate < sim.step)
@@ -470,7 +496,11 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     const Eigen::Vector3d x = quad.state().world_q_body * Eigen::Vector3d::UnitX();
     return std::atan2(x.y(), x.x());
   };
-  auto estimatedTrack = [&]() { return o.known_gates ? track_ : tracker.predictedTrack(); };
+  auto estimatedTrack = [&](double t) {
+    return o.known_gates ? track_
+                         : tracker.predictedTrack(t, o.obstacle_sigmas, o.obstacle_sigma_lookahead,
+                                                  o.obstacle_max_inflation);
+  };
 
   std::function<void(double, bool, bool)> replan = [&](double t, bool triggered, bool retry) {
     if (finished) return;
@@ -500,7 +530,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       x0.col(1) = st.v_world;
       x0.col(2) = active ? Eigen::Vector3d(planState(ts).col(2)) : Eigen::Vector3d::Zero();
     }
-    const core::Track estimate = estimatedTrack();
+    const core::Track estimate = estimatedTrack(t);
     const planning::RacingProblem problem =
         planning::trackProblem(estimate, x0, ts, next_gate, o.replanner.horizon, true);
     if (problem.gates.empty()) return;
@@ -526,11 +556,33 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       say("replan rejected: " + reason);
       return;
     }
+    // The rules below keep the plan in flight instead of a slower or detouring new one, but
+    // only while the plan in flight is still good on the current estimates: clear of every
+    // predicted obstacle (semi-axes + keep_clearance) until it ends, and through the next
+    // gate's current prediction within keep_gate_error.
+    const bool in_flight_still_good = [&]() {
+      if (!active) return false;
+      const double end = active->endTime();
+      constexpr int kChecks = 60;
+      for (int k = 0; k <= kChecks; ++k) {
+        const double tau = ts + (end - ts) * k / kChecks;
+        const Eigen::Vector3d p = active->position(tau);
+        for (const core::Obstacle& ob : estimate.obstacles)
+          if (sim::obstacleEllipsoidValue(ob, tau, p, o.keep_clearance) < 1.0) return false;
+      }
+      for (const PlannedGate& g : planned_gates) {
+        if (g.sequence_index != next_gate) continue;
+        const core::Gate& gate = estimate.gates[estimate.sequence[g.sequence_index]];
+        if ((gate.motion->position(g.time) - active->position(g.time)).norm() > o.keep_gate_error)
+          return false;
+      }
+      return true;
+    }();
     // Periodic replans that arrive later than the plan in flight at the farthest gate both
     // cover are not flown (the optimiser can fall into a slower local minimum); replans
     // triggered by moved gate estimates always are.
     const std::vector<double>& new_times = outcome.best.summary.gate_times;
-    if (!triggered && active && o.keep_better_plan > 0.0) {
+    if (!triggered && in_flight_still_good && o.keep_better_plan > 0.0) {
       for (int j = static_cast<int>(std::min(new_times.size(), input.gates.size())) - 1; j >= 0;
            --j) {
         const int seq = next_gate + j;
@@ -552,7 +604,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     // A plan that reaches the next gate much later than flying straight at the current speed
     // would take is a detour (a loop found by the optimiser around a moving target); keep the
     // plan in flight instead.
-    if (active && o.max_detour_ratio > 0.0 && !new_times.empty()) {
+    if (in_flight_still_good && o.max_detour_ratio > 0.0 && !new_times.empty()) {
       const double distance = (input.gates[0].center->position(new_times[0]) - x0.col(0)).norm();
       const double straight = distance / std::max(x0.col(1).norm(), o.detour_min_speed);
       if (new_times[0] - ts > std::max(o.max_detour_ratio * straight, straight + 1.0)) {

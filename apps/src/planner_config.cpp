@@ -40,6 +40,7 @@ const std::map<std::string, Setter>& racingSetters() {
          o->floor_height = off ? std::numeric_limits<double>::quiet_NaN() : f.asDouble();
        }},
       {"floor_weight", [](const YamlField& f, O* o) { o->floor_weight = f.asDouble(); }},
+      {"floor_tolerance", [](const YamlField& f, O* o) { o->floor_tolerance = f.asDouble(); }},
       {"limit_margin", [](const YamlField& f, O* o) { o->limit_margin = f.asDouble(); }},
       {"initial_speed", [](const YamlField& f, O* o) { o->initial_speed = f.asDouble(); }},
       {"max_iterations", [](const YamlField& f, O* o) { o->max_iterations = f.asInt(); }},

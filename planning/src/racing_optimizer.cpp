@@ -95,6 +95,7 @@ bool RacingOptions::isValid(std::string* why) const {
   if (gap_sample_range < 0) return fail(why, "gap_sample_range must be >= 0");
   if (!(obstacle_margin >= 0.0)) return fail(why, "obstacle_margin must be >= 0");
   if (!(speed_max >= 0.0)) return fail(why, "speed_max must be >= 0");
+  if (!(floor_tolerance >= 0.0)) return fail(why, "floor_tolerance must be >= 0");
   if (!(limit_margin > 0.0 && limit_margin <= 1.0))
     return fail(why, "limit_margin must be in (0, 1]");
   if (!(initial_speed > 0.0)) return fail(why, "initial_speed must be > 0");
@@ -680,6 +681,12 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) {
     usable = false;
     message << "; obstacle clearance " << summary.stats.min_obstacle_clearance << " m";
+  }
+  if (std::isfinite(options_.floor_height) &&
+      !(summary.stats.min_height >= options_.floor_height - options_.floor_tolerance)) {
+    usable = false;
+    message << "; " << summary.stats.min_height << " m above the ground, below floor_height "
+            << options_.floor_height << " - " << options_.floor_tolerance;
   }
   if (!usable && summary.termination != RacingTermination::kFailed)
     summary.termination = RacingTermination::kInfeasible;

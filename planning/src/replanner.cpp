@@ -43,17 +43,30 @@ RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
   const int M = pieces_per_segment;
   RacingSolution s;
   double t_problem = problem.start_time;
+  // The reference met the targets where they were predicted when it was planned; the targets
+  // (and the start) have moved since. Waypoints are shifted by the blend of the moves at the
+  // two ends of their segment, so the guess bends smoothly onto the new targets instead of
+  // kinking at them (a kinked guess starts L-BFGS deep in the body-rate penalty, from where
+  // it escapes into slow detours).
+  Eigen::Vector3d shift_begin = problem.start.col(0) - reference.position(reference_times[0]);
   for (int n = 0; n < N; ++n) {
     const double r0 = reference_times[n], r1 = reference_times[n + 1];
     const double duration = std::max(kMinGuessDuration, r1 - r0);
+    t_problem += duration;
+    const Eigen::Vector3d target = problem.gates[n].center->position(t_problem);
+    const Eigen::Vector3d shift_end = target - reference.position(r1);
     Eigen::Matrix3Xd q(3, M - 1);
-    for (int i = 1; i < M; ++i) q.col(i - 1) = reference.position(r0 + (r1 - r0) * i / M);
+    for (int i = 1; i < M; ++i) {
+      const double f = static_cast<double>(i) / M;
+      q.col(i - 1) = reference.position(r0 + (r1 - r0) * f) + (1.0 - f) * shift_begin +
+                     f * shift_end;
+    }
     s.durations.push_back(duration);
     s.waypoints.push_back(q);
     s.velocities.push_back(reference.velocity(r1));
     s.accelerations.push_back(reference.acceleration(r1));
-    t_problem += duration;
-    s.gate_points.push_back(problem.gates[n].center->position(t_problem));
+    s.gate_points.push_back(target);
+    shift_begin = shift_end;
   }
   return s;
 }

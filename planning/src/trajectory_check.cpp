@@ -15,6 +15,7 @@ TrajectoryStats checkTrajectory(const core::PiecewisePolynomial& trajectory,
   TrajectoryStats stats;
   stats.min_thrust = std::numeric_limits<double>::infinity();
   stats.min_obstacle_clearance = std::numeric_limits<double>::infinity();
+  stats.min_height = std::numeric_limits<double>::infinity();
   FlatnessMap map(quadrotor);
   const int n = std::max(1, samples_per_piece);
   double piece_start = trajectory.startTime();
@@ -37,6 +38,7 @@ TrajectoryStats checkTrajectory(const core::PiecewisePolynomial& trajectory,
       stats.min_thrust = std::min(stats.min_thrust, thrust);
       stats.max_body_rate = std::max(stats.max_body_rate, omega.norm());
       stats.max_speed = std::max(stats.max_speed, vel.norm());
+      stats.min_height = std::min(stats.min_height, pos.z());
       for (const auto& obstacle : obstacles) {
         const Eigen::Vector3d d = pos - obstacle.motion->position(piece_start + tau);
         const double e = d.dot(obstacle.shape * d);

@@ -90,6 +90,12 @@ struct ClosedLoopOptions {
   /// 0 disables.
   double max_detour_ratio = 2.0;
   double detour_min_speed = 2.0;  ///< m/s
+  /// The two rules above keep the plan in flight only while it stays this far (m) outside
+  /// every obstacle's current prediction until it ends ...
+  double keep_clearance = 0.15;
+  /// ... and passes within this distance (m) of the next gate's current prediction at its
+  /// planned crossing time. Otherwise any usable new plan is flown.
+  double keep_gate_error = 0.25;
   /// When a plan is not flown (slower or detour), recreate the Replanner so that its next warm
   /// start comes from the global reference instead of that plan, and retry once. Off by
   /// default: on the default track it lowered the completion rate (apps/RESULTS.md).
@@ -104,6 +110,12 @@ struct ClosedLoopOptions {
   /// m: obstacle margin of the local plans (RacingOptions::obstacle_margin: drone radius plus
   /// the error of the learnt obstacle motion); <= 0 keeps the planner settings' value.
   double obstacle_margin = 0.0;
+  /// Obstacle semi-axes seen by the planner grow by this many standard deviations of the
+  /// tracker's predicted centre obstacle_sigma_lookahead s ahead, at most
+  /// obstacle_max_inflation m (0 sigmas: the tracked extent only).
+  double obstacle_sigmas = 1.0;
+  double obstacle_sigma_lookahead = 0.5;  ///< s
+  double obstacle_max_inflation = 1.0;    ///< m
   /// m: plans are penalised below this height (the ground as a flat ellipsoid obstacle of the
   /// planner). Only used without topology search (tracks without obstacles), whose candidate
   /// paths would go around it. 0 disables (default: on Split-S it made validation reject most

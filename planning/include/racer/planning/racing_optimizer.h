@@ -44,6 +44,9 @@ struct RacingOptions {
   /// Lowest allowed altitude, m (ground clearance, penalised with floor_weight); NaN disables.
   double floor_height = std::numeric_limits<double>::quiet_NaN();
   double floor_weight = 1.0e6;  ///< lambda_z, 1/m^3 per second
+  /// m: validation rejects a plan that dips more than this below floor_height (the penalty is
+  /// soft, so a small dip is expected).
+  double floor_tolerance = 0.2;
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits.
   double limit_margin = 0.97;

@@ -24,6 +24,7 @@ struct TrajectoryStats {
   double min_thrust = 0.0;     ///< N
   double max_body_rate = 0.0;  ///< rad/s
   double max_speed = 0.0;      ///< m/s
+  double min_height = 0.0;     ///< m, lowest z of the samples
   /// Lower bound of the distance to the nearest obstacle surface, (sqrt(E) - 1) * a_min, m;
   /// +inf without obstacles (negative inside).
   double min_obstacle_clearance = 0.0;
