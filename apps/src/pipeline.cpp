@@ -109,6 +109,13 @@ class GateTrackers {
     }
     rejected_.assign(gates_.size(), 0);
     recent_.resize(gates_.size());
+    for (const core::Obstacle& obstacle : prior.obstacles)
+      obstacle_offset_.push_back({prior_motion && obstacle.motion &&
+                                      !dynamic_cast<const core::StaticMotion*>(obstacle.motion.get()),
+                                  Eigen::Vector3d::Zero(),
+                                  Eigen::Matrix3d::Identity() * kObstaclePriorStd * kObstaclePriorStd,
+                                  0.0});
+    obstacle_rejected_.assign(prior.obstacles.size(), 0);
     if (!prior.obstacles.empty()) {
       core::Track obstacles = prior;
       obstacles.gates = {prior.gates.front()};  // unused
@@ -165,9 +172,34 @@ class GateTrackers {
       }
     }
   }
-  void updateObstacles(const std::vector<estimation::ObstacleMeasurement>& detections) {
-    if (obstacles_ && !detections.empty()) obstacles_->updateObstacles(detections);
+  void updateObstacles(const std::vector<estimation::ObstacleMeasurement>& detections,
+                       double max_offset) {
+    // Obstacles with a prior motion pattern: the nearest detection (within max_offset of the
+    // pattern's prediction) updates the offset; the rest go to the WorldTracker.
+    std::vector<estimation::ObstacleMeasurement> learnt;
+    std::vector<int> best(prior_.obstacles.size(), -1);
+    std::vector<double> best_distance(prior_.obstacles.size(), max_offset);
+    for (std::size_t d = 0; d < detections.size(); ++d) {
+      bool patterned = false;
+      for (std::size_t k = 0; k < prior_.obstacles.size(); ++k) {
+        if (!obstacle_offset_[k].enabled) continue;
+        const Eigen::Vector3d predicted =
+            prior_.obstacles[k].motion->position(detections[d].center.t) +
+            obstacle_offset_[k].value;
+        const double dist = (predicted - detections[d].center.position_world).norm();
+        if (dist < max_offset) patterned = true;
+        if (dist < best_distance[k]) best[k] = static_cast<int>(d), best_distance[k] = dist;
+      }
+      if (!patterned) learnt.push_back(detections[d]);
+    }
+    for (std::size_t k = 0; k < prior_.obstacles.size(); ++k)
+      if (best[k] >= 0)
+        updateOffset(prior_.obstacles[k].motion, detections[best[k]].center, &obstacle_offset_[k],
+                     &obstacle_rejected_[k]);
+    if (obstacles_ && !learnt.empty()) obstacles_->updateObstacles(learnt);
   }
+  static constexpr double kObstaclePriorStd = 0.5;  // m, offset prior of patterned obstacles
+
   core::TimeFunctionPtr gatePrediction(int gate) const {
     if (offset_[gate].enabled)
       return std::make_shared<sim::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
@@ -183,8 +215,15 @@ class GateTrackers {
     for (std::size_t i = 0; i < track.gates.size(); ++i) track.gates[i].motion = gatePrediction(i);
     if (!obstacles_) return track;
     track.obstacles = obstacles_->predictedTrack().obstacles;
+    const bool one_to_one = track.obstacles.size() == prior_.obstacles.size();
+    if (one_to_one)
+      for (std::size_t k = 0; k < prior_.obstacles.size(); ++k)
+        if (obstacle_offset_[k].enabled)
+          track.obstacles[k].motion = std::make_shared<sim::OffsetMotion>(
+              prior_.obstacles[k].motion, obstacle_offset_[k].value);
     if (sigmas > 0.0 && static_cast<int>(track.obstacles.size()) == obstacles_->numObstacles()) {
       for (int i = 0; i < obstacles_->numObstacles(); ++i) {
+        if (one_to_one && obstacle_offset_[i].enabled) continue;
         Eigen::Vector3d mean;
         Eigen::Matrix3d covariance;
         obstacles_->obstacleTracker(i).predictPosition(t + lookahead, &mean, &covariance);
@@ -203,25 +242,30 @@ class GateTrackers {
   // Kalman filter of a constant offset between the prior motion and the detections (random
   // walk of kOffsetPsd), chi-square gated like WorldTracker (3 dof, 99.7 %), reset after
   // reset_after_ consecutive rejections.
+  struct Offset;
   void updateOffset(int g, const estimation::PositionMeasurement& m) {
+    updateOffset(prior_.gates[g].motion, m, &offset_[g], &rejected_[g]);
+  }
+  void updateOffset(const core::TimeFunctionPtr& pattern, const estimation::PositionMeasurement& m,
+                    Offset* offset, int* rejected) {
     constexpr double kOffsetPsd = 0.01;  // m^2/s
     constexpr double kGate = 14.16;      // chi-square 3 dof, p = 0.997
-    Offset& o = offset_[g];
+    Offset& o = *offset;
     o.covariance += Eigen::Matrix3d::Identity() * kOffsetPsd * std::max(0.0, m.t - o.time);
     o.time = m.t;
-    const Eigen::Vector3d predicted = prior_.gates[g].motion->position(m.t) + o.value;
+    const Eigen::Vector3d predicted = pattern->position(m.t) + o.value;
     const Eigen::Vector3d innovation = m.position_world - predicted;
     const Eigen::Matrix3d S = o.covariance + m.covariance_world;
     if (innovation.dot(S.ldlt().solve(innovation)) > kGate) {
-      if (reset_after_ > 0 && ++rejected_[g] >= reset_after_) {
-        o.value = m.position_world - prior_.gates[g].motion->position(m.t);
+      if (reset_after_ > 0 && ++*rejected >= reset_after_) {
+        o.value = m.position_world - pattern->position(m.t);
         o.covariance = Eigen::Matrix3d::Identity() * reset_std_ * reset_std_;
-        rejected_[g] = 0;
+        *rejected = 0;
         ++resets_;
       }
       return;
     }
-    rejected_[g] = 0;
+    *rejected = 0;
     const Eigen::Matrix3d K = o.covariance * S.inverse();
     o.value += K * innovation;
     o.covariance = (Eigen::Matrix3d::Identity() - K) * o.covariance;
@@ -234,6 +278,8 @@ class GateTrackers {
     double time = 0.0;
   };
   std::vector<Offset> offset_;
+  std::vector<Offset> obstacle_offset_;  // per prior obstacle (enabled: motion pattern known)
+  std::vector<int> obstacle_rejected_;
 
   std::unique_ptr<estimation::WorldTracker> makeTracker(const core::Gate& gate, double t0) const {
     core::Track one = prior_;
@@ -380,13 +426,16 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   S.gates_total = num_sequence;
   S.min_obstacle_clearance = std::numeric_limits<double>::infinity();
 
-  // --- prior map: gates shifted within prior_uncertainty (seeded); obstacles known only by
-  // where they are at rest (their motion is for the tracker to find).
+  // --- prior map: gates shifted within prior_uncertainty (seeded). With prior_motion the
+  // motion patterns of moving gates and obstacles are prior knowledge and only their offset is
+  // tracked; otherwise obstacles are known only by where they are at rest (the WorldTracker
+  // learns their motion).
   sim::World world(track_);
   core::Track prior = track_;
   prior.gates = world.priorMap(o.seed);
-  for (core::Obstacle& obstacle : prior.obstacles)
-    obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
+  if (!o.prior_motion)
+    for (core::Obstacle& obstacle : prior.obstacles)
+      obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
   for (const core::Gate& g : prior.gates) S.prior_gate_centers.push_back(g.center);
   const core::Track& plan_map = o.known_gates ? track_ : prior;
 
@@ -706,7 +755,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     while (!pending_detections.empty() && pending_detections.front().available <= t + 1e-12) {
       const PendingDetections& d = pending_detections.front();
       tracker.updateGates(d.gates, d.shapes, d.capture);
-      tracker.updateObstacles(d.obstacles);
+      tracker.updateObstacles(d.obstacles, o.tracker.obstacle_max_offset);
       pending_detections.pop_front();
       for (const PlannedGate& g : planned_gates) {
         if (g.sequence_index < next_gate) continue;

@@ -64,6 +64,7 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
   if (!(std::isfinite(extent_time_constant) && extent_time_constant >= 0.0))
     return fail(why, "extent_time_constant: must be >= 0");
   if (confirm_updates < 0) return fail(why, "confirm_updates: must be >= 0");
+  if (!(obstacle_max_offset > 0.0)) return fail(why, "obstacle_max_offset: must be > 0");
   if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
   if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
     return fail(why, "spawn_min_std: must be > 0");
@@ -123,9 +124,21 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
 
   std::vector<const PositionMeasurement*> ptrs;
   for (const auto& d : detections) ptrs.push_back(&d.center);
-  std::vector<const MotionTracker*> trackers;
-  for (const auto& o : obstacles_) trackers.push_back(&o.tracker);
-  std::vector<int> assignment = associate(trackers, ptrs);
+  // Mahalanobis cost, except that a prior-map obstacle only takes detections within
+  // obstacle_max_offset of its prior centre: an unobserved track's covariance grows without
+  // bound, and it would otherwise swallow clutter tens of metres away (and its motion model
+  // with it).
+  Eigen::MatrixXd cost(ptrs.size(), obstacles_.size());
+  for (size_t i = 0; i < ptrs.size(); ++i)
+    for (size_t j = 0; j < obstacles_.size(); ++j) {
+      const ObstacleTrack& o = obstacles_[j];
+      const bool near_prior =
+          !o.from_prior || (ptrs[i]->position_world - o.description.center).norm() <=
+                               options_.obstacle_max_offset;
+      cost(i, j) = near_prior ? o.tracker.mahalanobisSquared(*ptrs[i])
+                              : std::numeric_limits<double>::infinity();
+    }
+  std::vector<int> assignment = associateNearestNeighbour(cost, gate_threshold_);
   for (size_t i = 0; i < detections.size(); ++i) {
     const ObstacleMeasurement& d = detections[i];
     const bool extent_ok = (d.semi_axes.array() > 0.0).all() && d.semi_axes.allFinite();

@@ -106,7 +106,7 @@ struct ClosedLoopOptions {
   /// m/s: speed penalty bound of the local and global plans (RacingOptions::speed_max) so that
   /// a gate first seen at the camera's range (<= 10 m) leaves time to correct a prior error of
   /// up to 2 m; 0 keeps the planner settings' value.
-  double speed_limit = 10.0;
+  double speed_limit = 9.0;
   /// m: obstacle margin of the local plans (RacingOptions::obstacle_margin: drone radius plus
   /// the error of the learnt obstacle motion); <= 0 keeps the planner settings' value.
   double obstacle_margin = 0.0;

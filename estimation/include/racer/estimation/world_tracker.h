@@ -35,6 +35,9 @@ struct WorldTrackerOptions {
   double gate_probability = 0.997;
   /// m: floor of the prior position std (a prior_uncertainty of 0 is never taken literally).
   double min_prior_std = 0.05;
+  /// m: a prior-map obstacle is only associated with detections this close to its prior
+  /// centre (its range of motion plus the prior error).
+  double obstacle_max_offset = 4.0;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
   /// Start a new obstacle track for an obstacle detection outside every obstacle's gate
