@@ -21,6 +21,7 @@
 #include "racer/apps/loaders.h"
 #include "racer/apps/pipeline.h"
 #include "racer/apps/planner_config.h"
+#include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 
 namespace racer::apps {
@@ -46,66 +47,10 @@ struct SimulateArgs {
   double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
 
-nlohmann::json timing(const TimingStats& s) {
-  return {{"count", s.count}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
-}
-
-nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nullptr; }
-
-nlohmann::json summaryJson(const ClosedLoopSummary& s, int seed) {
-  nlohmann::json j;
-  j["seed"] = seed;
-  j["completed"] = s.completed;
-  if (!s.failure.empty()) j["failure"] = s.failure;
-  j["lap_time"] = s.lap_time;
-  j["gates_passed"] = s.gates_passed;
-  j["gates_total"] = s.gates_total;
-  nlohmann::json errors = nlohmann::json::array(), crossings = nlohmann::json::array();
-  for (const GateCrossing& c : s.crossings) {
-    errors.push_back(c.error);
-    crossings.push_back({{"sequence_index", c.sequence_index},
-                         {"gate", c.gate_id},
-                         {"t", c.t},
-                         {"error", c.error},
-                         {"inside", c.inside}});
-  }
-  j["gate_errors"] = errors;
-  j["crossings"] = crossings;
-  j["collisions"] = static_cast<int>(s.collisions.size());
-  j["min_obstacle_clearance"] = finiteOrNull(s.min_obstacle_clearance);
-  j["max_speed"] = s.max_speed;
-  j["replan_ms"] = timing(s.replan_ms);
-  j["detect_ms"] = timing(s.detect_ms);
-  j["mpc_ms"] = timing(s.mpc_ms);
-  j["render_ms"] = timing(s.render_ms);
-  j["replans"] = s.replans;
-  j["replans_rejected"] = s.replans_rejected;
-  j["replans_kept_previous"] = s.replans_kept_previous;
-  j["track_resets"] = s.track_resets;
-  j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
-  nlohmann::json reasons = nlohmann::json::array();
-  for (std::size_t i = 0; i < s.reject_reasons.size() && i < 20; ++i)
-    reasons.push_back(s.reject_reasons[i]);
-  j["reject_reasons"] = reasons;
-  j["frames"] = s.frames;
-  j["frames_dropped"] = s.frames_dropped;
-  j["global_reference"] = {
-      {"usable", s.global_usable}, {"lap_time", s.global_lap}, {"compute_ms", s.global_plan_ms}};
-  j["sim_time"] = s.sim_time;
-  j["wall_s"] = s.wall_s;
-  return j;
-}
-
-void writeJson(const nlohmann::json& j, const std::string& file) {
-  std::ofstream out(file);
-  if (!out) throw std::runtime_error(file + ": cannot write");
-  out << j.dump(2) << std::endl;
-}
-
 void writeOutputs(const ClosedLoopSummary& s, const nlohmann::json& j, const core::Track& track,
                   const std::string& dir) {
   std::filesystem::create_directories(dir);
-  writeJson(j, dir + "/summary.json");
+  writeJsonFile(j, dir + "/summary.json");
   writeLogCsv(s, dir + "/log.csv");
   if (!writePlot(s, track, dir + "/plot.png"))
     std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
@@ -127,27 +72,15 @@ nlohmann::json stats(std::vector<double> v) {
 }
 
 nlohmann::json runSimulate(const SimulateArgs& in) {
-  SimulateArgs args = in;
-  if (args.config_dir.empty()) args.config_dir = defaultConfigDir();
-  const std::string track_file =
-      args.track_file.empty() ? args.config_dir + "/tracks/default.yaml" : args.track_file;
-  const YamlField root = YamlField::loadFile(track_file);
-  const core::Track track = parseTrack(root);
-  std::string quad_file = args.quadrotor_file, camera_file = args.camera_file;
-  if (quad_file.empty())
-    quad_file = root.has("quadrotor") ? resolveRelative(root, root["quadrotor"].asString())
-                                      : args.config_dir + "/quadrotors/racer.yaml";
-  if (camera_file.empty())
-    camera_file = root.has("camera") ? resolveRelative(root, root["camera"].asString())
-                                     : args.config_dir + "/cameras/d435_640x480.yaml";
-  const core::QuadrotorParams quadrotor = loadQuadrotor(quad_file);
-  const core::PinholeCamera camera = loadCamera(camera_file);
+  const SimulateSetup setup = loadSimulateSetup(
+      {in.track_file, in.config_dir, in.quadrotor_file, in.camera_file});
+  const SimulateArgs& args = in;
+  const std::string& track_file = setup.track_file;
+  const core::Track& track = setup.track;
+  const core::QuadrotorParams& quadrotor = setup.quadrotor;
+  const core::PinholeCamera& camera = setup.camera;
 
-  ClosedLoopOptions options;
-  // Planner settings: <config-dir>/planner.yaml (local replans and the global reference).
-  const PlannerConfig planner = loadPlannerConfig(args.config_dir + "/planner.yaml");
-  options.replanner = planner.replanner;
-  options.global = planner.global;
+  ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
   options.known_gates = args.known_gates;
   options.measured_latency = args.measured_latency;
   options.drop_frames = args.drop_frames;
@@ -185,7 +118,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
     const ClosedLoop loop(track, quadrotor, camera, options);
     const ClosedLoopSummary s =
         loop.run([](const std::string& line) { std::cerr << line << std::endl; });
-    nlohmann::json j = summaryJson(s, first);
+    nlohmann::json j = closedLoopSummaryJson(s, first);
     j["track"] = track_file;
     if (!args.out_dir.empty()) writeOutputs(s, j, track, args.out_dir);
     return j;
@@ -209,7 +142,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
       o.threads = 1;
       const ClosedLoop loop(track, quadrotor, camera, o);
       const ClosedLoopSummary s = loop.run();
-      nlohmann::json j = summaryJson(s, first + k);
+      nlohmann::json j = closedLoopSummaryJson(s, first + k);
       if (!args.out_dir.empty())
         writeOutputs(s, j, track, args.out_dir + "/seed_" + std::to_string(first + k));
       std::lock_guard<std::mutex> lock(mutex);
@@ -250,7 +183,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   j["per_seed"] = runs;
   if (!args.out_dir.empty()) {
     std::filesystem::create_directories(args.out_dir);
-    writeJson(j, args.out_dir + "/summary.json");
+    writeJsonFile(j, args.out_dir + "/summary.json");
   }
   return j;
 }

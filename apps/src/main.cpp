@@ -10,6 +10,9 @@ int main(int argc, char** argv) {
   racer::apps::registerExperimentCommand(app);
   racer::apps::registerDetectCommand(app);
   racer::apps::registerSimulateCommand(app);
+  racer::apps::registerRecordCommand(app);
+  racer::apps::registerReplayCommand(app);
+  racer::apps::registerLiveCommand(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

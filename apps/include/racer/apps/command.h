@@ -21,5 +21,8 @@ void registerPlanCommand(CLI::App& app);
 void registerDetectCommand(CLI::App& app);
 void registerSimulateCommand(CLI::App& app);
 void registerExperimentCommand(CLI::App& app);
+void registerRecordCommand(CLI::App& app);
+void registerReplayCommand(CLI::App& app);
+void registerLiveCommand(CLI::App& app);
 
 }  // namespace racer::apps

@@ -50,18 +50,23 @@ class SkipLog {
 /// Poses in time order, queried by time with linear / slerp interpolation.
 class PoseHistory {
  public:
-  /// Poses need not arrive sorted; duplicates (same t) keep the first one.
-  void add(const StampedPose& pose);
-  std::size_t size() const;
+  /// Poses need not arrive sorted (they are inserted in time order; appending in order is
+  /// O(1)). Returns false, and keeps the pose already there, for a duplicate (same t); also
+  /// false for a non-finite t or pose.
+  bool add(const StampedPose& pose);
+  std::size_t size() const { return poses_.size(); }
   bool empty() const { return size() == 0; }
-  /// Interpolated pose at t, or nullopt when t lies outside the poses or the two poses around
-  /// it are more than max_gap (s) apart.
+  /// Interpolated pose at t (translation linear, rotation slerp), or nullopt when t lies
+  /// outside the poses or the two poses around it are more than max_gap (s) apart. A t equal
+  /// to a pose's time returns that pose exactly.
   std::optional<Eigen::Isometry3d> at(double t, double max_gap) const;
-  const std::vector<StampedPose>& poses() const;
+  /// Time-sorted, unique times.
+  const std::vector<StampedPose>& poses() const { return poses_; }
+  double startTime() const { return poses_.empty() ? 0.0 : poses_.front().t; }
+  double endTime() const { return poses_.empty() ? 0.0 : poses_.back().t; }
 
  private:
-  mutable std::vector<StampedPose> poses_;
-  mutable bool sorted_ = true;
+  std::vector<StampedPose> poses_;
 };
 
 /// A source of depth images in non-decreasing time order. Bad items are skipped inside the

@@ -1,0 +1,174 @@
+// `racer record TRACK.yaml --out DIR [--seed K] [--every N] [--max-frames M] [--duration S]`:
+// flies the closed loop of `racer simulate` (pipeline.h) and writes what its depth camera saw
+// as a TUM-layout dataset with ground truth (DESIGN.md "Datasets"):
+//   DIR/depth/<t>.png (16-bit, the camera's depth_scale), DIR/depth.txt, DIR/groundtruth.txt
+//   (the exact pose of every written frame plus the flight log at its 100 Hz), DIR/camera.yaml,
+//   DIR/track.yaml (the track without its simulate-only keys), DIR/quadrotor.yaml (copy) and
+//   DIR/record.json (this command's JSON).
+// The JSON's `detection` is the recording process's own detection metrics: the replay stage's
+// detector and matching run on each written frame as the closed loop rendered it (float
+// metres, exact pose), before it goes through PNG and text; `racer replay DIR` on the written
+// files must reproduce them.
+#include <filesystem>
+#include <iostream>
+#include <opencv2/core.hpp>
+
+#include "racer/apps/command.h"
+#include "racer/apps/pipeline.h"
+#include "racer/apps/replay_input.h"
+#include "racer/apps/replay_pipeline.h"
+#include "racer/apps/simulate_setup.h"
+#include "racer/apps/yaml_field.h"
+#include "racer/datasets/tum.h"
+
+namespace racer::apps {
+namespace {
+namespace fs = std::filesystem;
+
+struct RecordArgs {
+  SimulateFiles files;
+  std::string out_dir;
+  int seed = 1;
+  int every = 1;          // write every N-th rendered frame
+  int max_frames = 0;     // 0: no limit
+  double duration = 0.0;  // s of simulated flight; 0: the closed loop's timeout
+  int png_compression = 1;  // see TumWriterOptions
+  int threads = 2;
+};
+
+nlohmann::json detectionJson(const DetectionMetrics& m, const core::Track& track) {
+  nlohmann::json per_gate = nlohmann::json::array();
+  for (std::size_t g = 0; g < m.gates().size(); ++g) {
+    const DetectionMetrics::Gate& s = m.gates()[g];
+    per_gate.push_back({{"id", track.gates[g].id},
+                        {"visible", s.visible},
+                        {"detected", s.visible_detected},
+                        {"recall", s.visible ? nlohmann::json(double(s.visible_detected) /
+                                                              s.visible)
+                                             : nlohmann::json(nullptr)},
+                        {"true_positives", s.true_positives}});
+  }
+  return {{"recall", m.recall()},
+          {"precision", m.precision()},
+          {"visible", m.visible()},
+          {"visible_detected", m.visibleDetected()},
+          {"detections", m.detections()},
+          {"true_positives", m.truePositives()},
+          {"per_gate", per_gate}};
+}
+
+nlohmann::json runRecord(const RecordArgs& args) {
+  if (args.out_dir.empty()) throw InputError("--out: required (the dataset directory)");
+  if (args.seed < 0) throw InputError("--seed: must be >= 0");
+  if (args.every < 1) throw InputError("--every: must be >= 1");
+  if (args.max_frames < 0) throw InputError("--max-frames: must be >= 0");
+  if (!(args.duration >= 0.0)) throw InputError("--duration: must be >= 0");
+  if (args.png_compression < 0 || args.png_compression > 9)
+    throw InputError("--png-compression: must be in 0..9");
+  if (args.threads < 1) throw InputError("--threads: must be >= 1");
+  const SimulateSetup setup = loadSimulateSetup(args.files);
+  ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
+  options.seed = static_cast<std::uint32_t>(args.seed);
+  options.threads = args.threads;
+  if (args.duration > 0.0) options.timeout = args.duration;
+  std::string why;
+  if (!options.isValid(&why)) throw InputError("options: " + why);
+
+  datasets::TumWriterOptions writer_options;
+  writer_options.png_compression = args.png_compression;
+  datasets::TumWriter writer(args.out_dir, setup.camera, writer_options);
+  // Detection metrics on the frames as rendered (see the top of the file).
+  ReplayOptions replay_options;
+  replay_options.detector = options.detector;
+  replay_options.replan_rate = 0.0;
+  ReplayPipeline evaluator(setup.camera, setup.track, std::nullopt, std::nullopt, replay_options);
+
+  long rendered = 0;
+  ClosedLoop loop(setup.track, setup.quadrotor, setup.camera, options);
+  loop.setFrameObserver([&](double t, const sim::DepthImage& image,
+                            const Eigen::Isometry3d& world_T_body) {
+    const long k = rendered++;
+    if (k % args.every != 0) return;
+    if (args.max_frames > 0 && writer.frames() >= args.max_frames) return;
+    datasets::DepthImage frame;
+    frame.t = t;
+    frame.depth_m = cv::Mat(image.height, image.width, CV_32FC1,
+                            const_cast<float*>(image.depth.data()));
+    writer.addFrame(frame);
+    writer.addPose({t, world_T_body});  // before the log rows: the exact pose wins
+    evaluator.process(t, image.width, image.height, image.depth.data(), world_T_body);
+  });
+  const ClosedLoopSummary s =
+      loop.run([](const std::string& line) { std::cerr << line << std::endl; });
+  for (const LogRow& row : s.log) {
+    datasets::StampedPose pose;
+    pose.t = row.t;
+    pose.world_T_body.linear() = row.q.normalized().toRotationMatrix();
+    pose.world_T_body.translation() = row.p;
+    writer.addPose(pose);
+  }
+  try {
+    writer.finish();
+  } catch (const datasets::DatasetError& e) {
+    throw InputError(e.what());
+  }
+  const fs::path dir(args.out_dir);
+  writeCameraYaml(setup.camera, (dir / datasets::TumLayout::kCamera).string());
+  writeTrackYaml(setup.track_file, (dir / datasets::TumLayout::kTrack).string());
+  fs::copy_file(setup.quadrotor_file, dir / "quadrotor.yaml",
+                fs::copy_options::overwrite_existing);
+
+  const ReplaySummary detection = evaluator.summary();
+  nlohmann::json j;
+  j["path"] = args.out_dir;
+  j["track"] = setup.track_file;
+  j["seed"] = args.seed;
+  j["every"] = args.every;
+  j["frames_rendered"] = rendered;
+  j["frames_written"] = writer.frames();
+  j["poses_written"] = writer.poses();  // added; groundtruth.txt has one per distinct time
+  j["png_bytes"] = writer.pngBytes();
+  j["depth_scale"] = setup.camera.depth_scale;
+  j["detection"] = detectionJson(detection.metrics, setup.track);
+  j["detect_ms"] = timingJson(detection.detect_ms);
+  const nlohmann::json loop_json = closedLoopSummaryJson(s, args.seed);
+  nlohmann::json basics;
+  for (const char* key : {"completed", "failure", "lap_time", "gates_passed", "gates_total",
+                          "collisions", "max_speed", "frames", "replans", "sim_time", "wall_s"})
+    if (loop_json.contains(key)) basics[key] = loop_json[key];
+  j["closed_loop"] = basics;
+  writeJsonFile(j, (dir / "record.json").string());
+  return j;
+}
+
+}  // namespace
+
+void registerRecordCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand(
+      "record", "fly the closed loop and write its depth frames as a TUM-layout dataset");
+  auto args = std::make_shared<RecordArgs>();
+  sub->add_option("TRACK", args->files.track_file, "track YAML")->required();
+  sub->add_option("--out", args->out_dir, "dataset directory to write")->required();
+  sub->add_option("--seed", args->seed, "seed of the closed loop (prior map, noise, wind)");
+  sub->add_option("--every", args->every, "write every N-th rendered frame (default 1)");
+  sub->add_option("--max-frames", args->max_frames, "stop writing after M frames (0: all)");
+  sub->add_option("--duration", args->duration,
+                  "simulated flight time limit, s (default: the closed loop's 60 s timeout)");
+  sub->add_option("--png-compression", args->png_compression, "zlib level 0..9 (default 1; 9: ~4 % smaller, ~5x slower)");
+  sub->add_option("--threads", args->threads, "renderer / replanner threads (default 2)");
+  sub->add_option("--config-dir", args->files.config_dir,
+                  "config directory (default: the source's)");
+  sub->add_option("--quadrotor", args->files.quadrotor_file, "quadrotor YAML (overrides the track's)");
+  sub->add_option("--camera", args->files.camera_file, "camera YAML (overrides the track's)");
+  sub->callback([args] {
+    runJsonCommand([args] {
+      try {
+        return runRecord(*args);
+      } catch (const datasets::DatasetError& e) {
+        throw InputError(e.what());  // e.g. an --out directory that cannot be created
+      }
+    });
+  });
+}
+
+}  // namespace racer::apps

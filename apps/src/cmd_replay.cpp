@@ -1,0 +1,314 @@
+// `racer replay DATASET --out DIR`: runs the replay stage (replay_pipeline.h: detection, the
+// closed loop's detection filter, per-gate tracking against the prior map, replanning from the
+// recorded state) over a recorded dataset, open loop, on the recorded clock (DESIGN.md
+// "Datasets"). Inputs are opened by openReplayInput (replay_input.h: TUM-layout directories;
+// ROS1 bags are a branch there). Writes DIR/summary.json (the JSON printed on stdout),
+// DIR/detections.jsonl (one line per processed frame, world frame) and DIR/detections.png (top
+// view of the detections over the ground-truth map). Progress on stderr.
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "racer/apps/command.h"
+#include "racer/apps/loaders.h"
+#include "racer/apps/planner_config.h"
+#include "racer/apps/replay_input.h"
+#include "racer/apps/replay_pipeline.h"
+#include "racer/apps/simulate_setup.h"
+#include "racer/apps/yaml_field.h"
+#include "racer/datasets/tum.h"
+#include "racer/sim/world.h"
+
+namespace racer::apps {
+namespace {
+namespace fs = std::filesystem;
+
+struct ReplayArgs {
+  std::string input;
+  std::string out_dir;
+  ReplayInputOptions input_options;
+  std::string quadrotor_file;  // "" = DATASET/quadrotor.yaml, else the config default
+  std::string config_dir;
+  double max_pose_gap = 0.1;  // s
+  bool no_replan = false;
+  int prior_seed = -1;  // >= 0: prior map = the track shifted as the closed loop's seed K
+  int progress_every = 30;
+};
+
+nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+nlohmann::json statsJson(const std::vector<double>& values) {
+  return timingJson(TimingStats::of(values));
+}
+
+// Top view: recorded path (grey), true gates (black bar across the opening, motion path),
+// detections (green: true positive, red: false positive, blue: no ground truth).
+struct PlotPoint {
+  Eigen::Vector3d p;
+  int kind;  // 0 TP, 1 FP, 2 unknown
+};
+
+bool writeDetectionPlot(const std::optional<core::Track>& track,
+                        const std::vector<Eigen::Vector3d>& path,
+                        const std::vector<PlotPoint>& detections, const std::string& title,
+                        const std::string& file) {
+  const int width = 1000, height = 900;
+  cv::Mat image(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  Eigen::AlignedBox2d box;
+  for (const Eigen::Vector3d& p : path) box.extend(p.head<2>());
+  if (track)
+    for (const core::Gate& g : track->gates) box.extend(g.center.head<2>());
+  for (const PlotPoint& d : detections) box.extend(d.p.head<2>());
+  if (box.isEmpty()) box.extend(Eigen::Vector2d::Zero());
+  const double margin = 2.0;
+  const Eigen::Vector2d lo = box.min() - Eigen::Vector2d::Constant(margin);
+  const Eigen::Vector2d span = box.sizes() + Eigen::Vector2d::Constant(2 * margin);
+  const double scale = std::min((width - 20) / span.x(), (height - 50) / span.y());
+  auto px = [&](const Eigen::Vector3d& p) {
+    return cv::Point(static_cast<int>(10 + (p.x() - lo.x()) * scale),
+                     static_cast<int>(height - 10 - (p.y() - lo.y()) * scale));
+  };
+  std::vector<cv::Point> line;
+  for (const Eigen::Vector3d& p : path) line.push_back(px(p));
+  if (line.size() > 1) cv::polylines(image, line, false, cv::Scalar(150, 150, 150), 2, cv::LINE_AA);
+  if (track) {
+    for (const core::Gate& g : track->gates) {
+      const Eigen::Vector3d n = g.normal();
+      Eigen::Vector3d h = Eigen::Vector3d::UnitZ().cross(n);
+      h = h.norm() < 1e-9 ? Eigen::Vector3d::UnitY() : h.normalized();
+      const double half = g.shape == core::GateShape::kRing ? g.radius : 0.5 * g.size.maxCoeff();
+      if (g.isMoving()) {
+        std::vector<cv::Point> motion;
+        for (int k = 0; k <= 200; ++k) motion.push_back(px(g.motion->position(0.05 * k)));
+        cv::polylines(image, motion, false, cv::Scalar(120, 120, 120), 1, cv::LINE_AA);
+      }
+      cv::line(image, px(g.center - half * h), px(g.center + half * h), cv::Scalar(0, 0, 0), 3,
+               cv::LINE_AA);
+      cv::arrowedLine(image, px(g.center), px(g.center + 1.2 * n), cv::Scalar(0, 0, 0), 1,
+                      cv::LINE_AA);
+      cv::putText(image, g.id, px(g.center + 1.5 * h), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    }
+  }
+  const cv::Scalar colours[3] = {cv::Scalar(0, 170, 0), cv::Scalar(0, 0, 220),
+                                 cv::Scalar(220, 80, 0)};
+  for (const PlotPoint& d : detections) cv::circle(image, px(d.p), 3, colours[d.kind], cv::FILLED);
+  cv::putText(image, title, cv::Point(10, 22), cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0),
+              1, cv::LINE_AA);
+  cv::putText(image, "grey: recorded path; green: true positive; red: false positive",
+              cv::Point(10, 42), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
+              cv::LINE_AA);
+  try {
+    return cv::imwrite(file, image);
+  } catch (const cv::Exception&) {
+    return false;
+  }
+}
+
+nlohmann::json skipsJson(const datasets::SkipLog& log) {
+  nlohmann::json reasons = nlohmann::json::object();
+  for (const auto& [reason, count] : log.counts()) reasons[reason] = count;
+  return {{"total", log.total()}, {"reasons", reasons}, {"examples", log.examples()}};
+}
+
+nlohmann::json runReplay(const ReplayArgs& args) {
+  if (!(args.max_pose_gap > 0.0)) throw InputError("--max-pose-gap: must be > 0");
+  const std::string config_dir = args.config_dir.empty() ? defaultConfigDir() : args.config_dir;
+  ReplayInput in = openReplayInput(args.input, args.input_options);
+
+  std::optional<core::QuadrotorParams> quadrotor;
+  std::string quadrotor_file = args.quadrotor_file;
+  if (quadrotor_file.empty()) quadrotor_file = in.quadrotor_file;
+  if (quadrotor_file.empty()) quadrotor_file = config_dir + "/quadrotors/racer.yaml";
+  if (!args.no_replan && in.track) quadrotor = loadQuadrotor(quadrotor_file);
+
+  ReplayOptions options;
+  options.replanner = loadPlannerConfig(config_dir + "/planner.yaml").replanner;
+  options.replanner.horizon = ReplayOptions().replanner.horizon;
+  if (args.no_replan) options.replan_rate = 0.0;
+  std::optional<core::Track> prior;
+  if (in.track && args.prior_seed >= 0) {
+    prior = *in.track;
+    prior->gates = sim::World(*in.track).priorMap(static_cast<std::uint32_t>(args.prior_seed));
+  }
+  const core::PinholeCamera camera = in.frames->camera();
+  ReplayPipeline pipeline(camera, in.track, prior, quadrotor, options);
+
+  std::ofstream jsonl;
+  if (!args.out_dir.empty()) {
+    std::error_code ec;
+    fs::create_directories(args.out_dir, ec);
+    if (ec) throw InputError(args.out_dir + ": cannot create (" + ec.message() + ")");
+    jsonl.open((fs::path(args.out_dir) / "detections.jsonl").string());
+    if (!jsonl) throw InputError(args.out_dir + "/detections.jsonl: cannot write");
+  }
+  std::cerr << "replaying " << args.input << " (" << in.kind << "): " << in.listed_frames
+            << " frames listed, " << in.poses.size() << " poses"
+            << (in.track ? ", ground truth " + in.track_file : ", no ground truth") << std::endl;
+
+  datasets::SkipLog replay_skips;  // frames without a pose
+  datasets::DepthImage image;
+  std::vector<Eigen::Vector3d> path;
+  std::vector<PlotPoint> plot_points;
+  double t_first = 0.0, t_last = 0.0;
+  int processed = 0;
+  while (in.frames->next(&image)) {
+    const std::optional<Eigen::Isometry3d> world_T_body = in.poses.at(image.t, args.max_pose_gap);
+    if (!world_T_body) {
+      replay_skips.add(datasets::skip::kNoPose, image.origin);
+      continue;
+    }
+    const FrameResult r = pipeline.process(image, *world_T_body);
+    if (processed == 0) t_first = r.t;
+    t_last = r.t;
+    ++processed;
+    path.push_back(world_T_body->translation());
+    if (jsonl.is_open()) {
+      nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
+      for (std::size_t i = 0; i < r.gates.size(); ++i) {
+        const perception::GateDetection& g = r.gates[i];
+        nlohmann::json jg = {{"center", vec(g.center)},
+                             {"normal", vec(g.normal)},
+                             {"radius", g.radius},
+                             {"shape", g.shape == core::GateShape::kRing ? "ring" : "rectangle"},
+                             {"confidence", g.confidence},
+                             {"used", bool(r.gate_used[i])}};
+        if (g.shape == core::GateShape::kRectangle) jg["size"] = {g.size.x(), g.size.y()};
+        if (in.track) {
+          const int m = r.match.detection_gate[i];
+          jg["true_gate"] = m >= 0 ? nlohmann::json(in.track->gates[m].id) : nullptr;
+          if (m >= 0) jg["center_error"] = r.match.detection_error[i];
+        }
+        gates.push_back(jg);
+        plot_points.push_back({g.center, in.track ? (r.match.detection_gate[i] >= 0 ? 0 : 1) : 2});
+      }
+      for (const perception::ObstacleDetection& ob : r.obstacles)
+        obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
+      nlohmann::json line = {{"t", r.t}, {"frame", image.origin}, {"gates", gates},
+                             {"obstacles", obstacles}};
+      if (!r.ok) line["error"] = r.message;
+      if (in.track) {
+        nlohmann::json visible = nlohmann::json::array();
+        for (int g : r.match.visible) visible.push_back(in.track->gates[g].id);
+        line["visible_gates"] = visible;
+      }
+      jsonl << line.dump() << '\n';
+    }
+    if (args.progress_every > 0 && processed % args.progress_every == 0)
+      std::cerr << "frame " << processed << " t=" << std::fixed << std::setprecision(3) << r.t
+                << std::defaultfloat << ": " << r.gates.size() << " gates, detect "
+                << std::setprecision(3) << r.detect_ms << " ms" << std::endl;
+  }
+
+  const ReplaySummary s = pipeline.summary();
+  datasets::SkipLog skipped = in.frames->skipped();
+  skipped.merge(replay_skips);
+  nlohmann::json j;
+  j["input"] = args.input;
+  j["kind"] = in.kind;
+  j["frames"] = s.frames;
+  j["frames_listed"] = in.listed_frames;
+  j["frames_skipped"] = skipsJson(skipped);
+  j["frames_failed"] = s.frames_failed;  // processed, but the detector rejected the frame
+  j["frames_out_of_order"] = in.out_of_order;
+  j["pose_lines"] = in.poses.size();
+  j["pose_lines_skipped"] = skipsJson(in.pose_skips);
+  j["time_span"] = {t_first, t_last};
+  j["ground_truth"] = in.track ? nlohmann::json(in.track_file) : nlohmann::json(nullptr);
+  if (in.track) {
+    const DetectionMetrics& m = s.metrics;
+    nlohmann::json per_gate = nlohmann::json::array();
+    for (std::size_t g = 0; g < m.gates().size(); ++g) {
+      const DetectionMetrics::Gate& pg = m.gates()[g];
+      per_gate.push_back(
+          {{"id", in.track->gates[g].id},
+           {"visible", pg.visible},
+           {"detected", pg.visible_detected},
+           {"recall", pg.visible ? nlohmann::json(double(pg.visible_detected) / pg.visible)
+                                 : nlohmann::json(nullptr)},
+           {"true_positives", pg.true_positives},
+           {"center_error", statsJson(pg.center_errors)}});
+    }
+    j["detection"] = {
+        {"recall", m.recall()},
+        {"precision", m.precision()},
+        {"visible", m.visible()},
+        {"visible_detected", m.visibleDetected()},
+        {"detections", m.detections()},
+        {"true_positives", m.truePositives()},
+        {"center_error", statsJson(m.centerErrors())},
+        {"per_gate", per_gate},
+        {"matching",
+         "true positive: nearest true gate centre of the same shape (motion at the frame "
+         "time) within " +
+             std::to_string(options.match_distance) +
+             " m, one detection per gate and frame; visible: the whole outline projects into "
+             "the image within range, line of sight within " +
+             std::to_string(options.max_view_angle_deg) + " deg of the gate normal"}};
+    j["tracker_prediction_error"] = statsJson(s.prediction_errors);
+    j["tracker_prediction_error"]["horizon_s"] = options.prediction_horizon;
+    j["prior_map"] = args.prior_seed >= 0 ? "track shifted with seed " +
+                                                std::to_string(args.prior_seed)
+                                          : std::string("the ground-truth track");
+  }
+  j["detect_ms"] = timingJson(s.detect_ms);
+  j["replans"] = s.replans;
+  j["replans_accepted"] = s.replans_accepted;
+  j["replan_ms"] = timingJson(s.replan_ms);
+  j["gates_crossed"] = s.gates_crossed;
+  if (!args.out_dir.empty()) {
+    const fs::path dir(args.out_dir);
+    writeJsonFile(j, (dir / "summary.json").string());
+    std::ostringstream title;
+    title << std::fixed << std::setprecision(3) << s.frames << " frames";
+    if (in.track) title << "  recall " << s.metrics.recall() << "  precision " << s.metrics.precision();
+    if (!writeDetectionPlot(in.track, path, plot_points, title.str(),
+                            (dir / "detections.png").string()))
+      std::cerr << "warning: " << (dir / "detections.png").string() << " could not be written"
+                << std::endl;
+  }
+  std::cerr << "replayed " << s.frames << " frames (" << skipped.total() << " skipped)";
+  if (in.track) std::cerr << ", recall " << s.metrics.recall() << ", precision " << s.metrics.precision();
+  std::cerr << ", " << s.replans << " replans" << std::endl;
+  return j;
+}
+
+}  // namespace
+
+void registerReplayCommand(CLI::App& app) {
+  auto* sub = app.add_subcommand(
+      "replay", "detection, tracking and replanning over a recorded dataset (open loop)");
+  auto args = std::make_shared<ReplayArgs>();
+  sub->add_option("DATASET", args->input, "TUM-layout dataset directory")->required();
+  sub->add_option("--out", args->out_dir,
+                  "write summary.json, detections.jsonl and detections.png here");
+  sub->add_option("--camera", args->input_options.camera_file,
+                  "camera YAML (default: DATASET/camera.yaml)");
+  sub->add_option("--track", args->input_options.track_file,
+                  "ground-truth track YAML (default: DATASET/track.yaml when present)");
+  sub->add_option("--depth-topic", args->input_options.depth_topic, "bags: depth image topic");
+  sub->add_option("--camera-info-topic", args->input_options.camera_info_topic,
+                  "bags: CameraInfo topic (overrides the camera file's intrinsics)");
+  sub->add_option("--pose-topic", args->input_options.pose_topic,
+                  "bags: PoseStamped / Odometry topic of the body");
+  sub->add_option("--quadrotor", args->quadrotor_file,
+                  "quadrotor YAML for replanning (default: DATASET/quadrotor.yaml, else the "
+                  "config's)");
+  sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
+  sub->add_option("--max-pose-gap", args->max_pose_gap,
+                  "s: frames between poses farther apart than this are skipped (default 0.1)");
+  sub->add_option("--prior-seed", args->prior_seed,
+                  "prior map of the tracker: the track shifted as `racer simulate --seed K` "
+                  "does (default: the ground-truth track itself)");
+  sub->add_flag("--no-replan", args->no_replan, "detection and tracking only");
+  sub->add_option("--progress-every", args->progress_every,
+                  "progress line on stderr every N frames (0: none; default 30)");
+  sub->callback([args] { runJsonCommand([args] { return runReplay(*args); }); });
+}
+
+}  // namespace racer::apps

@@ -1,0 +1,98 @@
+#include "racer/apps/simulate_setup.h"
+
+#include <cmath>
+#include <fstream>
+
+#include "racer/apps/loaders.h"
+#include "racer/apps/planner_config.h"
+#include "racer/apps/yaml_field.h"
+
+namespace racer::apps {
+
+SimulateSetup loadSimulateSetup(const SimulateFiles& files) {
+  SimulateSetup s;
+  s.config_dir = files.config_dir.empty() ? defaultConfigDir() : files.config_dir;
+  s.track_file =
+      files.track_file.empty() ? s.config_dir + "/tracks/default.yaml" : files.track_file;
+  const YamlField root = YamlField::loadFile(s.track_file);
+  s.track = parseTrack(root);
+  s.quadrotor_file = files.quadrotor_file, s.camera_file = files.camera_file;
+  if (s.quadrotor_file.empty())
+    s.quadrotor_file = root.has("quadrotor") ? resolveRelative(root, root["quadrotor"].asString())
+                                             : s.config_dir + "/quadrotors/racer.yaml";
+  if (s.camera_file.empty())
+    s.camera_file = root.has("camera") ? resolveRelative(root, root["camera"].asString())
+                                       : s.config_dir + "/cameras/d435_640x480.yaml";
+  s.quadrotor = loadQuadrotor(s.quadrotor_file);
+  s.camera = loadCamera(s.camera_file);
+  return s;
+}
+
+ClosedLoopOptions closedLoopOptions(const std::string& config_dir) {
+  ClosedLoopOptions options;
+  // Planner settings: <config-dir>/planner.yaml (local replans and the global reference).
+  const PlannerConfig planner = loadPlannerConfig(config_dir + "/planner.yaml");
+  options.replanner = planner.replanner;
+  options.global = planner.global;
+  return options;
+}
+
+nlohmann::json timingJson(const TimingStats& s) {
+  return {{"count", s.count}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
+}
+
+namespace {
+nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nullptr; }
+}  // namespace
+
+nlohmann::json closedLoopSummaryJson(const ClosedLoopSummary& s, int seed) {
+  nlohmann::json j;
+  j["seed"] = seed;
+  j["completed"] = s.completed;
+  if (!s.failure.empty()) j["failure"] = s.failure;
+  j["lap_time"] = s.lap_time;
+  j["gates_passed"] = s.gates_passed;
+  j["gates_total"] = s.gates_total;
+  nlohmann::json errors = nlohmann::json::array(), crossings = nlohmann::json::array();
+  for (const GateCrossing& c : s.crossings) {
+    errors.push_back(c.error);
+    crossings.push_back({{"sequence_index", c.sequence_index},
+                         {"gate", c.gate_id},
+                         {"t", c.t},
+                         {"error", c.error},
+                         {"inside", c.inside}});
+  }
+  j["gate_errors"] = errors;
+  j["crossings"] = crossings;
+  j["collisions"] = static_cast<int>(s.collisions.size());
+  j["min_obstacle_clearance"] = finiteOrNull(s.min_obstacle_clearance);
+  j["max_speed"] = s.max_speed;
+  j["replan_ms"] = timingJson(s.replan_ms);
+  j["detect_ms"] = timingJson(s.detect_ms);
+  j["mpc_ms"] = timingJson(s.mpc_ms);
+  j["render_ms"] = timingJson(s.render_ms);
+  j["replans"] = s.replans;
+  j["replans_rejected"] = s.replans_rejected;
+  j["replans_kept_previous"] = s.replans_kept_previous;
+  j["track_resets"] = s.track_resets;
+  j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
+  nlohmann::json reasons = nlohmann::json::array();
+  for (std::size_t i = 0; i < s.reject_reasons.size() && i < 20; ++i)
+    reasons.push_back(s.reject_reasons[i]);
+  j["reject_reasons"] = reasons;
+  j["frames"] = s.frames;
+  j["frames_dropped"] = s.frames_dropped;
+  j["global_reference"] = {
+      {"usable", s.global_usable}, {"lap_time", s.global_lap}, {"compute_ms", s.global_plan_ms}};
+  j["sim_time"] = s.sim_time;
+  j["wall_s"] = s.wall_s;
+  return j;
+}
+
+void writeJsonFile(const nlohmann::json& j, const std::string& file) {
+  std::ofstream out(file);
+  if (!out) throw std::runtime_error(file + ": cannot write");
+  out << j.dump(2) << std::endl;
+}
+
+}  // namespace racer::apps
