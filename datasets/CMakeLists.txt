@@ -3,9 +3,8 @@
 # module: it reads and writes files, but knows no YAML (camera.yaml / track.yaml are parsed by
 # the loaders in racer::apps).
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
-# Sources listed by name: the ROS1 bag and live-camera sources in src/ need their own optional
-# dependencies (rosbag-storage, OpenNI2) and are added where those are found.
-add_library(racer_datasets src/dataset.cpp src/tum.cpp)
+file(GLOB RACER_DATASETS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
+add_library(racer_datasets ${RACER_DATASETS_SOURCES})
 add_library(racer::datasets ALIAS racer_datasets)
 target_include_directories(racer_datasets PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
