@@ -1,0 +1,176 @@
+#pragma once
+// Live depth cameras and the real-time loop (DESIGN.md "racer live"): a device (OpenNI2, V4L2 Z16
+// such as a RealSense D4xx over UVC, or a recorded dataset replayed at its recorded rate on the
+// wall clock), an odometry source, and a loop that drops frames instead of queueing latency: a
+// grabber thread keeps only the newest frame (single-slot mailbox) and the processing thread
+// always takes the newest; every frame replaced before it was processed is counted as dropped.
+
+#include <Eigen/Geometry>
+#include <chrono>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "racer/datasets/dataset.h"
+
+namespace racer::datasets {
+
+/// A device that cannot be opened or stopped delivering frames; one line naming the device
+/// ("v4l2:/dev/video3: cannot open (No such file or directory)").
+class DeviceError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// A depth stream. grab() blocks until the next frame, the timeout or the end of the stream.
+class LiveDevice {
+ public:
+  enum class Grab { kFrame, kTimeout, kEnd };
+  virtual ~LiveDevice() = default;
+  /// Waits up to timeout_s (s) for the next frame (CV_32FC1 metres, camera size). Throws
+  /// DeviceError when the device fails.
+  virtual Grab grab(double timeout_s, DepthImage* image) = 0;
+  /// Intrinsics, range and extrinsics the frames are taken with.
+  virtual const core::PinholeCamera& camera() const = 0;
+  /// "openni2:...", "v4l2:/dev/video0", "replay:DIR".
+  virtual std::string name() const = 0;
+  /// Frames the driver reported lost before they reached us (V4L2 sequence gaps; 0 if unknown).
+  virtual std::int64_t driverDrops() const { return 0; }
+};
+
+/// `--device` values: openni2[:URI] (no URI: the first device), v4l2:/dev/videoN, replay:DIR.
+struct DeviceSpec {
+  enum class Kind { kOpenNI2, kV4l2, kReplay };
+  Kind kind = Kind::kOpenNI2;
+  std::string address;  ///< URI, device path or dataset directory ("" for any OpenNI2 device)
+};
+/// Throws std::invalid_argument (one line) for an unknown kind or a missing address.
+DeviceSpec parseDeviceSpec(const std::string& text);
+
+/// OpenNI2 depth (PIXEL_FORMAT_DEPTH_1_MM or _100_UM) in the camera file's width x height
+/// (the device must offer that mode); intrinsics, range and extrinsics come from the camera
+/// file. Throws DeviceError when OpenNI2 finds no device, the URI cannot be opened or the mode
+/// is not offered.
+std::unique_ptr<LiveDevice> openOpenNI2(const std::string& uri, const core::PinholeCamera& camera);
+
+struct V4l2Options {
+  int buffers = 4;          ///< mmap buffers requested (the driver may grant more or fewer)
+  double frame_rate = 30;   ///< Hz asked with VIDIOC_S_PARM (0: leave the driver's default)
+  bool isValid(std::string* why) const;
+};
+/// V4L2 capture with pixel format Z16 (16-bit depth in camera.depth_scale units per metre,
+/// 1000 = mm for RealSense) at the camera file's size, mmap streaming. Throws DeviceError when
+/// the node cannot be opened, is not a streaming capture device or refuses Z16 at that size.
+std::unique_ptr<LiveDevice> openV4l2(const std::string& path, const core::PinholeCamera& camera,
+                                     V4l2Options options = {});
+
+struct ReplayDeviceOptions {
+  /// Playback speed: 1 = the recorded rate; frame k is released at
+  /// start + (t_k - t_0) / speed on the wall clock.
+  double speed = 1.0;
+  bool isValid(std::string* why) const;
+};
+/// A recorded source released at its recorded rate on the wall clock. Frames are decoded
+/// before their release time (as a driver delivers finished frames). Frames keep their
+/// recorded timestamps, so odometry from the recording lines up.
+std::unique_ptr<LiveDevice> openReplay(std::unique_ptr<DepthSource> source, const std::string& name,
+                                       ReplayDeviceOptions options = {});
+
+/// Pose of the body in the world for a frame time. Replay: the dataset's poses; devices: a
+/// constant pose (no odometry on this machine; plug a VIO / mocap source in here).
+class OdometrySource {
+ public:
+  virtual ~OdometrySource() = default;
+  /// nullopt when no pose is known at t (the frame is then not processed).
+  virtual std::optional<Eigen::Isometry3d> poseAt(double t) const = 0;
+};
+
+class ConstantOdometry : public OdometrySource {
+ public:
+  explicit ConstantOdometry(const Eigen::Isometry3d& world_T_body = Eigen::Isometry3d::Identity())
+      : pose_(world_T_body) {}
+  std::optional<Eigen::Isometry3d> poseAt(double) const override { return pose_; }
+
+ private:
+  Eigen::Isometry3d pose_;
+};
+
+class PoseHistoryOdometry : public OdometrySource {
+ public:
+  /// max_gap (s): poses farther apart around t are not interpolated (PoseHistory::at).
+  PoseHistoryOdometry(PoseHistory poses, double max_gap) : poses_(std::move(poses)), gap_(max_gap) {}
+  std::optional<Eigen::Isometry3d> poseAt(double t) const override { return poses_.at(t, gap_); }
+
+ private:
+  PoseHistory poses_;
+  double gap_;
+};
+
+using LiveClock = std::chrono::steady_clock;
+
+/// One captured frame with the wall-clock time it arrived from the device.
+struct LiveFrame {
+  DepthImage image;
+  LiveClock::time_point captured{};
+  std::int64_t sequence = 0;  ///< 0, 1, ... in capture order
+};
+
+/// Single-slot mailbox between the grabber and the processing thread: put() replaces a frame
+/// that was not taken yet (the caller counts it as dropped), take() waits for a frame.
+class LatestFrameMailbox {
+ public:
+  /// Stores the frame; returns true when it replaced one that was never taken.
+  bool put(LiveFrame frame);
+  /// Waits for a frame or close(); false when closed and empty.
+  bool take(LiveFrame* frame);
+  /// Wakes take(); frames still inside are returned first.
+  void close();
+  /// Discards a frame not yet taken; true when there was one.
+  bool discard();
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  std::optional<LiveFrame> slot_;
+  bool closed_ = false;
+};
+
+struct LiveLoopOptions {
+  double duration = 0.0;      ///< s of wall clock; 0 = until the device ends (replay)
+  int overload = 1;           ///< testing aid: each frame's processing runs this many times
+  double grab_timeout = 2.0;  ///< s without a frame from the device = device failure
+  bool isValid(std::string* why) const;
+};
+
+struct LiveStats {
+  std::int64_t captured = 0;   ///< frames the grabber received
+  std::int64_t processed = 0;  ///< frames processed (captured = processed + dropped)
+  std::int64_t dropped = 0;    ///< replaced in the mailbox, or left there at the stop
+  std::int64_t driver_drops = 0;
+  std::vector<double> latency_ms;  ///< capture -> processing done, per processed frame
+  std::vector<double> wait_ms;     ///< capture -> processing start, per processed frame
+  std::vector<double> process_ms;  ///< processing (all overload repetitions), per frame
+  double wall_s = 0.0;             ///< loop run time
+  std::string stop_reason;         ///< "end of stream", "duration"
+  double dropRate() const { return captured > 0 ? double(dropped) / double(captured) : 0.0; }
+};
+
+/// Processes `frame` for repetition 0..overload-1 (repetitions > 0 only add cost).
+using LiveProcess = std::function<void(const LiveFrame& frame, int repetition)>;
+
+/// Runs the grabber thread and processes on the calling thread until the device ends or
+/// options.duration passed. Throws DeviceError from the device (after stopping the grabber),
+/// std::invalid_argument for invalid options; exceptions from `process` propagate likewise.
+LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
+                      const LiveLoopOptions& options);
+
+/// Median and 95th percentile (nearest rank) of values; {0, 0} when empty.
+std::pair<double, double> medianP95(std::vector<double> values);
+
+}  // namespace racer::datasets
