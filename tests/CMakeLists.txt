@@ -3,6 +3,7 @@ include(GoogleTest)
 set(RACER_TEST_DEFINES
   RACER_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config"
   RACER_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/tests/data"
+  RACER_SAMPLE_DATASET_DIR="${PROJECT_SOURCE_DIR}/datasets/sample"
   RACER_BINARY="$<TARGET_FILE:racer>")
 
 # racer_add_tests(<label> <libs...>): one executable per *_test.cpp in the calling folder.

@@ -247,8 +247,8 @@ nlohmann::json runReplay(const ReplayArgs& args) {
          "true positive: nearest true gate centre of the same shape (motion at the frame "
          "time) within " +
              std::to_string(options.match_distance) +
-             " m, one detection per gate and frame; visible: the whole outline projects into "
-             "the image within range, line of sight within " +
+             " m, one detection per gate and frame; visible: the centre projects into the "
+             "image within range, line of sight within " +
              std::to_string(options.max_view_angle_deg) + " deg of the gate normal"}};
     j["tracker_prediction_error"] = statsJson(s.prediction_errors);
     j["tracker_prediction_error"]["horizon_s"] = options.prediction_horizon;

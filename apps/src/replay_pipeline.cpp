@@ -21,15 +21,6 @@ bool fail(std::string* why, const std::string& reason) {
   return false;
 }
 
-// Gate-frame axes: normal n, horizontal in-plane h = normalise(e_z x n), vertical w = n x h.
-void gateAxes(const core::Gate& gate, Eigen::Vector3d* n, Eigen::Vector3d* h, Eigen::Vector3d* w) {
-  *n = gate.normal();
-  Eigen::Vector3d hh = Eigen::Vector3d::UnitZ().cross(*n);
-  if (hh.norm() < 1e-9) hh = Eigen::Vector3d::UnitY();
-  *h = hh.normalized();
-  *w = n->cross(*h);
-}
-
 // Extent of a gate in its plane (ring: radius; rectangle: half the larger side), m.
 double gateScale(const core::Gate& gate) {
   return gate.shape == core::GateShape::kRing ? gate.radius : 0.5 * gate.size.maxCoeff();
@@ -103,42 +94,21 @@ std::vector<int> associateNearestGate(const std::vector<estimation::PositionMeas
 std::vector<int> visibleGates(const core::Track& track, double t,
                               const Eigen::Isometry3d& world_T_camera,
                               const core::PinholeCamera& camera, double max_view_angle_deg) {
-  constexpr int kOutlinePoints = 16;
   const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
   const double cos_max = std::cos(max_view_angle_deg * M_PI / 180.0);
   std::vector<int> visible;
   for (std::size_t i = 0; i < track.gates.size(); ++i) {
     const core::Gate& gate = track.gates[i];
     const Eigen::Vector3d c_world = gate.motion->position(t);
-    Eigen::Vector3d n, h, w;
-    gateAxes(gate, &n, &h, &w);
     const Eigen::Vector3d sight = c_world - world_T_camera.translation();
-    if (!(std::abs(sight.normalized().dot(n)) > cos_max)) continue;
-    // Outer edge of the frame: ring radius + half the tube; rectangle opening + the bar.
-    const double a = gate.shape == core::GateShape::kRing ? gate.radius + 0.5 * gate.thickness
-                                                          : 0.5 * gate.size.x() + gate.thickness;
-    const double b = gate.shape == core::GateShape::kRing ? a : 0.5 * gate.size.y() + gate.thickness;
-    bool inside = true;
-    for (int k = 0; k < kOutlinePoints && inside; ++k) {
-      const double th = 2.0 * M_PI * k / kOutlinePoints;
-      double ch = std::cos(th), sw = std::sin(th);
-      if (gate.shape == core::GateShape::kRectangle) {
-        const double s = 1.0 / std::max(std::abs(ch) / a, std::abs(sw) / b);  // onto the box
-        ch *= s, sw *= s;
-      } else {
-        ch *= a, sw *= b;
-      }
-      const Eigen::Vector3d p_camera = camera_T_world * (c_world + ch * h + sw * w);
-      const double z = p_camera.z();
-      if (!(z >= camera.min_range && z <= camera.max_range)) {
-        inside = false;
-        break;
-      }
-      const double u = camera.fx * p_camera.x() / z + camera.cx;
-      const double v = camera.fy * p_camera.y() / z + camera.cy;
-      inside = u >= 0.0 && u <= camera.width - 1.0 && v >= 0.0 && v <= camera.height - 1.0;
-    }
-    if (inside) visible.push_back(static_cast<int>(i));
+    if (!(std::abs(sight.normalized().dot(gate.normal())) > cos_max)) continue;
+    const Eigen::Vector3d c_camera = camera_T_world * c_world;
+    const double z = c_camera.z();
+    if (!(z >= camera.min_range && z <= camera.max_range)) continue;
+    const double u = camera.fx * c_camera.x() / z + camera.cx;
+    const double v = camera.fy * c_camera.y() / z + camera.cy;
+    if (u >= 0.0 && u <= camera.width - 1.0 && v >= 0.0 && v <= camera.height - 1.0)
+      visible.push_back(static_cast<int>(i));
   }
   return visible;
 }

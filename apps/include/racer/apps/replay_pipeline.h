@@ -6,11 +6,11 @@
 // `racer replay` and `racer live` share it.
 //
 // Detection metrics (when a ground-truth track is given), per frame at the frame's time t:
-//   - a true gate is *visible* when its whole centre-line outline (16 points on the ring /
-//     rectangle opening's outer edge) projects inside the image at depths within the camera's
-//     [min_range, max_range], and the camera looks at its face: the angle between the line of
-//     sight to the centre and the gate normal is below ReplayOptions::max_view_angle_deg
-//     (occlusion is not modelled);
+//   - a true gate is *visible* when its centre (motion at t) projects inside the image at a
+//     depth within the camera's [min_range, max_range] and the camera looks at its face: the
+//     angle between the line of sight to the centre and the gate normal (either side) is below
+//     ReplayOptions::max_view_angle_deg. Occlusion is not modelled, and a close gate whose
+//     ring runs out of the image still counts: recall includes partial views;
 //   - every raw detector gate is matched to the nearest true gate centre (motion at t) of the
 //     same shape; it is a true positive when that distance is below match_distance and no
 //     nearer detection of the frame took that gate (greedy by distance), else a false positive;
