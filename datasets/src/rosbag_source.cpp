@@ -95,9 +95,11 @@ std::optional<Eigen::Isometry3d> toIsometry(const geometry_msgs::Pose& p) {
   return T;
 }
 
-/// Header stamp, or the bag's receive time for unstamped messages.
-double stampOf(const ros::Time& header_stamp, const rosbag::MessageInstance& m) {
-  return header_stamp.isZero() ? m.getTime().toSec() : header_stamp.toSec();
+/// Acquisition time: the header stamp (REP 103/ROS convention), also when it is 0 (simulated
+/// clocks start there), never the bag's receive time, which is later by the transport delay.
+double stampOf(const ros::Time& header_stamp, const rosbag::MessageInstance&) {
+  // nsec / 1e9 is correctly rounded (toSec's nsec * 1e-9 is not): "0.3" stays 0.3 as in TUM.
+  return static_cast<double>(header_stamp.sec) + static_cast<double>(header_stamp.nsec) / 1e9;
 }
 
 }  // namespace
@@ -288,7 +290,7 @@ bool RosbagSource::Impl::convert(const sensor_msgs::Image& msg, const std::strin
   }
   const bool swap = msg.is_bigendian != 0;  // this code runs on little-endian hosts only
   depth_m->create(camera.height, camera.width, CV_32FC1);
-  const float scale16 = static_cast<float>(1.0 / options.depth_16u_per_metre);
+  const double per_metre = options.depth_16u_per_metre;
   for (int r = 0; r < camera.height; ++r) {
     const std::uint8_t* src = msg.data.data() + static_cast<std::size_t>(r) * msg.step;
     float* dst = depth_m->ptr<float>(r);
@@ -299,7 +301,8 @@ bool RosbagSource::Impl::convert(const sensor_msgs::Image& msg, const std::strin
       if (bytes == 2) {
         std::uint16_t v;
         std::memcpy(&v, b, 2);
-        dst[c] = static_cast<float>(v) * scale16;
+        // Division in double, then float: bit-identical to the TUM reader's unitsToMetres.
+        dst[c] = v ? static_cast<float>(v / per_metre) : 0.0f;
       } else {
         float v;
         std::memcpy(&v, b, 4);

@@ -107,6 +107,12 @@ def stamp(text):
     return rospy.Time(int(secs), int((frac + '000000000')[:9]))
 
 
+def receive_time(t):
+    """Bag record time: the stamp, but at least 1 ns (rosbag C++ drops index entries below
+    ros::TIME_MIN, and simulated datasets start at t = 0); readers use the header stamp."""
+    return t if t > rospy.Time(0, 0) else rospy.Time(0, 1)
+
+
 def read_list(path):
     rows = []
     for line in open(path):
@@ -166,6 +172,8 @@ def main():
     if args.max_frames > 0:
         frames = frames[:args.max_frames]
     poses = read_list(os.path.join(args.dataset, 'groundtruth.txt'))
+    t_lo, t_hi = float(frames[0][0]) - 0.1, float(frames[-1][0]) + 0.1
+    poses = [p for p in poses if t_lo <= float(p[0]) <= t_hi]
     os.makedirs(args.out, exist_ok=True)
 
     decoded = []
@@ -178,20 +186,20 @@ def main():
     def write(path, compression, depth_topic, float_depth, odometry, corrupt=False):
         with rosbag.Bag(path, 'w', compression=compression) as bag:
             t0 = decoded[0][0]
-            bag.write(INFO, camera_info(cam, t0), t0)
-            bag.write('/diagnostics', String(data='racer test bag'), t0)
+            bag.write(INFO, camera_info(cam, t0), receive_time(t0))
+            bag.write('/diagnostics', String(data='racer test bag'), receive_time(t0))
             for values in poses:
                 t = stamp(values[0])
                 if odometry:
                     m = Odometry()
                     m.header.stamp, m.header.frame_id, m.child_frame_id = t, 'world', 'body'
                     pose_fields(m.pose.pose, values[1:8])
-                    bag.write(ODOM, m, t)
+                    bag.write(ODOM, m, receive_time(t))
                 else:
                     m = PoseStamped()
                     m.header.stamp, m.header.frame_id = t, 'world'
                     pose_fields(m.pose, values[1:8])
-                    bag.write(POSE, m, t)
+                    bag.write(POSE, m, receive_time(t))
             for k, (t, w, h, rows) in enumerate(decoded):
                 if float_depth:
                     # The same float division as the TUM reader: units / depth_scale.
@@ -205,7 +213,7 @@ def main():
                     msg.data = msg.data[:w * h]
                 elif corrupt and k == 3:
                     msg.data = msg.data[:len(msg.data) // 2]  # too little data for step * height
-                bag.write(depth_topic, msg, t)
+                bag.write(depth_topic, msg, receive_time(t))
 
     write(os.path.join(args.out, 'depth16.bag'), 'none', DEPTH16, False, False)
     write(os.path.join(args.out, 'depth32_odom_bz2.bag'), 'bz2', DEPTH32, True, True)
