@@ -27,9 +27,10 @@ using racer::testing::CommandRun;
 using racer::testing::runRacer;
 
 // The committed sample (34 frames of the sample track, seed 1, every 4th frame): its own
-// record.json says recall 0.8 / precision 1.0 (see datasets/README.md). Floors, not equalities,
-// so that detector changes that keep it working do not break the test.
-constexpr double kSampleMinRecall = 0.6;
+// record.json says recall 10/15 = 0.67, precision 10/10 (see datasets/README.md). Floors, not
+// equalities, so that detector changes that keep it working (two visible gates fewer found)
+// do not break the test.
+constexpr double kSampleMinRecall = 0.5;
 constexpr double kSampleMinPrecision = 0.9;
 // Synthetic ring at 5.3-5.7 m straight ahead, fully in view: the detector's measured centre
 // error there is ~1 cm (DESIGN.md reference detector: median 0.1 cm, p95 0.8 cm at 2-8 m).
