@@ -29,9 +29,9 @@ struct RecordArgs {
   SimulateFiles files;
   std::string out_dir;
   int seed = 1;
-  int every = 1;          // write every N-th rendered frame
-  int max_frames = 0;     // 0: no limit
-  double duration = 0.0;  // s of simulated flight; 0: the closed loop's timeout
+  int every = 1;            // write every N-th rendered frame
+  int max_frames = 0;       // 0: no limit
+  double duration = 0.0;    // s of simulated flight; 0: the closed loop's timeout
   int png_compression = 1;  // see TumWriterOptions
   int threads = 2;
 };
@@ -40,20 +40,17 @@ nlohmann::json detectionJson(const DetectionMetrics& m, const core::Track& track
   nlohmann::json per_gate = nlohmann::json::array();
   for (std::size_t g = 0; g < m.gates().size(); ++g) {
     const DetectionMetrics::Gate& s = m.gates()[g];
-    per_gate.push_back({{"id", track.gates[g].id},
-                        {"visible", s.visible},
-                        {"detected", s.visible_detected},
-                        {"recall", s.visible ? nlohmann::json(double(s.visible_detected) /
-                                                              s.visible)
-                                             : nlohmann::json(nullptr)},
-                        {"true_positives", s.true_positives}});
+    per_gate.push_back(
+        {{"id", track.gates[g].id},
+         {"visible", s.visible},
+         {"detected", s.visible_detected},
+         {"recall", s.visible ? nlohmann::json(double(s.visible_detected) / s.visible)
+                              : nlohmann::json(nullptr)},
+         {"true_positives", s.true_positives}});
   }
-  return {{"recall", m.recall()},
-          {"precision", m.precision()},
-          {"visible", m.visible()},
-          {"visible_detected", m.visibleDetected()},
-          {"detections", m.detections()},
-          {"true_positives", m.truePositives()},
+  return {{"recall", m.recall()},         {"precision", m.precision()},
+          {"visible", m.visible()},       {"visible_detected", m.visibleDetected()},
+          {"detections", m.detections()}, {"true_positives", m.truePositives()},
           {"per_gate", per_gate}};
 }
 
@@ -85,19 +82,19 @@ nlohmann::json runRecord(const RecordArgs& args) {
 
   long rendered = 0;
   ClosedLoop loop(setup.track, setup.quadrotor, setup.camera, options);
-  loop.setFrameObserver([&](double t, const sim::DepthImage& image,
-                            const Eigen::Isometry3d& world_T_body) {
-    const long k = rendered++;
-    if (k % args.every != 0) return;
-    if (args.max_frames > 0 && writer.frames() >= args.max_frames) return;
-    datasets::DepthImage frame;
-    frame.t = t;
-    frame.depth_m = cv::Mat(image.height, image.width, CV_32FC1,
-                            const_cast<float*>(image.depth.data()));
-    writer.addFrame(frame);
-    writer.addPose({t, world_T_body});  // before the log rows: the exact pose wins
-    evaluator.process(t, image.width, image.height, image.depth.data(), world_T_body);
-  });
+  loop.setFrameObserver(
+      [&](double t, const sim::DepthImage& image, const Eigen::Isometry3d& world_T_body) {
+        const long k = rendered++;
+        if (k % args.every != 0) return;
+        if (args.max_frames > 0 && writer.frames() >= args.max_frames) return;
+        datasets::DepthImage frame;
+        frame.t = t;
+        frame.depth_m =
+            cv::Mat(image.height, image.width, CV_32FC1, const_cast<float*>(image.depth.data()));
+        writer.addFrame(frame);
+        writer.addPose({t, world_T_body});  // before the log rows: the exact pose wins
+        evaluator.process(t, image.width, image.height, image.depth.data(), world_T_body);
+      });
   const ClosedLoopSummary s =
       loop.run([](const std::string& line) { std::cerr << line << std::endl; });
   for (const LogRow& row : s.log) {
@@ -115,8 +112,7 @@ nlohmann::json runRecord(const RecordArgs& args) {
   const fs::path dir(args.out_dir);
   writeCameraYaml(setup.camera, (dir / datasets::TumLayout::kCamera).string());
   writeTrackYaml(setup.track_file, (dir / datasets::TumLayout::kTrack).string());
-  fs::copy_file(setup.quadrotor_file, dir / "quadrotor.yaml",
-                fs::copy_options::overwrite_existing);
+  fs::copy_file(setup.quadrotor_file, dir / "quadrotor.yaml", fs::copy_options::overwrite_existing);
 
   const ReplaySummary detection = evaluator.summary();
   nlohmann::json j;
@@ -154,11 +150,13 @@ void registerRecordCommand(CLI::App& app) {
   sub->add_option("--max-frames", args->max_frames, "stop writing after M frames (0: all)");
   sub->add_option("--duration", args->duration,
                   "simulated flight time limit, s (default: the closed loop's 60 s timeout)");
-  sub->add_option("--png-compression", args->png_compression, "zlib level 0..9 (default 1; 9: ~4 % smaller, ~5x slower)");
+  sub->add_option("--png-compression", args->png_compression,
+                  "zlib level 0..9 (default 1; 9: ~4 % smaller, ~5x slower)");
   sub->add_option("--threads", args->threads, "renderer / replanner threads (default 2)");
   sub->add_option("--config-dir", args->files.config_dir,
                   "config directory (default: the source's)");
-  sub->add_option("--quadrotor", args->files.quadrotor_file, "quadrotor YAML (overrides the track's)");
+  sub->add_option("--quadrotor", args->files.quadrotor_file,
+                  "quadrotor YAML (overrides the track's)");
   sub->add_option("--camera", args->files.camera_file, "camera YAML (overrides the track's)");
   sub->callback([args] {
     runJsonCommand([args] {

@@ -189,8 +189,8 @@ nlohmann::json runReplay(const ReplayArgs& args) {
       }
       for (const perception::ObstacleDetection& ob : r.obstacles)
         obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-      nlohmann::json line = {{"t", r.t}, {"frame", image.origin}, {"gates", gates},
-                             {"obstacles", obstacles}};
+      nlohmann::json line = {
+          {"t", r.t}, {"frame", image.origin}, {"gates", gates}, {"obstacles", obstacles}};
       if (!r.ok) line["error"] = r.message;
       if (in.track) {
         nlohmann::json visible = nlohmann::json::array();
@@ -252,9 +252,9 @@ nlohmann::json runReplay(const ReplayArgs& args) {
              std::to_string(options.max_view_angle_deg) + " deg of the gate normal"}};
     j["tracker_prediction_error"] = statsJson(s.prediction_errors);
     j["tracker_prediction_error"]["horizon_s"] = options.prediction_horizon;
-    j["prior_map"] = args.prior_seed >= 0 ? "track shifted with seed " +
-                                                std::to_string(args.prior_seed)
-                                          : std::string("the ground-truth track");
+    j["prior_map"] = args.prior_seed >= 0
+                         ? "track shifted with seed " + std::to_string(args.prior_seed)
+                         : std::string("the ground-truth track");
   }
   j["detect_ms"] = timingJson(s.detect_ms);
   j["replans"] = s.replans;
@@ -266,14 +266,16 @@ nlohmann::json runReplay(const ReplayArgs& args) {
     writeJsonFile(j, (dir / "summary.json").string());
     std::ostringstream title;
     title << std::fixed << std::setprecision(3) << s.frames << " frames";
-    if (in.track) title << "  recall " << s.metrics.recall() << "  precision " << s.metrics.precision();
+    if (in.track)
+      title << "  recall " << s.metrics.recall() << "  precision " << s.metrics.precision();
     if (!writeDetectionPlot(in.track, path, plot_points, title.str(),
                             (dir / "detections.png").string()))
       std::cerr << "warning: " << (dir / "detections.png").string() << " could not be written"
                 << std::endl;
   }
   std::cerr << "replayed " << s.frames << " frames (" << skipped.total() << " skipped)";
-  if (in.track) std::cerr << ", recall " << s.metrics.recall() << ", precision " << s.metrics.precision();
+  if (in.track)
+    std::cerr << ", recall " << s.metrics.recall() << ", precision " << s.metrics.precision();
   std::cerr << ", " << s.replans << " replans" << std::endl;
   return j;
 }

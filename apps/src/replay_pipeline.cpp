@@ -190,7 +190,8 @@ double DetectionMetrics::precision() const {
 
 std::vector<double> DetectionMetrics::centerErrors() const {
   std::vector<double> all;
-  for (const Gate& g : gates_) all.insert(all.end(), g.center_errors.begin(), g.center_errors.end());
+  for (const Gate& g : gates_)
+    all.insert(all.end(), g.center_errors.begin(), g.center_errors.end());
   return all;
 }
 
@@ -306,8 +307,8 @@ FrameResult ReplayPipeline::process(const datasets::DepthImage& image,
     ++summary_.frames_failed;
     return r;
   }
-  return process(image.t, image.depth_m.cols, image.depth_m.rows,
-                 image.depth_m.ptr<float>(0), world_T_body);
+  return process(image.t, image.depth_m.cols, image.depth_m.rows, image.depth_m.ptr<float>(0),
+                 world_T_body);
 }
 
 FrameResult ReplayPipeline::process(double t, int width, int height, const float* depth_m,
@@ -329,15 +330,15 @@ FrameResult ReplayPipeline::process(double t, int width, int height, const float
   r.gate_used.assign(r.gates.size(), false);
 
   if (truth_) {
-    r.match = matchDetections(r.gates, *truth_, t, world_T_camera, camera_,
-                              options_.match_distance, options_.max_view_angle_deg);
+    r.match = matchDetections(r.gates, *truth_, t, world_T_camera, camera_, options_.match_distance,
+                              options_.max_view_angle_deg);
     summary_.metrics.add(r.match);
   }
 
   if (tracking_) {
-    const FilteredGates filtered = filterGateDetections(
-        r.gates, tracking_->prior, world_T_body, camera_, t, options_.filter,
-        options_.detection_noise);
+    const FilteredGates filtered =
+        filterGateDetections(r.gates, tracking_->prior, world_T_body, camera_, t, options_.filter,
+                             options_.detection_noise);
     for (int i : filtered.detection_index) r.gate_used[i] = true;
     const std::vector<int> per_gate = associateNearestGate(
         filtered.measurements, filtered.shapes, tracking_->predictions(), tracking_->shapes, t);
@@ -356,9 +357,9 @@ FrameResult ReplayPipeline::process(double t, int width, int height, const float
       std::vector<estimation::ObstacleMeasurement> obstacles;
       for (const perception::ObstacleDetection& ob : r.obstacles) {
         estimation::ObstacleMeasurement m;
-        m.center = estimation::cameraToWorldMeasurement(camera_T_world * ob.center, t,
-                                                        world_T_body, camera_.body_T_camera,
-                                                        options_.detection_noise);
+        m.center =
+            estimation::cameraToWorldMeasurement(camera_T_world * ob.center, t, world_T_body,
+                                                 camera_.body_T_camera, options_.detection_noise);
         m.semi_axes = ob.extent.cwiseMax(0.05);
         obstacles.push_back(m);
       }

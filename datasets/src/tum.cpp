@@ -67,7 +67,9 @@ bool hasPngSignature(const std::string& file) {
 
 }  // namespace
 
-bool parseTimestamp(const std::string& token, double* t) { return parseNumber(token, t) && *t >= 0; }
+bool parseTimestamp(const std::string& token, double* t) {
+  return parseNumber(token, t) && *t >= 0;
+}
 
 cv::Mat metresToUnits(const cv::Mat& depth_m, double depth_scale) {
   CV_Assert(depth_m.type() == CV_32FC1);
@@ -140,10 +142,10 @@ TumDepthSource::TumDepthSource(const std::string& dir, const core::PinholeCamera
                    [](const Entry& a, const Entry& b) { return a.t < b.t; });
   for (const Entry& e : parsed) {
     if (!entries_.empty() && entries_.back().t == e.t) {
-      skipped_.add(skip::kDuplicateTimestamp,
-                   std::string(TumLayout::kDepthList) + ":" + std::to_string(e.line) + " (" +
-                       e.file + ", same time as line " + std::to_string(entries_.back().line) +
-                       ")");
+      skipped_.add(skip::kDuplicateTimestamp, std::string(TumLayout::kDepthList) + ":" +
+                                                  std::to_string(e.line) + " (" + e.file +
+                                                  ", same time as line " +
+                                                  std::to_string(entries_.back().line) + ")");
       continue;
     }
     entries_.push_back(e);
@@ -189,10 +191,10 @@ bool TumDepthSource::next(DepthImage* image) {
       image->depth_m.setTo(0.0f, image->depth_m == std::numeric_limits<float>::infinity());
     } else {
       const int bits = raw.depth() == CV_8U ? 8 : raw.depth() == CV_32F ? 32 : 0;
-      skipped_.add(skip::kWrongDepth,
-                   e.file + " (" + (bits ? std::to_string(bits) + "-bit" : "unsupported") + ", " +
-                       std::to_string(raw.channels()) +
-                       " channel(s); expected 16-bit single-channel)");
+      skipped_.add(skip::kWrongDepth, e.file + " (" +
+                                          (bits ? std::to_string(bits) + "-bit" : "unsupported") +
+                                          ", " + std::to_string(raw.channels()) +
+                                          " channel(s); expected 16-bit single-channel)");
       continue;
     }
     image->t = e.t;
@@ -315,7 +317,8 @@ void TumWriter::finish() {
 
   // One pose per written timestamp (first added wins), in time order.
   std::map<double, std::pair<std::string, Eigen::Isometry3d>> by_time;
-  for (const auto& [time, pose] : poses_) by_time.emplace(std::stod(time), std::make_pair(time, pose));
+  for (const auto& [time, pose] : poses_)
+    by_time.emplace(std::stod(time), std::make_pair(time, pose));
   const std::string gt = (fs::path(dir_) / TumLayout::kGroundTruth).string();
   std::ofstream out(gt);
   out << "# ground truth trajectory (body in world)\n# file: written by racer\n"

@@ -109,7 +109,7 @@ class RecordReplay : public ::testing::Test {
                               cv::Mat(image.height, image.width, CV_16UC1, units.data())));
       lines.push_back(std::string(stamp) + " " + name);
     }
-    std::swap(lines[3], lines[4]);          // unsorted pair
+    std::swap(lines[3], lines[4]);              // unsorted pair
     lines.insert(lines.begin() + 6, lines[5]);  // duplicated line
     std::ofstream list(d / "depth.txt");
     list << "# depth maps\n# file: 'rgbd_dataset_other_tool.bag'\n# timestamp filename\n";
@@ -131,16 +131,17 @@ class RecordReplay : public ::testing::Test {
 
 TEST_F(RecordReplay, ReplayReproducesTheRecordingsDetectionMetrics) {
   const fs::path data = dir_ / "data", out = dir_ / "out";
-  const CommandRun rec = runRacer("record " + std::string(RACER_CONFIG_DIR) +
-                                  "/tracks/sample.yaml --out " + data.string() +
-                                  " --seed 3 --every 2");
+  const CommandRun rec =
+      runRacer("record " + std::string(RACER_CONFIG_DIR) + "/tracks/sample.yaml --out " +
+               data.string() + " --seed 3 --every 2");
   ASSERT_EQ(rec.exit_code, 0) << rec.err;
   const nlohmann::json r = nlohmann::json::parse(rec.out);
   const int written = r["frames_written"];
   EXPECT_EQ(written, (r["frames_rendered"].get<int>() + 1) / 2);
   EXPECT_GT(written, 20);
   EXPECT_EQ(countLines(data / "depth.txt") - 3, written);  // 3 comment lines
-  EXPECT_GE(countLines(data / "groundtruth.txt") - 3, r["closed_loop"]["sim_time"].get<double>() * 100);
+  EXPECT_GE(countLines(data / "groundtruth.txt") - 3,
+            r["closed_loop"]["sim_time"].get<double>() * 100);
   for (const char* f : {"camera.yaml", "track.yaml", "quadrotor.yaml", "record.json"})
     EXPECT_TRUE(fs::exists(data / f)) << f;
   EXPECT_EQ(nlohmann::json::parse(readFile(data / "record.json")), r);
@@ -178,7 +179,8 @@ TEST_F(RecordReplay, ReplayReproducesTheRecordingsDetectionMetrics) {
 
 TEST_F(RecordReplay, CommittedSampleDatasetReplays) {
   const fs::path sample = RACER_SAMPLE_DATASET_DIR;
-  const CommandRun rep = runRacer("replay " + sample.string() + " --out " + (dir_ / "out").string());
+  const CommandRun rep =
+      runRacer("replay " + sample.string() + " --out " + (dir_ / "out").string());
   ASSERT_EQ(rep.exit_code, 0) << rep.err;
   const nlohmann::json j = nlohmann::json::parse(rep.out);
   EXPECT_EQ(j["frames"].get<int>(), j["frames_listed"].get<int>());

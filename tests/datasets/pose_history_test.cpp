@@ -66,7 +66,7 @@ TEST(PoseHistory, OutsideTheRangeOrAcrossAGapGivesNothing) {
   EXPECT_TRUE(h.at(0.05, 0.15).has_value());
   EXPECT_FALSE(h.at(0.3, 0.15).has_value());  // inside the gap
   EXPECT_TRUE(h.at(0.3, 0.45).has_value());
-  EXPECT_TRUE(h.at(0.5, 0.15).has_value());   // exact sample: no gap involved
+  EXPECT_TRUE(h.at(0.5, 0.15).has_value());  // exact sample: no gap involved
   EXPECT_FALSE(h.at(std::nan(""), 1.0).has_value());
 }
 

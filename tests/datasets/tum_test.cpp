@@ -1,5 +1,7 @@
 // TUM layout: writer -> reader round trip, a dataset as other tools write it (depth_scale 5000,
 // comments, unsorted and duplicate lines, poses faster than frames), corrupt inputs.
+#include "racer/datasets/tum.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -8,8 +10,6 @@
 #include <iomanip>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
-
-#include "racer/datasets/tum.h"
 
 namespace racer::datasets {
 namespace {
@@ -126,8 +126,9 @@ TEST_F(TumTest, WriterReaderRoundTripWithinQuantisation) {
     ASSERT_TRUE(p.has_value());
     const StampedPose truth = helixPose(t);
     EXPECT_NEAR((p->translation() - truth.world_T_body.translation()).norm(), 0.0, 1e-5);
-    EXPECT_NEAR(Eigen::AngleAxisd(p->rotation().transpose() * truth.world_T_body.rotation()).angle(),
-                0.0, 1e-5);
+    EXPECT_NEAR(
+        Eigen::AngleAxisd(p->rotation().transpose() * truth.world_T_body.rotation()).angle(), 0.0,
+        1e-5);
   }
 }
 
@@ -142,8 +143,9 @@ TEST_F(TumTest, ExactPoseValuesSurviveTheTextFormat) {
   SkipLog skips;
   const PoseHistory poses = readTumGroundTruth((dir_ / "groundtruth.txt").string(), &skips);
   ASSERT_EQ(poses.size(), 1u);
-  EXPECT_LE((poses.poses()[0].world_T_body.matrix() - p.world_T_body.matrix()).cwiseAbs().maxCoeff(),
-            kPoseTolerance);
+  EXPECT_LE(
+      (poses.poses()[0].world_T_body.matrix() - p.world_T_body.matrix()).cwiseAbs().maxCoeff(),
+      kPoseTolerance);
 }
 
 // A dataset as another tool writes it: depth_scale 5000, comment lines, one unsorted pair, one
@@ -166,8 +168,8 @@ TEST_F(TumTest, OtherToolsDatasetEveryLineAccountedFor) {
     std::snprintf(line, sizeof line, "%.6f %s", t, name);
     lines.push_back(line);
   }
-  std::swap(lines[4], lines[5]);                          // unsorted pair
-  lines.insert(lines.begin() + 8, lines[7]);              // duplicate line
+  std::swap(lines[4], lines[5]);              // unsorted pair
+  lines.insert(lines.begin() + 8, lines[7]);  // duplicate line
   for (const std::string& l : lines) list << l << "\n";
   writeText("depth.txt", list.str());
   std::ostringstream gt;
@@ -193,8 +195,8 @@ TEST_F(TumTest, OtherToolsDatasetEveryLineAccountedFor) {
     double worst = 0.0;
     for (int v = 0; v < image.depth_m.rows; ++v)
       for (int u = 0; u < image.depth_m.cols; ++u)
-        worst = std::max(worst, std::abs(double(truth[read].at<float>(v, u)) -
-                                         image.depth_m.at<float>(v, u)));
+        worst = std::max(
+            worst, std::abs(double(truth[read].at<float>(v, u)) - image.depth_m.at<float>(v, u)));
     EXPECT_LE(worst, 0.5 / 5000.0 + kFloatSlack);
     // Interpolated pose: x = 10 (t - t0) m, frames between 100 Hz poses.
     const auto world_T_body = poses.at(image.t, 0.02);
@@ -265,11 +267,11 @@ TEST_F(TumTest, BadGroundTruthLinesAreCounted) {
             "# timestamp tx ty tz qx qy qz qw\n"
             "0.00 0 0 1 0 0 0 1\n"
             "0.01 1 0 1 0 0 0 1\n"
-            "0.01 5 0 1 0 0 0 1\n"        // duplicate time
-            "0.02 1 0 1 0 0 0 0\n"        // zero quaternion
-            "0.03 1 nan 1 0 0 0 1\n"      // non-finite
-            "x 1 0 1 0 0 0 1\n"           // bad time
-            "0.04 1 0 1 0 0 1\n");        // 7 fields
+            "0.01 5 0 1 0 0 0 1\n"    // duplicate time
+            "0.02 1 0 1 0 0 0 0\n"    // zero quaternion
+            "0.03 1 nan 1 0 0 0 1\n"  // non-finite
+            "x 1 0 1 0 0 0 1\n"       // bad time
+            "0.04 1 0 1 0 0 1\n");    // 7 fields
   SkipLog skips;
   const PoseHistory poses = readTumGroundTruth((dir_ / "groundtruth.txt").string(), &skips);
   EXPECT_EQ(poses.size(), 2u);

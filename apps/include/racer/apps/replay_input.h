@@ -30,8 +30,8 @@ struct ReplayInput {
   std::string path;  ///< as given
   std::string kind;  ///< "tum" (directory), "bag"
   std::unique_ptr<datasets::DepthSource> frames;
-  datasets::PoseHistory poses;   ///< body in world; empty when the input has none
-  datasets::SkipLog pose_skips;  ///< pose lines / messages that could not be used
+  datasets::PoseHistory poses;       ///< body in world; empty when the input has none
+  datasets::SkipLog pose_skips;      ///< pose lines / messages that could not be used
   std::optional<core::Track> track;  ///< ground truth (and prior map), when available
   std::string track_file;            ///< where it came from ("" = none)
   std::string quadrotor_file;        ///< DATASET/quadrotor.yaml when present, else ""

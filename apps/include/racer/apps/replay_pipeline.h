@@ -82,7 +82,7 @@ std::vector<int> visibleGates(const core::Track& track, double t,
                               const core::PinholeCamera& camera, double max_view_angle_deg);
 
 struct FrameMatch {
-  std::vector<int> detection_gate;  ///< per detection: true gate index (true positive) or -1
+  std::vector<int> detection_gate;      ///< per detection: true gate index (true positive) or -1
   std::vector<double> detection_error;  ///< m, distance to that gate's centre (TP only, else 0)
   std::vector<int> visible;             ///< visible true gates
 };
@@ -101,9 +101,9 @@ class DetectionMetrics {
   void add(const FrameMatch& match);
 
   struct Gate {
-    int visible = 0;           ///< frames in which it was visible
-    int visible_detected = 0;  ///< ... and matched
-    int true_positives = 0;    ///< matched detections (visible or not)
+    int visible = 0;                    ///< frames in which it was visible
+    int visible_detected = 0;           ///< ... and matched
+    int true_positives = 0;             ///< matched detections (visible or not)
     std::vector<double> center_errors;  ///< m, of its true positives
   };
   const std::vector<Gate>& gates() const { return gates_; }
@@ -175,8 +175,8 @@ class ReplayPipeline {
   /// is given; without either no tracking and no replanning. quadrotor: needed for replanning.
   /// Throws std::invalid_argument on invalid options or camera.
   ReplayPipeline(core::PinholeCamera camera, std::optional<core::Track> truth,
-                 std::optional<core::Track> prior,
-                 std::optional<core::QuadrotorParams> quadrotor, ReplayOptions options = {});
+                 std::optional<core::Track> prior, std::optional<core::QuadrotorParams> quadrotor,
+                 ReplayOptions options = {});
   ~ReplayPipeline();
   ReplayPipeline(const ReplayPipeline&) = delete;
   ReplayPipeline& operator=(const ReplayPipeline&) = delete;

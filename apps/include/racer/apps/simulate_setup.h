@@ -11,8 +11,8 @@
 namespace racer::apps {
 
 struct SimulateFiles {
-  std::string track_file;  ///< empty: <config-dir>/tracks/default.yaml
-  std::string config_dir;  ///< empty: defaultConfigDir()
+  std::string track_file;                   ///< empty: <config-dir>/tracks/default.yaml
+  std::string config_dir;                   ///< empty: defaultConfigDir()
   std::string quadrotor_file, camera_file;  ///< empty: the track's keys, else config defaults
 };
 
