@@ -73,7 +73,7 @@ class OpenNI2Device : public LiveDevice {
       driver_drops_ += frame.getFrameIndex() - last_index_ - 1;
     have_index_ = true;
     last_index_ = frame.getFrameIndex();
-    image->depth_m.create(camera_.height, camera_.width, CV_32FC1);
+    image->depth_m = cv::Mat(camera_.height, camera_.width, CV_32FC1);  // fresh per frame
     const auto* base = static_cast<const std::uint8_t*>(frame.getData());
     const float scale = static_cast<float>(1.0 / units_per_metre_);
     for (int r = 0; r < camera_.height; ++r) {

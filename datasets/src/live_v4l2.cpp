@@ -120,7 +120,7 @@ class V4l2Device : public LiveDevice {
     last_sequence_ = buf.sequence;
     if (complete) {
       const auto* base = static_cast<const std::uint8_t*>(buffers_[buf.index].start);
-      image->depth_m.create(camera_.height, camera_.width, CV_32FC1);
+      image->depth_m = cv::Mat(camera_.height, camera_.width, CV_32FC1);  // fresh per frame
       const float scale = static_cast<float>(1.0 / camera_.depth_scale);
       for (int row = 0; row < camera_.height; ++row) {
         const std::uint8_t* src = base + static_cast<std::size_t>(row) * bytes_per_line_;

@@ -289,7 +289,7 @@ bool RosbagSource::Impl::convert(const sensor_msgs::Image& msg, const std::strin
     return false;
   }
   const bool swap = msg.is_bigendian != 0;  // this code runs on little-endian hosts only
-  depth_m->create(camera.height, camera.width, CV_32FC1);
+  *depth_m = cv::Mat(camera.height, camera.width, CV_32FC1);  // fresh: callers may keep frames
   const double per_metre = options.depth_16u_per_metre;
   for (int r = 0; r < camera.height; ++r) {
     const std::uint8_t* src = msg.data.data() + static_cast<std::size_t>(r) * msg.step;
