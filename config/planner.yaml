@@ -15,7 +15,7 @@ obstacle_weight: 1.0e6     # lambda_d (likewise)
 gap_sample_range: 4        # n_ran
 obstacle_margin: 0.3       # m added to obstacle semi-axes
 speed_max: 0.0             # m/s, 0 = no speed limit
-floor_height: 0.5          # m, lowest allowed altitude (ground clearance), or off
+floor_height: off          # m, lowest allowed altitude (ground clearance), or off
 floor_weight: 1.0e6        # lambda_z
 floor_tolerance: 0.2       # m, validation rejects plans dipping more below floor_height
 limit_margin: 0.93         # plan against 93% of thrust/body-rate limits

@@ -43,6 +43,7 @@ struct SimulateArgs {
   bool verbose = false;
   double speed_limit = -1.0;  // < 0: the pipeline's default
   bool stop_at_horizon = false;
+  int horizon = 0;  // 0: planner.yaml's
   bool learn_motion = false;
   double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
@@ -88,6 +89,9 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   if (args.timeout > 0.0) options.timeout = args.timeout;
   options.verbose = args.verbose;
   if (args.speed_limit >= 0.0) options.speed_limit = args.speed_limit;
+  else if (args.known_gates) options.speed_limit = 0.0;  // nothing has to be seen in time
+  if (args.horizon < 0) throw InputError("--horizon: must be >= 1");
+  if (args.horizon > 0) options.replanner.horizon = args.horizon;
   if (args.stop_at_horizon) options.stop_at_horizon = true;
   if (args.learn_motion) options.prior_motion = false;
   if (args.obstacle_margin > 0.0) options.obstacle_margin = args.obstacle_margin;
@@ -208,7 +212,10 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
   sub->add_option("--speed-limit", args->speed_limit,
-                  "speed bound of the plans, m/s (default 10; 0: the planner settings')");
+                  "speed bound of the plans, m/s (default 9 with perception, none with "
+                  "--known-gates; 0: the planner settings')");
+  sub->add_option("--horizon", args->horizon,
+                  "gates ahead of each local replan (default: planner.yaml's, 2)");
   sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
                 "local plans end at rest at their last gate instead of with a free velocity");
   sub->add_option("--obstacle-margin", args->obstacle_margin,

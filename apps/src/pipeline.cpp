@@ -440,24 +440,6 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   const core::Track& plan_map = o.known_gates ? track_ : prior;
 
   // --- global reference over all gates of the map (paper §IV-E "Global Planning").
-  // The ground as a planner obstacle (the planner has no ground term): a flat ellipsoid whose
-  // margin-inflated top surface is at ground_clearance, wide enough (kGroundHalfWidth) to be
-  // flat over any track.
-  std::optional<planning::ObstaclePrediction> ground;
-  if (o.ground_clearance > 0.0) {
-    constexpr double kGroundHalfWidth = 1000.0;  // m
-    constexpr double kGroundHalfDepth = 3.0;     // m (sets the penalty's slope below the top)
-    const double top = kGroundHalfDepth + o.replanner.racing.obstacle_margin;
-    planning::ObstaclePrediction g;
-    g.motion = std::make_shared<core::StaticMotion>(Eigen::Vector3d(
-        track_.start_position.x(), track_.start_position.y(), o.ground_clearance - top));
-    g.shape =
-        Eigen::Vector3d(1.0 / std::pow(kGroundHalfWidth, 2), 1.0 / std::pow(kGroundHalfWidth, 2),
-                        1.0 / std::pow(kGroundHalfDepth, 2))
-            .asDiagonal();
-    g.min_semi_axis = kGroundHalfDepth;
-    ground = g;
-  }
   std::vector<double> global_gate_times;
   planning::BoundaryState start = planning::BoundaryState::Zero();
   start.col(0) = track_.start_position;
@@ -465,8 +447,8 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   {
     planning::RacingProblem problem =
         planning::trackProblem(plan_map, start, 0.0, 0, num_sequence + 1, true);
-    if (ground) problem.obstacles.push_back(*ground);
     planning::RacingOptions global_options = o.global;
+    if (o.ground_clearance > 0.0) global_options.floor_height = o.ground_clearance;
     if (o.speed_limit > 0.0) global_options.speed_max = o.speed_limit;
     const planning::RacingOptimizer optimizer(quadrotor_, global_options);
     const auto t0 = Clock::now();
@@ -486,6 +468,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
   if (track_.obstacles.empty()) replanner_options.topologies = false;
   if (o.stop_at_horizon) replanner_options.racing.free_tail = false;
   if (o.speed_limit > 0.0) replanner_options.racing.speed_max = o.speed_limit;
+  if (o.ground_clearance > 0.0) replanner_options.racing.floor_height = o.ground_clearance;
   if (o.obstacle_margin > 0.0) replanner_options.racing.obstacle_margin = o.obstacle_margin;
   // Recreated (forgetting its last plan, so that the next warm start comes from the global
   // reference) whenever a plan it accepted is not flown.
@@ -588,7 +571,6 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     input.time = ts;
     input.gates = problem.gates;
     input.obstacles = problem.obstacles;
-    if (ground && !replanner_options.topologies) input.obstacles.push_back(*ground);
     input.next_sequence_index = next_gate;
     const auto t0 = Clock::now();
     const planning::ReplanOutcome outcome = replanner->replan(input);

@@ -503,6 +503,20 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     summary.message = "options: " + why;
     return finish();
   }
+  // The floor is never above where the plan has to be: it drops to floor_tolerance below the
+  // start or the lowest gate target (a prior map can put a gate lower than the floor, and a
+  // plan that must cross it would otherwise always be rejected).
+  if (std::isfinite(options_.floor_height)) {
+    double lowest = problem.start(2, 0);
+    for (const GateTarget& gate : problem.gates)
+      if (gate.center) lowest = std::min(lowest, gate.center->position(problem.start_time).z());
+    const double highest_floor = lowest - options_.floor_tolerance;
+    if (std::isfinite(highest_floor) && options_.floor_height > highest_floor) {
+      RacingOptions lowered = options_;
+      lowered.floor_height = highest_floor;
+      return RacingOptimizer(quadrotor_, lowered).solve(problem, warm_start);
+    }
+  }
   if (!quadrotor_.isValid(&why)) {
     summary.termination = RacingTermination::kInvalidProblem;
     summary.message = "quadrotor: " + why;

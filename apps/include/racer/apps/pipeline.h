@@ -116,11 +116,10 @@ struct ClosedLoopOptions {
   double obstacle_sigmas = 1.0;
   double obstacle_sigma_lookahead = 0.5;  ///< s
   double obstacle_max_inflation = 1.0;    ///< m
-  /// m: plans are penalised below this height (the ground as a flat ellipsoid obstacle of the
-  /// planner). Only used without topology search (tracks without obstacles), whose candidate
-  /// paths would go around it. 0 disables (default: on Split-S it made validation reject most
-  /// replans, see apps/RESULTS.md).
-  double ground_clearance = 0.0;
+  /// m: local and global plans are penalised below this height and rejected by validation
+  /// more than RacingOptions::floor_tolerance below it (RacingOptions::floor_height); without
+  /// it, replans dived below 0.15 m after low gates. 0 keeps the planner settings' value.
+  double ground_clearance = 0.5;
   /// Local plans end at rest at their last gate (a terminal constraint that keeps every plan
   /// stoppable inside the horizon; the receding horizon never lets the drone actually stop).
   /// false: free end velocity/acceleration (replanner.racing.free_tail), which with N = 2 can
