@@ -184,6 +184,29 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
   EXPECT_LT((tracker.predictedTrack().obstacles[0].semi_axes - axes_true).norm(), kExtentError);
 }
 
+// A prior obstacle left unobserved for seconds has a wide covariance; it must still not take a
+// detection farther than obstacle_max_offset from its prior centre (clutter 40 m away once
+// captured a track and its motion model in the closed loop).
+TEST(WorldTracker, PriorObstacleIgnoresDetectionsFarFromItsPriorCentre) {
+  core::Track map;
+  core::Obstacle o;
+  o.id = "o";
+  o.center = Eigen::Vector3d(2.0, 24.0, 2.0);
+  o.motion = std::make_shared<core::StaticMotion>(o.center);
+  map.obstacles.push_back(o);
+  WorldTrackerOptions options;
+  WorldTracker tracker(map, options);
+  std::mt19937 rng(3);
+  ObstacleMeasurement far;
+  far.center = detect(Eigen::Vector3d(40.0, 21.0, 2.0), 6.0, &rng);
+  far.semi_axes = Eigen::Vector3d::Constant(0.5);
+  EXPECT_EQ(tracker.updateObstacles({far})[0], -1);
+  ObstacleMeasurement near = far;
+  near.center = detect(o.center + Eigen::Vector3d(0.0, options.obstacle_max_offset - 0.5, 0.0),
+                       6.1, &rng);
+  EXPECT_EQ(tracker.updateObstacles({near})[0], 0);
+}
+
 // An obstacle missing from the prior map gets a spawned track that is confirmed and predicted;
 // a one-off clutter detection spawns a tentative track that is never reported and is dropped.
 TEST(WorldTracker, SpawnsConfirmsAndDropsObstacleTracks) {

@@ -238,6 +238,77 @@ TEST(RacingOptimizer, InvalidInputIsRejectedWithReason) {
   EXPECT_FALSE(why.empty());
 }
 
+// Floor (ground clearance): a plan that starts at 1.5 m diving at 2.5 m/s sags well below its
+// start without a floor; with one it stays above floor_height to within floor_tolerance.
+TEST(RacingOptimizer, FloorKeepsThePlanAboveTheGround) {
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.start.col(1) = Eigen::Vector3d(2.0, 0.0, -2.5);
+  RacingOptions options;
+  options.max_iterations = 300;
+  const RacingResult free_fall = RacingOptimizer(testQuadrotor(true), options).solve(problem);
+  ASSERT_TRUE(free_fall.summary.usable) << free_fall.summary.message;
+  options.floor_height = 1.3;  // the highest a floor may be: start height - floor_tolerance
+  ASSERT_LT(free_fall.summary.stats.min_height, options.floor_height - options.floor_tolerance);
+  const RacingResult r = RacingOptimizer(testQuadrotor(true), options).solve(problem);
+  ASSERT_TRUE(r.summary.usable) << r.summary.message;
+  const TrajectoryStats stats = checkTrajectory(r.trajectory, testQuadrotor(true), 50);
+  EXPECT_GE(stats.min_height, options.floor_height - options.floor_tolerance);
+  EXPECT_NEAR(stats.min_height, r.summary.stats.min_height, 0.05);  // same dense samples
+}
+
+// A floor above a gate target cannot be met: it is lowered to floor_tolerance under the lowest
+// target instead of rejecting every plan (a prior map can put a gate below the floor).
+TEST(RacingOptimizer, FloorAboveATargetIsLoweredUnderIt) {
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[2].center = staticAt(18, 2, 0.6);
+  RacingOptions options;
+  options.max_iterations = 300;
+  options.floor_height = 1.0;
+  const RacingResult r = RacingOptimizer(testQuadrotor(true), options).solve(problem);
+  ASSERT_TRUE(r.summary.usable) << r.summary.message;
+  EXPECT_LE(r.summary.gate_errors.back(), kGateTolerance);
+  EXPECT_GE(r.summary.stats.min_height, 0.6 - 2.0 * options.floor_tolerance);
+}
+
+// Warm starts from a reference whose targets have moved since bend onto the new targets: the
+// guess's waypoints shift by the blend of the start and gate moves.
+TEST(Replanner, GuessFromReferenceBlendsOntoMovedTargets) {
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[1].center = staticAt(12, -1, 2);
+  RacingOptions options;
+  options.max_iterations = 300;
+  const RacingResult reference = RacingOptimizer(testQuadrotor(false), options).solve(problem);
+  ASSERT_TRUE(reference.summary.usable) << reference.summary.message;
+  std::vector<double> times{problem.start_time};
+  for (double t : reference.summary.gate_times) times.push_back(t);
+  const Eigen::Vector3d moved(0.0, 1.0, 0.0);
+  RacingProblem shifted = problem;
+  shifted.gates[0].center = staticAt(6, 2, 2);  // first gate 1 m to the left
+  const int M = options.pieces_per_segment;
+  const RacingSolution guess = guessFromReference(reference.trajectory, shifted, times, M);
+  ASSERT_EQ(guess.waypoints.size(), 3u);
+  for (int i = 1; i < M; ++i) {
+    const double f = static_cast<double>(i) / M;
+    const double r0 = times[0] + (times[1] - times[0]) * f;
+    const double r1 = times[1] + (times[2] - times[1]) * f;
+    // Segment 0: start unmoved, gate moved -> shift f * moved; segment 1: (1 - f) * moved.
+    EXPECT_LT((guess.waypoints[0].col(i - 1) - reference.trajectory.position(r0) - f * moved)
+                  .norm(),
+              1e-9);
+    EXPECT_LT(
+        (guess.waypoints[1].col(i - 1) - reference.trajectory.position(r1) - (1 - f) * moved)
+            .norm(),
+        1e-9);
+  }
+  EXPECT_LT((guess.gate_points[0] - Eigen::Vector3d(6, 2, 2)).norm(), 1e-12);
+}
+
 TEST(Replanner, KeepsLastGoodTrajectoryWhenAReplanFails) {
   ReplannerOptions options;
   options.racing.max_iterations = 200;
