@@ -3,7 +3,12 @@
 set -euo pipefail
 packages=(build-essential cmake pkg-config libeigen3-dev libceres-dev libpcl-dev libopencv-dev
   libyaml-cpp-dev libgtest-dev libgmock-dev libbenchmark-dev libcli11-dev nlohmann-json3-dev
-  libspdlog-dev)
+  libspdlog-dev
+  # ROS1 bags without ROS (racer::datasets) and the test-bag generator (tests/data/bags)
+  librosbag-storage-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
+  python3-rosbag python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
+  # OpenNI2 depth cameras (racer live --device openni2)
+  libopenni2-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

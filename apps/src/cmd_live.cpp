@@ -87,16 +87,15 @@ nlohmann::json runLive(const LiveArgs& args) {
       replay.speed = args.speed;
       if (!replay.isValid(&why)) throw InputError("--" + why);
       device = datasets::openReplay(std::move(in.frames), args.device, replay);
-      odometry = std::make_unique<datasets::PoseHistoryOdometry>(std::move(in.poses),
-                                                                 args.max_pose_gap);
+      odometry =
+          std::make_unique<datasets::PoseHistoryOdometry>(std::move(in.poses), args.max_pose_gap);
       odometry_name = "dataset poses";
     } else {
       if (args.input_options.camera_file.empty())
         throw InputError("--camera: required for " + args.device +
                          " (intrinsics, depth_scale, T_body_camera)");
       const core::PinholeCamera camera = loadCamera(args.input_options.camera_file);
-      if (!args.input_options.track_file.empty())
-        track = loadTrack(args.input_options.track_file);
+      if (!args.input_options.track_file.empty()) track = loadTrack(args.input_options.track_file);
       if (spec.kind == datasets::DeviceSpec::Kind::kOpenNI2)
         device = datasets::openOpenNI2(spec.address, camera);
       else
@@ -155,12 +154,13 @@ nlohmann::json runLive(const LiveArgs& args) {
       gates.push_back({{"center", vec(g.center)}, {"normal", vec(g.normal)}, {"radius", g.radius}});
     for (const perception::ObstacleDetection& ob : r.obstacles)
       obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-    lines.push_back(nlohmann::json{{"t", r.t},
-                                   {"frame", frame.image.origin},
-                                   {"sequence", frame.sequence},
-                                   {"gates", gates},
-                                   {"obstacles", obstacles}}
-                        .dump());
+    lines.push_back(nlohmann::json{
+        {"t", r.t},
+        {"frame", frame.image.origin},
+        {"sequence", frame.sequence},
+        {"gates", gates},
+        {"obstacles",
+         obstacles}}.dump());
   };
 
   datasets::LiveStats stats;
@@ -199,8 +199,7 @@ nlohmann::json runLive(const LiveArgs& args) {
                       {"visible", s.metrics.visible()},
                       {"detections", s.metrics.detections()}};
   }
-  if (!args.out_dir.empty())
-    writeJsonFile(j, (fs::path(args.out_dir) / "summary.json").string());
+  if (!args.out_dir.empty()) writeJsonFile(j, (fs::path(args.out_dir) / "summary.json").string());
   std::cerr << "live: " << stats.captured << " captured, " << stats.processed << " processed, "
             << stats.dropped << " dropped in " << stats.wall_s << " s" << std::endl;
   return j;

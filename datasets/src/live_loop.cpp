@@ -31,12 +31,11 @@ class ReplayDevice : public LiveDevice {
         start_ = LiveClock::now();
       }
     }
-    const auto offset = std::chrono::duration<double>(
-        std::max(0.0, (pending_.t - t0_) / options_.speed));
+    const auto offset =
+        std::chrono::duration<double>(std::max(0.0, (pending_.t - t0_) / options_.speed));
     const auto release = start_ + std::chrono::duration_cast<LiveClock::duration>(offset);
-    const auto give_up =
-        LiveClock::now() +
-        std::chrono::duration_cast<LiveClock::duration>(std::chrono::duration<double>(timeout_s));
+    const auto give_up = LiveClock::now() + std::chrono::duration_cast<LiveClock::duration>(
+                                                std::chrono::duration<double>(timeout_s));
     if (release > give_up) {
       std::this_thread::sleep_until(give_up);
       return Grab::kTimeout;
@@ -160,10 +159,9 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
 
   const LiveClock::time_point start = LiveClock::now();
   const LiveClock::time_point deadline =
-      options.duration > 0.0
-          ? start + std::chrono::duration_cast<LiveClock::duration>(
-                        std::chrono::duration<double>(options.duration))
-          : LiveClock::time_point::max();
+      options.duration > 0.0 ? start + std::chrono::duration_cast<LiveClock::duration>(
+                                           std::chrono::duration<double>(options.duration))
+                             : LiveClock::time_point::max();
   // Short grab slices keep the grabber responsive to stop; grab_timeout is their sum.
   const double slice = std::min(0.1, options.grab_timeout);
 

@@ -11,9 +11,11 @@
 namespace racer::datasets {
 namespace {
 
-// OpenNI::initialize / shutdown are process-wide and reference counted by us.
+// OpenNI::initialize is process-wide. It is done once and never undone: OpenNI::shutdown()
+// unloads the driver plugins, which leak their state (LeakSanitizer then reports it against
+// unloaded modules that no suppression can name); the OS releases it at exit instead.
 std::mutex g_openni_mutex;
-int g_openni_users = 0;
+bool g_openni_ready = false;
 
 class OpenNI2Device : public LiveDevice {
  public:
@@ -21,11 +23,10 @@ class OpenNI2Device : public LiveDevice {
       : name_("openni2:" + uri), camera_(camera) {
     {
       std::lock_guard<std::mutex> lock(g_openni_mutex);
-      if (g_openni_users == 0 && openni::OpenNI::initialize() != openni::STATUS_OK)
+      if (!g_openni_ready && openni::OpenNI::initialize() != openni::STATUS_OK)
         throw DeviceError(name_ + ": OpenNI2 initialisation failed (" + lastError() + ")");
-      ++g_openni_users;
+      g_openni_ready = true;
     }
-    initialised_ = true;
     if (device_.open(uri.empty() ? openni::ANY_DEVICE : uri.c_str()) != openni::STATUS_OK)
       fail(uri.empty() ? "no device found (" + lastError() + ")"
                        : "cannot open device (" + lastError() + ")");
@@ -112,18 +113,12 @@ class OpenNI2Device : public LiveDevice {
     started_ = false;
     if (stream_.isValid()) stream_.destroy();
     if (device_.isValid()) device_.close();
-    if (initialised_) {
-      std::lock_guard<std::mutex> lock(g_openni_mutex);
-      if (--g_openni_users == 0) openni::OpenNI::shutdown();
-      initialised_ = false;
-    }
   }
 
   std::string name_;
   core::PinholeCamera camera_;
   openni::Device device_;
   openni::VideoStream stream_;
-  bool initialised_ = false;
   bool started_ = false;
   double units_per_metre_ = 1000.0;
   bool have_index_ = false;

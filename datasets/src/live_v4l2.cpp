@@ -112,8 +112,9 @@ class V4l2Device : public LiveDevice {
       if (errno == EAGAIN) return Grab::kTimeout;
       throw DeviceError(name_ + ": VIDIOC_DQBUF failed (" + std::strerror(errno) + ")");
     }
-    const bool complete = buf.index < buffers_.size() && !(buf.flags & V4L2_BUF_FLAG_ERROR) &&
-                          buf.bytesused >= bytes_per_line_ * (camera_.height - 1) + 2 * camera_.width;
+    const bool complete =
+        buf.index < buffers_.size() && !(buf.flags & V4L2_BUF_FLAG_ERROR) &&
+        buf.bytesused >= bytes_per_line_ * (camera_.height - 1) + 2 * camera_.width;
     if (have_sequence_ && buf.sequence > last_sequence_ + 1)
       driver_drops_ += buf.sequence - last_sequence_ - 1;
     have_sequence_ = true;

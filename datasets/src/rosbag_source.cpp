@@ -67,8 +67,8 @@ const BagTopic& requireTopic(const std::vector<BagTopic>& topics, const std::str
   auto it = std::find_if(topics.begin(), topics.end(),
                          [&](const BagTopic& t) { return t.topic == topic; });
   if (it == topics.end())
-    throw DatasetError(file + ": " + option + " '" + topic + "' is not in the bag (available: " +
-                       describeTopics(topics) + ")");
+    throw DatasetError(file + ": " + option + " '" + topic +
+                       "' is not in the bag (available: " + describeTopics(topics) + ")");
   if (std::find(types.begin(), types.end(), it->datatype) == types.end()) {
     std::string want;
     for (const std::string& t : types) want += (want.empty() ? "" : " or ") + t;
@@ -119,8 +119,8 @@ std::string describeTopics(const std::vector<BagTopic>& topics) {
   if (topics.empty()) return "none";
   std::string s;
   for (const BagTopic& t : topics)
-    s += (s.empty() ? "" : ", ") + t.topic + " (" + t.datatype + ", " +
-         std::to_string(t.messages) + " msgs)";
+    s += (s.empty() ? "" : ", ") + t.topic + " (" + t.datatype + ", " + std::to_string(t.messages) +
+         " msgs)";
   return s;
 }
 
@@ -166,8 +166,7 @@ RosbagSource::RosbagSource(const std::string& file, const RosbagOptions& options
   s.depth_messages =
       requireTopic(s.topics, file, options.depth_topic, "depth topic", {kImageType}).messages;
   if (!options.camera_info_topic.empty()) {
-    requireTopic(s.topics, file, options.camera_info_topic, "camera-info topic",
-                 {kCameraInfoType});
+    requireTopic(s.topics, file, options.camera_info_topic, "camera-info topic", {kCameraInfoType});
     s.readCameraInfo();
   }
   if (!s.camera.isValid(&why))
@@ -207,8 +206,8 @@ void RosbagSource::Impl::readCameraInfo() {
   const double fx = info->K[0], fy = info->K[4], cx = info->K[2], cy = info->K[5];
   if (!(fx > 0.0 && fy > 0.0 && std::isfinite(fx) && std::isfinite(fy) && std::isfinite(cx) &&
         std::isfinite(cy)))
-    throw DatasetError(file + ": camera-info topic '" + topic + "': K has fx = " +
-                       std::to_string(fx) + ", fy = " + std::to_string(fy) +
+    throw DatasetError(file + ": camera-info topic '" + topic +
+                       "': K has fx = " + std::to_string(fx) + ", fy = " + std::to_string(fy) +
                        " (must be positive and finite)");
   if (info->width == 0 || info->height == 0 || info->width > 100000 || info->height > 100000)
     throw DatasetError(file + ": camera-info topic '" + topic + "': width/height " +
@@ -280,12 +279,11 @@ bool RosbagSource::Impl::convert(const sensor_msgs::Image& msg, const std::strin
     return false;
   }
   const std::size_t row_bytes = static_cast<std::size_t>(msg.width) * bytes;
-  if (msg.step < row_bytes ||
-      msg.data.size() < static_cast<std::size_t>(msg.step) * msg.height) {
+  if (msg.step < row_bytes || msg.data.size() < static_cast<std::size_t>(msg.step) * msg.height) {
     skipped.add(skip::kWrongSize, origin + ": step " + std::to_string(msg.step) + ", data " +
                                       std::to_string(msg.data.size()) + " bytes for " +
-                                      std::to_string(msg.width) + "x" +
-                                      std::to_string(msg.height) + " " + msg.encoding);
+                                      std::to_string(msg.width) + "x" + std::to_string(msg.height) +
+                                      " " + msg.encoding);
     return false;
   }
   const bool swap = msg.is_bigendian != 0;  // this code runs on little-endian hosts only
@@ -346,9 +344,9 @@ bool RosbagSource::next(DepthImage* image) {
       // A chunk that cannot be read or decompressed: the rest of the topic is lost.
       const std::uint32_t lost = s.depth_messages > s.index ? s.depth_messages - s.index : 0;
       for (std::uint32_t k = 0; k < lost; ++k)
-        s.skipped.add(skip::kUnreadableBag,
-                      s.options.depth_topic + " #" + std::to_string(s.index + k) + ": " +
-                          oneLine(e.what()));
+        s.skipped.add(
+            skip::kUnreadableBag,
+            s.options.depth_topic + " #" + std::to_string(s.index + k) + ": " + oneLine(e.what()));
       s.ended = true;
     }
     if (ok) return true;

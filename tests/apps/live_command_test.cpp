@@ -29,8 +29,8 @@ class LiveCommand : public ::testing::Test {
  protected:
   // One 30 Hz recording for the suite (about 135 frames over the 4.5 s lap, ~10 s to write).
   static void SetUpTestSuite() {
-    dataset_ = new fs::path(fs::path(::testing::TempDir()) /
-                            ("racer_live_" + std::to_string(::getpid())));
+    dataset_ =
+        new fs::path(fs::path(::testing::TempDir()) / ("racer_live_" + std::to_string(::getpid())));
     fs::remove_all(*dataset_);
     record_ = new testing::CommandRun(runRacer("record " + std::string(RACER_CONFIG_DIR) +
                                                "/tracks/sample.yaml --seed 1 --out " +
@@ -44,7 +44,8 @@ class LiveCommand : public ::testing::Test {
   void SetUp() override { ASSERT_EQ(record_->exit_code, 0) << record_->err; }
 
   static nlohmann::json live(const std::string& extra, std::string* err = nullptr) {
-    const testing::CommandRun r = runRacer("live --device replay:" + dataset_->string() + " " + extra);
+    const testing::CommandRun r =
+        runRacer("live --device replay:" + dataset_->string() + " " + extra);
     EXPECT_EQ(r.exit_code, 0) << r.err;
     if (err) *err = r.err;
     return r.exit_code == 0 ? nlohmann::json::parse(r.out) : nlohmann::json::object();
@@ -57,14 +58,14 @@ fs::path* LiveCommand::dataset_ = nullptr;
 testing::CommandRun* LiveCommand::record_ = nullptr;
 
 TEST_F(LiveCommand, ReplayKeepsRealTimeAt30HzWithAtMostOnePercentDropped) {
-  const nlohmann::json rec = nlohmann::json::parse(
-      std::ifstream(*dataset_ / "record.json"));
+  const nlohmann::json rec = nlohmann::json::parse(std::ifstream(*dataset_ / "record.json"));
   const int frames = rec["frames_written"].get<int>();
   ASSERT_GE(frames, 100) << "need >= 100 frames for a 1 % bound";
   // Replanning off: its occasional 40-80 ms solves on this machine would cost a frame each
   // (README_bag_live.md reports the numbers with replanning on). Detection takes ~2-9 ms of the
   // 33 ms period, so a drop needs a > 60 ms stall.
-  const fs::path out = fs::path(::testing::TempDir()) / ("racer_live_out_" + std::to_string(getpid()));
+  const fs::path out =
+      fs::path(::testing::TempDir()) / ("racer_live_out_" + std::to_string(getpid()));
   const nlohmann::json j = live("--no-replan --out " + out.string());
   ASSERT_FALSE(j.empty());
   EXPECT_EQ(j["stop_reason"], "end of stream");
@@ -127,15 +128,15 @@ TEST(LiveCommandErrors, DevicesThatAreNotThereExitTwoWithOneLine) {
   struct Case {
     std::string args, expect;
   };
-  for (const Case& c : {Case{"--device v4l2:/dev/racer-no-video --camera " + camera,
-                             "v4l2:/dev/racer-no-video: cannot open"},
-                        Case{"--device v4l2:/dev/null --camera " + camera, "not a V4L2 device"},
-                        Case{"--device openni2:racer-no-device --camera " + camera,
-                             "openni2:racer-no-device: "},
-                        Case{"--device v4l2:/dev/video0", "--camera: required"},
-                        Case{"--device kinect:0 --camera " + camera, "expected openni2[:URI]"},
-                        Case{"--device replay:/no/such/dataset", "/no/such/dataset"},
-                        Case{"--device replay:/tmp --overload 0", "overload"}}) {
+  for (const Case& c :
+       {Case{"--device v4l2:/dev/racer-no-video --camera " + camera,
+             "v4l2:/dev/racer-no-video: cannot open"},
+        Case{"--device v4l2:/dev/null --camera " + camera, "not a V4L2 device"},
+        Case{"--device openni2:racer-no-device --camera " + camera, "openni2:racer-no-device: "},
+        Case{"--device v4l2:/dev/video0", "--camera: required"},
+        Case{"--device kinect:0 --camera " + camera, "expected openni2[:URI]"},
+        Case{"--device replay:/no/such/dataset", "/no/such/dataset"},
+        Case{"--device replay:/tmp --overload 0", "overload"}}) {
     const testing::CommandRun r = runRacer("live " + c.args);
     EXPECT_EQ(r.exit_code, 2) << c.args << ": " << r.err;
     EXPECT_TRUE(oneLine(r.err)) << c.args << ": " << r.err;

@@ -91,12 +91,13 @@ class ReplayBag : public ::testing::Test {
 
 TEST_F(ReplayBag, BagsReplayToTheDetectionsOfTheSameTumFrames) {
   const fs::path tum = tumSubset();
-  const testing::CommandRun t = runRacer("replay " + tum.string() + " --out " +
-                                         (dir_ / "tum_out").string());
+  const testing::CommandRun t =
+      runRacer("replay " + tum.string() + " --out " + (dir_ / "tum_out").string());
   ASSERT_EQ(t.exit_code, 0) << t.err;
   const nlohmann::json tj = nlohmann::json::parse(t.out);
   ASSERT_EQ(tj["frames"].get<int>(), RACER_TEST_BAG_FRAMES);
-  ASSERT_GT(tj["detection"]["detections"].get<int>(), 0) << "a bag without detections proves nothing";
+  ASSERT_GT(tj["detection"]["detections"].get<int>(), 0)
+      << "a bag without detections proves nothing";
   const std::vector<nlohmann::json> expected = detections(dir_ / "tum_out/detections.jsonl");
 
   struct Variant {
@@ -109,7 +110,8 @@ TEST_F(ReplayBag, BagsReplayToTheDetectionsOfTheSameTumFrames) {
                            Variant{"depth16_lz4.bag", kDepth16, "/body/pose"}}) {
     SCOPED_TRACE(v.file);
     const fs::path out = dir_ / (std::string(v.file) + "_out");
-    const testing::CommandRun r = runRacer(bagArgs(v.file, v.depth, v.pose) + " --out " + out.string());
+    const testing::CommandRun r =
+        runRacer(bagArgs(v.file, v.depth, v.pose) + " --out " + out.string());
     ASSERT_EQ(r.exit_code, 0) << r.err;
     const nlohmann::json j = nlohmann::json::parse(r.out);
     EXPECT_EQ(j["kind"], "bag");
@@ -155,15 +157,16 @@ TEST_F(ReplayBag, MissingOptionsExitTwo) {
   testing::CommandRun r = runRacer("replay " + bag("depth16.bag") + " --camera " + camera);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--depth-topic is required (available: "), std::string::npos) << r.err;
-  r = runRacer("replay " + bag("depth16.bag") + " --depth-topic " + kDepth16 + " --camera " + camera);
+  r = runRacer("replay " + bag("depth16.bag") + " --depth-topic " + kDepth16 + " --camera " +
+               camera);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--pose-topic is required"), std::string::npos) << r.err;
   r = runRacer("replay " + bag("depth16.bag") + " --depth-topic " + kDepth16 +
                " --pose-topic /body/pose");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("--camera"), std::string::npos) << r.err;
-  r = runRacer("replay " + bag("depth16.bag") + " --depth-topic " + kDepth16 +
-               " --pose-topic " + kInfo + " --camera " + camera);
+  r = runRacer("replay " + bag("depth16.bag") + " --depth-topic " + kDepth16 + " --pose-topic " +
+               kInfo + " --camera " + camera);
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("expected geometry_msgs/PoseStamped or nav_msgs/Odometry"),
             std::string::npos)

@@ -1,12 +1,12 @@
 // Real-time loop of `racer live`: mailbox semantics, a replayed 30 Hz stream kept in real time,
 // 2x overload dropping frames instead of queueing latency, device failures as one-line errors.
 // These run on the wall clock, so bounds are generous and justified against a loaded CI machine.
+#include "racer/datasets/live.h"
+
 #include <gtest/gtest.h>
 
 #include <chrono>
 #include <thread>
-
-#include "racer/datasets/live.h"
 
 namespace racer::datasets {
 namespace {
@@ -56,7 +56,9 @@ class SilentDevice : public LiveDevice {
   core::PinholeCamera camera_;
 };
 
-void sleepMs(double ms) { std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms)); }
+void sleepMs(double ms) {
+  std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
+}
 
 LiveFrame frame(std::int64_t sequence) {
   LiveFrame f;
@@ -177,7 +179,8 @@ TEST(LiveLoop, DurationStopsAnEndlessStream) {
   auto device = openReplay(std::make_unique<SyntheticSource>(10000), "replay:synthetic");
   LiveLoopOptions options;
   options.duration = 1.0;
-  const LiveStats stats = runLiveLoop(*device, [](const LiveFrame&, int) {}, options);
+  const LiveStats stats = runLiveLoop(
+      *device, [](const LiveFrame&, int) {}, options);
   EXPECT_EQ(stats.stop_reason, "duration");
   EXPECT_NEAR(stats.captured, 30, 6);
   EXPECT_EQ(stats.captured, stats.processed + stats.dropped);
@@ -190,7 +193,8 @@ TEST(LiveLoop, DeviceWithoutFramesFailsAfterTheGrabTimeout) {
   options.grab_timeout = 0.3;
   const auto start = std::chrono::steady_clock::now();
   try {
-    runLiveLoop(device, [](const LiveFrame&, int) {}, options);
+    runLiveLoop(
+        device, [](const LiveFrame&, int) {}, options);
     FAIL() << "expected DeviceError";
   } catch (const DeviceError& e) {
     EXPECT_NE(std::string(e.what()).find("silent: no frame for"), std::string::npos) << e.what();
@@ -214,7 +218,9 @@ TEST(LiveLoop, RejectsInvalidOptions) {
   std::string why;
   EXPECT_FALSE(options.isValid(&why));
   EXPECT_NE(why.find("overload"), std::string::npos);
-  EXPECT_THROW(runLiveLoop(*device, [](const LiveFrame&, int) {}, options), std::invalid_argument);
+  EXPECT_THROW(runLiveLoop(
+                   *device, [](const LiveFrame&, int) {}, options),
+               std::invalid_argument);
   ReplayDeviceOptions replay;
   replay.speed = 0.0;
   EXPECT_FALSE(replay.isValid(&why));
@@ -258,7 +264,8 @@ TEST(LiveDevices, MissingOpenNI2DeviceIsAOneLineError) {
 
 TEST(LiveStatsHelpers, MedianAndP95) {
   EXPECT_EQ(medianP95({}).first, 0.0);
-  const auto [m, p] = medianP95({5, 1, 3, 2, 4, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20});
+  const auto [m, p] =
+      medianP95({5, 1, 3, 2, 4, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19, 20});
   EXPECT_DOUBLE_EQ(m, 10.5);
   EXPECT_DOUBLE_EQ(p, 19.0);  // nearest rank ceil(0.95 * 20) = 19
 }

@@ -2,13 +2,14 @@
 // make_bags.py, official rosbag Python API): same frames bit for bit, same poses, for 16UC1 +
 // PoseStamped, 32FC1 + Odometry (bz2) and lz4; CameraInfo overriding intrinsics; bad messages
 // counted; unknown topics, wrong types, truncated and non-bag files as one-line DatasetErrors.
+#include "racer/datasets/rosbag_source.h"
+
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
 #include <iterator>
 
-#include "racer/datasets/rosbag_source.h"
 #include "racer/datasets/tum.h"
 
 namespace racer::datasets {
@@ -191,13 +192,16 @@ TEST(RosbagSource, UnknownTopicNamesItAndListsTheAvailableOnes) {
 }
 
 TEST(RosbagSource, WrongMessageTypeOfATopicIsAnError) {
-  const std::string e = errorOf(bag("depth16.bag"), topics(kPose, nullptr, nullptr), sampleCamera());
+  const std::string e =
+      errorOf(bag("depth16.bag"), topics(kPose, nullptr, nullptr), sampleCamera());
   EXPECT_NE(e.find("carries geometry_msgs/PoseStamped, expected sensor_msgs/Image"),
             std::string::npos)
       << e;
-  const std::string i = errorOf(bag("depth16.bag"), topics(kDepth16, kDepth16, nullptr), sampleCamera());
+  const std::string i =
+      errorOf(bag("depth16.bag"), topics(kDepth16, kDepth16, nullptr), sampleCamera());
   EXPECT_NE(i.find("camera-info topic"), std::string::npos) << i;
-  const std::string p = errorOf(bag("depth16.bag"), topics(kDepth16, nullptr, kInfo), sampleCamera());
+  const std::string p =
+      errorOf(bag("depth16.bag"), topics(kDepth16, nullptr, kInfo), sampleCamera());
   EXPECT_NE(p.find("expected geometry_msgs/PoseStamped or nav_msgs/Odometry"), std::string::npos)
       << p;
 }
@@ -218,9 +222,11 @@ TEST(RosbagSource, TruncatedAndNonBagFilesAreOneLineErrors) {
   }
   const std::string text = ::testing::TempDir() + "/not_a.bag";
   std::ofstream(text) << "this is not a bag\n";
-  EXPECT_NE(errorOf(text, topics(kDepth16, nullptr, nullptr), sampleCamera()).find("not a readable ROS1 bag"),
+  EXPECT_NE(errorOf(text, topics(kDepth16, nullptr, nullptr), sampleCamera())
+                .find("not a readable ROS1 bag"),
             std::string::npos);
-  EXPECT_NE(errorOf("/no/such.bag", topics(kDepth16, nullptr, nullptr), sampleCamera()).find("no such file"),
+  EXPECT_NE(errorOf("/no/such.bag", topics(kDepth16, nullptr, nullptr), sampleCamera())
+                .find("no such file"),
             std::string::npos);
 }
 

@@ -60,8 +60,8 @@ DeviceSpec parseDeviceSpec(const std::string& text);
 std::unique_ptr<LiveDevice> openOpenNI2(const std::string& uri, const core::PinholeCamera& camera);
 
 struct V4l2Options {
-  int buffers = 4;          ///< mmap buffers requested (the driver may grant more or fewer)
-  double frame_rate = 30;   ///< Hz asked with VIDIOC_S_PARM (0: leave the driver's default)
+  int buffers = 4;         ///< mmap buffers requested (the driver may grant more or fewer)
+  double frame_rate = 30;  ///< Hz asked with VIDIOC_S_PARM (0: leave the driver's default)
   bool isValid(std::string* why) const;
 };
 /// V4L2 capture with pixel format Z16 (16-bit depth in camera.depth_scale units per metre,
@@ -104,7 +104,8 @@ class ConstantOdometry : public OdometrySource {
 class PoseHistoryOdometry : public OdometrySource {
  public:
   /// max_gap (s): poses farther apart around t are not interpolated (PoseHistory::at).
-  PoseHistoryOdometry(PoseHistory poses, double max_gap) : poses_(std::move(poses)), gap_(max_gap) {}
+  PoseHistoryOdometry(PoseHistory poses, double max_gap)
+      : poses_(std::move(poses)), gap_(max_gap) {}
   std::optional<Eigen::Isometry3d> poseAt(double t) const override { return poses_.at(t, gap_); }
 
  private:
