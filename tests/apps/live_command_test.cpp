@@ -91,18 +91,24 @@ TEST_F(LiveCommand, ReplayKeepsRealTimeAt30HzWithAtMostOnePercentDropped) {
 }
 
 TEST_F(LiveCommand, TwiceOverloadedDropsFramesInsteadOfBuildingLatency) {
-  // Calibrate: K repetitions of the detection make processing ~2 frame periods.
-  const nlohmann::json base = live("--no-replan --duration 1.5");
+  // Calibrate over the whole recording (frame costs change along the flight): the cost of one
+  // repetition (the same frame's detection again, cache-warm, so cheaper than a first one) at
+  // overload 8 (load ~0.7, nothing dropped), then K for 2.5 frame periods per frame.
+  constexpr int kCalibration = 8;
+  const nlohmann::json base = live("--no-replan --overload " + std::to_string(kCalibration));
   ASSERT_FALSE(base.empty());
-  const double detect_ms = std::max(0.5, base["detect_ms"]["median"].get<double>());
-  const int k = std::max(2, static_cast<int>(std::ceil(2.0 * kPeriodMs / detect_ms)));
+  const double repetition_ms =
+      std::max(0.2, base["process_ms"]["median"].get<double>() / kCalibration);
+  const int k = std::max(2, static_cast<int>(std::ceil(2.5 * kPeriodMs / repetition_ms)));
   const nlohmann::json j = live("--no-replan --overload " + std::to_string(k));
   ASSERT_FALSE(j.empty());
   const double load = j["load"].get<double>();
   const double drop = j["drop_rate"].get<double>();
   const double process_median = j["process_ms"]["median"].get<double>();
-  // The calibration aims at load 2; frames differ in cost, so accept load >= 1.5.
-  ASSERT_GE(load, 1.5) << "overload " << k << " did not overload (process " << process_median
+  // The calibration aims at load 2.5; repetition costs vary with the load of the shared machine
+  // (measured load 1.25-2.0 for the same K), so only require a clear overload and check the
+  // behaviour against the load actually reached.
+  ASSERT_GE(load, 1.2) << "overload " << k << " did not overload (process " << process_median
                        << " ms)";
   // At load L the loop can take 1/L of the frames: expect 1 - 1/L dropped, give 0.15 slack.
   EXPECT_GE(drop, 1.0 - 1.0 / load - 0.15) << "load " << load;
