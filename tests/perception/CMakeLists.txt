@@ -1,1 +1,1 @@
-racer_add_tests(unit racer::perception racer::sim)
+racer_add_tests(perception racer::perception racer::sim)
