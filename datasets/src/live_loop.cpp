@@ -47,6 +47,7 @@ class ReplayDevice : public LiveDevice {
   }
   const core::PinholeCamera& camera() const override { return source_->camera(); }
   std::string name() const override { return name_; }
+  bool scheduled() const override { return true; }  // a recorded gap is not a failure
 
  private:
   std::unique_ptr<DepthSource> source_;
@@ -178,7 +179,7 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
         }
         if (got == LiveDevice::Grab::kTimeout) {
           waited += slice;
-          if (waited >= options.grab_timeout - 1e-9)
+          if (!device.scheduled() && waited >= options.grab_timeout - 1e-9)
             throw DeviceError(device.name() + ": no frame for " +
                               std::to_string(options.grab_timeout) + " s");
           continue;

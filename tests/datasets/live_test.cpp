@@ -203,6 +203,29 @@ TEST(LiveLoop, DeviceWithoutFramesFailsAfterTheGrabTimeout) {
   EXPECT_LT(s, 2.0);  // 0.3 s + one 0.1 s grab slice, with room for a slow machine
 }
 
+TEST(LiveLoop, ARecordedGapLongerThanTheGrabTimeoutIsNoFailure) {
+  // Two frames 1 s apart replayed with grab_timeout 0.3 s: the replay waits for the second.
+  class GapSource : public SyntheticSource {
+   public:
+    GapSource() : SyntheticSource(2) {}
+    bool next(DepthImage* image) override {
+      if (!SyntheticSource::next(image)) return false;
+      image->t = 100.0 + (calls_++ == 0 ? 0.0 : 1.0);
+      return true;
+    }
+
+   private:
+    int calls_ = 0;
+  };
+  auto device = openReplay(std::make_unique<GapSource>(), "replay:gap");
+  LiveLoopOptions options;
+  options.grab_timeout = 0.3;
+  const LiveStats stats = runLiveLoop(
+      *device, [](const LiveFrame&, int) {}, options);
+  EXPECT_EQ(stats.processed, 2);
+  EXPECT_NEAR(stats.wall_s, 1.0, 0.3);
+}
+
 TEST(LiveLoop, ProcessingErrorsPropagateAndStopTheGrabber) {
   auto device = openReplay(std::make_unique<SyntheticSource>(10000), "replay:synthetic");
   EXPECT_THROW(runLiveLoop(

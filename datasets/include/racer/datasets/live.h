@@ -42,6 +42,8 @@ class LiveDevice {
   virtual std::string name() const = 0;
   /// Frames the driver reported lost before they reached us (V4L2 sequence gaps; 0 if unknown).
   virtual std::int64_t driverDrops() const { return 0; }
+  /// True when timeouts are waits for a known release time (replay), never a device failure.
+  virtual bool scheduled() const { return false; }
 };
 
 /// `--device` values: openni2[:URI] (no URI: the first device), v4l2:/dev/videoN, replay:DIR.
@@ -145,7 +147,7 @@ class LatestFrameMailbox {
 struct LiveLoopOptions {
   double duration = 0.0;      ///< s of wall clock; 0 = until the device ends (replay)
   int overload = 1;           ///< testing aid: each frame's processing runs this many times
-  double grab_timeout = 2.0;  ///< s without a frame from the device = device failure
+  double grab_timeout = 2.0;  ///< s without a frame = device failure (not for scheduled())
   bool isValid(std::string* why) const;
 };
 
