@@ -51,7 +51,10 @@ ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions
   }
   if (in.poses.empty())
     throw InputError(file + ": pose topic '" + options.pose_topic +
-                     "' has no usable message (replay needs the body pose of every frame)");
+                     "' has no usable message (replay needs the body pose of every frame)" +
+                     (in.pose_skips.examples().empty()
+                          ? std::string()
+                          : "; first problem: " + in.pose_skips.examples().front()));
   return in;
 }
 #else
