@@ -230,6 +230,29 @@ TEST(RosbagSource, TruncatedAndNonBagFilesAreOneLineErrors) {
             std::string::npos);
 }
 
+TEST(RosbagSource, CorruptCompressedChunksAreCountedNotFatal) {
+  // Bytes flipped inside the compressed chunks (the index at the end stays intact): every
+  // depth message is a frame or a counted skip; nothing crashes (ASan CI runs this too).
+  for (const char* name : {"depth16_lz4.bag", "depth32_odom_bz2.bag"}) {
+    SCOPED_TRACE(name);
+    std::ifstream in(bag(name), std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), {});
+    for (std::size_t k = 1; k <= 4; ++k) bytes[bytes.size() * k / 5] ^= 0x5a;
+    const std::string file = ::testing::TempDir() + "/corrupt_" + name;
+    std::ofstream(file, std::ios::binary).write(bytes.data(), bytes.size());
+    const bool bz2 = std::string(name).find("bz2") != std::string::npos;
+    try {
+      RosbagSource source(file, topics(bz2 ? kDepth32 : kDepth16, nullptr, bz2 ? kOdom : kPose),
+                          sampleCamera());
+      const std::size_t frames = readAll(source).size();
+      EXPECT_EQ(frames + source.skipped().total(), source.depthMessages());
+      EXPECT_GT(source.skipped().total() + source.poseSkips().total(), 0);
+    } catch (const DatasetError& e) {
+      EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
+    }
+  }
+}
+
 #endif  // RACER_TEST_BAG_DIR
 
 TEST(RosbagOptions, DepthTopicIsRequired) {
