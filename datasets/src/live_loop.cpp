@@ -31,12 +31,11 @@ class ReplayDevice : public LiveDevice {
         start_ = LiveClock::now();
       }
     }
-    const auto offset = std::chrono::duration<double>(
-        std::max(0.0, (pending_.t - t0_) / options_.speed));
+    const auto offset =
+        std::chrono::duration<double>(std::max(0.0, (pending_.t - t0_) / options_.speed));
     const auto release = start_ + std::chrono::duration_cast<LiveClock::duration>(offset);
-    const auto give_up =
-        LiveClock::now() +
-        std::chrono::duration_cast<LiveClock::duration>(std::chrono::duration<double>(timeout_s));
+    const auto give_up = LiveClock::now() + std::chrono::duration_cast<LiveClock::duration>(
+                                                std::chrono::duration<double>(timeout_s));
     if (release > give_up) {
       std::this_thread::sleep_until(give_up);
       return Grab::kTimeout;
@@ -48,6 +47,7 @@ class ReplayDevice : public LiveDevice {
   }
   const core::PinholeCamera& camera() const override { return source_->camera(); }
   std::string name() const override { return name_; }
+  bool scheduled() const override { return true; }  // a recorded gap is not a failure
 
  private:
   std::unique_ptr<DepthSource> source_;
@@ -160,10 +160,9 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
 
   const LiveClock::time_point start = LiveClock::now();
   const LiveClock::time_point deadline =
-      options.duration > 0.0
-          ? start + std::chrono::duration_cast<LiveClock::duration>(
-                        std::chrono::duration<double>(options.duration))
-          : LiveClock::time_point::max();
+      options.duration > 0.0 ? start + std::chrono::duration_cast<LiveClock::duration>(
+                                           std::chrono::duration<double>(options.duration))
+                             : LiveClock::time_point::max();
   // Short grab slices keep the grabber responsive to stop; grab_timeout is their sum.
   const double slice = std::min(0.1, options.grab_timeout);
 
@@ -180,7 +179,7 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
         }
         if (got == LiveDevice::Grab::kTimeout) {
           waited += slice;
-          if (waited >= options.grab_timeout - 1e-9)
+          if (!device.scheduled() && waited >= options.grab_timeout - 1e-9)
             throw DeviceError(device.name() + ": no frame for " +
                               std::to_string(options.grab_timeout) + " s");
           continue;

@@ -29,8 +29,8 @@ class LiveCommand : public ::testing::Test {
  protected:
   // One 30 Hz recording for the suite (about 135 frames over the 4.5 s lap, ~10 s to write).
   static void SetUpTestSuite() {
-    dataset_ = new fs::path(fs::path(::testing::TempDir()) /
-                            ("racer_live_" + std::to_string(::getpid())));
+    dataset_ =
+        new fs::path(fs::path(::testing::TempDir()) / ("racer_live_" + std::to_string(::getpid())));
     fs::remove_all(*dataset_);
     record_ = new testing::CommandRun(runRacer("record " + std::string(RACER_CONFIG_DIR) +
                                                "/tracks/sample.yaml --seed 1 --out " +
@@ -44,7 +44,8 @@ class LiveCommand : public ::testing::Test {
   void SetUp() override { ASSERT_EQ(record_->exit_code, 0) << record_->err; }
 
   static nlohmann::json live(const std::string& extra, std::string* err = nullptr) {
-    const testing::CommandRun r = runRacer("live --device replay:" + dataset_->string() + " " + extra);
+    const testing::CommandRun r =
+        runRacer("live --device replay:" + dataset_->string() + " " + extra);
     EXPECT_EQ(r.exit_code, 0) << r.err;
     if (err) *err = r.err;
     return r.exit_code == 0 ? nlohmann::json::parse(r.out) : nlohmann::json::object();
@@ -57,14 +58,14 @@ fs::path* LiveCommand::dataset_ = nullptr;
 testing::CommandRun* LiveCommand::record_ = nullptr;
 
 TEST_F(LiveCommand, ReplayKeepsRealTimeAt30HzWithAtMostOnePercentDropped) {
-  const nlohmann::json rec = nlohmann::json::parse(
-      std::ifstream(*dataset_ / "record.json"));
+  const nlohmann::json rec = nlohmann::json::parse(std::ifstream(*dataset_ / "record.json"));
   const int frames = rec["frames_written"].get<int>();
   ASSERT_GE(frames, 100) << "need >= 100 frames for a 1 % bound";
   // Replanning off: its occasional 40-80 ms solves on this machine would cost a frame each
   // (README_bag_live.md reports the numbers with replanning on). Detection takes ~2-9 ms of the
   // 33 ms period, so a drop needs a > 60 ms stall.
-  const fs::path out = fs::path(::testing::TempDir()) / ("racer_live_out_" + std::to_string(getpid()));
+  const fs::path out =
+      fs::path(::testing::TempDir()) / ("racer_live_out_" + std::to_string(getpid()));
   const nlohmann::json j = live("--no-replan --out " + out.string());
   ASSERT_FALSE(j.empty());
   EXPECT_EQ(j["stop_reason"], "end of stream");
@@ -90,18 +91,24 @@ TEST_F(LiveCommand, ReplayKeepsRealTimeAt30HzWithAtMostOnePercentDropped) {
 }
 
 TEST_F(LiveCommand, TwiceOverloadedDropsFramesInsteadOfBuildingLatency) {
-  // Calibrate: K repetitions of the detection make processing ~2 frame periods.
-  const nlohmann::json base = live("--no-replan --duration 1.5");
+  // Calibrate over the whole recording (frame costs change along the flight): the cost of one
+  // repetition (the same frame's detection again, cache-warm, so cheaper than a first one) at
+  // overload 8 (load ~0.7, nothing dropped), then K for 2.5 frame periods per frame.
+  constexpr int kCalibration = 8;
+  const nlohmann::json base = live("--no-replan --overload " + std::to_string(kCalibration));
   ASSERT_FALSE(base.empty());
-  const double detect_ms = std::max(0.5, base["detect_ms"]["median"].get<double>());
-  const int k = std::max(2, static_cast<int>(std::ceil(2.0 * kPeriodMs / detect_ms)));
+  const double repetition_ms =
+      std::max(0.2, base["process_ms"]["median"].get<double>() / kCalibration);
+  const int k = std::max(2, static_cast<int>(std::ceil(2.5 * kPeriodMs / repetition_ms)));
   const nlohmann::json j = live("--no-replan --overload " + std::to_string(k));
   ASSERT_FALSE(j.empty());
   const double load = j["load"].get<double>();
   const double drop = j["drop_rate"].get<double>();
   const double process_median = j["process_ms"]["median"].get<double>();
-  // The calibration aims at load 2; frames differ in cost, so accept load >= 1.5.
-  ASSERT_GE(load, 1.5) << "overload " << k << " did not overload (process " << process_median
+  // The calibration aims at load 2.5; repetition costs vary with the load of the shared machine
+  // (measured load 1.25-2.0 for the same K), so only require a clear overload and check the
+  // behaviour against the load actually reached.
+  ASSERT_GE(load, 1.2) << "overload " << k << " did not overload (process " << process_median
                        << " ms)";
   // At load L the loop can take 1/L of the frames: expect 1 - 1/L dropped, give 0.15 slack.
   EXPECT_GE(drop, 1.0 - 1.0 / load - 0.15) << "load " << load;
@@ -127,15 +134,15 @@ TEST(LiveCommandErrors, DevicesThatAreNotThereExitTwoWithOneLine) {
   struct Case {
     std::string args, expect;
   };
-  for (const Case& c : {Case{"--device v4l2:/dev/racer-no-video --camera " + camera,
-                             "v4l2:/dev/racer-no-video: cannot open"},
-                        Case{"--device v4l2:/dev/null --camera " + camera, "not a V4L2 device"},
-                        Case{"--device openni2:racer-no-device --camera " + camera,
-                             "openni2:racer-no-device: "},
-                        Case{"--device v4l2:/dev/video0", "--camera: required"},
-                        Case{"--device kinect:0 --camera " + camera, "expected openni2[:URI]"},
-                        Case{"--device replay:/no/such/dataset", "/no/such/dataset"},
-                        Case{"--device replay:/tmp --overload 0", "overload"}}) {
+  for (const Case& c :
+       {Case{"--device v4l2:/dev/racer-no-video --camera " + camera,
+             "v4l2:/dev/racer-no-video: cannot open"},
+        Case{"--device v4l2:/dev/null --camera " + camera, "not a V4L2 device"},
+        Case{"--device openni2:racer-no-device --camera " + camera, "openni2:racer-no-device: "},
+        Case{"--device v4l2:/dev/video0", "--camera: required"},
+        Case{"--device kinect:0 --camera " + camera, "expected openni2[:URI]"},
+        Case{"--device replay:/no/such/dataset", "/no/such/dataset"},
+        Case{"--device replay:/tmp --overload 0", "overload"}}) {
     const testing::CommandRun r = runRacer("live " + c.args);
     EXPECT_EQ(r.exit_code, 2) << c.args << ": " << r.err;
     EXPECT_TRUE(oneLine(r.err)) << c.args << ": " << r.err;

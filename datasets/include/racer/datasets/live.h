@@ -42,6 +42,8 @@ class LiveDevice {
   virtual std::string name() const = 0;
   /// Frames the driver reported lost before they reached us (V4L2 sequence gaps; 0 if unknown).
   virtual std::int64_t driverDrops() const { return 0; }
+  /// True when timeouts are waits for a known release time (replay), never a device failure.
+  virtual bool scheduled() const { return false; }
 };
 
 /// `--device` values: openni2[:URI] (no URI: the first device), v4l2:/dev/videoN, replay:DIR.
@@ -60,8 +62,8 @@ DeviceSpec parseDeviceSpec(const std::string& text);
 std::unique_ptr<LiveDevice> openOpenNI2(const std::string& uri, const core::PinholeCamera& camera);
 
 struct V4l2Options {
-  int buffers = 4;          ///< mmap buffers requested (the driver may grant more or fewer)
-  double frame_rate = 30;   ///< Hz asked with VIDIOC_S_PARM (0: leave the driver's default)
+  int buffers = 4;         ///< mmap buffers requested (the driver may grant more or fewer)
+  double frame_rate = 30;  ///< Hz asked with VIDIOC_S_PARM (0: leave the driver's default)
   bool isValid(std::string* why) const;
 };
 /// V4L2 capture with pixel format Z16 (16-bit depth in camera.depth_scale units per metre,
@@ -104,7 +106,8 @@ class ConstantOdometry : public OdometrySource {
 class PoseHistoryOdometry : public OdometrySource {
  public:
   /// max_gap (s): poses farther apart around t are not interpolated (PoseHistory::at).
-  PoseHistoryOdometry(PoseHistory poses, double max_gap) : poses_(std::move(poses)), gap_(max_gap) {}
+  PoseHistoryOdometry(PoseHistory poses, double max_gap)
+      : poses_(std::move(poses)), gap_(max_gap) {}
   std::optional<Eigen::Isometry3d> poseAt(double t) const override { return poses_.at(t, gap_); }
 
  private:
@@ -144,7 +147,7 @@ class LatestFrameMailbox {
 struct LiveLoopOptions {
   double duration = 0.0;      ///< s of wall clock; 0 = until the device ends (replay)
   int overload = 1;           ///< testing aid: each frame's processing runs this many times
-  double grab_timeout = 2.0;  ///< s without a frame from the device = device failure
+  double grab_timeout = 2.0;  ///< s without a frame = device failure (not for scheduled())
   bool isValid(std::string* why) const;
 };
 
