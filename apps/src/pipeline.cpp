@@ -16,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "racer/apps/replay_pipeline.h"
 #include "racer/planning/track_problem.h"
 
 namespace racer::apps {
@@ -700,24 +701,13 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
     PendingDetections pending;
     pending.capture = t;
     const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
-    for (const perception::GateDetection& g : det.gates) {
-      bool plausible = false;  // a gate of the map with this shape and size
-      for (const core::Gate& m : track_.gates) {
-        if (m.shape != g.shape) continue;
-        if (m.shape == core::GateShape::kRing)
-          plausible |= std::abs(m.radius - g.radius) < o.gate_radius_tolerance;
-        else
-          plausible |= (m.size - g.size).cwiseAbs().maxCoeff() < o.gate_radius_tolerance;
-      }
-      if (!plausible) continue;
-      bool duplicate = false;  // two fits of one gate in the same frame
-      for (const estimation::PositionMeasurement& m : pending.gates)
-        duplicate |= (m.position_world - g.center).norm() < o.duplicate_distance;
-      if (duplicate) continue;
-      pending.shapes.push_back(g.shape);
-      pending.gates.push_back(estimation::cameraToWorldMeasurement(
-          camera_T_world * g.center, t, world_T_body, camera_.body_T_camera, o.detection_noise));
-    }
+    DetectionFilterOptions filter;
+    filter.gate_radius_tolerance = o.gate_radius_tolerance;
+    filter.duplicate_distance = o.duplicate_distance;
+    FilteredGates gates = filterGateDetections(det.gates, track_, world_T_body, camera_, t, filter,
+                                               o.detection_noise);
+    pending.gates = std::move(gates.measurements);
+    pending.shapes = std::move(gates.shapes);
     for (const perception::ObstacleDetection& ob : det.obstacles) {
       estimation::ObstacleMeasurement m;
       m.center = estimation::cameraToWorldMeasurement(camera_T_world * ob.center, t, world_T_body,
