@@ -31,6 +31,7 @@ struct SimulateArgs {
   std::string track_file;
   std::string config_dir;  // empty: defaultConfigDir()
   std::string quadrotor_file, camera_file;
+  std::string planner_file;  // overrides of <config-dir>/planner.yaml
   int seed = 1;
   std::string seeds;  // "K..L"
   std::string out_dir;
@@ -82,6 +83,12 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   const core::PinholeCamera& camera = setup.camera;
 
   ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
+  if (!args.planner_file.empty()) {
+    PlannerConfig planner = loadPlannerConfig(setup.config_dir + "/planner.yaml");
+    applyPlannerConfig(YamlField::loadFile(args.planner_file), &planner);
+    options.replanner = planner.replanner;
+    options.global = planner.global;
+  }
   options.known_gates = args.known_gates;
   options.measured_latency = args.measured_latency;
   options.drop_frames = args.drop_frames;
@@ -225,6 +232,8 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");
+  sub->add_option("--planner", args->planner_file,
+                  "planner overrides YAML (keys of planner.yaml, on top of it)");
   sub->add_option("--camera", args->camera_file, "camera YAML (overrides the track's)");
   sub->callback([args] { runJsonCommand([args] { return runSimulate(*args); }); });
 }

@@ -17,10 +17,8 @@ const std::string kConfig = RACER_CONFIG_DIR;
 
 // Tolerances of the claims.
 constexpr double kMovingGateTolerance = 0.3;  // m, crossing of a 2 m/s back-and-forth gate
-// s: Split-S closed-loop lap bound. The issue asks for 20 s; measured 22.52 s with N = 3 and a
-// 14 m/s bound (apps/RESULTS.md), so this checks what is achieved, with 0.5 s of slack.
-constexpr double kSplitSLapBound = 23.0;
-constexpr double kSplitSSpeedBound = 14.0;  // m/s: 16 hit the ground, none looped after G6
+// s: Split-S closed-loop lap bound (the issue's; measured 19.31 s, apps/RESULTS.md §4).
+constexpr double kSplitSLapBound = 20.0;
 
 ClosedLoopOptions defaultOptions(std::uint32_t seed) {
   ClosedLoopOptions o;
@@ -98,14 +96,18 @@ TEST(ClosedLoop, RunsAreDeterministicPerSeed) {
   EXPECT_EQ(a.replans, b.replans);
 }
 
-// Known gates, three gates ahead: with two, each plan ended at the split-S pair's lower gate
-// diving at 10 m/s, 0.8 m above the ground.
-TEST(ClosedLoop, SplitSWithKnownGatesCompletes) {
+// Known gates with config/planner_split_s.yaml (four gates ahead, rho = 1e5): with two, each
+// plan ended at the split-S pair's lower gate diving at 7.5 m/s, 0.8 m above the ground.
+TEST(ClosedLoop, SplitSWithKnownGatesCompletesWithin20s) {
   const core::Track track = loadTrack(kConfig + "/tracks/split_s.yaml");
   ClosedLoopOptions o = defaultOptions(1);
+  PlannerConfig planner = loadPlannerConfig(kConfig + "/planner.yaml");
+  applyPlannerConfig(YamlField::loadFile(kConfig + "/planner_split_s.yaml"), &planner);
+  o.replanner = planner.replanner;
+  o.global = planner.global;
+  ASSERT_EQ(o.replanner.horizon, 4);
   o.known_gates = true;
-  o.speed_limit = kSplitSSpeedBound;
-  o.replanner.horizon = 3;
+  o.speed_limit = 0.0;  // no perception range to respect
   const ClosedLoop loop(track, loadQuadrotor(kConfig + "/quadrotors/split_s_quadrotor.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
   const ClosedLoopSummary s = loop.run();
