@@ -28,6 +28,10 @@ if(RACER_ROSBAG_PYTHON_RESULT EQUAL 0 AND TARGET racer_datasets)
     RACER_TEST_BAG_FRAMES=12)
 endif()
 
+# Tests of wall-clock real-time behaviour (frame drops, latency) run alone, never beside
+# another test competing for the two cores.
+set(RACER_REAL_TIME_TESTS live_test live_command_test)
+
 # racer_add_tests(<label> <libs...>): one executable per *_test.cpp in the calling folder.
 function(racer_add_tests label)
   file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
@@ -37,7 +41,12 @@ function(racer_add_tests label)
     target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest GTest::gmock GTest::gtest_main
       racer_build_options)
     target_compile_definitions(${name} PRIVATE ${RACER_TEST_DEFINES})
-    gtest_discover_tests(${name} PROPERTIES LABELS ${label} DISCOVERY_TIMEOUT 60)
+    set(serial FALSE)
+    if(name IN_LIST RACER_REAL_TIME_TESTS)
+      set(serial TRUE)
+    endif()
+    gtest_discover_tests(${name} PROPERTIES LABELS ${label} RUN_SERIAL ${serial}
+      DISCOVERY_TIMEOUT 60)
   endforeach()
 endfunction()
 
