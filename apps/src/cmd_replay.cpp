@@ -17,6 +17,7 @@
 #include "racer/apps/command.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/planner_config.h"
+#include "racer/apps/plot.h"
 #include "racer/apps/replay_input.h"
 #include "racer/apps/replay_pipeline.h"
 #include "racer/apps/simulate_setup.h"
@@ -77,23 +78,7 @@ bool writeDetectionPlot(const std::optional<core::Track>& track,
   for (const Eigen::Vector3d& p : path) line.push_back(px(p));
   if (line.size() > 1) cv::polylines(image, line, false, cv::Scalar(150, 150, 150), 2, cv::LINE_AA);
   if (track) {
-    for (const core::Gate& g : track->gates) {
-      const Eigen::Vector3d n = g.normal();
-      Eigen::Vector3d h = Eigen::Vector3d::UnitZ().cross(n);
-      h = h.norm() < 1e-9 ? Eigen::Vector3d::UnitY() : h.normalized();
-      const double half = g.shape == core::GateShape::kRing ? g.radius : 0.5 * g.size.maxCoeff();
-      if (g.isMoving()) {
-        std::vector<cv::Point> motion;
-        for (int k = 0; k <= 200; ++k) motion.push_back(px(g.motion->position(0.05 * k)));
-        cv::polylines(image, motion, false, cv::Scalar(120, 120, 120), 1, cv::LINE_AA);
-      }
-      cv::line(image, px(g.center - half * h), px(g.center + half * h), cv::Scalar(0, 0, 0), 3,
-               cv::LINE_AA);
-      cv::arrowedLine(image, px(g.center), px(g.center + 1.2 * n), cv::Scalar(0, 0, 0), 1,
-                      cv::LINE_AA);
-      cv::putText(image, g.id, px(g.center + 1.5 * h), cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                  cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-    }
+    for (const core::Gate& g : track->gates) drawGateTopView(&image, g, px);
   }
   const cv::Scalar colours[3] = {cv::Scalar(0, 170, 0), cv::Scalar(0, 0, 220),
                                  cv::Scalar(220, 80, 0)};

@@ -16,6 +16,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "racer/apps/plot.h"
 #include "racer/apps/replay_pipeline.h"
 #include "racer/planning/track_problem.h"
 
@@ -975,20 +976,7 @@ bool writePlot(const ClosedLoopSummary& summary, const core::Track& track,
   // Gates: true (black bar across the opening, motion path) and prior (orange cross).
   for (std::size_t i = 0; i < track.gates.size(); ++i) {
     const core::Gate& g = track.gates[i];
-    Eigen::Vector3d n, h, w;
-    gateAxes(g, &n, &h, &w);
-    const double half = gateScale(g);
-    if (g.isMoving()) {
-      std::vector<cv::Point> path;
-      for (int k = 0; k <= 200; ++k) path.push_back(px(g.motion->position(0.05 * k)));
-      cv::polylines(image, path, false, cv::Scalar(120, 120, 120), 1, cv::LINE_AA);
-    }
-    cv::line(image, px(g.center - half * h), px(g.center + half * h), cv::Scalar(0, 0, 0), 3,
-             cv::LINE_AA);
-    cv::arrowedLine(image, px(g.center), px(g.center + 1.2 * n), cv::Scalar(0, 0, 0), 1,
-                    cv::LINE_AA);
-    cv::putText(image, g.id, px(g.center + 1.5 * h), cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    drawGateTopView(&image, g, px);
     if (i < summary.prior_gate_centers.size())
       cv::drawMarker(image, px(summary.prior_gate_centers[i]), cv::Scalar(0, 140, 255),
                      cv::MARKER_TILTED_CROSS, 10, 2);
