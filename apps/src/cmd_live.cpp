@@ -122,13 +122,7 @@ nlohmann::json runLive(const LiveArgs& args) {
   perception::GateDetector extra_detector(options.detector);
 
   std::ofstream jsonl;
-  if (!args.out_dir.empty()) {
-    std::error_code ec;
-    fs::create_directories(args.out_dir, ec);
-    if (ec) throw InputError(args.out_dir + ": cannot create (" + ec.message() + ")");
-    jsonl.open((fs::path(args.out_dir) / "detections.jsonl").string());
-    if (!jsonl) throw InputError(args.out_dir + "/detections.jsonl: cannot write");
-  }
+  if (!args.out_dir.empty()) jsonl = openDetectionsJsonl(args.out_dir);
   std::cerr << "live " << args.device << ": " << camera.width << "x" << camera.height
             << ", odometry: " << odometry_name << ", overload " << args.overload << std::endl;
 

@@ -125,13 +125,7 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   ReplayPipeline pipeline(camera, in.track, prior, quadrotor, options);
 
   std::ofstream jsonl;
-  if (!args.out_dir.empty()) {
-    std::error_code ec;
-    fs::create_directories(args.out_dir, ec);
-    if (ec) throw InputError(args.out_dir + ": cannot create (" + ec.message() + ")");
-    jsonl.open((fs::path(args.out_dir) / "detections.jsonl").string());
-    if (!jsonl) throw InputError(args.out_dir + "/detections.jsonl: cannot write");
-  }
+  if (!args.out_dir.empty()) jsonl = openDetectionsJsonl(args.out_dir);
   std::cerr << "replaying " << args.input << " (" << in.kind << "): " << in.listed_frames
             << " frames listed, " << in.poses.size() << " poses"
             << (in.track ? ", ground truth " + in.track_file : ", no ground truth") << std::endl;

@@ -44,10 +44,6 @@ void gateAxes(const core::Gate& gate, Eigen::Vector3d* n, Eigen::Vector3d* h, Ei
   *w = n->cross(*h);
 }
 
-// Extent of a gate in its plane (ring: radius; rectangle: half the larger side), m.
-double gateScale(const core::Gate& gate) {
-  return gate.shape == core::GateShape::kRing ? gate.radius : 0.5 * gate.size.maxCoeff();
-}
 
 bool insideOpening(const core::Gate& gate, const Eigen::Vector3d& offset) {
   Eigen::Vector3d n, h, w;
@@ -840,7 +836,7 @@ ClosedLoopSummary ClosedLoop::run(const std::function<void(const std::string&)>&
       if (have_prev_side && prev_side < 0.0 && side >= 0.0) {
         const double a = -prev_side / (side - prev_side);
         const Eigen::Vector3d offset = (prev_p + a * (p - prev_p)) - (prev_c + a * (c - prev_c));
-        if (offset.norm() < o.crossing_zone * gateScale(gate)) {
+        if (offset.norm() < o.crossing_zone * gate.extent()) {
           GateCrossing crossing;
           crossing.sequence_index = next_gate;
           crossing.gate_id = gate.id;

@@ -13,8 +13,7 @@ void drawGateTopView(cv::Mat* image, const core::Gate& gate, const TopViewPixel&
   const Eigen::Vector3d n = gate.normal();
   Eigen::Vector3d h = Eigen::Vector3d::UnitZ().cross(n);  // horizontal, in the gate plane
   h = h.norm() < 1e-9 ? Eigen::Vector3d::UnitY() : h.normalized();
-  const double half =
-      gate.shape == core::GateShape::kRing ? gate.radius : 0.5 * gate.size.maxCoeff();
+  const double half = gate.extent();
   if (gate.isMoving()) {
     std::vector<cv::Point> path;
     for (int k = 0; k <= kPathSamples; ++k)

@@ -55,6 +55,15 @@ ReplayInput openReplayInput(const std::string& path, const ReplayInputOptions& o
   throw InputError(path + ": unsupported input (expected a TUM-layout dataset directory)");
 }
 
+std::ofstream openDetectionsJsonl(const std::string& out_dir) {
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw InputError(out_dir + ": cannot create (" + ec.message() + ")");
+  std::ofstream jsonl((fs::path(out_dir) / "detections.jsonl").string());
+  if (!jsonl) throw InputError(out_dir + "/detections.jsonl: cannot write");
+  return jsonl;
+}
+
 void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file) {
   YAML::Emitter out;
   out.SetDoublePrecision(17);

@@ -21,10 +21,6 @@ bool fail(std::string* why, const std::string& reason) {
   return false;
 }
 
-// Extent of a gate in its plane (ring: radius; rectangle: half the larger side), m.
-double gateScale(const core::Gate& gate) {
-  return gate.shape == core::GateShape::kRing ? gate.radius : 0.5 * gate.size.maxCoeff();
-}
 
 }  // namespace
 
@@ -377,7 +373,7 @@ FrameResult ReplayPipeline::process(double t, int width, int height, const float
       const Eigen::Vector3d c = tracking_->gates[gi]->gatePrediction(0)->position(t);
       const double side = gate.normal().dot(p - c);
       if (have_side_ && previous_side_ < 0.0 && side >= 0.0 &&
-          (p - c).norm() < options_.crossing_zone * gateScale(gate)) {
+          (p - c).norm() < options_.crossing_zone * gate.extent()) {
         ++next_gate_;
         ++summary_.gates_crossed;
         have_side_ = false;

@@ -61,6 +61,8 @@ double Gate::openingRadius() const {
   return 0.5 * std::min(size.x(), size.y());
 }
 
+double Gate::extent() const { return shape == GateShape::kRing ? radius : 0.5 * size.maxCoeff(); }
+
 bool Gate::isMoving() const {
   return motion && dynamic_cast<const StaticMotion*>(motion.get()) == nullptr;
 }

@@ -7,6 +7,7 @@
 // Also the YAML side of the TUM layout (camera.yaml, track.yaml), which the datasets module
 // leaves to the apps edge.
 
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <string>
@@ -56,6 +57,10 @@ ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions
 /// camera.yaml in the camera-file format of DESIGN.md (numbers with 17 significant digits, so
 /// that loadCamera reads back exactly what was written). Throws std::runtime_error on failure.
 void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file);
+
+/// Creates out_dir (and parents) and opens out_dir/detections.jsonl for writing; InputError
+/// naming the path when either fails (`racer replay` and `racer live`).
+std::ofstream openDetectionsJsonl(const std::string& out_dir);
 /// Copies a track file without its racer-simulate-only keys `quadrotor:` / `camera:` (paths
 /// relative to the original file that would not resolve next to the copy).
 void writeTrackYaml(const std::string& track_file, const std::string& out_file);

@@ -34,6 +34,9 @@ struct Gate {
   Eigen::Vector3d normal() const;
   /// Radius of the free opening (ring: radius - thickness/2; rectangle: half the smaller side).
   double openingRadius() const;
+  /// Extent of the gate in its plane (ring: centre-line radius; rectangle: half the larger
+  /// side), m: the scale of crossing zones and of drawings.
+  double extent() const;
   bool isMoving() const;
 };
 
