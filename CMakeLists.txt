@@ -30,10 +30,8 @@ endif()
 
 add_subdirectory(core)
 add_subdirectory(planning)
-foreach(module perception estimation control sim datasets)
-  if(EXISTS ${PROJECT_SOURCE_DIR}/${module}/CMakeLists.txt)
-    add_subdirectory(${module})
-  endif()
+foreach(module perception estimation control sim datasets runtime harness)
+  add_subdirectory(${module})
 endforeach()
 add_subdirectory(apps)
 

@@ -9,7 +9,7 @@ target_link_libraries(racer_apps PUBLIC racer::core racer::planning yaml-cpp nlo
   CLI11::CLI11 PRIVATE racer_build_options)
 target_compile_definitions(racer_apps PRIVATE
   RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
-foreach(module perception estimation control sim datasets)
+foreach(module perception estimation control sim datasets runtime harness)
   if(TARGET racer::${module})
     target_link_libraries(racer_apps PUBLIC racer::${module})
   endif()

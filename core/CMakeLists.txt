@@ -1,7 +1,8 @@
 add_library(racer_core
   src/piecewise_polynomial.cpp
   src/time_function.cpp
-  src/params.cpp)
+  src/params.cpp
+  src/status.cpp)
 add_library(racer::core ALIAS racer_core)
 target_include_directories(racer_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

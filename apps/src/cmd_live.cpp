@@ -1,6 +1,7 @@
 // `racer live --device openni2[:URI] | v4l2:/dev/videoN | replay:DATASET [--camera CAMERA.yaml]
 // [--track TRACK.yaml] [--pose px py pz qw qx qy qz] [--duration S] [--overload K] [--out DIR]`:
-// a depth stream in real time (wall clock) through the replay stage (replay_pipeline.h). The
+// a depth stream in real time (wall clock) through the runtime pipeline (runtime/replay.h), the
+// planner on its own thread so that a slow solve does not cost frames. The
 // grabber keeps only the newest frame; frames that arrive while one is processed replace the
 // waiting one and are counted as dropped (datasets/live.h), so latency stays bounded under load.
 // Odometry: replay uses the dataset's poses; devices a constant pose (--pose, default identity).
@@ -12,10 +13,10 @@
 #include "racer/apps/loaders.h"
 #include "racer/apps/planner_config.h"
 #include "racer/apps/replay_input.h"
-#include "racer/apps/replay_pipeline.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/datasets/live.h"
+#include "racer/runtime/replay.h"
 
 namespace racer::apps {
 namespace {
@@ -32,6 +33,7 @@ struct LiveArgs {
   std::string config_dir;
   double duration = 0.0;  // s; 0: replay the whole dataset / kDefaultDeviceDuration
   int overload = 1;
+  int plan_overload = 1;
   double speed = 1.0;
   double max_pose_gap = 0.1;  // s, as racer replay
   double grab_timeout = 2.0;  // s
@@ -112,14 +114,13 @@ nlohmann::json runLive(const LiveArgs& args) {
   std::optional<core::QuadrotorParams> quadrotor;
   if (!args.no_replan && track) quadrotor = loadQuadrotor(quadrotor_file);
 
-  ReplayOptions options;
-  options.replanner = loadPlannerConfig(config_dir + "/planner.yaml").replanner;
-  options.replanner.horizon = ReplayOptions().replanner.horizon;
-  if (args.no_replan) options.replan_rate = 0.0;
-  ReplayPipeline pipeline(camera, track, std::nullopt, quadrotor, options);
-  // Overload repetitions re-run the detector (the per-frame cost) without feeding the tracker
-  // twice, so results equal those of overload 1 for the frames that were processed.
-  perception::GateDetector extra_detector(options.detector);
+  if (args.plan_overload < 1 || args.plan_overload > 1000)
+    throw InputError("--plan-overload: must be in 1..1000");
+  runtime::ReplayOptions options;
+  options.pipeline = pipelineOptions(config_dir);
+  options.replan = !args.no_replan;
+  runtime::ReplaySession session(camera, track, std::nullopt, quadrotor, options,
+                                 runtime::threadedExecutor(args.plan_overload));
 
   std::ofstream jsonl;
   if (!args.out_dir.empty()) jsonl = openDetectionsJsonl(args.out_dir);
@@ -134,22 +135,21 @@ nlohmann::json runLive(const LiveArgs& args) {
       if (repetition == 0) ++without_pose;
       return;
     }
+    // Overload repetitions re-run the detector (the per-frame cost) without feeding the tracks
+    // twice, so results equal those of overload 1 for the frames that were processed.
     if (repetition > 0) {
-      const Eigen::Isometry3d world_T_camera = *world_T_body * camera.body_T_camera;
-      const perception::DepthFrame depth{camera.width, camera.height,
-                                         frame.image.depth_m.ptr<float>()};
-      extra_detector.detect(depth, camera, &world_T_camera);
+      session.detectOnly(depthView(frame.image), *world_T_body);
       return;
     }
-    const FrameResult r = pipeline.process(frame.image, *world_T_body);
+    const runtime::ReplayFrame r = session.process(depthView(frame.image), *world_T_body);
     if (!jsonl.is_open()) return;
     nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
-    for (const perception::GateDetection& g : r.gates)
+    for (const perception::GateDetection& g : r.batch.gates_world)
       gates.push_back({{"center", vec(g.center)}, {"normal", vec(g.normal)}, {"radius", g.radius}});
-    for (const perception::ObstacleDetection& ob : r.obstacles)
+    for (const perception::ObstacleDetection& ob : r.batch.obstacles_world)
       obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
     lines.push_back(nlohmann::json{
-        {"t", r.t},
+        {"t", r.batch.t},
         {"frame", frame.image.origin},
         {"sequence", frame.sequence},
         {"gates", gates},
@@ -165,7 +165,7 @@ nlohmann::json runLive(const LiveArgs& args) {
   }
   for (const std::string& line : lines) jsonl << line << '\n';
 
-  const ReplaySummary s = pipeline.summary();
+  const runtime::ReplaySummary s = session.summary();
   nlohmann::json j;
   j["device"] = args.device;
   j["odometry"] = odometry_name;
@@ -180,12 +180,14 @@ nlohmann::json runLive(const LiveArgs& args) {
   j["driver_drops"] = stats.driver_drops;
   j["capture_rate_hz"] = stats.wall_s > 0 ? stats.captured / stats.wall_s : 0.0;
   // Load = processing time per frame / frame interval (> 1: the device outruns processing).
-  j["load"] = TimingStats::of(stats.process_ms).median * j["capture_rate_hz"].get<double>() / 1e3;
-  j["latency_ms"] = timingJson(TimingStats::of(stats.latency_ms));
-  j["wait_ms"] = timingJson(TimingStats::of(stats.wait_ms));
-  j["process_ms"] = timingJson(TimingStats::of(stats.process_ms));
+  j["load"] =
+      core::TimingStats::of(stats.process_ms).median * j["capture_rate_hz"].get<double>() / 1e3;
+  j["latency_ms"] = timingJson(stats.latency_ms);
+  j["wait_ms"] = timingJson(stats.wait_ms);
+  j["process_ms"] = timingJson(stats.process_ms);
   j["detect_ms"] = timingJson(s.detect_ms);
   j["replans"] = s.replans;
+  j["plan_overload"] = args.plan_overload;
   j["replan_ms"] = timingJson(s.replan_ms);
   if (track) {
     j["detection"] = {{"recall", s.metrics.recall()},
@@ -222,6 +224,8 @@ void registerLiveCommand(CLI::App& app) {
                   "s of wall clock (default: replay the whole dataset; devices 10 s)");
   sub->add_option("--overload", args->overload,
                   "testing aid: run each frame's detection K times (default 1)");
+  sub->add_option("--plan-overload", args->plan_overload,
+                  "testing aid: solve each replan K times (a slow planner; default 1)");
   sub->add_option("--speed", args->speed, "replay speed factor (default 1: recorded rate)");
   sub->add_option("--grab-timeout", args->grab_timeout,
                   "s without a frame = device failure (default 2)");

@@ -1,25 +1,24 @@
 // `racer record TRACK.yaml --out DIR [--seed K] [--every N] [--max-frames M] [--duration S]`:
-// flies the closed loop of `racer simulate` (pipeline.h) and writes what its depth camera saw
+// flies the closed loop of `racer simulate` (racer::harness) and writes what its depth camera saw
 // as a TUM-layout dataset with ground truth (DESIGN.md "Datasets"):
 //   DIR/depth/<t>.png (16-bit, the camera's depth_scale), DIR/depth.txt, DIR/groundtruth.txt
 //   (the exact pose of every written frame plus the flight log at its 100 Hz), DIR/camera.yaml,
 //   DIR/track.yaml (the track without its simulate-only keys), DIR/quadrotor.yaml (copy) and
 //   DIR/record.json (this command's JSON).
-// The JSON's `detection` is the recording process's own detection metrics: the replay stage's
-// detector and matching run on each written frame as the closed loop rendered it (float
-// metres, exact pose), before it goes through PNG and text; `racer replay DIR` on the written
-// files must reproduce them.
+// The JSON's `detection` is the flight's own detection metrics: what the pipeline's perception
+// found in each written frame (float metres, exact pose), matched to the truth; and
+// `gate_tracks` its gate estimates at the last frame. `racer replay DIR` runs the same pipeline
+// on the written files and must reproduce both within the depth quantisation.
 #include <filesystem>
 #include <iostream>
 #include <opencv2/core.hpp>
 
 #include "racer/apps/command.h"
-#include "racer/apps/pipeline.h"
 #include "racer/apps/replay_input.h"
-#include "racer/apps/replay_pipeline.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/runtime/replay.h"
 
 namespace racer::apps {
 namespace {
@@ -36,10 +35,10 @@ struct RecordArgs {
   int threads = 2;
 };
 
-nlohmann::json detectionJson(const DetectionMetrics& m, const core::Track& track) {
+nlohmann::json detectionJson(const runtime::DetectionMetrics& m, const core::Track& track) {
   nlohmann::json per_gate = nlohmann::json::array();
   for (std::size_t g = 0; g < m.gates().size(); ++g) {
-    const DetectionMetrics::Gate& s = m.gates()[g];
+    const runtime::DetectionMetrics::Gate& s = m.gates()[g];
     per_gate.push_back(
         {{"id", track.gates[g].id},
          {"visible", s.visible},
@@ -64,44 +63,46 @@ nlohmann::json runRecord(const RecordArgs& args) {
     throw InputError("--png-compression: must be in 0..9");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
   const SimulateSetup setup = loadSimulateSetup(args.files);
-  ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
-  options.seed = static_cast<std::uint32_t>(args.seed);
-  options.threads = args.threads;
-  if (args.duration > 0.0) options.timeout = args.duration;
+  harness::ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
+  options.sim.seed = static_cast<std::uint32_t>(args.seed);
+  options.sim.threads = args.threads;
+  if (args.duration > 0.0) options.sim.timeout = args.duration;
   std::string why;
   if (!options.isValid(&why)) throw InputError("options: " + why);
 
   datasets::TumWriterOptions writer_options;
   writer_options.png_compression = args.png_compression;
   datasets::TumWriter writer(args.out_dir, setup.camera, writer_options);
-  // Detection metrics on the frames as rendered (see the top of the file).
-  ReplayOptions replay_options;
-  replay_options.detector = options.detector;
-  replay_options.replan_rate = 0.0;
-  ReplayPipeline evaluator(setup.camera, setup.track, std::nullopt, std::nullopt, replay_options);
+  const runtime::ReplayOptions matching;  // the matching rules of racer replay
+  runtime::DetectionMetrics metrics(static_cast<int>(setup.track.gates.size()));
+  std::vector<double> detect_ms;
 
   long rendered = 0;
-  ClosedLoop loop(setup.track, setup.quadrotor, setup.camera, options);
-  loop.setFrameObserver(
-      [&](double t, const sim::DepthImage& image, const Eigen::Isometry3d& world_T_body) {
-        const long k = rendered++;
-        if (k % args.every != 0) return;
-        if (args.max_frames > 0 && writer.frames() >= args.max_frames) return;
-        datasets::DepthImage frame;
-        frame.t = t;
-        frame.depth_m =
-            cv::Mat(image.height, image.width, CV_32FC1, const_cast<float*>(image.depth.data()));
-        writer.addFrame(frame);
-        writer.addPose({t, world_T_body});  // before the log rows: the exact pose wins
-        evaluator.process(t, image.width, image.height, image.depth.data(), world_T_body);
-      });
-  const ClosedLoopSummary s =
+  harness::ClosedLoop loop(setup.track, setup.quadrotor, setup.camera, options);
+  loop.setFrameObserver([&](const sim::DepthImage& image, double t,
+                            const Eigen::Isometry3d& world_T_body,
+                            const runtime::MeasurementBatch& batch) {
+    const long k = rendered++;
+    if (k % args.every != 0) return;
+    if (args.max_frames > 0 && writer.frames() >= args.max_frames) return;
+    datasets::DepthImage frame;
+    frame.t = t;
+    frame.depth_m = cv::Mat(image.height, image.width, CV_32FC1);
+    std::copy(image.depth.begin(), image.depth.end(), frame.depth_m.ptr<float>());
+    writer.addFrame(frame);
+    writer.addPose({t, world_T_body});  // before the log rows: the exact pose wins
+    metrics.add(runtime::matchDetections(batch.gates_world, setup.track, t,
+                                         world_T_body * setup.camera.body_T_camera, setup.camera,
+                                         matching.match_distance, matching.max_view_angle_deg));
+    detect_ms.push_back(batch.detect_ms);
+  });
+  const harness::RunSummary s =
       loop.run([](const std::string& line) { std::cerr << line << std::endl; });
-  for (const LogRow& row : s.log) {
+  for (const harness::LogRow& row : s.log) {
     datasets::StampedPose pose;
     pose.t = row.t;
-    pose.world_T_body.linear() = row.q.normalized().toRotationMatrix();
-    pose.world_T_body.translation() = row.p;
+    pose.world_T_body.linear() = row.world_q_body.normalized().toRotationMatrix();
+    pose.world_T_body.translation() = row.p_world;
     writer.addPose(pose);
   }
   try {
@@ -114,7 +115,6 @@ nlohmann::json runRecord(const RecordArgs& args) {
   writeTrackYaml(setup.track_file, (dir / datasets::TumLayout::kTrack).string());
   fs::copy_file(setup.quadrotor_file, dir / "quadrotor.yaml", fs::copy_options::overwrite_existing);
 
-  const ReplaySummary detection = evaluator.summary();
   nlohmann::json j;
   j["path"] = args.out_dir;
   j["track"] = setup.track_file;
@@ -125,8 +125,9 @@ nlohmann::json runRecord(const RecordArgs& args) {
   j["poses_written"] = writer.poses();  // added; groundtruth.txt has one per distinct time
   j["png_bytes"] = writer.pngBytes();
   j["depth_scale"] = setup.camera.depth_scale;
-  j["detection"] = detectionJson(detection.metrics, setup.track);
-  j["detect_ms"] = timingJson(detection.detect_ms);
+  j["detection"] = detectionJson(metrics, setup.track);
+  j["detect_ms"] = timingJson(detect_ms);
+  j["gate_tracks"] = gateTracksJson(setup.track, s.final_gate_estimates, s.final_estimate_time);
   const nlohmann::json loop_json = closedLoopSummaryJson(s, args.seed);
   nlohmann::json basics;
   for (const char* key : {"completed", "failure", "lap_time", "gates_passed", "gates_total",

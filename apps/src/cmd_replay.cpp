@@ -1,10 +1,10 @@
-// `racer replay DATASET --out DIR`: runs the replay stage (replay_pipeline.h: detection, the
-// closed loop's detection filter, per-gate tracking against the prior map, replanning from the
-// recorded state) over a recorded dataset, open loop, on the recorded clock (DESIGN.md
-// "Datasets"). Inputs are opened by openReplayInput (replay_input.h: TUM-layout directories;
-// ROS1 bags are a branch there). Writes DIR/summary.json (the JSON printed on stdout),
-// DIR/detections.jsonl (one line per processed frame, world frame) and DIR/detections.png (top
-// view of the detections over the ground-truth map). Progress on stderr.
+// `racer replay DATASET --out DIR`: the runtime pipeline (runtime/replay.h: the perception,
+// gate tracks, arbiter and global reference a flight uses; replanning from the recorded state)
+// over a recorded dataset, open loop, on the recorded clock (plans solved at once). Inputs are
+// opened by openReplayInput (replay_input.h: TUM-layout directories; ROS1 bags are a branch there).
+// Writes DIR/summary.json (the JSON printed on stdout), DIR/detections.jsonl (one line per
+// processed frame, world frame) and DIR/detections.png (top view of the detections over the
+// ground-truth map). Progress on stderr.
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
@@ -19,10 +19,10 @@
 #include "racer/apps/planner_config.h"
 #include "racer/apps/plot.h"
 #include "racer/apps/replay_input.h"
-#include "racer/apps/replay_pipeline.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/runtime/replay.h"
 #include "racer/sim/world.h"
 
 namespace racer::apps {
@@ -43,9 +43,7 @@ struct ReplayArgs {
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
-nlohmann::json statsJson(const std::vector<double>& values) {
-  return timingJson(TimingStats::of(values));
-}
+nlohmann::json statsJson(const std::vector<double>& values) { return timingJson(values); }
 
 // Top view: recorded path (grey), true gates (black bar across the opening, motion path),
 // detections (green: true positive, red: false positive, blue: no ground truth).
@@ -112,17 +110,17 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   if (quadrotor_file.empty()) quadrotor_file = config_dir + "/quadrotors/racer.yaml";
   if (!args.no_replan && in.track) quadrotor = loadQuadrotor(quadrotor_file);
 
-  ReplayOptions options;
-  options.replanner = loadPlannerConfig(config_dir + "/planner.yaml").replanner;
-  options.replanner.horizon = ReplayOptions().replanner.horizon;
-  if (args.no_replan) options.replan_rate = 0.0;
+  runtime::ReplayOptions options;
+  options.pipeline = pipelineOptions(config_dir);
+  options.replan = !args.no_replan;
   std::optional<core::Track> prior;
   if (in.track && args.prior_seed >= 0) {
     prior = *in.track;
     prior->gates = sim::World(*in.track).priorMap(static_cast<std::uint32_t>(args.prior_seed));
   }
   const core::PinholeCamera camera = in.frames->camera();
-  ReplayPipeline pipeline(camera, in.track, prior, quadrotor, options);
+  runtime::ReplaySession session(camera, in.track, prior, quadrotor, options,
+                                 runtime::simulatedExecutor(0.0));
 
   std::ofstream jsonl;
   if (!args.out_dir.empty()) jsonl = openDetectionsJsonl(args.out_dir);
@@ -142,21 +140,22 @@ nlohmann::json runReplay(const ReplayArgs& args) {
       replay_skips.add(datasets::skip::kNoPose, image.origin);
       continue;
     }
-    const FrameResult r = pipeline.process(image, *world_T_body);
-    if (processed == 0) t_first = r.t;
-    t_last = r.t;
+    const runtime::ReplayFrame r = session.process(depthView(image), *world_T_body);
+    const runtime::MeasurementBatch& b = r.batch;
+    if (processed == 0) t_first = b.t;
+    t_last = b.t;
     ++processed;
     path.push_back(world_T_body->translation());
     if (jsonl.is_open()) {
       nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
-      for (std::size_t i = 0; i < r.gates.size(); ++i) {
-        const perception::GateDetection& g = r.gates[i];
+      for (std::size_t i = 0; i < b.gates_world.size(); ++i) {
+        const perception::GateDetection& g = b.gates_world[i];
         nlohmann::json jg = {{"center", vec(g.center)},
                              {"normal", vec(g.normal)},
                              {"radius", g.radius},
                              {"shape", g.shape == core::GateShape::kRing ? "ring" : "rectangle"},
                              {"confidence", g.confidence},
-                             {"used", bool(r.gate_used[i])}};
+                             {"used", bool(b.gate_used[i])}};
         if (g.shape == core::GateShape::kRectangle) jg["size"] = {g.size.x(), g.size.y()};
         if (in.track) {
           const int m = r.match.detection_gate[i];
@@ -166,11 +165,11 @@ nlohmann::json runReplay(const ReplayArgs& args) {
         gates.push_back(jg);
         plot_points.push_back({g.center, in.track ? (r.match.detection_gate[i] >= 0 ? 0 : 1) : 2});
       }
-      for (const perception::ObstacleDetection& ob : r.obstacles)
+      for (const perception::ObstacleDetection& ob : b.obstacles_world)
         obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
       nlohmann::json line = {
-          {"t", r.t}, {"frame", image.origin}, {"gates", gates}, {"obstacles", obstacles}};
-      if (!r.ok) line["error"] = r.message;
+          {"t", b.t}, {"frame", image.origin}, {"gates", gates}, {"obstacles", obstacles}};
+      if (!b.ok) line["error"] = b.message;
       if (in.track) {
         nlohmann::json visible = nlohmann::json::array();
         for (int g : r.match.visible) visible.push_back(in.track->gates[g].id);
@@ -179,12 +178,12 @@ nlohmann::json runReplay(const ReplayArgs& args) {
       jsonl << line.dump() << '\n';
     }
     if (args.progress_every > 0 && processed % args.progress_every == 0)
-      std::cerr << "frame " << processed << " t=" << std::fixed << std::setprecision(3) << r.t
-                << std::defaultfloat << ": " << r.gates.size() << " gates, detect "
-                << std::setprecision(3) << r.detect_ms << " ms" << std::endl;
+      std::cerr << "frame " << processed << " t=" << std::fixed << std::setprecision(3) << b.t
+                << std::defaultfloat << ": " << b.gates_world.size() << " gates, detect "
+                << std::setprecision(3) << b.detect_ms << " ms" << std::endl;
   }
 
-  const ReplaySummary s = pipeline.summary();
+  const runtime::ReplaySummary s = session.summary();
   datasets::SkipLog skipped = in.frames->skipped();
   skipped.merge(replay_skips);
   nlohmann::json j;
@@ -200,10 +199,10 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   j["time_span"] = {t_first, t_last};
   j["ground_truth"] = in.track ? nlohmann::json(in.track_file) : nlohmann::json(nullptr);
   if (in.track) {
-    const DetectionMetrics& m = s.metrics;
+    const runtime::DetectionMetrics& m = s.metrics;
     nlohmann::json per_gate = nlohmann::json::array();
     for (std::size_t g = 0; g < m.gates().size(); ++g) {
-      const DetectionMetrics::Gate& pg = m.gates()[g];
+      const runtime::DetectionMetrics::Gate& pg = m.gates()[g];
       per_gate.push_back(
           {{"id", in.track->gates[g].id},
            {"visible", pg.visible},
@@ -239,7 +238,12 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   j["replans"] = s.replans;
   j["replans_accepted"] = s.replans_accepted;
   j["replan_ms"] = timingJson(s.replan_ms);
+  j["replans_kept_previous"] = s.replans_kept_previous;
   j["gates_crossed"] = s.gates_crossed;
+  j["track_resets"] = s.track_resets;
+  j["global_reference"] = {{"usable", s.global_usable}, {"lap_time", s.global_lap}};
+  if (session.pipeline())
+    j["gate_tracks"] = gateTracksJson(*in.track, s.final_gate_estimates, s.final_estimate_time);
   if (!args.out_dir.empty()) {
     const fs::path dir(args.out_dir);
     writeJsonFile(j, (dir / "summary.json").string());

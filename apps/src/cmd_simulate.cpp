@@ -1,7 +1,7 @@
 // `racer simulate [TRACK.yaml] [--seed K] [--seeds K..L] [--out DIR] [--known-gates]
 // [--measured-latency] [--drop-frames F] [--detection-latency S]`: the closed loop of
-// racer::apps::ClosedLoop (pipeline.h) on simulated time (DESIGN.md, Interfaces). This file
-// only parses, resolves files and prints; the pipeline lives in pipeline.cpp.
+// racer::harness::ClosedLoop around the runtime pipeline, on simulated time. This file only
+// parses, resolves files and prints.
 //
 // Files: with no TRACK, <config-dir>/tracks/default.yaml. The track may name its quadrotor and
 // camera with the optional keys `quadrotor:` and `camera:` (relative to the track file);
@@ -19,8 +19,8 @@
 
 #include "racer/apps/command.h"
 #include "racer/apps/loaders.h"
-#include "racer/apps/pipeline.h"
 #include "racer/apps/planner_config.h"
+#include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 
@@ -49,7 +49,7 @@ struct SimulateArgs {
   double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
 
-void writeOutputs(const ClosedLoopSummary& s, const nlohmann::json& j, const core::Track& track,
+void writeOutputs(const harness::RunSummary& s, const nlohmann::json& j, const core::Track& track,
                   const std::string& dir) {
   std::filesystem::create_directories(dir);
   writeJsonFile(j, dir + "/summary.json");
@@ -74,37 +74,36 @@ nlohmann::json stats(std::vector<double> v) {
 }
 
 nlohmann::json runSimulate(const SimulateArgs& in) {
-  const SimulateSetup setup = loadSimulateSetup(
-      {in.track_file, in.config_dir, in.quadrotor_file, in.camera_file});
+  const SimulateSetup setup =
+      loadSimulateSetup({in.track_file, in.config_dir, in.quadrotor_file, in.camera_file});
   const SimulateArgs& args = in;
   const std::string& track_file = setup.track_file;
   const core::Track& track = setup.track;
   const core::QuadrotorParams& quadrotor = setup.quadrotor;
   const core::PinholeCamera& camera = setup.camera;
 
-  ClosedLoopOptions options = closedLoopOptions(setup.config_dir);
-  if (!args.planner_file.empty()) {
-    PlannerConfig planner = loadPlannerConfig(setup.config_dir + "/planner.yaml");
-    applyPlannerConfig(YamlField::loadFile(args.planner_file), &planner);
-    options.replanner = planner.replanner;
-    options.global = planner.global;
-  }
-  options.known_gates = args.known_gates;
-  options.measured_latency = args.measured_latency;
-  options.drop_frames = args.drop_frames;
-  if (args.detection_latency >= 0.0) options.detection_latency = args.detection_latency;
-  if (args.timeout > 0.0) options.timeout = args.timeout;
-  options.verbose = args.verbose;
-  if (args.speed_limit >= 0.0) options.speed_limit = args.speed_limit;
-  else if (args.known_gates) options.speed_limit = 0.0;  // nothing has to be seen in time
-  if (args.horizon < 0) throw InputError("--horizon: must be >= 1");
-  if (args.horizon > 0) options.replanner.horizon = args.horizon;
-  if (args.stop_at_horizon) options.stop_at_horizon = true;
-  if (args.learn_motion) options.prior_motion = false;
-  if (args.obstacle_margin > 0.0) options.obstacle_margin = args.obstacle_margin;
-  if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
+  harness::ClosedLoopOptions options = closedLoopOptions(setup.config_dir, args.planner_file);
+  if (args.drop_frames != 0.0 && !(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
     throw InputError("--drop-frames: must be in [0, 1)");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
+  if (args.horizon < 0) throw InputError("--horizon: must be >= 1");
+  harness::SimOptions& sim = options.sim;
+  sim.known_gates = args.known_gates;
+  sim.measured_latency = args.measured_latency;
+  sim.drop_frames = args.drop_frames;
+  if (args.detection_latency >= 0.0) sim.detection_latency = args.detection_latency;
+  if (args.timeout > 0.0) sim.timeout = args.timeout;
+  runtime::PipelineOptions& pipeline = options.pipeline;
+  // --speed-limit sets the speed bound of local and global plans (0: none); the known-gates
+  // ablation flies without the perception bound unless one is given.
+  double speed_limit = args.speed_limit;
+  if (speed_limit < 0.0 && args.known_gates) speed_limit = 0.0;
+  if (speed_limit >= 0.0)
+    pipeline.replanner.racing.speed_max = pipeline.global.speed_max = speed_limit;
+  if (args.horizon > 0) pipeline.replanner.horizon = args.horizon;
+  if (args.stop_at_horizon) pipeline.replanner.racing.free_tail = false;
+  if (args.learn_motion) pipeline.tracking.prior_motion = false;
+  if (args.obstacle_margin > 0.0) pipeline.replanner.racing.obstacle_margin = args.obstacle_margin;
 
   int first = args.seed, last = args.seed;
   const bool batch = !args.seeds.empty();
@@ -121,14 +120,16 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   }
   if (first < 0) throw InputError("--seed: must be >= 0");
 
-  if (!batch) {
-    options.seed = static_cast<std::uint32_t>(first);
-    options.threads = args.threads;
+  {  // the batch runs the same options (one thread each)
     std::string why;
     if (!options.isValid(&why)) throw InputError("options: " + why);
-    const ClosedLoop loop(track, quadrotor, camera, options);
-    const ClosedLoopSummary s =
-        loop.run([](const std::string& line) { std::cerr << line << std::endl; });
+  }
+  if (!batch) {
+    options.sim.seed = static_cast<std::uint32_t>(first);
+    options.sim.threads = args.threads;
+    const harness::ClosedLoop loop(track, quadrotor, camera, options);
+    const harness::RunSummary s =
+        loop.run([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
     nlohmann::json j = closedLoopSummaryJson(s, first);
     j["track"] = track_file;
     if (!args.out_dir.empty()) writeOutputs(s, j, track, args.out_dir);
@@ -148,11 +149,11 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         if (next >= count) return;
         k = next++;
       }
-      ClosedLoopOptions o = options;
-      o.seed = static_cast<std::uint32_t>(first + k);
-      o.threads = 1;
-      const ClosedLoop loop(track, quadrotor, camera, o);
-      const ClosedLoopSummary s = loop.run();
+      harness::ClosedLoopOptions o = options;
+      o.sim.seed = static_cast<std::uint32_t>(first + k);
+      o.sim.threads = 1;
+      const harness::ClosedLoop loop(track, quadrotor, camera, o);
+      const harness::RunSummary s = loop.run();
       nlohmann::json j = closedLoopSummaryJson(s, first + k);
       if (!args.out_dir.empty())
         writeOutputs(s, j, track, args.out_dir + "/seed_" + std::to_string(first + k));

@@ -55,6 +55,12 @@ ReplayInput openReplayInput(const std::string& path, const ReplayInputOptions& o
   throw InputError(path + ": unsupported input (expected a TUM-layout dataset directory)");
 }
 
+core::DepthImageView depthView(const datasets::DepthImage& image) {
+  if (image.depth_m.type() != CV_32FC1 || !image.depth_m.isContinuous())
+    return {0, 0, nullptr, image.t};
+  return {image.depth_m.cols, image.depth_m.rows, image.depth_m.ptr<float>(0), image.t};
+}
+
 std::ofstream openDetectionsJsonl(const std::string& out_dir) {
   std::error_code ec;
   fs::create_directories(out_dir, ec);

@@ -28,16 +28,36 @@ SimulateSetup loadSimulateSetup(const SimulateFiles& files) {
   return s;
 }
 
-ClosedLoopOptions closedLoopOptions(const std::string& config_dir) {
-  ClosedLoopOptions options;
-  // Planner settings: <config-dir>/planner.yaml (local replans and the global reference).
-  const PlannerConfig planner = loadPlannerConfig(config_dir + "/planner.yaml");
+PlannerConfig flightPlannerConfig(const std::string& config_dir,
+                                  const std::string& overrides_file) {
+  PlannerConfig planner = loadPlannerConfig(config_dir + "/planner.yaml");
+  applyPlannerConfig(YamlField::loadFile(config_dir + "/planner_flight.yaml"), &planner);
+  if (!overrides_file.empty()) applyPlannerConfig(YamlField::loadFile(overrides_file), &planner);
+  return planner;
+}
+
+runtime::PipelineOptions pipelineOptions(const std::string& config_dir) {
+  runtime::PipelineOptions options;
+  const PlannerConfig planner = flightPlannerConfig(config_dir);
   options.replanner = planner.replanner;
   options.global = planner.global;
   return options;
 }
 
-nlohmann::json timingJson(const TimingStats& s) {
+harness::ClosedLoopOptions closedLoopOptions(const std::string& config_dir,
+                                             const std::string& planner_overrides) {
+  harness::ClosedLoopOptions options;
+  const PlannerConfig planner = flightPlannerConfig(config_dir, planner_overrides);
+  options.pipeline.replanner = planner.replanner;
+  options.pipeline.global = planner.global;
+  return options;
+}
+
+nlohmann::json timingJson(const std::vector<double>& values) {
+  return timingJson(core::TimingStats::of(values));
+}
+
+nlohmann::json timingJson(const core::TimingStats& s) {
   return {{"count", s.count}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
 }
 
@@ -45,7 +65,7 @@ namespace {
 nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nullptr; }
 }  // namespace
 
-nlohmann::json closedLoopSummaryJson(const ClosedLoopSummary& s, int seed) {
+nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   nlohmann::json j;
   j["seed"] = seed;
   j["completed"] = s.completed;
@@ -54,7 +74,7 @@ nlohmann::json closedLoopSummaryJson(const ClosedLoopSummary& s, int seed) {
   j["gates_passed"] = s.gates_passed;
   j["gates_total"] = s.gates_total;
   nlohmann::json errors = nlohmann::json::array(), crossings = nlohmann::json::array();
-  for (const GateCrossing& c : s.crossings) {
+  for (const harness::GateCrossing& c : s.crossings) {
     errors.push_back(c.error);
     crossings.push_back({{"sequence_index", c.sequence_index},
                          {"gate", c.gate_id},
@@ -87,6 +107,16 @@ nlohmann::json closedLoopSummaryJson(const ClosedLoopSummary& s, int seed) {
   j["sim_time"] = s.sim_time;
   j["wall_s"] = s.wall_s;
   return j;
+}
+
+nlohmann::json gateTracksJson(const core::Track& map, const std::vector<Eigen::Vector3d>& estimates,
+                              double t) {
+  nlohmann::json out = nlohmann::json::array();
+  for (std::size_t g = 0; g < estimates.size() && g < map.gates.size(); ++g) {
+    const Eigen::Vector3d& p = estimates[g];
+    out.push_back({{"id", map.gates[g].id}, {"t", t}, {"estimate", {p.x(), p.y(), p.z()}}});
+  }
+  return out;
 }
 
 void writeJsonFile(const nlohmann::json& j, const std::string& file) {

@@ -81,4 +81,11 @@ Eigen::Matrix3d Obstacle::shapeMatrix() const {
   return r * inv_sq.asDiagonal() * r.transpose();
 }
 
+double Obstacle::ellipsoidValue(double t, const Eigen::Vector3d& p_world, double inflation) const {
+  const Eigen::Vector3d c = motion ? motion->position(t) : center;
+  const Eigen::Vector3d local = worldRotation().transpose() * (p_world - c);
+  const Eigen::Vector3d axes = semi_axes.array() + inflation;
+  return local.cwiseQuotient(axes).squaredNorm();
+}
+
 }  // namespace racer::core

@@ -115,4 +115,10 @@ KinematicState TrajectoryMotion::evaluate(double t) const {
   return s;
 }
 
+KinematicState OffsetMotion::evaluate(double t) const {
+  KinematicState s = base_->evaluate(t);
+  s.position += offset_;
+  return s;
+}
+
 }  // namespace racer::core

@@ -95,11 +95,7 @@ double distanceToGateFrame(const core::Gate& gate, double t, const Eigen::Vector
 
 double obstacleEllipsoidValue(const core::Obstacle& obstacle, double t,
                               const Eigen::Vector3d& p_world, double inflation) {
-  const Eigen::Vector3d center = obstacle.motion ? obstacle.motion->position(t) : obstacle.center;
-  const Eigen::Matrix3d world_R_obstacle = obstacle.worldRotation();
-  const Eigen::Vector3d local = world_R_obstacle.transpose() * (p_world - center);
-  const Eigen::Vector3d axes = obstacle.semi_axes.array() + inflation;
-  return local.cwiseQuotient(axes).squaredNorm();
+  return obstacle.ellipsoidValue(t, p_world, inflation);
 }
 
 QuadrotorSim::QuadrotorSim(const core::QuadrotorParams& params, const QuadrotorSimOptions& options,

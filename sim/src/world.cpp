@@ -5,12 +5,6 @@
 
 namespace racer::sim {
 
-core::KinematicState OffsetMotion::evaluate(double t) const {
-  core::KinematicState s = base_->evaluate(t);
-  s.position += offset_;
-  return s;
-}
-
 World::World(const core::Track& track) {
   for (const core::Gate& g : track.gates) addGate(g);
   for (const core::Obstacle& o : track.obstacles) addObstacle(o);

@@ -6,8 +6,8 @@
 #include <string>
 
 #include "racer/apps/loaders.h"
-#include "racer/apps/pipeline.h"
 #include "racer/apps/planner_config.h"
+#include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
 
 namespace racer::apps {
@@ -20,14 +20,16 @@ constexpr double kMovingGateTolerance = 0.3;  // m, crossing of a 2 m/s back-and
 // s: Split-S closed-loop lap bound (the issue's; measured 19.31 s, apps/RESULTS.md §4).
 constexpr double kSplitSLapBound = 20.0;
 
-ClosedLoopOptions defaultOptions(std::uint32_t seed) {
-  ClosedLoopOptions o;
-  const PlannerConfig planner = loadPlannerConfig(kConfig + "/planner.yaml");
-  o.replanner = planner.replanner;
-  o.global = planner.global;
-  o.seed = seed;
-  o.threads = 2;
-  o.log_rate = 0.0;
+using harness::ClosedLoop;
+using harness::ClosedLoopOptions;
+using ClosedLoopSummary = harness::RunSummary;
+
+// What `racer simulate` flies: planner.yaml + planner_flight.yaml.
+ClosedLoopOptions defaultOptions(std::uint32_t seed, const std::string& planner_overrides = "") {
+  ClosedLoopOptions o = closedLoopOptions(kConfig, planner_overrides);
+  o.sim.seed = seed;
+  o.sim.threads = 2;
+  o.sim.log_rate = 0.0;
   return o;
 }
 
@@ -72,7 +74,7 @@ TEST(ClosedLoop, MovingGateAt2MetresPerSecondIsCrossedWithin30cm) {
 TEST(ClosedLoop, ThirtyPercentDroppedFramesStillCompletes) {
   const core::Track track = movingGateTrack();
   ClosedLoopOptions o = defaultOptions(3);
-  o.drop_frames = 0.3;
+  o.sim.drop_frames = 0.3;
   const ClosedLoop loop(track, loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
   const ClosedLoopSummary s = loop.run();
@@ -100,14 +102,11 @@ TEST(ClosedLoop, RunsAreDeterministicPerSeed) {
 // plan ended at the split-S pair's lower gate diving at 7.5 m/s, 0.8 m above the ground.
 TEST(ClosedLoop, SplitSWithKnownGatesCompletesWithin20s) {
   const core::Track track = loadTrack(kConfig + "/tracks/split_s.yaml");
-  ClosedLoopOptions o = defaultOptions(1);
-  PlannerConfig planner = loadPlannerConfig(kConfig + "/planner.yaml");
-  applyPlannerConfig(YamlField::loadFile(kConfig + "/planner_split_s.yaml"), &planner);
-  o.replanner = planner.replanner;
-  o.global = planner.global;
-  ASSERT_EQ(o.replanner.horizon, 4);
-  o.known_gates = true;
-  o.speed_limit = 0.0;  // no perception range to respect
+  ClosedLoopOptions o = defaultOptions(1, kConfig + "/planner_split_s.yaml");
+  ASSERT_EQ(o.pipeline.replanner.horizon, 4);
+  o.sim.known_gates = true;
+  // No perception range to respect: no speed bound.
+  o.pipeline.replanner.racing.speed_max = o.pipeline.global.speed_max = 0.0;
   const ClosedLoop loop(track, loadQuadrotor(kConfig + "/quadrotors/split_s_quadrotor.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
   const ClosedLoopSummary s = loop.run();
@@ -120,7 +119,7 @@ TEST(ClosedLoop, SplitSWithKnownGatesCompletesWithin20s) {
 // Faults on the default track (issue: 30 % of frames dropped, or 100 ms detection latency).
 TEST(ClosedLoop, DefaultTrackWithThirtyPercentDroppedFramesCompletes) {
   ClosedLoopOptions o = defaultOptions(2);
-  o.drop_frames = 0.3;
+  o.sim.drop_frames = 0.3;
   const ClosedLoop loop(loadTrack(kConfig + "/tracks/default.yaml"),
                         loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
@@ -132,7 +131,7 @@ TEST(ClosedLoop, DefaultTrackWithThirtyPercentDroppedFramesCompletes) {
 
 TEST(ClosedLoop, DefaultTrackWith100msDetectionLatencyCompletes) {
   ClosedLoopOptions o = defaultOptions(3);
-  o.detection_latency = 0.1;
+  o.sim.detection_latency = 0.1;
   const ClosedLoop loop(loadTrack(kConfig + "/tracks/default.yaml"),
                         loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
@@ -142,11 +141,11 @@ TEST(ClosedLoop, DefaultTrackWith100msDetectionLatencyCompletes) {
 TEST(ClosedLoop, InvalidOptionsAreRejected) {
   ClosedLoopOptions o;
   std::string why;
-  o.drop_frames = 1.0;
+  o.sim.drop_frames = 1.0;
   EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("drop_frames"), std::string::npos);
+  EXPECT_NE(why.find("sim.drop_frames"), std::string::npos);
   o = ClosedLoopOptions();
-  o.mpc_rate = 5000.0;  // faster than the 1 kHz simulator
+  o.sim.mpc_rate = 5000.0;  // faster than the 1 kHz simulator
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_TRUE(ClosedLoopOptions().isValid(&why)) << why;
 }

@@ -13,6 +13,7 @@
 #include <string>
 
 #include "racer/core/camera.h"
+#include "racer/core/depth_image.h"
 #include "racer/core/track.h"
 #include "racer/datasets/dataset.h"
 
@@ -60,6 +61,9 @@ void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file)
 
 /// Creates out_dir (and parents) and opens out_dir/detections.jsonl for writing; InputError
 /// naming the path when either fails (`racer replay` and `racer live`).
+/// The runtime's view of a decoded frame (CV_32FC1 metres); an empty view (the detector then
+/// reports missing data) for any other matrix.
+core::DepthImageView depthView(const datasets::DepthImage& image);
 std::ofstream openDetectionsJsonl(const std::string& out_dir);
 /// Copies a track file without its racer-simulate-only keys `quadrotor:` / `camera:` (paths
 /// relative to the original file that would not resolve next to the copy).

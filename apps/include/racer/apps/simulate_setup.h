@@ -6,7 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "racer/apps/pipeline.h"
+#include "racer/apps/planner_config.h"
+#include "racer/core/status.h"
+#include "racer/harness/closed_loop.h"
 
 namespace racer::apps {
 
@@ -25,12 +27,23 @@ struct SimulateSetup {
 
 /// Loads the files (InputError naming the file and field on bad input).
 SimulateSetup loadSimulateSetup(const SimulateFiles& files);
-/// Default closed-loop options with the planner settings of <config_dir>/planner.yaml.
-ClosedLoopOptions closedLoopOptions(const std::string& config_dir);
+/// Planner settings for flying: <config_dir>/planner.yaml with planner_flight.yaml on top, then
+/// `overrides_file` (a --planner file) when not empty.
+PlannerConfig flightPlannerConfig(const std::string& config_dir,
+                                  const std::string& overrides_file = "");
+/// Default closed-loop options with the flight planner settings.
+harness::ClosedLoopOptions closedLoopOptions(const std::string& config_dir,
+                                             const std::string& planner_overrides = "");
+/// Runtime pipeline options with the flight planner settings (replay, live).
+runtime::PipelineOptions pipelineOptions(const std::string& config_dir);
 
-nlohmann::json timingJson(const TimingStats& s);
-/// `racer simulate`'s summary object (DESIGN.md Interfaces) of one run.
-nlohmann::json closedLoopSummaryJson(const ClosedLoopSummary& s, int seed);
+nlohmann::json timingJson(const core::TimingStats& s);
+nlohmann::json timingJson(const std::vector<double>& values);
+/// `racer simulate`'s summary object (the architecture document's Interfaces) of one run.
+nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed);
+/// The gate estimates of a run at time t: [{id, t, estimate}] per map gate.
+nlohmann::json gateTracksJson(const core::Track& map, const std::vector<Eigen::Vector3d>& estimates,
+                              double t);
 /// Writes j (indented) to file; throws std::runtime_error when it cannot.
 void writeJsonFile(const nlohmann::json& j, const std::string& file);
 

@@ -14,21 +14,13 @@
 #include <Eigen/Geometry>
 
 #include "racer/core/quadrotor.h"
+#include "racer/core/quadrotor_state.h"
 
 namespace racer::control {
 
-struct ModelState {
-  Eigen::Vector3d p_world = Eigen::Vector3d::Zero();
-  Eigen::Vector3d v_world = Eigen::Vector3d::Zero();
-  Eigen::Quaterniond world_q_body = Eigen::Quaterniond::Identity();
-};
-
-struct ModelInput {
-  double thrust = 0.0;                                  ///< N
-  Eigen::Vector3d body_rate = Eigen::Vector3d::Zero();  ///< rad/s
-  Eigen::Vector4d vector() const { return {thrust, body_rate.x(), body_rate.y(), body_rate.z()}; }
-  static ModelInput fromVector(const Eigen::Vector4d& u) { return {u(0), u.tail<3>()}; }
-};
+/// The MPC model uses position, velocity and attitude of core::QuadrotorState.
+using ModelState = core::QuadrotorState;
+using ModelInput = core::ThrustRateCommand;
 
 using StateJacobian = Eigen::Matrix<double, 9, 9>;
 using InputJacobian = Eigen::Matrix<double, 9, 4>;

@@ -27,6 +27,20 @@ class TimeFunction {
 
 using TimeFunctionPtr = std::shared_ptr<const TimeFunction>;
 
+/// A time function shifted by a constant offset: the perturbed prior map, and a known motion
+/// pattern plus an estimated offset.
+class OffsetMotion final : public TimeFunction {
+ public:
+  OffsetMotion(TimeFunctionPtr base, const Eigen::Vector3d& offset)
+      : base_(std::move(base)), offset_(offset) {}
+  KinematicState evaluate(double t) const override;
+  const Eigen::Vector3d& offset() const { return offset_; }
+
+ private:
+  TimeFunctionPtr base_;
+  Eigen::Vector3d offset_;
+};
+
 /// p(t) = c.
 class StaticMotion final : public TimeFunction {
  public:

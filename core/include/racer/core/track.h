@@ -51,6 +51,8 @@ struct Obstacle {
   Eigen::Matrix3d worldRotation() const;
   /// Shape matrix H = R diag(1/a^2, 1/b^2, 1/c^2) R^T so that inside means (x-y)^T H (x-y) < 1.
   Eigen::Matrix3d shapeMatrix() const;
+  /// (x - y(t))^T H (x - y(t)) with the semi-axes grown by `inflation` (m): < 1 means inside.
+  double ellipsoidValue(double t, const Eigen::Vector3d& p_world, double inflation = 0.0) const;
 };
 
 struct Track {

@@ -8,17 +8,12 @@
 #include <vector>
 
 #include "racer/core/camera.h"
+#include "racer/core/depth_image.h"
 
 namespace racer::perception {
 
 /// Non-owning view of a z-depth image in metres (not ray length). 0 marks a missing return.
-struct DepthFrame {
-  int width = 0;
-  int height = 0;
-  const float* depth = nullptr;  ///< width * height values, row-major (index v * width + u)
-
-  float at(int u, int v) const { return depth[static_cast<std::size_t>(v) * width + u]; }
-};
+using DepthFrame = core::DepthImageView;
 
 /// Why a frame produced no detections. kOk frames may still contain no gates.
 enum class FrameStatus {

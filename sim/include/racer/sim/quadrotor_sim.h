@@ -20,22 +20,13 @@
 #include <vector>
 
 #include "racer/core/quadrotor.h"
+#include "racer/core/quadrotor_state.h"
 #include "racer/core/track.h"
 
 namespace racer::sim {
 
-struct QuadrotorState {
-  Eigen::Vector3d p_world = Eigen::Vector3d::Zero();                 ///< m
-  Eigen::Vector3d v_world = Eigen::Vector3d::Zero();                 ///< m/s
-  Eigen::Quaterniond world_q_body = Eigen::Quaterniond::Identity();  ///< unit
-  Eigen::Vector3d omega_body = Eigen::Vector3d::Zero();              ///< rad/s
-  double thrust = 0.0;  ///< actual collective thrust (after the motor lag), N
-};
-
-struct QuadrotorCommand {
-  double thrust = 0.0;                                  ///< collective thrust, N
-  Eigen::Vector3d body_rate = Eigen::Vector3d::Zero();  ///< rad/s, body frame
-};
+using QuadrotorState = core::QuadrotorState;
+using QuadrotorCommand = core::ThrustRateCommand;
 
 /// Wind as an Ornstein-Uhlenbeck process per world axis (exact discretisation per step):
 /// w' = -(w - mean) / T + sigma sqrt(2 / T) xi, seeded; held constant within one RK4 step.

@@ -112,16 +112,6 @@ class World {
 std::vector<BoxPrimitive> rectangleFrameBoxes(const core::Gate& gate,
                                               const Eigen::Vector3d& center);
 
-/// A time function shifted by a constant offset (the perturbed prior map uses it).
-class OffsetMotion final : public core::TimeFunction {
- public:
-  OffsetMotion(core::TimeFunctionPtr base, const Eigen::Vector3d& offset)
-      : base_(std::move(base)), offset_(offset) {}
-  core::KinematicState evaluate(double t) const override;
-
- private:
-  core::TimeFunctionPtr base_;
-  Eigen::Vector3d offset_;
-};
+using core::OffsetMotion;
 
 }  // namespace racer::sim

@@ -1,0 +1,103 @@
+#pragma once
+// Tracks of the gates and obstacles of a prior map, as the runtime flies them: association of
+// each frame's detections, one tracker per gate, track resets, and (optionally) a known motion
+// pattern plus an estimated offset.
+//
+// Association: a gate detection goes to the gate of the same shape whose current prediction is
+// nearest, and each gate keeps only its nearest detection of a frame. Every gate has its own
+// WorldTracker seeded from the prior map, whose chi-square gate still rejects detections far
+// from its prediction. (WorldTracker's joint association by Mahalanobis distance alone let a
+// converged gate's detection update the wide-prior track of the next gate 10 m away.)
+//
+// Track reset: a gate whose filter rejects `reset_after` consecutive detections nearest to it
+// has lost lock (a wrong motion model drifted away): it restarts at the latest detection and
+// the recent ones are replayed.
+//
+// Prior motion (`prior_motion`): a moving gate or obstacle is predicted by the prior map's
+// motion pattern plus a constant offset estimated by a 3-state Kalman filter (random walk of
+// offset_psd) on detection - pattern, chi-square gated (3 dof, 99.7 %) and reset like a track.
+// Otherwise every motion is learnt from detections (MotionTracker models).
+//
+// Obstacles without a known pattern go to one WorldTracker; the planner sees their semi-axes
+// grown by obstacle_sigmas x the largest std of the predicted centre obstacle_sigma_lookahead
+// s ahead (at most obstacle_max_inflation): a learnt motion seen for a second is uncertain.
+
+#include <deque>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "racer/core/track.h"
+#include "racer/estimation/world_tracker.h"
+
+namespace racer::estimation {
+
+/// A gate detection in the world frame with the shape the detector found.
+struct GateMeasurement {
+  PositionMeasurement position;
+  core::GateShape shape = core::GateShape::kRing;
+};
+
+struct GateTracksOptions {
+  WorldTrackerOptions tracker;  ///< per-gate and obstacle trackers
+  /// Consecutive rejected nearest detections after which a track restarts; 0 disables.
+  int reset_after = 3;
+  double reset_std = 0.5;  ///< m, prior std of a restarted track
+  /// Predict moving gates and obstacles with the prior map's motion pattern plus an offset.
+  bool prior_motion = true;
+  double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
+  double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
+  double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds
+  double obstacle_sigma_lookahead = 0.5;  ///< s
+  double obstacle_max_inflation = 1.0;    ///< m
+  bool isValid(std::string* why) const;
+};
+
+class GateTracks {
+ public:
+  /// Throws std::invalid_argument on invalid options or a prior map without gates.
+  GateTracks(const core::Track& prior_map, const GateTracksOptions& options);
+  ~GateTracks();
+  GateTracks(const GateTracks&) = delete;
+  GateTracks& operator=(const GateTracks&) = delete;
+
+  /// One frame's gate detections (all taken at the same time). Returns, per detection, the
+  /// index of the gate it was associated with (nearest same-shape gate, one per gate), or -1.
+  /// A detection associated but rejected by that gate's filter still returns the gate.
+  std::vector<int> updateGates(const std::vector<GateMeasurement>& detections);
+  /// One frame's obstacle detections.
+  void updateObstacles(const std::vector<ObstacleMeasurement>& detections);
+
+  int numGates() const { return static_cast<int>(gates_.size()); }
+  /// Prediction of gate i (prior map order); valid until the next update.
+  core::TimeFunctionPtr gatePrediction(int gate) const;
+  /// The prior map with predicted gate motions and tracked obstacles (grown as above) at t.
+  core::Track predictedTrack(double t) const;
+  const core::Track& priorMap() const { return prior_; }
+  int resets() const { return resets_; }
+  const GateTracksOptions& options() const { return options_; }
+
+ private:
+  struct Offset {
+    bool enabled = false;
+    Eigen::Vector3d value = Eigen::Vector3d::Zero();
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Identity();
+    double time = 0.0;
+  };
+  std::unique_ptr<WorldTracker> makeTracker(const core::Gate& gate, double t0) const;
+  void updateOffset(const core::TimeFunctionPtr& pattern, const PositionMeasurement& m,
+                    Offset* offset, int* rejected);
+
+  core::Track prior_;
+  GateTracksOptions options_;
+  int resets_ = 0;
+  std::vector<std::unique_ptr<WorldTracker>> gates_;
+  std::vector<Offset> offset_;
+  std::vector<int> rejected_;
+  std::vector<std::deque<PositionMeasurement>> recent_;
+  std::vector<Offset> obstacle_offset_;  // per prior obstacle (enabled: pattern known)
+  std::vector<int> obstacle_rejected_;
+  std::unique_ptr<WorldTracker> obstacles_;
+};
+
+}  // namespace racer::estimation

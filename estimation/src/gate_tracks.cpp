@@ -1,0 +1,208 @@
+#include "racer/estimation/gate_tracks.h"
+
+#include <Eigen/Eigenvalues>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "racer/core/status.h"
+
+namespace racer::estimation {
+namespace {
+constexpr double kOffsetGate = 14.16;  // chi-square 3 dof, p = 0.997
+
+bool isPatterned(const core::TimeFunctionPtr& motion) {
+  return motion && !dynamic_cast<const core::StaticMotion*>(motion.get());
+}
+}  // namespace
+
+bool GateTracksOptions::isValid(std::string* why) const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  std::string inner;
+  if (!tracker.isValid(&inner)) return core::fail(why, "tracker." + inner);
+  if (reset_after < 0) return core::fail(why, "reset_after: must be >= 0");
+  if (!positive(reset_std)) return core::fail(why, "reset_std: must be > 0");
+  if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
+  if (!positive(obstacle_prior_std)) return core::fail(why, "obstacle_prior_std: must be > 0");
+  if (!non_negative(obstacle_sigmas)) return core::fail(why, "obstacle_sigmas: must be >= 0");
+  if (!non_negative(obstacle_sigma_lookahead))
+    return core::fail(why, "obstacle_sigma_lookahead: must be >= 0");
+  if (!non_negative(obstacle_max_inflation))
+    return core::fail(why, "obstacle_max_inflation: must be >= 0");
+  return true;
+}
+
+GateTracks::GateTracks(const core::Track& prior_map, const GateTracksOptions& options)
+    : prior_(prior_map), options_(options) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("GateTracksOptions." + why);
+  if (prior_.gates.empty()) throw std::invalid_argument("GateTracks: the prior map has no gates");
+  for (const core::Gate& gate : prior_.gates) {
+    gates_.push_back(makeTracker(gate, 0.0));
+    const double std0 = std::max(gate.prior_uncertainty, 0.05);
+    offset_.push_back({options_.prior_motion && gate.isMoving(), Eigen::Vector3d::Zero(),
+                       Eigen::Matrix3d::Identity() * std0 * std0, 0.0});
+  }
+  rejected_.assign(gates_.size(), 0);
+  recent_.resize(gates_.size());
+  const double obstacle_var = options_.obstacle_prior_std * options_.obstacle_prior_std;
+  for (const core::Obstacle& obstacle : prior_.obstacles)
+    obstacle_offset_.push_back({options_.prior_motion && isPatterned(obstacle.motion),
+                                Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity() * obstacle_var,
+                                0.0});
+  obstacle_rejected_.assign(prior_.obstacles.size(), 0);
+  if (!prior_.obstacles.empty()) {
+    core::Track obstacles_only = prior_;
+    obstacles_only.gates.clear();
+    obstacles_only.sequence.clear();
+    obstacles_ = std::make_unique<WorldTracker>(obstacles_only, options_.tracker, 0.0);
+  }
+}
+
+GateTracks::~GateTracks() = default;
+
+std::unique_ptr<WorldTracker> GateTracks::makeTracker(const core::Gate& gate, double t0) const {
+  core::Track one = prior_;
+  one.gates = {gate};
+  one.sequence = {0};
+  one.obstacles.clear();
+  return std::make_unique<WorldTracker>(one, options_.tracker, t0);
+}
+
+std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& detections) {
+  std::vector<int> best(gates_.size(), -1);
+  std::vector<double> best_distance(gates_.size(), 0.0);
+  std::vector<int> assignment(detections.size(), -1);
+  for (std::size_t d = 0; d < detections.size(); ++d) {
+    int nearest = -1;
+    double nearest_distance = std::numeric_limits<double>::infinity();
+    const PositionMeasurement& m = detections[d].position;
+    for (std::size_t g = 0; g < gates_.size(); ++g) {
+      if (prior_.gates[g].shape != detections[d].shape) continue;
+      const double dist =
+          (gatePrediction(static_cast<int>(g))->position(m.t) - m.position_world).norm();
+      if (dist < nearest_distance) nearest = static_cast<int>(g), nearest_distance = dist;
+    }
+    if (nearest < 0) continue;
+    if (best[nearest] < 0 || nearest_distance < best_distance[nearest])
+      best[nearest] = static_cast<int>(d), best_distance[nearest] = nearest_distance;
+  }
+  for (std::size_t g = 0; g < gates_.size(); ++g) {
+    if (best[g] < 0) continue;
+    assignment[best[g]] = static_cast<int>(g);
+    const PositionMeasurement& m = detections[best[g]].position;
+    std::deque<PositionMeasurement>& recent = recent_[g];
+    recent.push_back(m);
+    while (recent.size() > static_cast<std::size_t>(std::max(options_.reset_after, 1)) + 2)
+      recent.pop_front();
+    if (offset_[g].enabled) {
+      updateOffset(prior_.gates[g].motion, m, &offset_[g], &rejected_[g]);
+      continue;
+    }
+    if (gates_[g]->updateGates({m}).front() >= 0) {
+      rejected_[g] = 0;
+      continue;
+    }
+    if (options_.reset_after > 0 && ++rejected_[g] >= options_.reset_after) {
+      core::Gate seed = prior_.gates[g];
+      seed.center = m.position_world;
+      seed.motion = std::make_shared<core::StaticMotion>(m.position_world);
+      seed.prior_uncertainty = options_.reset_std;
+      // Replay only the detections the lost track rejected (older ones are where it was).
+      const std::size_t first = recent.size() - std::min<std::size_t>(recent.size(), rejected_[g]);
+      gates_[g] = makeTracker(seed, recent[first].t);
+      for (std::size_t r = first; r < recent.size(); ++r) gates_[g]->updateGates({recent[r]});
+      rejected_[g] = 0;
+      ++resets_;
+    }
+  }
+  return assignment;
+}
+
+void GateTracks::updateObstacles(const std::vector<ObstacleMeasurement>& detections) {
+  // Patterned obstacles: the nearest detection within obstacle_max_offset of the pattern's
+  // prediction updates the offset; the rest go to the WorldTracker.
+  const double max_offset = options_.tracker.obstacle_max_offset;
+  std::vector<ObstacleMeasurement> learnt;
+  std::vector<int> best(prior_.obstacles.size(), -1);
+  std::vector<double> best_distance(prior_.obstacles.size(), max_offset);
+  for (std::size_t d = 0; d < detections.size(); ++d) {
+    bool patterned = false;
+    const PositionMeasurement& c = detections[d].center;
+    for (std::size_t k = 0; k < prior_.obstacles.size(); ++k) {
+      if (!obstacle_offset_[k].enabled) continue;
+      const Eigen::Vector3d predicted =
+          prior_.obstacles[k].motion->position(c.t) + obstacle_offset_[k].value;
+      const double dist = (predicted - c.position_world).norm();
+      if (dist < max_offset) patterned = true;
+      if (dist < best_distance[k]) best[k] = static_cast<int>(d), best_distance[k] = dist;
+    }
+    if (!patterned) learnt.push_back(detections[d]);
+  }
+  for (std::size_t k = 0; k < prior_.obstacles.size(); ++k)
+    if (best[k] >= 0)
+      updateOffset(prior_.obstacles[k].motion, detections[best[k]].center, &obstacle_offset_[k],
+                   &obstacle_rejected_[k]);
+  if (obstacles_ && !learnt.empty()) obstacles_->updateObstacles(learnt);
+}
+
+void GateTracks::updateOffset(const core::TimeFunctionPtr& pattern, const PositionMeasurement& m,
+                              Offset* offset, int* rejected) {
+  Offset& o = *offset;
+  o.covariance += Eigen::Matrix3d::Identity() * options_.offset_psd * std::max(0.0, m.t - o.time);
+  o.time = m.t;
+  const Eigen::Vector3d innovation = m.position_world - (pattern->position(m.t) + o.value);
+  const Eigen::Matrix3d S = o.covariance + m.covariance_world;
+  if (innovation.dot(S.ldlt().solve(innovation)) > kOffsetGate) {
+    if (options_.reset_after > 0 && ++*rejected >= options_.reset_after) {
+      o.value = m.position_world - pattern->position(m.t);
+      o.covariance = Eigen::Matrix3d::Identity() * options_.reset_std * options_.reset_std;
+      *rejected = 0;
+      ++resets_;
+    }
+    return;
+  }
+  *rejected = 0;
+  const Eigen::Matrix3d K = o.covariance * S.inverse();
+  o.value += K * innovation;
+  o.covariance = (Eigen::Matrix3d::Identity() - K) * o.covariance;
+}
+
+core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
+  if (offset_[gate].enabled)
+    return std::make_shared<core::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
+  return gates_[gate]->gatePrediction(0);
+}
+
+core::Track GateTracks::predictedTrack(double t) const {
+  core::Track track = prior_;
+  for (std::size_t i = 0; i < track.gates.size(); ++i)
+    track.gates[i].motion = gatePrediction(static_cast<int>(i));
+  if (!obstacles_) return track;
+  track.obstacles = obstacles_->predictedTrack().obstacles;
+  const bool one_to_one = track.obstacles.size() == prior_.obstacles.size();
+  if (one_to_one)
+    for (std::size_t k = 0; k < prior_.obstacles.size(); ++k)
+      if (obstacle_offset_[k].enabled)
+        track.obstacles[k].motion = std::make_shared<core::OffsetMotion>(prior_.obstacles[k].motion,
+                                                                         obstacle_offset_[k].value);
+  const double sigmas = options_.obstacle_sigmas;
+  if (sigmas > 0.0 && static_cast<int>(track.obstacles.size()) == obstacles_->numObstacles()) {
+    for (int i = 0; i < obstacles_->numObstacles(); ++i) {
+      if (one_to_one && obstacle_offset_[i].enabled) continue;
+      Eigen::Vector3d mean;
+      Eigen::Matrix3d covariance;
+      obstacles_->obstacleTracker(i).predictPosition(t + options_.obstacle_sigma_lookahead, &mean,
+                                                     &covariance);
+      const double std_max = std::sqrt(std::max(
+          0.0,
+          Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvalues().maxCoeff()));
+      const double grow = std::min(options_.obstacle_max_inflation, sigmas * std_max);
+      if (std::isfinite(grow)) track.obstacles[i].semi_axes.array() += grow;
+    }
+  }
+  return track;
+}
+
+}  // namespace racer::estimation

@@ -1,0 +1,77 @@
+#pragma once
+// The perception stage of the runtime: one depth frame at a body pose -> the detector ->
+// plausibility filter against the map -> world-frame measurements with range-dependent
+// covariance, ready for the gate tracks. Every mode (simulation, replay, live, flight) runs
+// this one stage.
+
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "racer/core/camera.h"
+#include "racer/core/depth_image.h"
+#include "racer/core/track.h"
+#include "racer/estimation/gate_tracks.h"
+#include "racer/estimation/measurement_model.h"
+#include "racer/perception/gate_detector.h"
+
+namespace racer::runtime {
+
+struct DetectionFilterOptions {
+  /// m: ring detections whose radius (rectangles: any side) differs from every map gate of the
+  /// same shape by more than this are dropped (clutter, partial fits).
+  double gate_radius_tolerance = 0.3;
+  /// m: a gate detection closer than this to an earlier one of the same frame is dropped.
+  double duplicate_distance = 0.5;
+  bool isValid(std::string* why) const;
+};
+
+struct PerceptionOptions {
+  perception::GateDetectorOptions detector;
+  DetectionFilterOptions filter;
+  estimation::DetectionNoise detection_noise;
+  bool isValid(std::string* why) const;
+};
+
+/// What one frame produced.
+struct MeasurementBatch {
+  double t = 0.0;                                                  ///< s, capture time
+  bool ok = true;                                                  ///< detector status ok
+  std::string message;                                             ///< detector message when not ok
+  Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();  ///< pose used
+  std::vector<perception::GateDetection> gates_world;  ///< raw detector gates, world frame
+  std::vector<perception::ObstacleDetection> obstacles_world;
+  std::vector<bool> gate_used;  ///< per raw gate: passed the filter (fed to the tracks)
+  std::vector<estimation::GateMeasurement> gates;          ///< filtered, world frame
+  std::vector<estimation::ObstacleMeasurement> obstacles;  ///< world frame
+  double detect_ms = 0.0;  ///< wall-clock compute time of the detector
+};
+
+/// One camera-frame point seen at world_T_camera, as a world measurement. The covariance is
+/// evaluated at the point's depth in the camera (estimation::cameraToWorldMeasurement).
+estimation::PositionMeasurement worldMeasurement(const Eigen::Vector3d& p_camera, double t,
+                                                 const Eigen::Isometry3d& world_T_body,
+                                                 const core::PinholeCamera& camera,
+                                                 const estimation::DetectionNoise& noise);
+
+class PerceptionStage {
+ public:
+  /// `map` gives the shapes and sizes that are plausible. Throws std::invalid_argument on
+  /// invalid options or camera.
+  PerceptionStage(core::PinholeCamera camera, core::Track map, PerceptionOptions options);
+
+  /// Detects in one frame taken at world_T_body (frame.t is its capture time).
+  MeasurementBatch process(const core::DepthImageView& frame,
+                           const Eigen::Isometry3d& world_T_body);
+
+  const core::PinholeCamera& camera() const { return camera_; }
+  const PerceptionOptions& options() const { return options_; }
+
+ private:
+  core::PinholeCamera camera_;
+  core::Track map_;
+  PerceptionOptions options_;
+  perception::GateDetector detector_;
+};
+
+}  // namespace racer::runtime

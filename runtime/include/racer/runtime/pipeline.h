@@ -1,0 +1,132 @@
+#pragma once
+// The runtime pipeline that every mode runs (simulation, replay, live, flight): a stamped depth
+// frame and an odometry estimate in; detections -> world measurements -> gate and obstacle
+// tracks -> replanning -> the plan arbiter -> the plan the controller tracks, out.
+//
+//   perceive(frame, world_T_body)   frame thread: detector + filter (PerceptionStage)
+//   integrate(batch)                the tracks (estimation::GateTracks); may trigger a replan
+//   update(t, estimate)             gate progress on the estimates, collects solved replans
+//                                   (arbiter), submits the next replan to the PlanExecutor
+//   plan()                          the plan in force (null before the first)
+//
+// Where the replanner runs, and when its result arrives, is the executor's business
+// (plan_executor.h): on the simulated clock after a modelled latency, or on its own thread.
+// The pipeline itself never reads a clock.
+
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "racer/core/quadrotor.h"
+#include "racer/core/quadrotor_state.h"
+#include "racer/core/status.h"
+#include "racer/core/track.h"
+#include "racer/estimation/gate_tracks.h"
+#include "racer/planning/racing_optimizer.h"
+#include "racer/planning/replanner.h"
+#include "racer/runtime/gate_progress.h"
+#include "racer/runtime/perception_stage.h"
+#include "racer/runtime/plan_arbiter.h"
+#include "racer/runtime/plan_executor.h"
+
+namespace racer::runtime {
+
+struct PipelineOptions {
+  PerceptionOptions perception;
+  estimation::GateTracksOptions tracking;
+  /// Local replans and the global reference: from the planner configuration only.
+  planning::ReplannerOptions replanner;
+  planning::RacingOptions global;
+  bool global_reference = true;  ///< plan a reference over all gates before the start
+  /// false: plan on the map as given, no tracks (the known-gates ablation: the map is the truth).
+  bool track_map = true;
+  PlanArbiterOptions arbiter;
+  double replan_rate = 10.0;  ///< Hz, minimum replanning rate
+  /// m: replan at once when a planned gate's prediction at its planned time moved this much.
+  double replan_gate_shift = 0.2;
+  /// s: a replan starts from the state this far after its request (the expected solve time,
+  /// so that the new plan continues the one in flight where it takes over).
+  double plan_ahead = 0.005;
+  /// m: farther than this from the plan in flight, a replan starts from the estimate.
+  double replan_from_state_distance = 0.5;
+  /// A crossing of the next gate's plane counts within this many gate extents of its centre.
+  double crossing_zone = 3.0;
+  int threads = 2;  ///< replanner candidates
+  bool isValid(std::string* why) const;
+};
+
+struct PipelineStats {
+  int frames = 0;  ///< batches integrated
+  int replans = 0, replans_rejected = 0, replans_kept_previous = 0;
+  int topologies_tried = 0;
+  std::vector<double> replan_ms, detect_ms;
+  std::vector<std::string> reject_reasons;  ///< "t=..: reason", at most kMaxReasons
+  static constexpr std::size_t kMaxReasons = 200;
+  double global_plan_ms = 0.0;
+  bool global_usable = false;
+  double global_lap = 0.0;
+  core::PiecewisePolynomial global_reference;
+  std::vector<GateCrossingEvent> crossings;  ///< estimated passages (the pipeline's own)
+};
+
+class Pipeline {
+ public:
+  /// prior_map: the map the drone is given (positions with uncertainty, shapes, sizes).
+  /// Throws std::invalid_argument on invalid options, parameters, camera or map.
+  /// make_executor builds the executor with the replanner settings the pipeline derived.
+  Pipeline(core::Track prior_map, core::QuadrotorParams quadrotor, core::PinholeCamera camera,
+           PipelineOptions options, const ExecutorFactory& make_executor);
+  ~Pipeline();
+
+  /// Global reference over every gate of the map from `start` at t0; the replanner's warm
+  /// starts come from it. Without it, warm starts come from the replanner's own last plan.
+  void planGlobal(const planning::BoundaryState& start, double t0);
+
+  MeasurementBatch perceive(const core::DepthImageView& frame,
+                            const Eigen::Isometry3d& world_T_body);
+  /// Returns, per filtered gate measurement of the batch, the gate it went to (or -1).
+  std::vector<int> integrate(const MeasurementBatch& batch);
+  /// Returns true when the plan in force changed.
+  bool update(double t, const core::QuadrotorState& estimate);
+
+  std::shared_ptr<const core::PiecewisePolynomial> plan() const { return active_; }
+  int nextGate() const { return progress_.next(); }
+  bool done() const;  ///< past the last gate, and no finish to fly to
+  core::TimeFunctionPtr gatePrediction(int gate) const;
+  /// What the planner plans against at t.
+  core::Track estimatedTrack(double t) const;
+  const estimation::GateTracks* tracks() const { return tracks_.get(); }
+  const PipelineStats& stats() const { return stats_; }
+  const PlanArbiter& arbiter() const { return arbiter_; }
+  const PipelineOptions& options() const { return options_; }
+  /// Progress lines (accepted plans only with verbose).
+  void setLog(std::function<void(const std::string&)> log, bool verbose) {
+    log_ = std::move(log), verbose_ = verbose;
+  }
+
+ private:
+  bool collect(double t, const core::QuadrotorState& estimate);
+  void submitReplan(double t, const core::QuadrotorState& estimate, bool triggered);
+  planning::BoundaryState planState(double tau) const;
+  void say(const std::string& line) const {
+    if (log_) log_(line);
+  }
+
+  core::Track prior_;
+  core::QuadrotorParams quadrotor_;
+  PipelineOptions options_;
+  std::unique_ptr<PerceptionStage> perception_;
+  std::unique_ptr<estimation::GateTracks> tracks_;
+  std::unique_ptr<PlanExecutor> executor_;
+  PlanArbiter arbiter_;
+  GateProgress progress_;
+  std::shared_ptr<const core::PiecewisePolynomial> active_;
+  PipelineStats stats_;
+  double next_replan_ = 0.0;
+  bool replan_triggered_ = true;
+  std::function<void(const std::string&)> log_;
+  bool verbose_ = false;
+};
+
+}  // namespace racer::runtime

@@ -1,0 +1,93 @@
+#pragma once
+// Which plan flies. The replanner returns a usable candidate or not; the arbiter decides
+// whether an accepted candidate replaces the plan in flight, and keeps the record of what the
+// flown plan assumed (its crossing time and the predicted gate position per sequence gate) that
+// the replan triggers and the freeze rule need.
+//
+// Rules (each measured on the default track; see the architecture document):
+//  - freeze: no replan when the plan in flight reaches the next gate sooner than
+//    freeze_before_gate (the last segment would be too short to move);
+//  - keep a better plan: a periodic (untriggered) candidate that reaches the farthest gate it
+//    shares with the plan in flight more than keep_better_plan later is not flown;
+//  - no detours: a candidate that reaches the next gate later than
+//    max(max_detour_ratio x, 1 s +) the straight-line time at max(speed, detour_min_speed) is
+//    not flown;
+//  - the two keep rules hold only while the plan in flight is still good on the current
+//    estimates: keep_clearance outside every predicted obstacle until it ends and within
+//    keep_gate_error of the next gate's prediction at its planned crossing.
+
+#include <Eigen/Core>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "racer/core/piecewise_polynomial.h"
+#include "racer/core/track.h"
+#include "racer/planning/replanner.h"
+
+namespace racer::runtime {
+
+struct PlanArbiterOptions {
+  double freeze_before_gate = 0.15;  ///< s
+  double keep_better_plan = 0.05;    ///< s; 0 disables the rule
+  double max_detour_ratio = 2.0;     ///< 0 disables the rule
+  double detour_min_speed = 2.0;     ///< m/s
+  double keep_clearance = 0.15;      ///< m
+  double keep_gate_error = 0.25;     ///< m
+  bool isValid(std::string* why) const;
+};
+
+/// A replan as the arbiter sees it.
+struct PlanCandidate {
+  bool triggered = false;  ///< by a crossed gate or a moved estimate (not periodic)
+  planning::ReplanInput input;
+  planning::ReplanOutcome outcome;
+  std::shared_ptr<const core::PiecewisePolynomial> trajectory;  ///< when outcome.accepted
+  core::Track estimate;  ///< the map the candidate was planned on
+};
+
+enum class Verdict { kFly, kRejected, kKeptSlower, kKeptDetour };
+const char* toString(Verdict verdict);
+
+struct Decision {
+  Verdict verdict = Verdict::kRejected;
+  std::string reason;  ///< why (empty for kFly)
+};
+
+/// What the flown plan assumed about a gate of the sequence.
+struct PlannedGate {
+  int sequence_index = 0;
+  double time = 0.0;                                   ///< s, planned crossing
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< prediction at that time
+};
+
+class PlanArbiter {
+ public:
+  /// num_sequence: gates in the sequence (the finish, if any, is target num_sequence).
+  /// Throws std::invalid_argument on invalid options.
+  PlanArbiter(int num_sequence, const PlanArbiterOptions& options);
+
+  /// True when no replan should start at t (see freeze above).
+  bool frozen(double t, bool plan_in_flight, int next_gate) const;
+  /// Decides on a candidate against the plan in flight (may be null). kFly updates the record.
+  Decision decide(const PlanCandidate& candidate, const core::PiecewisePolynomial* in_flight);
+  /// True when some planned gate at or after next_gate is now predicted more than `shift` (m)
+  /// from where the flown plan expected it at its planned time.
+  bool plannedGateMoved(const std::function<Eigen::Vector3d(int sequence_index, double t)>& predict,
+                        int next_gate, double shift) const;
+  /// Planned crossing time of a sequence target (NaN when none was planned).
+  double plannedTime(int sequence_index) const;
+  const std::vector<PlannedGate>& plannedGates() const { return planned_gates_; }
+  const PlanArbiterOptions& options() const { return options_; }
+
+ private:
+  bool stillGood(const PlanCandidate& c, const core::PiecewisePolynomial& in_flight) const;
+
+  int num_sequence_;
+  PlanArbiterOptions options_;
+  std::vector<double> planned_time_;  // per sequence target (+ finish)
+  std::vector<PlannedGate> planned_gates_;
+};
+
+}  // namespace racer::runtime

@@ -1,0 +1,93 @@
+#include "racer/runtime/perception_stage.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "racer/core/status.h"
+
+namespace racer::runtime {
+
+bool DetectionFilterOptions::isValid(std::string* why) const {
+  if (!(std::isfinite(gate_radius_tolerance) && gate_radius_tolerance > 0.0))
+    return core::fail(why, "gate_radius_tolerance: must be > 0");
+  if (!(std::isfinite(duplicate_distance) && duplicate_distance > 0.0))
+    return core::fail(why, "duplicate_distance: must be > 0");
+  return true;
+}
+
+bool PerceptionOptions::isValid(std::string* why) const {
+  std::string inner;
+  if (!detector.isValid(&inner)) return core::fail(why, "detector." + inner);
+  if (!filter.isValid(&inner)) return core::fail(why, "filter." + inner);
+  if (!detection_noise.isValid(&inner)) return core::fail(why, "detection_noise." + inner);
+  return true;
+}
+
+estimation::PositionMeasurement worldMeasurement(const Eigen::Vector3d& p_camera, double t,
+                                                 const Eigen::Isometry3d& world_T_body,
+                                                 const core::PinholeCamera& camera,
+                                                 const estimation::DetectionNoise& noise) {
+  return estimation::cameraToWorldMeasurement(p_camera, t, world_T_body, camera.body_T_camera,
+                                              noise);
+}
+
+PerceptionStage::PerceptionStage(core::PinholeCamera camera, core::Track map,
+                                 PerceptionOptions options)
+    : camera_(std::move(camera)),
+      map_(std::move(map)),
+      options_(std::move(options)),
+      detector_(options_.detector) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("perception options: " + why);
+  if (!camera_.isValid(&why)) throw std::invalid_argument("camera: " + why);
+}
+
+MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
+                                          const Eigen::Isometry3d& world_T_body) {
+  MeasurementBatch batch;
+  batch.t = frame.t;
+  batch.world_T_body = world_T_body;
+  const Eigen::Isometry3d world_T_camera = world_T_body * camera_.body_T_camera;
+  const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
+  const core::Stopwatch watch;
+  // The pose gives the detector the expected up direction of the ground.
+  const perception::FrameDetections det = detector_.detect(frame, camera_, &world_T_camera);
+  batch.detect_ms = watch.ms();
+  batch.ok = det.summary.ok();
+  batch.message = det.summary.message;
+  batch.gates_world = det.gates;
+  batch.obstacles_world = det.obstacles;
+  batch.gate_used.assign(det.gates.size(), false);
+  for (std::size_t i = 0; i < det.gates.size(); ++i) {
+    const perception::GateDetection& g = det.gates[i];
+    bool plausible = false;  // a gate of the map with this shape and size
+    for (const core::Gate& m : map_.gates) {
+      if (m.shape != g.shape) continue;
+      const double tolerance = options_.filter.gate_radius_tolerance;
+      if (m.shape == core::GateShape::kRing)
+        plausible |= std::abs(m.radius - g.radius) < tolerance;
+      else
+        plausible |= (m.size - g.size).cwiseAbs().maxCoeff() < tolerance;
+    }
+    if (!plausible) continue;
+    bool duplicate = false;  // two fits of one gate in the same frame
+    for (const estimation::GateMeasurement& m : batch.gates)
+      duplicate |=
+          (m.position.position_world - g.center).norm() < options_.filter.duplicate_distance;
+    if (duplicate) continue;
+    batch.gate_used[i] = true;
+    batch.gates.push_back({worldMeasurement(camera_T_world * g.center, frame.t, world_T_body,
+                                            camera_, options_.detection_noise),
+                           g.shape});
+  }
+  for (const perception::ObstacleDetection& ob : det.obstacles) {
+    estimation::ObstacleMeasurement m;
+    m.center = worldMeasurement(camera_T_world * ob.center, frame.t, world_T_body, camera_,
+                                options_.detection_noise);
+    m.semi_axes = ob.extent.cwiseMax(0.05);
+    batch.obstacles.push_back(m);
+  }
+  return batch;
+}
+
+}  // namespace racer::runtime

@@ -1,0 +1,213 @@
+#include "racer/runtime/pipeline.h"
+
+#include <cmath>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+
+#include "racer/planning/track_problem.h"
+
+namespace racer::runtime {
+namespace {
+std::string fmt(double v, int digits = 2) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v;
+  return s.str();
+}
+}  // namespace
+
+bool PipelineOptions::isValid(std::string* why) const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  std::string inner;
+  if (!perception.isValid(&inner)) return core::fail(why, "perception." + inner);
+  if (!tracking.isValid(&inner)) return core::fail(why, "tracking." + inner);
+  if (!replanner.isValid(&inner)) return core::fail(why, "replanner." + inner);
+  if (!global.isValid(&inner)) return core::fail(why, "global." + inner);
+  if (!arbiter.isValid(&inner)) return core::fail(why, "arbiter." + inner);
+  if (!positive(replan_rate)) return core::fail(why, "replan_rate: must be > 0");
+  if (!positive(replan_gate_shift)) return core::fail(why, "replan_gate_shift: must be > 0");
+  if (!(std::isfinite(plan_ahead) && plan_ahead >= 0.0))
+    return core::fail(why, "plan_ahead: must be >= 0");
+  if (!positive(replan_from_state_distance))
+    return core::fail(why, "replan_from_state_distance: must be > 0");
+  if (!positive(crossing_zone)) return core::fail(why, "crossing_zone: must be > 0");
+  if (threads < 1) return core::fail(why, "threads: must be >= 1");
+  return true;
+}
+
+Pipeline::Pipeline(core::Track prior_map, core::QuadrotorParams quadrotor,
+                   core::PinholeCamera camera, PipelineOptions options,
+                   const ExecutorFactory& make_executor)
+    : prior_(std::move(prior_map)),
+      quadrotor_(std::move(quadrotor)),
+      options_(std::move(options)),
+      arbiter_(static_cast<int>(prior_.sequence.size()), options_.arbiter),
+      progress_(prior_, options_.crossing_zone) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("pipeline options: " + why);
+  if (!quadrotor_.isValid(&why)) throw std::invalid_argument("quadrotor: " + why);
+  if (prior_.gates.empty() || prior_.sequence.empty())
+    throw std::invalid_argument("map: needs gates and a sequence");
+  perception_ = std::make_unique<PerceptionStage>(std::move(camera), prior_, options_.perception);
+  if (options_.track_map)
+    tracks_ = std::make_unique<estimation::GateTracks>(prior_, options_.tracking);
+  planning::ReplannerOptions replanner = options_.replanner;
+  replanner.threads = std::min(replanner.threads, options_.threads);
+  // Topologies are paths around the map's obstacles, never around the ground.
+  if (prior_.obstacles.empty()) replanner.topologies = false;
+  executor_ = make_executor(quadrotor_, replanner);
+}
+
+Pipeline::~Pipeline() = default;
+
+bool Pipeline::done() const { return progress_.sequenceDone() && !prior_.finish_position; }
+
+core::TimeFunctionPtr Pipeline::gatePrediction(int gate) const {
+  return tracks_ ? tracks_->gatePrediction(gate) : prior_.gates[gate].motion;
+}
+
+core::Track Pipeline::estimatedTrack(double t) const {
+  return tracks_ ? tracks_->predictedTrack(t) : prior_;
+}
+
+void Pipeline::planGlobal(const planning::BoundaryState& start, double t0) {
+  if (!options_.global_reference) return;
+  const int num_sequence = static_cast<int>(prior_.sequence.size());
+  // Paper §IV-E "Global Planning": one plan through every gate of the map.
+  const planning::RacingProblem problem =
+      planning::trackProblem(estimatedTrack(t0), start, t0, 0, num_sequence + 1, true);
+  const planning::RacingOptimizer optimizer(quadrotor_, options_.global);
+  const core::Stopwatch watch;
+  const planning::RacingResult global = optimizer.solve(problem);
+  stats_.global_plan_ms = watch.ms();
+  stats_.global_usable = global.summary.usable;
+  stats_.global_lap = global.summary.total_time;
+  stats_.global_reference = global.trajectory;
+  if (!global.trajectory.empty() && global.trajectory.endTime() > 0.0)
+    executor_->setReference(global.trajectory, global.summary.gate_times);
+  say("global reference: " + std::string(planning::toString(global.summary.termination)) +
+      (global.summary.usable ? ", usable" : ", NOT usable (" + global.summary.message + ")") +
+      ", lap " + fmt(global.summary.total_time) + " s, " + fmt(stats_.global_plan_ms, 0) + " ms");
+}
+
+MeasurementBatch Pipeline::perceive(const core::DepthImageView& frame,
+                                    const Eigen::Isometry3d& world_T_body) {
+  MeasurementBatch batch = perception_->process(frame, world_T_body);
+  stats_.detect_ms.push_back(batch.detect_ms);
+  return batch;
+}
+
+std::vector<int> Pipeline::integrate(const MeasurementBatch& batch) {
+  if (!tracks_) return std::vector<int>(batch.gates.size(), -1);
+  ++stats_.frames;
+  std::vector<int> assignment = tracks_->updateGates(batch.gates);
+  tracks_->updateObstacles(batch.obstacles);
+  const auto predict = [this](int sequence_index, double t) {
+    return Eigen::Vector3d(gatePrediction(prior_.sequence[sequence_index])->position(t));
+  };
+  if (arbiter_.plannedGateMoved(predict, progress_.next(), options_.replan_gate_shift))
+    replan_triggered_ = true;
+  return assignment;
+}
+
+planning::BoundaryState Pipeline::planState(double tau) const {
+  // Past the plan's end: constant velocity from its end state.
+  planning::BoundaryState x = planning::BoundaryState::Zero();
+  const double end = active_->endTime();
+  if (tau <= end) {
+    x << active_->position(tau), active_->velocity(tau), active_->acceleration(tau);
+  } else {
+    x.col(1) = active_->velocity(end);
+    x.col(0) = active_->position(end) + x.col(1) * (tau - end);
+  }
+  return x;
+}
+
+bool Pipeline::update(double t, const core::QuadrotorState& estimate) {
+  // Gate progress on the pipeline's own estimates: odometry against the tracked gate.
+  if (!progress_.sequenceDone()) {
+    const int gate = prior_.sequence[progress_.next()];
+    const Eigen::Vector3d c = gatePrediction(gate)->position(t);
+    if (const auto crossing = progress_.update(t, estimate.p_world, c)) {
+      stats_.crossings.push_back(*crossing);
+      replan_triggered_ = true;
+      if (verbose_)
+        say("t=" + fmt(crossing->t, 3) + " estimated passage of sequence " +
+            std::to_string(crossing->sequence_index) + ", " + fmt(crossing->offset.norm(), 3) +
+            " m from the tracked centre");
+    }
+  }
+  bool changed = collect(t, estimate);
+  if (done()) return changed;
+  if ((replan_triggered_ || t >= next_replan_ - 1e-12) && executor_->idle()) {
+    const bool triggered = replan_triggered_;
+    replan_triggered_ = false;
+    next_replan_ = t + 1.0 / options_.replan_rate;
+    if (!arbiter_.frozen(t, active_ != nullptr, progress_.next()))
+      submitReplan(t, estimate, triggered);
+    if (!active_) changed |= collect(t, estimate);
+  }
+  return changed;
+}
+
+void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool triggered) {
+  const double ts = t + options_.plan_ahead;
+  planning::BoundaryState x0;
+  if (active_ &&
+      (planState(t).col(0) - estimate.p_world).norm() < options_.replan_from_state_distance) {
+    x0 = planState(ts);  // continue the plan in flight (continuous MPC reference)
+  } else {
+    x0.col(0) = estimate.p_world + estimate.v_world * (ts - t);
+    x0.col(1) = estimate.v_world;
+    x0.col(2) = active_ ? Eigen::Vector3d(planState(ts).col(2)) : Eigen::Vector3d::Zero();
+  }
+  PlanCandidate candidate;
+  candidate.triggered = triggered;
+  candidate.estimate = estimatedTrack(t);
+  const planning::RacingProblem problem = planning::trackProblem(
+      candidate.estimate, x0, ts, progress_.next(), options_.replanner.horizon, true);
+  if (problem.gates.empty()) return;
+  candidate.input.state = x0;
+  candidate.input.time = ts;
+  candidate.input.gates = problem.gates;
+  candidate.input.obstacles = problem.obstacles;
+  candidate.input.next_sequence_index = progress_.next();
+  executor_->submit(std::move(candidate), t);
+}
+
+bool Pipeline::collect(double t, const core::QuadrotorState& estimate) {
+  std::optional<SolvedCandidate> solved = executor_->poll(t);
+  if (!solved) return false;
+  const PlanCandidate& c = solved->candidate;
+  stats_.replan_ms.push_back(solved->compute_ms);
+  ++stats_.replans;
+  stats_.topologies_tried += static_cast<int>(c.outcome.candidates.size());
+  const Decision decision = arbiter_.decide(c, active_.get());
+  const std::string when = "t=" + fmt(t) + " gate " + std::to_string(c.input.next_sequence_index);
+  switch (decision.verdict) {
+    case Verdict::kRejected:
+      ++stats_.replans_rejected;
+      if (stats_.reject_reasons.size() < PipelineStats::kMaxReasons)
+        stats_.reject_reasons.push_back(when + ": " + decision.reason);
+      say("replan rejected: " + when + ": " + decision.reason);
+      return false;
+    case Verdict::kKeptSlower:
+    case Verdict::kKeptDetour:
+      ++stats_.replans_kept_previous;
+      if (verbose_) say(when + " kept the plan in flight (" + decision.reason + ")");
+      return false;
+    case Verdict::kFly:
+      break;
+  }
+  if (verbose_) {
+    std::string times;
+    for (double g : c.outcome.best.summary.gate_times) times += " " + fmt(g);
+    say(when + " plan (" + c.outcome.reason + ", " + fmt(solved->compute_ms, 1) + " ms): v0 " +
+        fmt(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
+  }
+  (void)estimate;
+  active_ = c.trajectory;
+  return true;
+}
+
+}  // namespace racer::runtime

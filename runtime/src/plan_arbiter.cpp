@@ -1,0 +1,142 @@
+#include "racer/runtime/plan_arbiter.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "racer/core/status.h"
+
+namespace racer::runtime {
+namespace {
+std::string fmt(double v) {
+  std::ostringstream s;
+  s.precision(3);
+  s << v;
+  return s.str();
+}
+}  // namespace
+
+const char* toString(Verdict verdict) {
+  switch (verdict) {
+    case Verdict::kFly:
+      return "fly";
+    case Verdict::kRejected:
+      return "rejected";
+    case Verdict::kKeptSlower:
+      return "kept (new plan slower)";
+    case Verdict::kKeptDetour:
+      return "kept (new plan a detour)";
+  }
+  return "?";
+}
+
+bool PlanArbiterOptions::isValid(std::string* why) const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0.0; };
+  if (!non_negative(freeze_before_gate)) return core::fail(why, "freeze_before_gate: must be >= 0");
+  if (!non_negative(keep_better_plan)) return core::fail(why, "keep_better_plan: must be >= 0");
+  if (!non_negative(max_detour_ratio)) return core::fail(why, "max_detour_ratio: must be >= 0");
+  if (!positive(detour_min_speed)) return core::fail(why, "detour_min_speed: must be > 0");
+  if (!non_negative(keep_clearance)) return core::fail(why, "keep_clearance: must be >= 0");
+  if (!positive(keep_gate_error)) return core::fail(why, "keep_gate_error: must be > 0");
+  return true;
+}
+
+PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options)
+    : num_sequence_(num_sequence),
+      options_(options),
+      planned_time_(num_sequence + 1, std::numeric_limits<double>::quiet_NaN()) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("arbiter options: " + why);
+  if (num_sequence < 0) throw std::invalid_argument("arbiter: num_sequence must be >= 0");
+}
+
+double PlanArbiter::plannedTime(int sequence_index) const {
+  if (sequence_index < 0 || sequence_index > num_sequence_)
+    return std::numeric_limits<double>::quiet_NaN();
+  return planned_time_[sequence_index];
+}
+
+bool PlanArbiter::frozen(double t, bool plan_in_flight, int next_gate) const {
+  const double t_next = plannedTime(std::min(next_gate, num_sequence_));
+  return plan_in_flight && std::isfinite(t_next) && t_next > t &&
+         t_next - t < options_.freeze_before_gate;
+}
+
+bool PlanArbiter::plannedGateMoved(
+    const std::function<Eigen::Vector3d(int sequence_index, double t)>& predict, int next_gate,
+    double shift) const {
+  for (const PlannedGate& g : planned_gates_) {
+    if (g.sequence_index < next_gate) continue;
+    if ((predict(g.sequence_index, g.time) - g.position).norm() > shift) return true;
+  }
+  return false;
+}
+
+bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynomial& active) const {
+  const double ts = c.input.time;
+  const double end = active.endTime();
+  constexpr int kChecks = 60;  // samples of the plan in flight against the predicted obstacles
+  for (int k = 0; k <= kChecks; ++k) {
+    const double tau = ts + (end - ts) * k / kChecks;
+    const Eigen::Vector3d p = active.position(tau);
+    for (const core::Obstacle& ob : c.estimate.obstacles)
+      if (ob.ellipsoidValue(tau, p, options_.keep_clearance) < 1.0) return false;
+  }
+  const int next_gate = c.input.next_sequence_index;
+  for (const PlannedGate& g : planned_gates_) {
+    if (g.sequence_index != next_gate) continue;
+    const core::Gate& gate = c.estimate.gates[c.estimate.sequence[g.sequence_index]];
+    if ((gate.motion->position(g.time) - active.position(g.time)).norm() > options_.keep_gate_error)
+      return false;
+  }
+  return true;
+}
+
+Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolynomial* active) {
+  const planning::ReplanOutcome& outcome = c.outcome;
+  if (!outcome.accepted || !c.trajectory)
+    return {Verdict::kRejected,
+            outcome.reason.empty() ? outcome.best.summary.message : outcome.reason};
+  const int next_gate = c.input.next_sequence_index;
+  const std::vector<double>& new_times = outcome.best.summary.gate_times;
+  const bool in_flight_still_good = active && stillGood(c, *active);
+  // Periodic replans arriving later than the plan in flight at the farthest gate both cover are
+  // not flown (the optimiser can fall into a slower local minimum); triggered ones always are.
+  if (!c.triggered && in_flight_still_good && options_.keep_better_plan > 0.0) {
+    for (int j = static_cast<int>(std::min(new_times.size(), c.input.gates.size())) - 1; j >= 0;
+         --j) {
+      const int seq = next_gate + j;
+      if (seq > num_sequence_ || !std::isfinite(planned_time_[seq])) continue;
+      if (new_times[j] > planned_time_[seq] + options_.keep_better_plan)
+        return {Verdict::kKeptSlower, "new plan slower: " + fmt(new_times[j]) + " > " +
+                                          fmt(planned_time_[seq]) + " s at sequence " +
+                                          std::to_string(seq)};
+      break;
+    }
+  }
+  // A plan much later at the next gate than flying straight is a detour (a loop found around a
+  // moving target).
+  if (in_flight_still_good && options_.max_detour_ratio > 0.0 && !new_times.empty()) {
+    const Eigen::Vector3d p0 = c.input.state.col(0);
+    const double distance = (c.input.gates[0].center->position(new_times[0]) - p0).norm();
+    const double speed = std::max(c.input.state.col(1).norm(), options_.detour_min_speed);
+    const double straight = distance / speed;
+    const double to_gate = new_times[0] - c.input.time;
+    if (to_gate > std::max(options_.max_detour_ratio * straight, straight + 1.0))
+      return {Verdict::kKeptDetour,
+              "detour: " + fmt(to_gate) + " s to the next gate, straight " + fmt(straight) + " s"};
+  }
+  planned_gates_.clear();
+  for (std::size_t j = 0; j < new_times.size() && j < c.input.gates.size(); ++j) {
+    const int seq = next_gate + static_cast<int>(j);
+    if (seq <= num_sequence_) planned_time_[seq] = new_times[j];
+    if (seq < num_sequence_)
+      planned_gates_.push_back(
+          {seq, new_times[j], c.input.gates[j].center->position(new_times[j])});
+  }
+  return {Verdict::kFly, ""};
+}
+
+}  // namespace racer::runtime

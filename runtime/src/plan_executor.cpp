@@ -1,0 +1,130 @@
+#include "racer/runtime/plan_executor.h"
+
+#include <cmath>
+#include <stdexcept>
+
+#include "racer/core/status.h"
+
+namespace racer::runtime {
+
+ExecutorFactory simulatedExecutor(double latency, bool measured_latency) {
+  return [=](const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options) {
+    return std::unique_ptr<PlanExecutor>(
+        new SimulatedPlanExecutor(quadrotor, options, latency, measured_latency));
+  };
+}
+
+ExecutorFactory threadedExecutor(int repetitions) {
+  return [=](const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options) {
+    return std::unique_ptr<PlanExecutor>(new ThreadedPlanExecutor(quadrotor, options, repetitions));
+  };
+}
+
+double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repetitions) {
+  const core::Stopwatch watch;
+  for (int k = 0; k < std::max(1, repetitions); ++k) c->outcome = replanner.replan(c->input);
+  const double ms = watch.ms();
+  c->trajectory = c->outcome.accepted
+                      ? std::make_shared<core::PiecewisePolynomial>(replanner.trajectory())
+                      : nullptr;
+  return repetitions <= 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
+}
+
+SimulatedPlanExecutor::SimulatedPlanExecutor(const core::QuadrotorParams& quadrotor,
+                                             const planning::ReplannerOptions& options,
+                                             double latency, bool measured_latency)
+    : replanner_(quadrotor, options), latency_(latency), measured_latency_(measured_latency) {
+  if (!(latency >= 0.0 && std::isfinite(latency)))
+    throw std::invalid_argument("planning latency: must be >= 0");
+}
+
+void SimulatedPlanExecutor::setReference(const core::PiecewisePolynomial& reference,
+                                         const std::vector<double>& gate_times) {
+  replanner_.setReference(reference, gate_times);
+}
+
+void SimulatedPlanExecutor::submit(PlanCandidate candidate, double now) {
+  SolvedCandidate s;
+  s.candidate = std::move(candidate);
+  s.compute_ms = solveCandidate(replanner_, &s.candidate);
+  s.available = now + (measured_latency_ ? s.compute_ms / 1000.0 : latency_);
+  pending_ = std::move(s);
+}
+
+std::optional<SolvedCandidate> SimulatedPlanExecutor::poll(double now) {
+  if (!pending_ || pending_->available > now + 1e-12) return std::nullopt;
+  std::optional<SolvedCandidate> out = std::move(pending_);
+  pending_.reset();
+  return out;
+}
+
+ThreadedPlanExecutor::ThreadedPlanExecutor(const core::QuadrotorParams& quadrotor,
+                                           const planning::ReplannerOptions& options,
+                                           int repetitions)
+    : replanner_(quadrotor, options), repetitions_(repetitions) {
+  if (repetitions < 1) throw std::invalid_argument("planning repetitions: must be >= 1");
+  worker_ = std::thread([this] { work(); });
+}
+
+ThreadedPlanExecutor::~ThreadedPlanExecutor() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  wake_.notify_all();
+  worker_.join();
+}
+
+void ThreadedPlanExecutor::setReference(const core::PiecewisePolynomial& reference,
+                                        const std::vector<double>& gate_times) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  wake_.wait(lock, [this] { return !busy_ && !job_; });  // never while the worker solves
+  replanner_.setReference(reference, gate_times);
+}
+
+bool ThreadedPlanExecutor::idle() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return !busy_ && !job_ && !done_;
+}
+
+void ThreadedPlanExecutor::submit(PlanCandidate candidate, double) {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    job_ = std::move(candidate);
+  }
+  wake_.notify_all();
+}
+
+std::optional<SolvedCandidate> ThreadedPlanExecutor::poll(double now) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!done_) return std::nullopt;
+  std::optional<SolvedCandidate> out = std::move(done_);
+  done_.reset();
+  out->available = now;
+  return out;
+}
+
+void ThreadedPlanExecutor::work() {
+  for (;;) {
+    PlanCandidate candidate;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      wake_.wait(lock, [this] { return stop_ || job_.has_value(); });
+      if (stop_) return;
+      candidate = std::move(*job_);
+      job_.reset();
+      busy_ = true;
+    }
+    SolvedCandidate s;
+    s.candidate = std::move(candidate);
+    s.compute_ms = solveCandidate(replanner_, &s.candidate, repetitions_);
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      done_ = std::move(s);
+      busy_ = false;
+    }
+    wake_.notify_all();
+  }
+}
+
+}  // namespace racer::runtime

@@ -1,0 +1,1 @@
+racer_add_tests(runtime racer::runtime racer::harness)

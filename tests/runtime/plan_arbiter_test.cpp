@@ -1,0 +1,154 @@
+// PlanArbiter: each rule on its own, with straight-line plans whose timing is known exactly.
+#include "racer/runtime/plan_arbiter.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace racer::runtime {
+namespace {
+
+constexpr double kTimeTolerance = 1e-12;  // s, exact arithmetic on straight lines
+
+// p(t) = p0 + v (t - t0) for t in [t0, t0 + duration].
+std::shared_ptr<core::PiecewisePolynomial> line(double t0, const Eigen::Vector3d& p0,
+                                                const Eigen::Vector3d& v, double duration) {
+  core::PolynomialPiece piece;
+  piece.duration = duration;
+  piece.coeffs = Eigen::Matrix<double, 3, 2>();
+  piece.coeffs.col(0) = p0;
+  piece.coeffs.col(1) = v;
+  return std::make_shared<core::PiecewisePolynomial>(t0, std::vector<core::PolynomialPiece>{piece});
+}
+
+// A map of two static gates at x = 10 and x = 20, and optionally an obstacle.
+core::Track twoGates() {
+  core::Track track;
+  for (int i = 0; i < 2; ++i) {
+    core::Gate g;
+    g.id = "G" + std::to_string(i);
+    g.center = Eigen::Vector3d(10.0 * (i + 1), 0, 2);
+    g.motion = std::make_shared<core::StaticMotion>(g.center);
+    track.gates.push_back(g);
+    track.sequence.push_back(i);
+  }
+  return track;
+}
+
+// A candidate from t = 0 at (0, 0, 2) flying along x at `speed`, arriving at the gates at
+// 10 / speed and 20 / speed.
+PlanCandidate candidate(double speed, bool triggered, const core::Track& map) {
+  PlanCandidate c;
+  c.triggered = triggered;
+  c.estimate = map;
+  c.input.time = 0.0;
+  c.input.state.col(0) = Eigen::Vector3d(0, 0, 2);
+  c.input.state.col(1) = Eigen::Vector3d(speed, 0, 0);
+  for (const core::Gate& g : map.gates)
+    c.input.gates.push_back({g.motion, Eigen::Vector3d::UnitX(), {}});
+  c.input.next_sequence_index = 0;
+  c.outcome.accepted = true;
+  c.outcome.best.summary.gate_times = {10.0 / speed, 20.0 / speed};
+  c.trajectory = line(0.0, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(speed, 0, 0), 20.0 / speed);
+  return c;
+}
+
+TEST(PlanArbiter, FirstUsablePlanFliesAndIsRecorded) {
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const core::Track map = twoGates();
+  EXPECT_EQ(arbiter.decide(candidate(5.0, false, map), nullptr).verdict, Verdict::kFly);
+  EXPECT_NEAR(arbiter.plannedTime(0), 2.0, kTimeTolerance);
+  EXPECT_NEAR(arbiter.plannedTime(1), 4.0, kTimeTolerance);
+  ASSERT_EQ(arbiter.plannedGates().size(), 2u);
+  EXPECT_TRUE(arbiter.plannedGates()[1].position.isApprox(Eigen::Vector3d(20, 0, 2)));
+}
+
+TEST(PlanArbiter, RejectedReplanKeepsThePlanAndSaysWhy) {
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  PlanCandidate c = candidate(5.0, false, twoGates());
+  c.outcome.accepted = false;
+  c.outcome.reason = "body rate 14 > 10 rad/s";
+  const Decision d = arbiter.decide(c, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_EQ(d.reason, "body rate 14 > 10 rad/s");
+  EXPECT_TRUE(std::isnan(arbiter.plannedTime(0)));
+}
+
+TEST(PlanArbiter, SlowerPeriodicReplanIsNotFlownButTriggeredOneIs) {
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate fast = candidate(5.0, false, map);
+  ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+  // 4.0 s -> 4.44 s at the farthest shared gate: more than keep_better_plan later.
+  EXPECT_EQ(arbiter.decide(candidate(4.5, false, map), fast.trajectory.get()).verdict,
+            Verdict::kKeptSlower);
+  EXPECT_NEAR(arbiter.plannedTime(1), 4.0, kTimeTolerance);  // record unchanged
+  EXPECT_EQ(arbiter.decide(candidate(4.5, true, map), fast.trajectory.get()).verdict,
+            Verdict::kFly);
+  EXPECT_NEAR(arbiter.plannedTime(1), 20.0 / 4.5, kTimeTolerance);
+}
+
+TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightHitsAnObstacle) {
+  core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate fast = candidate(5.0, false, map);
+  ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+  core::Obstacle ob;  // now predicted on the line of the plan in flight
+  ob.center = Eigen::Vector3d(15, 0, 2);
+  ob.motion = std::make_shared<core::StaticMotion>(ob.center);
+  map.obstacles.push_back(ob);
+  EXPECT_EQ(arbiter.decide(candidate(4.5, false, map), fast.trajectory.get()).verdict,
+            Verdict::kFly);
+}
+
+TEST(PlanArbiter, DetourIsNotFlownWhileThePlanInFlightIsGood) {
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate fast = candidate(5.0, false, map);
+  ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+  // Straight-line time to the first gate at 5 m/s: 2 s; a plan arriving after 6 s is a detour
+  // (> max(2 x 2 s, 2 s + 1 s)), even when triggered.
+  PlanCandidate detour = candidate(5.0, true, map);
+  detour.outcome.best.summary.gate_times = {6.5, 9.0};
+  const Decision d = arbiter.decide(detour, fast.trajectory.get());
+  EXPECT_EQ(d.verdict, Verdict::kKeptDetour);
+  EXPECT_NE(d.reason.find("detour"), std::string::npos);
+  // Without a plan in flight there is nothing better to keep.
+  PlanArbiter fresh(2, PlanArbiterOptions{});
+  EXPECT_EQ(fresh.decide(detour, nullptr).verdict, Verdict::kFly);
+}
+
+TEST(PlanArbiter, FreezesShortlyBeforeThePlannedGate) {
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  ASSERT_EQ(arbiter.decide(candidate(5.0, false, twoGates()), nullptr).verdict, Verdict::kFly);
+  const double freeze = arbiter.options().freeze_before_gate;
+  EXPECT_TRUE(arbiter.frozen(2.0 - 0.5 * freeze, true, 0));
+  EXPECT_FALSE(arbiter.frozen(2.0 - 2.0 * freeze, true, 0));
+  EXPECT_FALSE(arbiter.frozen(2.0 - 0.5 * freeze, false, 0));  // nothing in flight
+  EXPECT_FALSE(arbiter.frozen(2.5, true, 0));                  // planned time passed
+}
+
+TEST(PlanArbiter, DetectsAPlannedGateThatMoved) {
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  ASSERT_EQ(arbiter.decide(candidate(5.0, false, twoGates()), nullptr).verdict, Verdict::kFly);
+  const Eigen::Vector3d shift(0, 0.3, 0);
+  auto moved = [&](int seq, double) -> Eigen::Vector3d {
+    const Eigen::Vector3d planned(10.0 * (seq + 1), 0, 2);
+    return seq == 1 ? Eigen::Vector3d(planned + shift) : planned;
+  };
+  EXPECT_TRUE(arbiter.plannedGateMoved(moved, 0, 0.2));
+  EXPECT_FALSE(arbiter.plannedGateMoved(moved, 0, 0.4));
+  EXPECT_FALSE(arbiter.plannedGateMoved(moved, 2, 0.2));  // both gates behind
+}
+
+TEST(PlanArbiter, InvalidOptionsAreRejected) {
+  PlanArbiterOptions o;
+  o.detour_min_speed = 0.0;
+  std::string why;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("detour_min_speed"), std::string::npos);
+  EXPECT_THROW(PlanArbiter(2, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace racer::runtime
