@@ -37,10 +37,12 @@ SimVehicle::SimVehicle(Transport& transport, const core::QuadrotorParams& params
 }
 
 template <typename Message>
-void SimVehicle::sendMessage(const Message& message) {
+bool SimVehicle::sendMessage(const Message& message) {
   std::vector<std::uint8_t> bytes;
   encodeMessage(message, seq_, options_.system_id, options_.component_id, &bytes);
-  if (transport_.send(bytes.data(), bytes.size())) ++seq_;
+  if (!transport_.send(bytes.data(), bytes.size())) return false;  // e.g. no UDP peer yet
+  ++seq_;
+  return true;
 }
 
 void SimVehicle::acknowledge(std::uint16_t command, std::uint8_t result, const Frame& request) {
@@ -49,7 +51,7 @@ void SimVehicle::acknowledge(std::uint16_t command, std::uint8_t result, const F
   ack.result = result;
   ack.target_system = request.sysid;
   ack.target_component = request.compid;
-  sendMessage(ack);
+  if (sendMessage(ack)) ++stats_.acks_sent;
 }
 
 void SimVehicle::handle(const Frame& frame, double now_s) {
@@ -135,9 +137,10 @@ void SimVehicle::update(double now_s, int wait_ms) {
     constexpr std::uint32_t kPx4CustomMainModePosition = 3;
     hb.custom_mode = (offboard_ ? kPx4CustomMainModeOffboard : kPx4CustomMainModePosition) << 16;
     hb.system_status = armed_ ? kMavStateActive : kMavStateStandby;
-    sendMessage(hb);
-    last_heartbeat_ = now_s;
-    ++stats_.heartbeats_sent;
+    if (sendMessage(hb)) {
+      last_heartbeat_ = now_s;
+      ++stats_.heartbeats_sent;
+    }
   }
   if (!odometry_silent_ &&
       (!last_odometry_ || now_s - *last_odometry_ >= 1.0 / options_.odometry_rate - 1e-9)) {
@@ -148,9 +151,10 @@ void SimVehicle::update(double now_s, int wait_ms) {
     s.v_world = x.v_world;
     s.world_q_body = x.world_q_body;
     s.omega_body = x.omega_body;
-    sendMessage(messageFromOdometry(s));
-    last_odometry_ = now_s;
-    ++stats_.odometry_sent;
+    if (sendMessage(messageFromOdometry(s))) {
+      last_odometry_ = now_s;
+      ++stats_.odometry_sent;
+    }
   }
 }
 

@@ -36,8 +36,9 @@ struct SimVehicleStats {
   ParserStats parser;
   std::uint64_t setpoints_received = 0;
   std::uint64_t commands_received = 0;
-  std::uint64_t odometry_sent = 0;
+  std::uint64_t odometry_sent = 0;  ///< frames that left (no UDP peer yet: not sent)
   std::uint64_t heartbeats_sent = 0;
+  std::uint64_t acks_sent = 0;
 };
 
 class SimVehicle {
@@ -67,7 +68,7 @@ class SimVehicle {
   void handle(const Frame& frame, double now_s);
   void acknowledge(std::uint16_t command, std::uint8_t result, const Frame& request);
   template <typename Message>
-  void sendMessage(const Message& message);
+  bool sendMessage(const Message& message);
 
   Transport& transport_;
   SimVehicleOptions options_;
