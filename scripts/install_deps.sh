@@ -8,7 +8,12 @@ packages=(build-essential cmake pkg-config libeigen3-dev libceres-dev libpcl-dev
   librosbag-storage-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
   python3-rosbag python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
   # OpenNI2 depth cameras (racer live --device openni2)
-  libopenni2-dev)
+  libopenni2-dev
+  # MAVLink interop test with node-mavlink (tests/link/node, scripts/install_node_deps.sh)
+  nodejs)
+# npm: Debian's package, unless npm is already there (a NodeSource nodejs bundles it and
+# conflicts with Debian's npm).
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
