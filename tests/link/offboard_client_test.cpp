@@ -272,6 +272,48 @@ TEST(OffboardClient, GarbageOnTheLinkIsCountedNotFatal) {
   EXPECT_GT(stats.parser.crc_errors + stats.parser.unknown_ids + stats.parser.truncated, 0u);
 }
 
+TEST(OdometryConversion, BodyAndLocalVelocityFramesOnRotatedAttitude) {
+  // Nose along world +y (north), rolled 45 deg, moving east at 1 m/s, climbing 0.5 m/s.
+  OdometrySample s;
+  s.p_world = Eigen::Vector3d(1, 2, 3);
+  s.v_world = Eigen::Vector3d(1, 0, 0.5);
+  s.world_q_body = Eigen::AngleAxisd(std::acos(-1.0) / 2, Eigen::Vector3d::UnitZ()) *
+                   Eigen::AngleAxisd(std::acos(-1.0) / 4, Eigen::Vector3d::UnitX());
+  s.omega_body = Eigen::Vector3d(0.1, 0.2, 0.3);
+  const Odometry m = messageFromOdometry(s);
+  EXPECT_EQ(m.child_frame_id, kMavFrameBodyFrd);
+  EXPECT_NEAR(m.x, 2.0, kFloatTol);  // north
+  EXPECT_NEAR(m.y, 1.0, kFloatTol);  // east
+  EXPECT_NEAR(m.z, -3.0, kFloatTol);
+  // Body FRD velocity: forward (north) component 0; the east motion lies in the rolled y-z plane.
+  const Eigen::Vector3d v_frd(m.vx, m.vy, m.vz);
+  EXPECT_NEAR(v_frd.norm(), s.v_world.norm(), kFloatTol);
+  EXPECT_NEAR(m.vx, 0.0, kFloatTol);
+  EXPECT_NEAR(m.rollspeed, 0.1, kFloatTol);
+  EXPECT_NEAR(m.pitchspeed, -0.2, kFloatTol);
+  EXPECT_NEAR(m.yawspeed, -0.3, kFloatTol);
+  OdometrySample back;
+  ASSERT_TRUE(odometryFromMessage(m, &back));
+  EXPECT_TRUE(back.p_world.isApprox(s.p_world, kFloatTol));
+  EXPECT_TRUE(back.v_world.isApprox(s.v_world, kFloatTol));
+  EXPECT_NEAR(std::abs(back.world_q_body.dot(s.world_q_body)), 1.0, kFloatTol);
+  EXPECT_TRUE(back.omega_body.isApprox(s.omega_body, kFloatTol));
+
+  // The same motion with the velocity in LOCAL_NED: east 1, up 0.5 -> (0, 1, -0.5).
+  Odometry local = m;
+  local.child_frame_id = kMavFrameLocalNed;
+  local.vx = 0.0f, local.vy = 1.0f, local.vz = -0.5f;
+  ASSERT_TRUE(odometryFromMessage(local, &back));
+  EXPECT_TRUE(back.v_world.isApprox(s.v_world, kFloatTol));
+  // Unsupported frames and unusable quaternions are refused.
+  Odometry global = m;
+  global.frame_id = 0;  // MAV_FRAME_GLOBAL
+  EXPECT_FALSE(odometryFromMessage(global, &back));
+  Odometry zero_q = m;
+  zero_q.q = {0, 0, 0, 0};
+  EXPECT_FALSE(odometryFromMessage(zero_q, &back));
+}
+
 TEST(OffboardClient, InvalidOptionsThrow) {
   MemoryLink link;
   OffboardClientOptions options;
