@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <iostream>
 #include <memory>
 #include <optional>
 
@@ -168,6 +169,72 @@ TEST_F(LoopbackFlight, HeartbeatLossAloneIsDetected) {
   // Timeout 1 s after the last heartbeat, detected in the first loop step after it.
   EXPECT_GT(*t_lost, t_last_heartbeat + 1.0);
   EXPECT_LE(*t_lost, t_last_heartbeat + 1.0 + kStep + 1e-9);
+}
+
+TEST(SimVehicle, HoverOverALossyCorruptingLinkCountsEveryBadFrame) {
+  // 10 % of packets lost and 5 % with one flipped bit, both directions, seeded. The loop must
+  // neither crash nor stall, the hover must still settle, and the counters must account for
+  // every bad frame: a single-bit error always fails CRC-16, so each corrupted or lost frame
+  // shows up as a sequence gap at the receiver.
+  testing::MemoryLink link;
+  constexpr double kDrop = 0.10, kCorrupt = 0.05;
+  link.a.makeLossy(kDrop, kCorrupt, 11);  // vehicle -> client
+  link.b.makeLossy(kDrop, kCorrupt, 12);  // client -> vehicle
+  sim::QuadrotorState initial;
+  initial.p_world = Eigen::Vector3d(0, 0, 1.0);
+  SimVehicle vehicle(link.a, racerQuad(), {}, initial);
+  OffboardClient client(link.b, racerQuad());
+  constexpr double kTargetHeight = 1.5;
+  constexpr double kEnd = 8.0;
+  bool commanded = false;
+  int odometry_gaps = 0;
+  for (int i = 0; i * kStep <= kEnd; ++i) {
+    const double t = i * kStep;
+    vehicle.update(t);
+    client.poll(t);
+    if (client.autopilotKnown() && client.latestOdometry()) {
+      const OdometrySample& s = *client.latestOdometry();
+      const double a_z = 4.0 * (kTargetHeight - s.p_world.z()) - 3.0 * s.v_world.z();
+      client.sendBodyRateThrust(Eigen::Vector3d::Zero(), racerQuad().mass * (9.81 + a_z), t);
+      // Arm / offboard are retried until the autopilot reports them (a command can be lost).
+      if (t > 0.5 && (!client.autopilotArmed() || !client.autopilotOffboard()) &&
+          std::fmod(t, 0.25) < kStep / 2) {
+        client.requestArm(true, t);
+        client.requestOffboard(t);
+        commanded = true;
+      }
+    }
+    if (client.latestOdometry() && client.odometryAge(t) > 0.1) ++odometry_gaps;
+  }
+  EXPECT_TRUE(commanded);
+  EXPECT_TRUE(vehicle.armed());
+  EXPECT_TRUE(vehicle.offboard());
+  constexpr double kHeightTol = 0.05;  // m: lost setpoints hold the previous one for a step
+  EXPECT_NEAR(vehicle.sim().state().p_world.z(), kTargetHeight, kHeightTol);
+  EXPECT_EQ(odometry_gaps, 0);  // 200 Hz odometry with 10 % loss never leaves a 100 ms hole
+
+  const OffboardClientStats cs = client.stats();
+  const SimVehicleStats vs = vehicle.stats();
+  std::cout << "vehicle->client: " << link.a.dropped << " lost, " << link.a.corrupted
+            << " corrupted; client counted " << cs.parser.frames_dropped << " dropped, "
+            << cs.parser.crc_errors << " CRC errors\nclient->vehicle: " << link.b.dropped
+            << " lost, " << link.b.corrupted << " corrupted; vehicle counted "
+            << vs.parser.frames_dropped << " dropped, " << vs.parser.crc_errors << " CRC errors\n";
+  EXPECT_GT(link.a.corrupted, 0u);
+  EXPECT_GT(link.b.corrupted, 0u);
+  // Every corrupted packet is rejected: CRC error, unknown id, bad STX or truncated length.
+  EXPECT_GE(
+      cs.parser.crc_errors + cs.parser.unknown_ids + cs.parser.truncated + cs.parser.garbage_bytes,
+      link.a.corrupted);
+  EXPECT_GE(
+      vs.parser.crc_errors + vs.parser.unknown_ids + vs.parser.truncated + vs.parser.garbage_bytes,
+      link.b.corrupted);
+  // Frames lost or rejected = gaps in seq; the last few may not be revealed yet.
+  constexpr std::uint64_t kUnrevealedTail = 3;
+  EXPECT_LE(cs.parser.frames_dropped, link.a.dropped + link.a.corrupted);
+  EXPECT_GE(cs.parser.frames_dropped + kUnrevealedTail, link.a.dropped + link.a.corrupted);
+  EXPECT_LE(vs.parser.frames_dropped, link.b.dropped + link.b.corrupted);
+  EXPECT_GE(vs.parser.frames_dropped + kUnrevealedTail, link.b.dropped + link.b.corrupted);
 }
 
 TEST(SimVehicle, OffboardNeedsStreamingSetpointsAndEndsWhenTheyStop) {
