@@ -151,6 +151,7 @@ void SimVehicle::update(double now_s, int wait_ms) {
     s.v_world = x.v_world;
     s.world_q_body = x.world_q_body;
     s.omega_body = x.omega_body;
+    if (odometry_model_) s = odometry_model_(s);
     if (sendMessage(messageFromOdometry(s))) {
       last_odometry_ = now_s;
       ++stats_.odometry_sent;

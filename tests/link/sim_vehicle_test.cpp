@@ -237,6 +237,27 @@ TEST(SimVehicle, HoverOverALossyCorruptingLinkCountsEveryBadFrame) {
   EXPECT_GE(vs.parser.frames_dropped + kUnrevealedTail, link.b.dropped + link.b.corrupted);
 }
 
+TEST(SimVehicle, OdometryModelShapesWhatIsSent) {
+  testing::MemoryLink link;
+  sim::QuadrotorState initial;
+  initial.p_world = Eigen::Vector3d(0, 0, 2);
+  SimVehicle vehicle(link.a, racerQuad(), {}, initial);
+  const Eigen::Vector3d kBias(0.5, -0.25, 0.1);  // m
+  vehicle.setOdometryModel([&](const OdometrySample& truth) {
+    OdometrySample measured = truth;
+    measured.p_world += kBias;
+    return measured;
+  });
+  OffboardClient client(link.b, racerQuad());
+  vehicle.update(0.0);
+  client.poll(0.0);
+  ASSERT_TRUE(client.latestOdometry().has_value());
+  EXPECT_TRUE(client.latestOdometry()->p_world.isApprox(initial.p_world + kBias, 1e-6));
+  vehicle.update(0.25);
+  client.poll(0.25);
+  EXPECT_EQ(client.latestOdometry()->time_usec, 250000u);  // vehicle clock since t0
+}
+
 TEST(SimVehicle, OffboardNeedsStreamingSetpointsAndEndsWhenTheyStop) {
   testing::MemoryLink link;
   SimVehicle vehicle(link.a, racerQuad());

@@ -8,6 +8,7 @@
 // Time is the caller's `now_s` (no clock inside), so tests run on simulated time.
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -52,6 +53,11 @@ class SimVehicle {
   /// simulation to now_s and sends the heartbeat / odometry that are due.
   void update(double now_s, int wait_ms = 0);
 
+  /// Maps the true state (racer conventions, time_usec set) to the odometry the vehicle sends,
+  /// e.g. a seeded error model; empty (default) sends the truth.
+  using OdometryModel = std::function<OdometrySample(const OdometrySample& truth)>;
+  void setOdometryModel(OdometryModel model) { odometry_model_ = std::move(model); }
+
   /// A silent vehicle stops sending (as if the link or the autopilot died).
   void setSilent(bool heartbeat_silent, bool odometry_silent) {
     heartbeat_silent_ = heartbeat_silent;
@@ -82,6 +88,7 @@ class SimVehicle {
   bool offboard_ = false;
   bool heartbeat_silent_ = false;
   bool odometry_silent_ = false;
+  OdometryModel odometry_model_;
   std::optional<sim::QuadrotorCommand> setpoint_;
   std::optional<double> last_setpoint_time_;
   std::optional<double> last_heartbeat_;
