@@ -167,6 +167,20 @@ core::PinholeCamera parseCamera(const YamlField& root) {
       t.fail("last row must be [0, 0, 0, 1]");
     c.body_T_camera.matrix() = m;
   }
+  if (root.has("stereo")) {  // optional stereo depth model (off when absent)
+    const YamlField st = root["stereo"];
+    core::StereoDepthModel& s = c.stereo;
+    s.baseline = st["baseline"].asDouble();
+    s.subpixel = st.doubleOr("subpixel", s.subpixel);
+    s.noise_k = st.doubleOr("noise_k", s.noise_k);
+    s.correlation_px = st.doubleOr("correlation_px", s.correlation_px);
+    s.correlated_share = st.doubleOr("correlated_share", s.correlated_share);
+    s.disparity_step = st.doubleOr("disparity_step", s.disparity_step);
+    s.hole_fraction = st.doubleOr("hole_fraction", s.hole_fraction);
+    s.hole_size_px = st.doubleOr("hole_size_px", s.hole_size_px);
+    s.flying_pixel_fraction = st.doubleOr("flying_pixel_fraction", s.flying_pixel_fraction);
+    s.edge_jump = st.doubleOr("edge_jump", s.edge_jump);
+  }
   std::string why;
   if (!c.isValid(&why)) {
     const std::string field = why.substr(0, why.find(':'));

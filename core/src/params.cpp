@@ -48,6 +48,29 @@ bool PinholeCamera::isValid(std::string* why) const {
   const Eigen::Matrix3d r = body_T_camera.linear();
   if (!(r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-6))
     return fail(why, "T_body_camera: rotation part is not orthonormal");
+  const StereoDepthModel& st = stereo;
+  if (!std::isfinite(st.baseline) || st.baseline < 0.0)
+    return fail(why, "stereo.baseline: must be >= 0");
+  if (st.enabled()) {
+    if (!std::isfinite(st.subpixel) || st.subpixel < 0.0)
+      return fail(why, "stereo.subpixel: must be >= 0");
+    if (!std::isfinite(st.noise_k) || st.noise_k < 0.0)
+      return fail(why, "stereo.noise_k: must be >= 0");
+    if (!(st.correlation_px >= 1.0 && st.correlation_px <= 32.0))
+      return fail(why, "stereo.correlation_px: must be in [1, 32]");
+    if (!(st.correlated_share >= 0.0 && st.correlated_share <= 1.0))
+      return fail(why, "stereo.correlated_share: must be in [0, 1]");
+    if (!std::isfinite(st.disparity_step) || st.disparity_step < 0.0)
+      return fail(why, "stereo.disparity_step: must be >= 0");
+    if (!(st.hole_fraction >= 0.0 && st.hole_fraction < 0.5))
+      return fail(why, "stereo.hole_fraction: must be in [0, 0.5)");
+    if (!(st.hole_size_px >= 1.0 && st.hole_size_px <= 32.0))
+      return fail(why, "stereo.hole_size_px: must be in [1, 32]");
+    if (!(st.flying_pixel_fraction >= 0.0 && st.flying_pixel_fraction <= 1.0))
+      return fail(why, "stereo.flying_pixel_fraction: must be in [0, 1]");
+    if (!(st.edge_jump > 0.0) || !std::isfinite(st.edge_jump))
+      return fail(why, "stereo.edge_jump: must be > 0");
+  }
   return true;
 }
 

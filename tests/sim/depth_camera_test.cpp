@@ -319,5 +319,174 @@ TEST(DepthCamera, CameraPoseHelpers) {
   EXPECT_NE(why.find("dropout"), std::string::npos);
 }
 
+// ---- Stereo model -------------------------------------------------------------------------
+
+constexpr double kWallDepth = 4.0;  // m
+constexpr double kStdTol = 0.10;    // relative error of a sample std over ~2e5 (correlated) px
+
+core::PinholeCamera stereoCamera() {
+  core::PinholeCamera c = cameraWithIntegerCentre();
+  c.stereo.baseline = 0.05;
+  c.stereo.subpixel = 0.07;
+  return c;
+}
+
+/// A wall filling the image at z = kWallDepth (camera at the origin looking along +z).
+Scene wallScene() {
+  Scene scene;
+  scene.ground = false;
+  BoxPrimitive wall;
+  wall.center = Eigen::Vector3d(0.0, 0.0, kWallDepth + 0.5);
+  wall.half_extent = Eigen::Vector3d(20.0, 20.0, 0.5);
+  scene.boxes.push_back(wall);
+  return scene;
+}
+
+TEST(StereoModel, SigmaKFromBaselineFocalAndSubpixel) {
+  const core::PinholeCamera cam = stereoCamera();
+  // k = subpixel / (fx b) = 0.07 / (337 * 0.05).
+  EXPECT_NEAR(cam.stereo.sigmaK(cam.fx), 0.07 / (337.0 * 0.05), 1e-12);
+  core::PinholeCamera explicit_k = cam;
+  explicit_k.stereo.noise_k = 0.005;
+  EXPECT_DOUBLE_EQ(explicit_k.stereo.sigmaK(cam.fx), 0.005);
+  EXPECT_NEAR(explicit_k.stereo.disparitySigma(cam.fx), 0.005 * 337.0 * 0.05, 1e-12);
+  core::PinholeCamera off;
+  EXPECT_FALSE(off.stereo.enabled());
+  EXPECT_EQ(off.stereo.sigmaK(off.fx), 0.0);
+  std::string why;
+  EXPECT_TRUE(cam.isValid(&why)) << why;
+  core::PinholeCamera bad = cam;
+  bad.stereo.hole_fraction = 0.7;
+  EXPECT_FALSE(bad.isValid(&why));
+  EXPECT_NE(why.find("stereo.hole_fraction"), std::string::npos);
+}
+
+TEST(StereoModel, WallNoiseIsKzSquaredCorrelatedWithHoles) {
+  core::PinholeCamera cam = stereoCamera();
+  cam.stereo.flying_pixel_fraction = 0.0;  // no edges on the wall anyway
+  RenderOptions o;
+  o.quantize = false;
+  o.seed = 5;
+  const DepthImage img = DepthCamera(cam, o).render(wallScene(), identityPose());
+  const int W = img.width, H = img.height;
+  double sum = 0.0, sum2 = 0.0;
+  int n = 0, holes = 0;
+  for (float z : img.depth) {
+    if (z <= 0.0f) {
+      ++holes;
+      continue;
+    }
+    sum += z - kWallDepth;
+    sum2 += (z - kWallDepth) * (z - kWallDepth);
+    ++n;
+  }
+  const double mean = sum / n, sd = std::sqrt(sum2 / n - mean * mean);
+  const double expected = cam.stereo.sigmaK(cam.fx) * kWallDepth * kWallDepth;
+  EXPECT_NEAR(sd, expected, kStdTol * expected);
+  // Mean of fb / (d + e) is biased by ~ sigma^2 / z (second order), far below sigma here.
+  EXPECT_LT(std::abs(mean), 0.1 * expected);
+  const double hole_share = double(holes) / (W * H);
+  const double kHoleTol = 0.015;  // blob-shaped holes: few independent blobs per frame
+  EXPECT_NEAR(hole_share, cam.stereo.hole_fraction, kHoleTol);
+
+  // Lag correlation of the depth error: the 4 px box gives 3/4 overlap at lag 1 (times the
+  // correlated share 0.7, = 0.525) and none beyond 4 px.
+  auto lagCorrelation = [&](int lag) {
+    double sxy = 0.0;
+    int m = 0;
+    for (int v = 0; v < H; ++v)
+      for (int u = 0; u + lag < W; ++u) {
+        const float a = img.at(u, v), b = img.at(u + lag, v);
+        if (a <= 0.0f || b <= 0.0f) continue;
+        sxy += (a - kWallDepth - mean) * (b - kWallDepth - mean);
+        ++m;
+      }
+    return sxy / m / (sd * sd);
+  };
+  const double kCorrTol = 0.06;
+  EXPECT_NEAR(lagCorrelation(1), 0.7 * 0.75, kCorrTol);
+  EXPECT_NEAR(lagCorrelation(8), 0.0, kCorrTol);
+}
+
+TEST(StereoModel, DisparityQuantisationLevels) {
+  core::PinholeCamera cam = stereoCamera();
+  cam.stereo.subpixel = 0.0;  // only quantisation
+  cam.stereo.hole_fraction = 0.0;
+  cam.stereo.disparity_step = 0.25;
+  RenderOptions o;
+  o.quantize = false;
+  const DepthImage img = DepthCamera(cam, o).render(wallScene(), identityPose());
+  // Every depth is fb / (j * step) for an integer j: the nearest level to fb / z_true.
+  const double fb = cam.fx * cam.stereo.baseline;
+  const double level = std::round(fb / kWallDepth / 0.25) * 0.25;
+  for (float z : img.depth) ASSERT_NEAR(z, fb / level, 1e-5);
+}
+
+TEST(StereoModel, FlyingPixelsOnlyAtDepthEdges) {
+  core::PinholeCamera cam = stereoCamera();
+  cam.stereo.subpixel = 0.0;
+  cam.stereo.disparity_step = 0.0;
+  cam.stereo.hole_fraction = 0.0;
+  cam.stereo.flying_pixel_fraction = 1.0;
+  Scene scene = wallScene();
+  BoxPrimitive plate;  // a plate 2 m in front of the wall
+  plate.center = Eigen::Vector3d(0.0, 0.0, 2.0);
+  plate.half_extent = Eigen::Vector3d(0.5, 0.5, 0.01);
+  scene.boxes.push_back(plate);
+  RenderOptions o;
+  o.quantize = false;
+  RenderOptions clean_o = o;
+  clean_o.stereo_model = false;
+  clean_o.noise_k = 0.0;
+  const DepthImage img = DepthCamera(cam, o).render(scene, identityPose());
+  const DepthImage clean = DepthCamera(cam, clean_o).render(scene, identityPose());
+  int mixed = 0, mixed_away_from_edges = 0;
+  for (int v = 1; v + 1 < img.height; ++v) {
+    for (int u = 1; u + 1 < img.width; ++u) {
+      if (std::abs(img.at(u, v) - clean.at(u, v)) < 1e-4) continue;
+      ++mixed;
+      const float z = img.at(u, v);
+      EXPECT_GT(z, 1.98f);  // between the plate front and the wall
+      EXPECT_LT(z, kWallDepth + 1e-3);
+      bool edge = false;
+      for (int d = -1; d <= 1; d += 2)
+        edge |= std::abs(clean.at(u + d, v) - clean.at(u, v)) > 1.0f ||
+                std::abs(clean.at(u, v + d) - clean.at(u, v)) > 1.0f;
+      mixed_away_from_edges += !edge;
+    }
+  }
+  // The plate's outline is ~4 x 168 px long at 2 m: both sides of it are edge pixels.
+  EXPECT_GT(mixed, 600);
+  EXPECT_EQ(mixed_away_from_edges, 0);
+}
+
+TEST(StereoModel, DeterministicPerSeedAndThreadCount) {
+  const core::PinholeCamera cam = stereoCamera();
+  RenderOptions a;
+  a.seed = 9;
+  a.threads = 1;
+  RenderOptions b = a;
+  b.threads = 2;
+  RenderOptions c = a;
+  c.seed = 10;
+  const Scene scene = wallScene();
+  const DepthImage ia = DepthCamera(cam, a).render(scene, identityPose());
+  const DepthImage ib = DepthCamera(cam, b).render(scene, identityPose());
+  const DepthImage ic = DepthCamera(cam, c).render(scene, identityPose());
+  EXPECT_EQ(ia.depth, ib.depth);
+  EXPECT_NE(ia.depth, ic.depth);
+}
+
+TEST(StereoModel, CameraWithoutStereoBlockRendersAsBefore) {
+  const core::PinholeCamera plain = cameraWithIntegerCentre();
+  core::PinholeCamera stereo_off = stereoCamera();
+  RenderOptions o;
+  o.seed = 3;
+  o.stereo_model = false;  // the stereo camera rendered with the plain model
+  const Scene scene = wallScene();
+  EXPECT_EQ(DepthCamera(plain, o).render(scene, identityPose()).depth,
+            DepthCamera(stereo_off, o).render(scene, identityPose()).depth);
+}
+
 }  // namespace
 }  // namespace racer::sim

@@ -5,6 +5,12 @@
 // model, e.g. Khoshelham & Elberink 2012 for the Kinect; Intel's D400 RMS-error model is also
 // quadratic in z), random dropouts and quantisation to the PNG depth unit. Multithreaded over
 // image rows. No OpenCV: output is a plain struct.
+//
+// When the camera carries a stereo model (core::StereoDepthModel, camera file block `stereo:`)
+// the Gaussian z-noise is replaced by a stereo pass on the clean image: disparity
+// d = fx b / z with spatially correlated noise (box-filtered white noise, the footprint of the
+// matching window) plus white noise, quantised to the disparity step; flying pixels at depth
+// edges (disparity mixed between the two sides); blob-shaped holes (thresholded smooth noise).
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -37,6 +43,9 @@ struct RenderOptions {
   std::uint64_t seed = 1;            ///< noise and dropouts are a pure function of (seed, pixel)
   int threads = 2;                   ///< worker threads over rows (>= 1)
   bool write_labels = false;         ///< also fill DepthImage::labels
+  /// Apply camera.stereo when the camera has one (replaces noise_k and dropouts). False renders
+  /// a stereo camera with the plain model above.
+  bool stereo_model = true;
   bool isValid(std::string* why) const;
 };
 
@@ -60,6 +69,13 @@ double intersectCylinder(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
                          const CylinderPrimitive& cylinder, double s_min, double s_max);
 double intersectTorus(const Eigen::Vector3d& o, const Eigen::Vector3d& d,
                       const TorusPrimitive& torus, double s_min, double s_max);
+
+/// The stereo pass on a clean z-depth image in place (0 = no return): correlated + white
+/// disparity noise, disparity quantisation, flying pixels, holes, then depth quantisation
+/// (when `quantize`) and range limits. A pure function of (seed, pixel). Labels (if non-empty)
+/// are cleared where a pixel is lost.
+void applyStereoModel(const core::PinholeCamera& camera, std::uint64_t seed, bool quantize,
+                      DepthImage* image);
 
 class DepthCamera {
  public:
