@@ -51,6 +51,8 @@ struct RingPoint {
 
 inline double sq(double x) { return x * x; }
 
+constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
+
 double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
   const std::size_t k =
@@ -85,6 +87,10 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (!(max_center_share > 0.0 && max_center_share <= 1.0))
     return fail(why, "max_center_share: must be in (0, 1]");
   if (!(max_roundness_rms > 0.0)) return fail(why, "max_roundness_rms: must be > 0");
+  if (!(known_tube_radius >= 0.0) || !(known_tube_radius < min_radius))
+    return fail(why, "known_tube_radius: must be in [0, min_radius)");
+  if (!(max_tube_radius > 0.0 && max_tube_radius < min_radius))
+    return fail(why, "max_tube_radius: must be in (0, min_radius)");
   if (min_ring_inliers < 5) return fail(why, "min_ring_inliers: must be >= 5");
   if (max_rings_per_cluster < 1) return fail(why, "max_rings_per_cluster: must be >= 1");
   if (!(min_rect_side > 0.0 && max_rect_side > min_rect_side))
@@ -112,7 +118,7 @@ struct GateDetector::Impl {
     circle_model.reset(new pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>(cloud));
   }
 
-  const GateDetectorOptions options;
+  GateDetectorOptions options;  // per frame: noise_k from the camera's stereo model
   FrameSegmenter segmenter;
   ObstacleDetector obstacles;
   Segmentation seg;
@@ -123,6 +129,12 @@ struct GateDetector::Impl {
   const DepthFrame* frame = nullptr;
   const core::PinholeCamera* camera = nullptr;
   Eigen::Vector3d up_camera = -Eigen::Vector3d::UnitY();
+  double tube_r = 0.025;  ///< m, tube radius of the current ring hypothesis (prior or estimate)
+  // Spatially correlated depth noise (stereo matching windows): share rho of the variance is
+  // shared over blobs of L x L pixels, so the mean of n dense points has variance
+  // sigma^2 ((1 - rho) + rho L^2) / n instead of sigma^2 / n (n >> L^2).
+  double noise_rho = 0.0, noise_blob_px = 1.0;
+  int gathered = 0;  ///< full-resolution points before thinning
 
   // Reused buffers.
   std::vector<RingPoint> ring_points;
@@ -147,7 +159,7 @@ struct GateDetector::Impl {
     ring_points.clear();
     const core::PinholeCamera& cam = *camera;
     const int s = seg.stride;
-    const double shift = options.tube_bias * options.tube_radius;
+    const double shift = options.tube_bias * tube_r;
     for (int idx : cells) {
       const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
       const double zc = seg.points[idx].z();
@@ -169,10 +181,18 @@ struct GateDetector::Impl {
     // estimate's noise only falls as 1 / sqrt(N).
     const int cap = options.refit_max_points;
     const int n = static_cast<int>(ring_points.size());
+    gathered = n;
     if (n > cap) {
       for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
       ring_points.resize(cap);
     }
+  }
+
+  /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
+  /// thinning by t a blob of L^2 pixels holds L^2 / t of them.
+  double noiseInflation() const {
+    const double t = std::max(1.0, double(gathered) / std::max<std::size_t>(1, ring_points.size()));
+    return std::max(1.0, (1.0 - noise_rho) + noise_rho * noise_blob_px / t);
   }
 
   /// Per-point inlier bands (axial, radial) for a circle: tube radius + 1 cm + g sigma(z) times
@@ -188,7 +208,7 @@ struct GateDetector::Impl {
     *w_hat = w / rho;
     *radial = rho - c.radius;
     const double g = options.inlier_sigmas;
-    const double base = options.tube_radius + 0.01;
+    const double base = tube_r + 0.01;
     const double band_h = base + g * rp.sigma * std::abs(rp.ray.dot(c.normal));
     const double band_r = base + g * rp.sigma * std::abs(rp.ray.dot(*w_hat));
     return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
@@ -203,7 +223,7 @@ struct GateDetector::Impl {
     const int n = static_cast<int>(ring_points.size());
     inlier_flags.assign(n, 0);
     int inliers = 0;
-    const double st = 0.5 * options.tube_radius + 0.003;  // spread of points on the tube
+    const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
     Eigen::Matrix<double, 6, 6> JtJ;
     for (int round = 0; round < options.refit_rounds; ++round) {
       inliers = 0;
@@ -273,8 +293,45 @@ struct GateDetector::Impl {
     }
     const double dof = std::max(1, 2 * used - 6);
     Eigen::Matrix<double, 6, 6> cov = JtJ.ldlt().solve(Eigen::Matrix<double, 6, 6>::Identity());
-    *center_cov = cov.topLeftCorner<3, 3>() * std::max(1.0, chi2 / dof);
+    *center_cov = cov.topLeftCorner<3, 3>() * std::max(1.0, chi2 / dof) * noiseInflation();
     return inliers;
+  }
+
+  /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
+  /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance
+  /// to the centre line is x = x_plane cos(beta), with beta the angle between the ray and the
+  /// normal within the tube's cross-section plane. Pixels sample x uniformly over [-r, r]
+  /// (variance r^2 / 3), blurred by the pixel footprint z / f (variance (z / f)^2 / 12); depth
+  /// noise does not enter (only the pixel direction is used). The spread is taken from the
+  /// interquartile range (IQR = r for the uniform law) to ignore flying pixels and outliers,
+  /// after removing the pixel blur in quadrature. Returns < 0 with too few inliers.
+  double estimateTubeRadius(const Circle3& c) {
+    scratch_a.clear();
+    double pixel2 = 0.0;
+    const double plane_d = c.normal.dot(c.center);
+    for (std::size_t i = 0; i < ring_points.size(); ++i) {
+      if (!inlier_flags[i]) continue;
+      const Eigen::Vector3d& ray = ring_points[i].ray;
+      const double rn = ray.dot(c.normal);
+      if (std::abs(rn) < 0.15) continue;  // ray almost in the ring plane
+      const Eigen::Vector3d q = (plane_d / rn) * ray - c.center;
+      const double rho = q.norm();
+      if (!(rho > 1e-9)) continue;
+      const Eigen::Vector3d w = q / rho;
+      const double rw = ray.dot(w);
+      const double cos_beta = std::abs(rn) / std::sqrt(rn * rn + rw * rw);
+      scratch_a.push_back((rho - c.radius) * cos_beta);
+      const double z = ring_points[i].p.z();
+      pixel2 += sq(z / camera->fx);
+    }
+    const int n = static_cast<int>(scratch_a.size());
+    if (n < options.min_ring_inliers) return -1.0;
+    pixel2 /= n;
+    std::vector<double> x = scratch_a;
+    const double q25 = quantile(&x, 0.25), q75 = quantile(&x, 0.75);
+    // Uniform(-r, r) convolved with a box of width p: variance r^2 / 3 + p^2 / 12; the IQR of
+    // the uniform part is r, so r^2 = IQR^2 - (IQR^2 of the box ~ p^2 / 4) to first order.
+    return std::sqrt(std::max(0.0, sq(q75 - q25) - 0.25 * pixel2));
   }
 
   /// Angular coverage of the inliers over the observable part of the circle. A bin is not
@@ -298,12 +355,12 @@ struct GateDetector::Impl {
       const double phi = (b + 0.5) * 2.0 * M_PI / bins;
       // Front surface of the tube at this angle (what the camera would see).
       Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-      p -= options.tube_radius * p.normalized();
+      p -= tube_r * p.normalized();
       if (p.z() < cam.min_range || p.z() > cam.max_range) continue;
       const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
       if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) continue;
       const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
-      const double margin = options.tube_radius + 0.05 + options.inlier_sigmas * sigma(p.z());
+      const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
       if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
       observable[b] = 1;
       ++n_obs;
@@ -351,12 +408,12 @@ struct GateDetector::Impl {
       const Eigen::Vector3d q = ring_points[i].p - c.center;
       const Eigen::Vector3d w = q - q.dot(c.normal) * c.normal;
       const double sr = ring_points[i].sigma * std::abs(ring_points[i].ray.dot(w.normalized()));
-      sum += sr * sr + sq(0.5 * options.tube_radius);
+      sum += sr * sr + sq(0.5 * tube_r);
       ++n;
     }
     if (n == 0) return 0.0;
     const double per_bin = std::max(1.0, double(n) / options.angular_bins);
-    return 2.0 * std::sqrt(sum / n / per_bin);
+    return 2.0 * std::sqrt(sum / n / per_bin * noiseInflation());
   }
 
   /// Hole test: share of sample rays through the inside of the fitted circle (radius < 0.7 R)
@@ -380,7 +437,7 @@ struct GateDetector::Impl {
         if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
         ++observable;
         const float z = frame->at(u, v);
-        const double margin = options.tube_radius + 0.05 + options.inlier_sigmas * sigma(p.z());
+        const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
         if (z > 0.0f && z < p.z() + margin) ++blocked;
       }
     }
@@ -390,6 +447,7 @@ struct GateDetector::Impl {
   /// Ring hypothesis on the given cells. On success fills `gate` and returns true.
   bool tryRing(const std::vector<int>& cells, GateDetection* gate) {
     const int n_cells = static_cast<int>(cells.size());
+    tube_r = options.known_tube_radius > 0.0 ? options.known_tube_radius : options.tube_radius;
     // Cheap size test from the principal spread: a circle of radius R has variance R^2 / 2
     // along both in-plane axes.
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -436,7 +494,7 @@ struct GateDetector::Impl {
     circle_model->setInputCloud(cloud);
     circle_model->setIndices(ransac_indices);
     circle_model->setRadiusLimits(options.min_radius, options.max_radius);
-    const double thr = options.tube_radius + 0.01 + options.inlier_sigmas * sigma(mean.z());
+    const double thr = tube_r + 0.01 + options.inlier_sigmas * sigma(mean.z());
     pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(circle_model, thr);
     ransac.setMaxIterations(options.ransac_iterations);
     ransac.setProbability(0.99);
@@ -467,14 +525,24 @@ struct GateDetector::Impl {
     // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
     gatherFullResolution(candidates);
     Eigen::Matrix3d cov;
-    const int inliers = refine(&circle, &cov);
+    int inliers = refine(&circle, &cov);
+    // Tube size from the data: re-fit with the measured tube radius (bias shift and bands).
+    if (options.known_tube_radius <= 0.0 && options.estimate_tube_radius &&
+        inliers >= options.min_ring_inliers && circle.center.allFinite()) {
+      const double r_est = estimateTubeRadius(circle);
+      if (r_est > 0.0) {
+        tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
+        gatherFullResolution(candidates);
+        inliers = refine(&circle, &cov);
+      }
+    }
     if (inliers < options.min_ring_inliers || !circle.center.allFinite() ||
         !circle.normal.allFinite())
       return false;
-    if (circle.radius < options.min_radius || circle.radius > options.max_radius) return false;
-    if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle)) return false;
     double covered, visible;
     coverage(circle, &covered, &visible);
+    if (circle.radius < options.min_radius || circle.radius > options.max_radius) return false;
+    if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle)) return false;
     if (visible < options.min_visible || covered < options.min_coverage) return false;
     if (holeBlockedShare(circle) > options.max_blocked) return false;
 
@@ -488,13 +556,15 @@ struct GateDetector::Impl {
     gate->visible_fraction = visible;
     gate->confidence = std::clamp(covered * std::sqrt(visible), 0.0, 1.0);
     gate->center_covariance = cov;
+    gate->tube_radius = tube_r;
+    gate->arc_fraction = covered * visible;
 
     // Cells explained by the ring (within twice the inlier band) are consumed, in this and in
     // the completed components.
     kept.clear();
     for (int idx : candidates) {
       const double band =
-          2.0 * (options.tube_radius + 0.01 + options.inlier_sigmas * sigma(seg.points[idx].z()));
+          2.0 * (tube_r + 0.01 + options.inlier_sigmas * sigma(seg.points[idx].z()));
       if (distanceToCircle(idx, circle) <= band) consumed[idx] = 1;
     }
     for (int idx : cells)
@@ -505,8 +575,7 @@ struct GateDetector::Impl {
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const {
     const Eigen::Vector3d p = seg.points[idx].cast<double>();
-    const Eigen::Vector3d q =
-        p + options.tube_bias * options.tube_radius * p.normalized() - c.center;
+    const Eigen::Vector3d q = p + options.tube_bias * tube_r * p.normalized() - c.center;
     const double h = q.dot(c.normal);
     const double radial = (q - h * c.normal).norm() - c.radius;
     return std::sqrt(h * h + radial * radial);
@@ -667,6 +736,17 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
     return out;
   }
   Impl& im = *impl_;
+  im.options = options_;
+  if (options_.use_camera_noise && camera.stereo.enabled())
+    im.options.segmentation.noise_k =
+        std::max(options_.segmentation.noise_k, camera.stereo.sigmaK(camera.fx));
+  im.segmenter.setOptions(im.options.segmentation);
+  im.noise_rho = 0.0;
+  im.noise_blob_px = 1.0;
+  if (options_.use_camera_noise && camera.stereo.enabled()) {
+    im.noise_rho = camera.stereo.correlated_share;
+    im.noise_blob_px = camera.stereo.correlation_px * camera.stereo.correlation_px;
+  }
   im.frame = &frame;
   im.camera = &camera;
   // Expected world up in the camera frame: from the pose, or from the extrinsics assuming a
@@ -680,6 +760,9 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   summary.ground_found = im.seg.ground_found;
   summary.ground_plane_camera = im.seg.ground_plane;
   summary.segments = static_cast<int>(im.seg.clusters.size());
+  // Without a pose the ground plane found in the cloud is the better "up" (camera roll and
+  // pitch are unknown) for the rectangle frame axes.
+  if (!world_T_camera && im.seg.ground_found) im.up_camera = im.seg.ground_plane.head<3>();
 
   const auto t_fit = Clock::now();
   im.consumed.assign(im.seg.points.size(), 0);
@@ -693,6 +776,16 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       if (static_cast<int>(im.remaining.size()) < options_.segmentation.min_cluster_cells) break;
       GateDetection gate;
       if (!im.tryRing(im.remaining, &gate)) break;
+      // Under stereo noise a square frame can pass the ring tests; its corners (filled bar
+      // ends) fail a ring in the frame test, so a cluster passing both is a rectangle.
+      GateDetection rect;
+      if (k == 0 && options_.detect_rectangles && im.tryRectangle(im.remaining, &rect)) {
+        out.gates.push_back(rect);
+        for (int idx : im.remaining) im.consumed[idx] = 1;
+        im.remaining.clear();
+        any_gate = true;
+        break;
+      }
       out.gates.push_back(gate);
       im.remaining.swap(im.kept);
       any_gate = true;

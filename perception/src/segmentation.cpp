@@ -46,6 +46,14 @@ bool SegmentationOptions::isValid(std::string* why) const {
     return fail(why, "jump_abs: must be > 0 (jump_rel, jump_sigmas >= 0)");
   if (neighbourhood < 1 || neighbourhood > 3) return fail(why, "neighbourhood: must be in 1..3");
   if (min_cluster_cells < 1) return fail(why, "min_cluster_cells: must be >= 1");
+  if (max_planes < 0 || max_planes > 8) return fail(why, "max_planes: must be in 0..8");
+  if (plane_iterations < 1) return fail(why, "plane_iterations: must be >= 1");
+  if (!(plane_distance > 0.0)) return fail(why, "plane_distance: must be > 0");
+  if (!(min_plane_area > 0.0)) return fail(why, "min_plane_area: must be > 0");
+  if (!(max_ground_prior_deg > 0.0 && max_ground_prior_deg < 90.0))
+    return fail(why, "max_ground_prior_deg: must be in (0, 90)");
+  if (!(flying_jump > 0.0) || !(flying_sigmas >= 0.0))
+    return fail(why, "flying_jump: must be > 0 (flying_sigmas >= 0)");
   return true;
 }
 
@@ -63,6 +71,7 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
   out->clusters.clear();
   out->ground_found = false;
   out->ground_plane.setZero();
+  out->planes.clear();
   out->valid_cells = 0;
 
   // 1. Point grid: the first valid pixel of each s x s cell (scan starts at its centre).
@@ -169,6 +178,125 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
           const float signed_distance = best_n.dot(p) + best_d;
           if (signed_distance > float(o.ground_distance) + 3.0f * ksig * p.z() * p.z()) continue;
           if (signed_distance < groundBand(p, zOverLen(p), best_n)) out->labels[i] = -2;
+        }
+      }
+    }
+  }
+  // 2b. Other large planes, any orientation, on the sample cells not yet removed.
+  if (o.remove_planes && o.max_planes > 0 && out->valid_cells >= 30) {
+    if (sample_.empty() || !o.remove_ground) {
+      sample_.clear();
+      const int step = std::max(1, out->valid_cells / o.ground_sample);
+      int seen = 0;
+      for (int i = 0; i < gw * gh; ++i)
+        if (out->labels[i] == 0 && (seen++ % step) == 0) sample_.push_back(i);
+    }
+    const float cos_prior = float(std::cos(o.max_ground_prior_deg * M_PI / 180.0));
+    XorShift32 rng(o.seed * 2654435761u + 17u);
+    // Metric area of one grid cell at depth z seen at incidence cos: (s z / f)^2 / cos.
+    const float cell_scale = float(s) * float(s) / (fx * fy);
+    for (int plane = 0; plane < o.max_planes; ++plane) {
+      remaining_sample_.clear();
+      for (int i : sample_)
+        if (out->labels[i] == 0) remaining_sample_.push_back(i);
+      const int m = static_cast<int>(remaining_sample_.size());
+      if (m < 30) break;
+      int best_count = 0;
+      Eigen::Vector3f best_n = Eigen::Vector3f::Zero();
+      float best_d = 0.0f;
+      auto band = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
+        return float(o.plane_distance) +
+               3.0f * ksig * p.z() * p.z() * std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f);
+      };
+      for (int it = 0; it < o.plane_iterations; ++it) {
+        const Eigen::Vector3f& a = out->points[remaining_sample_[rng.below(m)]];
+        const Eigen::Vector3f& b = out->points[remaining_sample_[rng.below(m)]];
+        const Eigen::Vector3f& c = out->points[remaining_sample_[rng.below(m)]];
+        Eigen::Vector3f n = (b - a).cross(c - a);
+        const float len = n.norm();
+        if (!(len > 1e-9f)) continue;
+        n /= len;
+        const float d = -n.dot(a);
+        int count = 0;
+        for (int i : remaining_sample_) {
+          const Eigen::Vector3f& p = out->points[i];
+          if (std::abs(n.dot(p) + d) < band(p, n)) ++count;
+        }
+        if (count > best_count) {
+          best_count = count;
+          best_n = n;
+          best_d = d;
+        }
+      }
+      if (best_count < 30) break;
+      // Total least-squares refit on the sample inliers.
+      Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+      Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+      int count = 0;
+      for (int i : remaining_sample_) {
+        const Eigen::Vector3f& p = out->points[i];
+        if (std::abs(best_n.dot(p) + best_d) < band(p, best_n)) {
+          mean += p.cast<double>();
+          scatter += p.cast<double>() * p.cast<double>().transpose();
+          ++count;
+        }
+      }
+      mean /= count;
+      scatter = scatter / count - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+      Eigen::Vector3f n = eig.eigenvectors().col(0).cast<float>();
+      float d = float(-n.cast<double>().dot(mean));
+      if (d < 0.0f) {  // orient the normal towards the camera (camera on the positive side)
+        n = -n;
+        d = -d;
+      }
+      // Area of the inlier cells over the whole grid (the sample only found the plane).
+      double area = 0.0;
+      for (int i = 0; i < gw * gh; ++i) {
+        if (out->labels[i] != 0) continue;
+        const Eigen::Vector3f& p = out->points[i];
+        if (std::abs(n.dot(p) + d) >= band(p, n)) continue;
+        const float cos_inc = std::max(0.2f, std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f));
+        area += cell_scale * p.z() * p.z() / cos_inc;
+      }
+      if (area < o.min_plane_area) break;  // the largest remaining plane is small: stop
+      const bool ground_like = !out->ground_found && d > 0.1f && n.dot(up) >= cos_prior;
+      const int label = ground_like ? -2 : -4;
+      for (int i = 0; i < gw * gh; ++i) {
+        if (out->labels[i] != 0) continue;
+        const Eigen::Vector3f& p = out->points[i];
+        if (std::abs(n.dot(p) + d) < band(p, n)) out->labels[i] = label;
+      }
+      if (ground_like) {
+        out->ground_found = true;
+        out->ground_plane << n.cast<double>(), double(d);
+      } else {
+        out->planes.push_back(Eigen::Vector4d(n.x(), n.y(), n.z(), d));
+      }
+    }
+  }
+
+  // 2c. Flying pixels: a cell between a much nearer and a much farther opposite neighbour.
+  if (o.remove_flying) {
+    const float fj = float(o.flying_jump), fs = float(o.flying_sigmas);
+    auto zAt = [&](int i, int j) {
+      return (i < 0 || j < 0 || i >= gw || j >= gh) ? 0.0f : out->points[j * gw + i].z();
+    };
+    for (int gj = 0; gj < gh; ++gj) {
+      for (int gi = 0; gi < gw; ++gi) {
+        const int idx = gj * gw + gi;
+        if (out->labels[idx] != 0) continue;
+        const float z = out->points[idx].z();
+        const float thr = fj + fs * ksig * z * z;
+        const float pairs[2][2] = {{zAt(gi - 1, gj), zAt(gi + 1, gj)},
+                                   {zAt(gi, gj - 1), zAt(gi, gj + 1)}};
+        for (const auto& pr : pairs) {
+          if (pr[0] <= 0.0f || pr[1] <= 0.0f) continue;
+          const float lo = std::min(pr[0], pr[1]), hi = std::max(pr[0], pr[1]);
+          if (lo < z - thr && hi > z + thr) {
+            out->labels[idx] = -5;
+            break;
+          }
         }
       }
     }

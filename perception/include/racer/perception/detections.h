@@ -20,6 +20,11 @@ struct GateDetection {
   double confidence = 0.0;                         ///< in [0, 1]: angular coverage x inlier share
   double visible_fraction = 0.0;  ///< share of the outline inside the image and unoccluded
   Eigen::Matrix3d center_covariance = Eigen::Matrix3d::Zero();  ///< m^2
+  /// Ring: tube radius used for the depth-bias correction (m): estimated from the tube's
+  /// cross-section width in the image, or the known gate thickness / 2 when given. Rectangle:
+  /// half the estimated bar width.
+  double tube_radius = 0.0;
+  double arc_fraction = 0.0;  ///< ring: share of the outline (angular bins) holding inliers
 };
 
 struct ObstacleDetection {

@@ -28,15 +28,23 @@ struct GateDetectorOptions {
   ObstacleDetectorOptions obstacles;
   bool detect_obstacles = true;
   bool allow_non_finite = false;  ///< treat NaN/Inf as missing returns instead of rejecting
+  /// Depth noise from the camera's stereo model when it has one: segmentation.noise_k becomes
+  /// max(noise_k, camera.stereo.sigmaK(fx)) for the frame.
+  bool use_camera_noise = true;
 
   // Rings.
   bool detect_rings = true;
-  double min_radius = 0.3;        ///< m, ring centre-line radius search range
-  double max_radius = 2.0;        ///< m
-  double tube_radius = 0.025;     ///< m, half the tube diameter (bias correction, inlier band)
-  double tube_bias = M_PI / 4.0;  ///< shift of each point along its ray, in tube radii
-  double inlier_sigmas = 3.0;     ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
-  int ransac_max_points = 200;    ///< cells handed to RANSAC (subsampled evenly)
+  double min_radius = 0.3;     ///< m, ring centre-line radius search range
+  double max_radius = 2.0;     ///< m
+  double tube_radius = 0.025;  ///< m, prior tube radius (first fit, inlier band)
+  /// m; > 0 when the gates' tube radius is known (track map, `racer detect --gate-thickness`):
+  /// used instead of the prior and never re-estimated.
+  double known_tube_radius = 0.0;
+  bool estimate_tube_radius = true;  ///< re-fit with the tube radius measured in the image
+  double max_tube_radius = 0.15;     ///< m, clamp of the estimate
+  double tube_bias = M_PI / 4.0;     ///< shift of each point along its ray, in tube radii
+  double inlier_sigmas = 3.0;        ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
+  int ransac_max_points = 200;       ///< cells handed to RANSAC (subsampled evenly)
   int ransac_iterations = 300;
   int refit_rounds = 2;             ///< re-gate inliers + Gauss-Newton rounds
   int refit_max_points = 800;       ///< full-resolution points used by the refit (thinned evenly)
@@ -44,7 +52,7 @@ struct GateDetectorOptions {
   int angular_bins = 36;            ///< for the coverage test
   double min_coverage = 0.8;        ///< occupied / observable bins
   double min_visible = 0.5;         ///< observable bins / all bins (rejects rings mostly outside)
-  double max_blocked = 0.25;        ///< hole test: share of rays through the inside that hit
+  double max_blocked = 0.4;         ///< hole test: share of rays through the inside that hit
                                     ///< something in front of the ring plane (sphere, disc, wall)
   double max_roundness_rms = 0.01;  ///< m (+ expected noise): RMS of per-bin mean radial
                                     ///< residuals; square frames fail it

@@ -8,7 +8,8 @@
 // components when 8-neighbours differ in depth by less than a noise-aware jump threshold
 // (image-space region growing; cf. Trevor et al. 2013, "Efficient organized point cloud
 // segmentation with connected components"), which costs ~1 ms instead of PCL's ~20 ms
-// VoxelGrid + EuclideanClusterExtraction.
+// VoxelGrid + EuclideanClusterExtraction. Before that, large planes of any orientation (walls;
+// the ground when the up prior is off) are removed, and flying pixels at depth edges dropped.
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -34,7 +35,25 @@ struct SegmentationOptions {
   double jump_sigmas = 4.0;
   int neighbourhood = 1;       ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
   int min_cluster_cells = 10;  ///< smaller components are dropped as speckle
-  std::uint32_t seed = 7;      ///< RANSAC sampling (deterministic per frame)
+  // Large planes (walls, and the ground when the prior up direction is wrong or absent): plane
+  // RANSAC with any orientation on the same sparse sample, after the ground. A plane is removed
+  // when its inliers cover more than min_plane_area (metric area of the grid cells): a gate's
+  // frame (perimeter x bar width, ~1 m^2 for a 2.4 m frame with 10 cm bars) never does.
+  bool remove_planes = true;
+  int max_planes = 3;
+  int plane_iterations = 60;
+  double plane_distance = 0.04;  ///< m; plane band = this + 3 sigma(z) |cos(ray, n)|
+  double min_plane_area = 3.0;   ///< m^2
+  /// Without a reliable up direction, a removed plane below the camera whose normal is within
+  /// this angle of the prior up is reported as the ground.
+  double max_ground_prior_deg = 60.0;
+  /// Flying pixels: cells with one 4-neighbour (on the grid) much nearer and the opposite one
+  /// much farther (by > flying_jump + flying_sigmas sigma(z)) lie on a depth edge between the
+  /// two surfaces (stereo matching windows straddling the edge); they are dropped.
+  bool remove_flying = true;
+  double flying_jump = 0.05;  ///< m
+  double flying_sigmas = 3.0;
+  std::uint32_t seed = 7;  ///< RANSAC sampling (deterministic per frame)
 
   bool isValid(std::string* why) const;
   double sigma(double z) const { return noise_k * z * z; }
@@ -49,10 +68,12 @@ struct Cluster {
 struct Segmentation {
   int grid_width = 0, grid_height = 0, stride = 1;
   std::vector<Eigen::Vector3f> points;  ///< camera frame per cell; z = 0 when the cell is empty
-  std::vector<int> labels;              ///< -1 empty, -2 ground, >= 0 cluster index
+  std::vector<int> labels;  ///< -1 empty, -2 ground, -4 other large plane, -5 flying pixel,
+                            ///< >= 0 cluster index
   std::vector<Cluster> clusters;
   bool ground_found = false;
   Eigen::Vector4d ground_plane = Eigen::Vector4d::Zero();  ///< camera frame, n up, n.p + d = 0
+  std::vector<Eigen::Vector4d> planes;  ///< other removed large planes (n, d), camera frame
   int valid_cells = 0;
   double cloud_ms = 0.0, ground_ms = 0.0, segment_ms = 0.0;
 };
@@ -61,6 +82,7 @@ class FrameSegmenter {
  public:
   explicit FrameSegmenter(SegmentationOptions options = {}) : options_(options) {}
   const SegmentationOptions& options() const { return options_; }
+  void setOptions(const SegmentationOptions& options) { options_ = options; }
 
   /// `up_camera`: expected world-up direction in the camera frame (from the pose, or from the
   /// extrinsics for a level body). The frame must already have passed checkDepthFrame.
@@ -71,6 +93,7 @@ class FrameSegmenter {
   SegmentationOptions options_;
   std::vector<int> queue_, sample_;
   std::vector<float> sample_ratio_;
+  std::vector<int> remaining_sample_;
 };
 
 }  // namespace racer::perception

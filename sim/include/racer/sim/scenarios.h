@@ -1,6 +1,9 @@
 #pragma once
 // Randomised, seeded synthetic detection scenes (one gate in front of a level camera, with
 // ground and clutter) for accuracy tests and benchmarks. Ground truth comes with each scene.
+// Optional realism (all off by default, so default scenes are unchanged): camera roll, poles
+// in front of the gate, walls behind / beside it, gates cut by the image border, gates standing
+// on the ground, a range of tube thicknesses. realisticScenarioOptions() turns them on.
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -33,7 +36,21 @@ struct ScenarioOptions {
   bool ground = true;
   bool require_fully_visible = true;  ///< gate outline inside the image
   int max_attempts = 200;             ///< per scene
+  // Realism (defaults keep the scenes above; each draws random numbers only when on).
+  double max_clearance = -1.0;      ///< m, gate bottom above ground <= this (< 0: min + 1.5)
+  double max_tube_diameter = -1.0;  ///< m, rings: tube drawn in [tube_diameter, this] (< 0: off)
+  double max_roll_deg = 0.0;        ///< camera roll about its optical axis, uniform +-
+  int occluding_poles = 0;          ///< vertical poles between the camera and the gate
+  int walls = 0;                    ///< 1: wall behind the gate, 2: and one beside the line
+  /// Scenes whose visible outline share (inside the image, in range, unoccluded) is below
+  /// this are redrawn; only used when require_fully_visible is false.
+  double min_visible_fraction = 0.0;
 };
+
+/// Rings and rectangles at 2-7 m, up to 60 deg incidence, tubes 4-12 cm, roll +-20 deg, a pole
+/// in front of the gate (half of the scenes), walls, clutter, gates cut by the image border
+/// (>= 60 % of the outline visible).
+ScenarioOptions realisticScenarioOptions(core::GateShape shape);
 
 struct Scenario {
   World world;
@@ -45,7 +62,20 @@ struct Scenario {
   /// Gate centre / normal (pointing away from the camera) in the camera frame.
   Eigen::Vector3d center_camera = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal_camera = Eigen::Vector3d::UnitZ();
+  double visible_fraction = 1.0;    ///< share of the centre-line outline that the camera sees
+  double clearance = 0.0;           ///< m, lowest point of the gate above the ground
+  std::vector<BoxPrimitive> walls;  ///< static walls (not part of `world`), label 500 + k
+
+  /// world.scene(0) plus the walls: what the camera sees.
+  Scene scene() const;
 };
+
+constexpr int kWallLabelBase = 500;
+
+/// Share of the gate's centre-line outline (front surface) that projects inside the image, in
+/// range, and is not hidden by another primitive of `scene` (the gate itself excluded).
+double visibleOutlineFraction(const core::Gate& gate, const core::PinholeCamera& camera,
+                              const Eigen::Isometry3d& world_T_camera, const Scene& scene);
 
 /// True when the gate's outer outline projects inside the image (margin in px) and range.
 bool gateFullyVisible(const core::Gate& gate, const core::PinholeCamera& camera,
