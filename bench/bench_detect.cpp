@@ -1,8 +1,13 @@
 // Per-frame time of the full detector (validation, point grid, ground, segmentation, ring /
 // rectangle fits, obstacles) on rendered 640x480 frames with ground and clutter.
+// The Stereo* cases render the realistic scene set (sim::realisticScenarioOptions: 2-7 m,
+// <= 60 deg, roll, walls, a pole in front, border cuts) with the stereo camera model of
+// config/cameras/d435_stereo_640x480.yaml; counters median_ms / p95_ms are the detector's own
+// per-frame times (single thread) over all iterations.
 // Run: build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <random>
 #include <vector>
 
@@ -64,6 +69,61 @@ void runDetector(benchmark::State& state, core::GateShape shape) {
   state.counters["segment_ms"] = segment / n;
   state.counters["fit_ms"] = fit / n;
 }
+
+core::PinholeCamera stereoCamera() {
+  core::PinholeCamera camera = benchCamera();
+  camera.fx = camera.fy = 337.2;
+  camera.min_range = 0.3;
+  camera.stereo.baseline = 0.05;
+  camera.stereo.subpixel = 0.07;
+  return camera;
+}
+
+std::vector<sim::DepthImage> renderStereoScenes(core::GateShape shape, int count) {
+  const core::PinholeCamera camera = stereoCamera();
+  const sim::ScenarioOptions options = sim::realisticScenarioOptions(shape);
+  std::mt19937 rng(4048);
+  std::vector<sim::DepthImage> frames;
+  for (int i = 0; i < count; ++i) {
+    sim::Scenario sc;
+    if (!sim::makeScenario(options, camera, &rng, &sc)) continue;
+    sim::RenderOptions r;
+    r.seed = 300 + i;
+    frames.push_back(sim::DepthCamera(camera, r).render(sc.scene(), sc.world_T_camera));
+  }
+  return frames;
+}
+
+void runStereo(benchmark::State& state, core::GateShape shape) {
+  const core::PinholeCamera camera = stereoCamera();
+  const std::vector<sim::DepthImage> frames = renderStereoScenes(shape, 32);
+  perception::GateDetector detector;
+  for (const sim::DepthImage& f : frames)
+    detector.detect({f.width, f.height, f.depth.data()}, camera);
+  std::size_t i = 0, gates = 0;
+  std::vector<double> ms;
+  for (auto _ : state) {
+    const sim::DepthImage& f = frames[i++ % frames.size()];
+    const perception::FrameDetections det =
+        detector.detect({f.width, f.height, f.depth.data()}, camera);
+    gates += det.gates.size();
+    ms.push_back(det.summary.timings.total_ms);
+    benchmark::DoNotOptimize(det.gates.data());
+  }
+  std::sort(ms.begin(), ms.end());
+  state.counters["gates_per_frame"] = gates / static_cast<double>(state.iterations());
+  state.counters["median_ms"] = ms.empty() ? 0.0 : ms[ms.size() / 2];
+  state.counters["p95_ms"] = ms.empty() ? 0.0 : ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
+}
+
+void BM_DetectStereoRingScenes(benchmark::State& state) {
+  runStereo(state, core::GateShape::kRing);
+}
+void BM_DetectStereoRectangleScenes(benchmark::State& state) {
+  runStereo(state, core::GateShape::kRectangle);
+}
+BENCHMARK(BM_DetectStereoRingScenes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DetectStereoRectangleScenes)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DetectRingScenes(benchmark::State& state) { runDetector(state, core::GateShape::kRing); }
 void BM_DetectRectangleScenes(benchmark::State& state) {

@@ -24,6 +24,7 @@ struct DetectArgs {
   std::string camera_file;
   std::vector<double> pose;  // px py pz qw qx qy qz (body in the world)
   bool allow_nan = false;
+  double gate_thickness = 0.0;  // m, ring tube diameter when known (0: estimated per ring)
 };
 
 /// Decodes the depth file into metres; throws InputError naming the file.
@@ -84,6 +85,13 @@ nlohmann::json runDetect(const DetectArgs& args) {
 
   perception::GateDetectorOptions options;
   options.allow_non_finite = args.allow_nan;
+  if (args.gate_thickness != 0.0) {
+    if (!std::isfinite(args.gate_thickness) || args.gate_thickness < 0.0 ||
+        0.5 * args.gate_thickness >= options.min_radius)
+      throw InputError("--gate-thickness: must be a tube diameter in (0, " +
+                       std::to_string(2.0 * options.min_radius) + ") m");
+    options.known_tube_radius = 0.5 * args.gate_thickness;
+  }
   perception::GateDetector detector(options);
   const perception::DepthFrame frame{camera.width, camera.height, depth.data()};
   const perception::FrameDetections det =
@@ -101,6 +109,8 @@ nlohmann::json runDetect(const DetectArgs& args) {
     j["normal"] = vec(g.normal);
     j["radius"] = g.radius;
     if (g.shape == core::GateShape::kRectangle) j["size"] = {g.size.x(), g.size.y()};
+    j["tube_radius"] = g.tube_radius;
+    j["arc_fraction"] = g.arc_fraction;
     j["inliers"] = g.inliers;
     j["confidence"] = g.confidence;
     nlohmann::json cov = nlohmann::json::array();
@@ -135,6 +145,8 @@ void registerDetectCommand(CLI::App& app) {
       ->expected(7);
   sub->add_flag("--allow-nan", args->allow_nan,
                 "treat NaN/Inf pixels of float images as missing returns instead of rejecting");
+  sub->add_option("--gate-thickness", args->gate_thickness,
+                  "ring tube diameter in m when known (default: measured per ring in the image)");
   sub->callback([args] { runJsonCommand([args] { return runDetect(*args); }); });
 }
 

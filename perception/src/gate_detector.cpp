@@ -52,6 +52,10 @@ struct RingPoint {
 inline double sq(double x) { return x * x; }
 
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
+// Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
+// stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
+constexpr double kTubeRadiusRelError = 0.25;
+constexpr double kMinTubeSigma = 0.003;  ///< m
 
 double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
@@ -555,6 +559,16 @@ struct GateDetector::Impl {
     gate->inliers = inliers;
     gate->visible_fraction = visible;
     gate->confidence = std::clamp(covered * std::sqrt(visible), 0.0, 1.0);
+    // The depth-bias correction moves every point by (pi/4) r along its ray, so an error in
+    // the tube radius shifts the centre along the line of sight: add that variance with the
+    // tube radius uncertainty (known: none; estimated: kTubeRadiusRelError r, at least 3 mm).
+    {
+      const double sigma_r = options.known_tube_radius > 0.0
+                                 ? 0.0
+                                 : std::max(kMinTubeSigma, kTubeRadiusRelError * tube_r);
+      const Eigen::Vector3d los = circle.center.normalized();
+      cov += sq(options.tube_bias * sigma_r) * los * los.transpose();
+    }
     gate->center_covariance = cov;
     gate->tube_radius = tube_r;
     gate->arc_fraction = covered * visible;
@@ -699,6 +713,7 @@ struct GateDetector::Impl {
     gate->normal = normal;
     gate->size = Eigen::Vector2d(W - 2.0 * t, H - 2.0 * t);
     gate->radius = 0.5 * gate->size.minCoeff();
+    gate->tube_radius = 0.5 * t;
     gate->inliers = static_cast<int>(scratch_a.size());
     gate->visible_fraction = 1.0;
     gate->confidence = std::clamp(min_occ * double(cnt) / n, 0.0, 1.0);
