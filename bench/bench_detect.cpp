@@ -2,10 +2,11 @@
 // rectangle fits, obstacles) on rendered 640x480 frames with ground and clutter.
 // The Stereo* cases render the realistic scene set (sim::realisticScenarioOptions: 2-7 m,
 // <= 60 deg, roll, walls, a pole in front, border cuts) with the stereo camera model of
-// config/cameras/d435_stereo_640x480.yaml; counters median_ms / p95_ms are the detector's own
-// per-frame times (single thread) over all iterations.
+// config/cameras/d435_stereo_640x480.yaml; counters median_ms / p95_ms are per-frame CPU times
+// of the calling thread (the detector is single-threaded), so they hold on a shared machine.
 // Run: build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
+#include <time.h>
 
 #include <algorithm>
 #include <random>
@@ -70,6 +71,12 @@ void runDetector(benchmark::State& state, core::GateShape shape) {
   state.counters["fit_ms"] = fit / n;
 }
 
+double threadCpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * ts.tv_sec + 1e-6 * ts.tv_nsec;
+}
+
 core::PinholeCamera stereoCamera() {
   core::PinholeCamera camera = benchCamera();
   camera.fx = camera.fy = 337.2;
@@ -104,10 +111,11 @@ void runStereo(benchmark::State& state, core::GateShape shape) {
   std::vector<double> ms;
   for (auto _ : state) {
     const sim::DepthImage& f = frames[i++ % frames.size()];
+    const double t0 = threadCpuMs();
     const perception::FrameDetections det =
         detector.detect({f.width, f.height, f.depth.data()}, camera);
+    ms.push_back(threadCpuMs() - t0);
     gates += det.gates.size();
-    ms.push_back(det.summary.timings.total_ms);
     benchmark::DoNotOptimize(det.gates.data());
   }
   std::sort(ms.begin(), ms.end());

@@ -130,13 +130,19 @@ void printNees(const std::string& label, bool pose, const CaseResult& r) {
 
 struct Tolerances {
   double min_recall, min_precision, max_center_median, max_center_p95, max_normal_median_deg;
+  bool check_nees;  ///< mean NEES of center_covariance in [kMinMeanNees, kMaxMeanNees]
 };
+// Calibrated 3-dof covariance: mean NEES 3; accepted within [0.5, 2] x 3 (issue 13).
+constexpr double kMinMeanNees = 1.5;
+constexpr double kMaxMeanNees = 6.0;
 // Asserted tolerances: what the detector achieves on these scenes today, with margin for the
 // sampling of 40 scenes (one miss = 0.025 recall). The targets of issue 13 are stricter (recall
 // 0.97, centre 2 cm median / 6 cm p95): see the table printed by the test.
-constexpr Tolerances kRingTolerances{0.80, 0.97, 0.025, 0.06, 2.0};
-constexpr Tolerances kRectangleTolerances{0.40, 0.90, 0.08, 0.20, 2.0};
-constexpr Tolerances kGroundTolerances{0.65, 0.97, 0.025, 0.06, 2.0};
+// NEES is asserted for the realistic rings only: rings on the ground (mean ~7) and rectangles
+// (whose covariance is still the old isotropic approximation, mean NEES ~350) are reported.
+constexpr Tolerances kRingTolerances{0.80, 0.97, 0.025, 0.06, 2.0, true};
+constexpr Tolerances kRectangleTolerances{0.40, 0.90, 0.08, 0.20, 2.0, false};
+constexpr Tolerances kGroundTolerances{0.65, 0.97, 0.025, 0.06, 2.0, false};
 
 /// Runs one scene family with and without the pose, prints its rows of the accuracy and NEES
 /// tables, and asserts the tolerances on both runs.
@@ -160,6 +166,10 @@ void runAndCheck(const std::string& label, const sim::ScenarioOptions& options, 
     EXPECT_LE(median(r->center), tol.max_center_median);
     EXPECT_LE(percentile(r->center, 0.95), tol.max_center_p95);
     EXPECT_LE(median(r->normal_deg), tol.max_normal_median_deg);
+    if (tol.check_nees) {
+      EXPECT_GE(mean(r->nees), kMinMeanNees);
+      EXPECT_LE(mean(r->nees), kMaxMeanNees);
+    }
   }
 }
 
