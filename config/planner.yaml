@@ -1,9 +1,12 @@
 # Racing planner defaults. `racer plan` problems override any key under `planner:`.
+# These are exactly the C++ defaults of ReplannerOptions / RacingOptions (and
+# RacingOptions::globalDefaults() for `global:`); a unit test checks that they agree.
 # Local replans use the top level (paper competition setting: N = 2 gates ahead, M = 4 pieces,
 # lambda_t = lambda_b = 100, lambda_g = lambda_d = 1e4); `horizon: all` plans one trajectory
 # through every gate of the track (the global reference) with the `global:` overrides.
 horizon: 2                 # gates ahead, or "all"
-gate_constraint: hard      # hard | soft
+gate_constraint: hard      # hard (centres) | soft | opening (anywhere in the opening)
+gate_margin: 0.4           # m kept from the frame in opening mode
 pieces_per_segment: 4      # M
 samples_per_piece: 8       # constraint points per piece
 time_weight: 1.0e4         # rho, cost per second
@@ -20,15 +23,21 @@ floor_weight: 1.0e6        # lambda_z
 floor_tolerance: 0.2       # m, validation rejects plans dipping more below floor_height
 limit_margin: 0.93         # plan against 93% of thrust/body-rate limits
 initial_speed: 6.0         # m/s, initial time allocation
+initial_speed_factors: [1.0]  # multi-start factors on initial_speed (no warm start)
+min_segment_time: 0.05     # s, shortest segment of the initial guess
 max_iterations: 200        # L-BFGS iterations
 function_tolerance: 1.0e-5   # relative cost change that ends a local replan
 gradient_tolerance: 1.0e-7
 validation_samples_per_piece: 50
 limit_tolerance: 0.03      # validated overshoot allowed
+gate_tolerance: 1.0e-6     # m, hard gates / openings must be met to this
+jerk_continuity_weight: 0.0  # lambda_j per (m/s^3)^2 of jerk jump at gates; 0 = off (paper)
+max_detour_factor: 3.0     # not usable: path > 3x straight line or time > 3x its bound; 0 = off
 free_tail: true            # optimise the end velocity and acceleration
 yaw_free_body_rate: true   # bound the tilt rate; the heading cancels omega_z
 topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
+topology_min_gain: 0.02    # a path around an obstacle must beat a usable direct one by 2 %
 threads: 2
 global:
   pieces_per_segment: 3

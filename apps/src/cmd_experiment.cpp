@@ -48,6 +48,17 @@ std::ofstream openCsv(const std::string& dir, const std::string& name) {
   return out;
 }
 
+/// Settings the gates and topologies experiments were measured with (README tables): finer
+/// constraint sampling, 97 % of the limits, converged to 1e-10.
+RacingOptions paperExperimentOptions() {
+  RacingOptions o;
+  o.samples_per_piece = 16;
+  o.limit_margin = 0.97;
+  o.max_iterations = 400;
+  o.function_tolerance = 1e-10;
+  return o;
+}
+
 core::QuadrotorParams loadDefaultQuadrotor(const std::string& config_dir) {
   return loadQuadrotor(config_dir + "/quadrotors/split_s_quadrotor.yaml");
 }
@@ -72,7 +83,7 @@ nlohmann::json gatesExperiment(const std::string& config_dir, const std::string&
   std::cerr << "mode   rho      lambda_gate  mean_err[m]  time[s]\n";
   nlohmann::json rows = nlohmann::json::array();
   auto run = [&](planning::GateConstraintMode mode, double rho, double lambda) {
-    RacingOptions o;
+    RacingOptions o = paperExperimentOptions();
     o.pieces_per_segment = 4;
     o.time_weight = rho;
     o.gate_constraint = mode;
@@ -107,8 +118,8 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
   const core::QuadrotorParams quadrotor = loadDefaultQuadrotor(config_dir);
   planning::ReplanInput input;
   input.state.col(0) = Eigen::Vector3d(0, 0, 2);
-  input.gates.push_back({staticAt({5, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt});
-  input.gates.push_back({staticAt({15, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt});
+  input.gates.push_back({staticAt({5, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt, {}});
+  input.gates.push_back({staticAt({15, 0, 2}), Eigen::Vector3d::UnitX(), std::nullopt, {}});
   planning::ObstaclePrediction obstacle;
   obstacle.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(10, 0, 2),
                                                            Eigen::Vector3d::UnitY(), 1.0, 4.0, 0.0);
@@ -116,6 +127,7 @@ nlohmann::json topologiesExperiment(const std::string& config_dir, const std::st
   obstacle.min_semi_axis = 1.0;
   input.obstacles = {obstacle};
   planning::ReplannerOptions options;
+  options.racing = paperExperimentOptions();
   options.racing.max_iterations = 500;
   planning::Replanner replanner(quadrotor, options);
   const planning::ReplanOutcome outcome = replanner.replan(input);
@@ -203,6 +215,96 @@ nlohmann::json replanExperiment(const std::string& config_dir, const std::string
   return result;
 }
 
+// (d) A real narrow gap (paper §IV-B.2, §V-B): a vertical slot narrower than half the drone's
+// span between two gates, so it can only be crossed rolled by more than 60 degrees. A global
+// plan with the SE(3) constraint, then replans (N = 2, M = 4) from states along it every
+// 50 ms up to the slot, with and without the constraint, in one run.
+nlohmann::json gapExperiment(const std::string& config_dir, const std::string& out_dir) {
+  constexpr double kRollDeg = 75.0;       // wanted roll at the slot
+  constexpr double kRollSlackDeg = 10.0;  // allowed deviation of z_b from z_des
+  constexpr double kSlotFraction = 0.45;  // slot width / span: needs roll >= acos(0.45) = 63 deg
+  constexpr double kReplanEvery = 0.05;   // s
+  const core::QuadrotorParams quadrotor = loadDefaultQuadrotor(config_dir);
+  const double span = 2.0 * quadrotor.arm_length;  // motor to motor, m
+  const double slot = kSlotFraction * span;
+  const double roll = kRollDeg * M_PI / 180.0;
+  const Eigen::Vector3d slot_across = Eigen::Vector3d::UnitY();  // narrow direction
+  const core::GateAttitude attitude{Eigen::Vector3d(0.0, std::sin(roll), std::cos(roll)),
+                                    2.0 * (1.0 - std::cos(kRollSlackDeg * M_PI / 180.0))};
+  const Eigen::Vector3d centres[4] = {{5, 0, 2}, {11, 0, 2.5}, {17, 0, 2}, {23, 1, 2}};
+  auto targets = [&](bool with_gap) {
+    std::vector<GateTarget> gates;
+    for (int n = 0; n < 4; ++n) {
+      GateTarget g{staticAt(centres[n]), Eigen::Vector3d::UnitX(), std::nullopt, {}};
+      if (n == 1 && with_gap) g.attitude = attitude;
+      gates.push_back(g);
+    }
+    return gates;
+  };
+  PlannerConfig config = loadPlannerConfig(config_dir + "/planner.yaml");
+  RacingProblem global_problem;
+  global_problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
+  global_problem.gates = targets(true);
+  const auto global = planning::RacingOptimizer(quadrotor, config.global).solve(global_problem);
+  if (!global.summary.usable)
+    throw std::runtime_error("gap global plan failed: " + global.summary.message);
+  // Lateral extent of the drone in the slot: span * sqrt(1 - (z_b . across)^2).
+  planning::FlatnessMap map(quadrotor);
+  auto extentAt = [&](const core::PiecewisePolynomial& traj, double t) {
+    double thrust;
+    Eigen::Vector4d quat;
+    map.forward(traj.velocity(t), traj.acceleration(t), traj.jerk(t), 0.0, 0.0, &thrust, &quat,
+                nullptr);
+    const double c = planning::bodyZAxis(quat).dot(slot_across);
+    return span * std::sqrt(std::max(0.0, 1.0 - c * c));
+  };
+  std::ofstream csv = openCsv(out_dir, "gap");
+  csv << "variant,t,accepted,compute_ms,iterations,extent_in_slot_m\n";
+  nlohmann::json result = {
+      {"experiment", "gap"},
+      {"span_m", span},
+      {"slot_m", slot},
+      {"global_lap", global.summary.total_time},
+      {"global_extent_in_slot_m", extentAt(global.trajectory, global.summary.gate_times[1])}};
+  const double t_slot = global.summary.gate_times[1];
+  std::cerr << "slot " << slot << " m, span " << span << " m; global plan "
+            << global.summary.total_time << " s, extent in slot "
+            << result["global_extent_in_slot_m"] << " m\n";
+  for (const bool with_gap : {true, false}) {
+    planning::Replanner replanner(quadrotor, config.replanner);
+    replanner.setReference(global.trajectory, global.summary.gate_times);
+    std::vector<double> ms;
+    int accepted = 0, fits = 0;
+    const std::vector<GateTarget> gates = targets(with_gap);
+    for (double t = 0.0; t < t_slot - 0.1; t += kReplanEvery) {
+      const int next = t < global.summary.gate_times[0] ? 0 : 1;
+      planning::ReplanInput input;
+      input.state << global.trajectory.position(t), global.trajectory.velocity(t),
+          global.trajectory.acceleration(t);
+      input.time = t;
+      input.next_sequence_index = next;
+      input.gates.assign(gates.begin() + next, gates.end());
+      const auto outcome = replanner.replan(input);
+      ms.push_back(outcome.compute_ms);
+      accepted += outcome.accepted;
+      double extent = std::nan("");
+      if (outcome.accepted) {
+        extent = extentAt(outcome.best.trajectory, outcome.best.summary.gate_times[1 - next]);
+        fits += extent <= slot;
+      }
+      csv << (with_gap ? "se3_gap" : "no_constraint") << "," << t << "," << outcome.accepted << ","
+          << outcome.compute_ms << "," << outcome.best.summary.iterations << "," << extent << "\n";
+    }
+    const nlohmann::json s = stats(ms);
+    std::cerr << (with_gap ? "SE(3) gap on     " : "constraint off   ") << "replans " << ms.size()
+              << "  accepted " << accepted << "  fit the slot " << fits << "  median "
+              << s["median"] << " ms  p95 " << s["p95"] << " ms\n";
+    result[with_gap ? "with_gap" : "without_gap"] = {
+        {"replan_ms", s}, {"accepted", accepted}, {"fit_slot", fits}};
+  }
+  return result;
+}
+
 }  // namespace
 
 void registerExperimentCommand(CLI::App& app) {
@@ -210,15 +312,16 @@ void registerExperimentCommand(CLI::App& app) {
   auto name = std::make_shared<std::string>();
   auto out = std::make_shared<std::string>("out/experiments");
   auto config_dir = std::make_shared<std::string>(defaultConfigDir());
-  sub->add_option("NAME", *name, "gates | topologies | replan")
+  sub->add_option("NAME", *name, "gates | topologies | replan | gap")
       ->required()
-      ->check(CLI::IsMember({"gates", "topologies", "replan"}));
+      ->check(CLI::IsMember({"gates", "topologies", "replan", "gap"}));
   sub->add_option("--out", *out, "directory for the CSV");
   sub->add_option("--config-dir", *config_dir, "directory of the bundled config files");
   sub->callback([name, out, config_dir] {
     runJsonCommand([&] {
       if (*name == "gates") return gatesExperiment(*config_dir, *out);
       if (*name == "topologies") return topologiesExperiment(*config_dir, *out);
+      if (*name == "gap") return gapExperiment(*config_dir, *out);
       return replanExperiment(*config_dir, *out);
     });
   });

@@ -30,11 +30,28 @@ nlohmann::json trajectoryJson(const core::PiecewisePolynomial& trajectory) {
 
 namespace {
 
+const char* gateConstraintName(planning::GateConstraintMode mode) {
+  switch (mode) {
+    case planning::GateConstraintMode::kHard:
+      return "hard";
+    case planning::GateConstraintMode::kSoft:
+      return "soft";
+    case planning::GateConstraintMode::kOpening:
+      return "opening";
+  }
+  return "unknown";
+}
+
 nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   const YamlField root = YamlField::loadFile(file);
   const core::Track track = loadTrack(resolveRelative(root, root["track"].asString()));
-  const core::QuadrotorParams quadrotor =
-      loadQuadrotor(resolveRelative(root, root["quadrotor"].asString()));
+  const std::string quadrotor_file = resolveRelative(root, root["quadrotor"].asString());
+  const core::QuadrotorParams quadrotor = loadQuadrotor(quadrotor_file);
+  // A quadrotor that cannot hover can fly no plan: bad input, not "no plan found".
+  if (!(quadrotor.thrust_max > quadrotor.mass * quadrotor.gravity))
+    YamlField::loadFile(quadrotor_file)["thrust_max"].fail(
+        "must exceed mass * gravity = " + std::to_string(quadrotor.mass * quadrotor.gravity) +
+        " N (cannot hover)");
   PlannerConfig config = loadPlannerConfig(config_dir + "/planner.yaml");
   if (auto planner = root.optional("planner")) applyPlannerConfig(*planner, &config);
 
@@ -70,7 +87,8 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
     const planning::RacingOptimizer optimizer(quadrotor, config.global);
     result = optimizer.solve(problem);
     candidates.push_back({"direct", result.summary.usable, result.summary.total_time,
-                          result.summary.compute_ms, 0.0, result.summary.message});
+                          result.summary.compute_ms, result.summary.path_length,
+                          result.summary.message});
   } else {
     planning::Replanner replanner(quadrotor, config.replanner);
     planning::ReplanInput input;
@@ -92,6 +110,14 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   out["iterations"] = s.iterations;
   out["gate_times"] = s.gate_times;
   out["gate_errors"] = s.gate_errors;
+  out["gate_constraint"] = config.horizon <= 0
+                               ? gateConstraintName(config.global.gate_constraint)
+                               : gateConstraintName(config.replanner.racing.gate_constraint);
+  out["gate_offsets"] = s.gate_offsets;
+  out["gate_body_rate_jumps"] = s.gate_body_rate_jumps;
+  out["max_gate_body_rate_jump"] = s.max_gate_body_rate_jump;
+  out["path_length"] = s.path_length;
+  out["straight_line_length"] = s.straight_line_length;
   out["max_thrust"] = s.stats.max_thrust;
   out["min_thrust"] = finiteOrNull(s.stats.min_thrust);
   out["max_body_rate"] = s.stats.max_body_rate;
@@ -100,6 +126,7 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   nlohmann::json costs = {{"energy", s.energy}, {"time", s.time_cost}};
   for (const auto& [name, value] : s.penalty_costs) costs[name] = value;
   if (s.soft_gate_cost > 0.0) costs["soft_gate"] = s.soft_gate_cost;
+  if (s.jerk_continuity_cost > 0.0) costs["jerk_continuity"] = s.jerk_continuity_cost;
   out["cost"] = costs;
   out["trajectory"] =
       result.trajectory.empty() ? nlohmann::json(nullptr) : trajectoryJson(result.trajectory);
@@ -124,8 +151,14 @@ void registerPlanCommand(CLI::App& app) {
       ->required();
   sub->add_option("--config-dir", *config_dir, "directory holding planner.yaml");
   sub->callback([file, config_dir] {
-    runJsonCommand([file, config_dir] { return runPlan(*file, *config_dir); });
-    // A plan that is not usable is reported (status, message) but is not bad input.
+    bool usable = false;
+    runJsonCommand([file, config_dir, &usable] {
+      nlohmann::json out = runPlan(*file, *config_dir);
+      usable = out["status"] == "ok";
+      return out;
+    });
+    // Valid input without a usable plan: exit 1, the JSON status and message say why.
+    if (commandExitCode() == 0 && !usable) setCommandExitCode(1);
   });
 }
 

@@ -23,9 +23,17 @@ const std::map<std::string, Setter>& racingSetters() {
            o->gate_constraint = planning::GateConstraintMode::kHard;
          else if (v == "soft")
            o->gate_constraint = planning::GateConstraintMode::kSoft;
+         else if (v == "opening")
+           o->gate_constraint = planning::GateConstraintMode::kOpening;
          else
-           f.fail("expected hard or soft, got '" + v + "'");
+           f.fail("expected hard, soft or opening, got '" + v + "'");
        }},
+      {"gate_margin", [](const YamlField& f, O* o) { o->gate_margin = f.asDouble(); }},
+      {"max_detour_factor", [](const YamlField& f, O* o) { o->max_detour_factor = f.asDouble(); }},
+      {"jerk_continuity_weight",
+       [](const YamlField& f, O* o) { o->jerk_continuity_weight = f.asDouble(); }},
+      {"min_segment_time", [](const YamlField& f, O* o) { o->min_segment_time = f.asDouble(); }},
+      {"gate_tolerance", [](const YamlField& f, O* o) { o->gate_tolerance = f.asDouble(); }},
       {"soft_gate_weight", [](const YamlField& f, O* o) { o->soft_gate_weight = f.asDouble(); }},
       {"thrust_weight", [](const YamlField& f, O* o) { o->thrust_weight = f.asDouble(); }},
       {"body_rate_weight", [](const YamlField& f, O* o) { o->body_rate_weight = f.asDouble(); }},
@@ -97,6 +105,9 @@ void applyPlannerConfig(const YamlField& node, PlannerConfig* config) {
       config->replanner.topologies = node[key].asBool();
     } else if (key == "topology_offset") {
       config->replanner.topology_offset = node[key].asDouble();
+    } else if (key == "topology_min_gain") {
+      config->replanner.topology_min_gain = node[key].asDouble();
+      if (!(config->replanner.topology_min_gain >= 0.0)) node[key].fail("must be >= 0");
     } else if (key == "threads") {
       config->replanner.threads = node[key].asInt();
       if (config->replanner.threads < 1) node[key].fail("must be >= 1");

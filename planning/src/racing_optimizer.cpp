@@ -17,6 +17,7 @@ constexpr double kMaxLogDuration = 9.0;  // exp(9) ~ 8100 s: beyond any race seg
 // have similar magnitudes (m, log s, ~10 m/s, ~10 m/s^2).
 constexpr double kVelocityScale = 10.0;
 constexpr double kAccelerationScale = 10.0;
+constexpr int kLengthSamplesPerPiece = 20;  // path length of a validated plan
 
 bool fail(std::string* why, const std::string& msg) {
   if (why) *why = msg;
@@ -64,6 +65,15 @@ Eigen::Matrix3d inflatedShape(const Eigen::Matrix3d& shape, double margin) {
          eig.eigenvectors().transpose();
 }
 
+double pathLength(const core::PiecewisePolynomial& trajectory) {
+  if (trajectory.empty()) return 0.0;
+  const auto points =
+      trajectory.sample(kLengthSamplesPerPiece * static_cast<int>(trajectory.pieces().size()));
+  double length = 0.0;
+  for (std::size_t k = 1; k < points.size(); ++k) length += (points[k] - points[k - 1]).norm();
+  return length;
+}
+
 }  // namespace
 
 const char* toString(RacingTermination t) {
@@ -109,7 +119,49 @@ bool RacingOptions::isValid(std::string* why) const {
   if (validation_samples_per_piece < 1)
     return fail(why, "validation_samples_per_piece must be >= 1");
   if (!(limit_tolerance >= 0.0)) return fail(why, "limit_tolerance must be >= 0");
+  if (!(jerk_continuity_weight >= 0.0) || !std::isfinite(jerk_continuity_weight))
+    return fail(why, "jerk_continuity_weight must be >= 0");
+  if (!(gate_margin >= 0.0) || !std::isfinite(gate_margin))
+    return fail(why, "gate_margin must be >= 0");
+  if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))
+    return fail(why, "max_detour_factor must be 0 (off) or >= 1");
   return true;
+}
+
+RacingOptions RacingOptions::globalDefaults() {
+  // One trajectory through every gate from rest: finer sampling, the validated limits nearly
+  // reached (limit_margin 0.97), rho = 1e6 for a time-optimal lap, converged to 1e-10.
+  RacingOptions o;
+  o.pieces_per_segment = 3;
+  o.samples_per_piece = 12;
+  o.limit_margin = 0.97;
+  o.time_weight = 1.0e6;
+  o.initial_speed = 10.0;
+  o.max_iterations = 1000;
+  o.function_tolerance = 1.0e-10;
+  return o;
+}
+
+double straightLineLength(const RacingProblem& problem) {
+  double length = 0.0;
+  Eigen::Vector3d from = problem.start.col(0);
+  for (const GateTarget& g : problem.gates) {
+    if (!g.center) continue;
+    const Eigen::Vector3d to = g.center->position(problem.start_time);
+    length += (to - from).norm();
+    from = to;
+  }
+  return length;
+}
+
+double straightLineTimeBound(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                             const RacingOptions& options) {
+  const double length = straightLineLength(problem);
+  const double a_thrust = quadrotor.thrust_max / quadrotor.mass;
+  const double a_horizontal =
+      std::sqrt(std::max(0.0, a_thrust * a_thrust - quadrotor.gravity * quadrotor.gravity));
+  const double bang_bang = a_horizontal > 0.0 ? 2.0 * std::sqrt(length / a_horizontal) : 0.0;
+  return std::max(length / options.initial_speed, bang_bang);
 }
 
 // ------------------------------------------------------------------------------- RacingCost
@@ -129,8 +181,10 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   num_segments_ = static_cast<int>(problem.gates.size());
   pieces_ = options.pieces_per_segment;
   num_junction_states_ = num_segments_ - 1 + (options.free_tail ? 1 : 0);
-  num_parameters_ = 3 * (pieces_ - 1) * num_segments_ + num_segments_ + 6 * num_junction_states_ +
-                    (options.gate_constraint == GateConstraintMode::kSoft ? 3 * num_segments_ : 0);
+  num_parameters_ =
+      3 * (pieces_ - 1) * num_segments_ + num_segments_ + 6 * num_junction_states_ +
+      (options.gate_constraint == GateConstraintMode::kSoft ? 3 * num_segments_ : 0) +
+      (options.gate_constraint == GateConstraintMode::kOpening ? 2 * num_segments_ : 0);
   flatness_.reset(quadrotor);
 
   // Penalty terms: limits tightened by limit_margin.
@@ -190,7 +244,10 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   duration_slopes_.assign(num_segments_, 0.0);
   duration_grad_.assign(num_segments_, 0.0);
   soft_residuals_.assign(num_segments_, Eigen::Vector3d::Zero());
+  opening_jacobians_.assign(num_segments_, Eigen::Matrix<double, 3, 2>::Zero());
 }
+
+double RacingCost::gateMargin(int /*n*/) const { return options_.gate_margin; }
 
 std::vector<double> RacingCost::pack(const RacingSolution& s) const {
   std::vector<double> x(num_parameters_, 0.0);
@@ -208,6 +265,14 @@ std::vector<double> RacingCost::pack(const RacingSolution& s) const {
   if (options_.gate_constraint == GateConstraintMode::kSoft)
     for (int n = 0; n < num_segments_; ++n)
       for (int k = 0; k < 3; ++k) x[softGateOffset() + 3 * n + k] = s.gate_points[n][k];
+  if (options_.gate_constraint == GateConstraintMode::kOpening)
+    for (int n = 0; n < num_segments_; ++n) {
+      const Eigen::Vector2d offset =
+          n < static_cast<int>(s.gate_offsets.size()) ? s.gate_offsets[n] : Eigen::Vector2d::Zero();
+      const Eigen::Vector2d xi = openingParameter(problem_.gates[n].opening, gateMargin(n), offset);
+      x[openingParamOffset() + 2 * n] = xi.x();
+      x[openingParamOffset() + 2 * n + 1] = xi.y();
+    }
   return x;
 }
 
@@ -232,6 +297,10 @@ RacingSolution RacingCost::unpack(const double* x) const {
     }
     if (options_.gate_constraint == GateConstraintMode::kSoft)
       s.gate_points.emplace_back(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n));
+    if (options_.gate_constraint == GateConstraintMode::kOpening)
+      s.gate_offsets.push_back(
+          openingOffset(problem_.gates[n].opening, gateMargin(n),
+                        Eigen::Map<const Eigen::Vector2d>(x + openingParamOffset() + 2 * n)));
   }
   return s;
 }
@@ -239,6 +308,7 @@ RacingSolution RacingCost::unpack(const double* x) const {
 bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
   const int N = num_segments_, M = pieces_;
   const bool soft = options_.gate_constraint == GateConstraintMode::kSoft;
+  const bool opening = options_.gate_constraint == GateConstraintMode::kOpening;
   std::vector<double>& dT_dtau = duration_slopes_;
   double t = problem_.start_time;
   for (int n = 0; n < N; ++n) {
@@ -251,6 +321,17 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
     gate_points_[n] =
         soft ? Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n))
              : g.position;
+    if (opening) {
+      // Crossing point c(t_n) + U d(xi_n): the opening is rigid with the centre (gate attitude
+      // static), so d(point)/dt_n = c'(t_n) as for the centre constraint.
+      const GateOpening& o = problem_.gates[n].opening;
+      Eigen::Matrix2d dd_dxi;
+      const Eigen::Vector2d d = openingOffset(
+          o, gateMargin(n), Eigen::Map<const Eigen::Vector2d>(x + openingParamOffset() + 2 * n),
+          &dd_dxi);
+      gate_points_[n] += o.axes() * d;
+      opening_jacobians_[n] = o.axes() * dd_dxi;
+    }
   }
   auto junctionVel = [&](int n) -> Eigen::Vector3d {
     return n < num_junction_states_
@@ -339,7 +420,25 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
     segment_start += durations_[n];
   }
 
-  double total = energy_ + time_cost_ + accumulator_.total();
+  // Jerk continuity at gates: lambda_j |j_n(T_n) - j_{n+1}(0)|^2.
+  jerk_cost_ = 0.0;
+  if (options_.jerk_continuity_weight > 0.0) {
+    for (int n = 0; n + 1 < N; ++n) {
+      const double h = durations_[n] / M;
+      const PieceState left = evaluatePiece(minco_[n].coefficients(), M - 1, h);
+      const Eigen::Vector3d right_jerk = 6.0 * minco_[n + 1].coefficients().row(3).transpose();
+      const Eigen::Vector3d jump = left.jerk - right_jerk;
+      jerk_cost_ += options_.jerk_continuity_weight * jump.squaredNorm();
+      if (!gradient) continue;
+      PenaltyGradient gj;
+      gj.setZero();
+      gj.jerk = 2.0 * options_.jerk_continuity_weight * jump;
+      addSampleCoefficientGradient(gj, M - 1, h, &grad_coeffs_[n]);
+      grad_coeffs_[n + 1].row(3) -= 6.0 * gj.jerk.transpose();
+      partial_durations_[n] += gj.jerk.dot(left.snap) / M;  // tau = T_n / M at the end
+    }
+  }
+  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_;
   // Soft gates: lambda |sigma(t_n) - g_n(t_n)|^2.
   std::vector<Eigen::Vector3d>& soft_residual = soft_residuals_;
   if (soft) {
@@ -389,6 +488,11 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
       d_gate_time = -d_residual.dot(gate_velocities_[n]);
     } else {
       d_gate_time = d_pos.dot(gate_velocities_[n]);
+      if (opening) {
+        const Eigen::Vector2d d_xi = opening_jacobians_[n].transpose() * d_pos;
+        gradient[openingParamOffset() + 2 * n] = d_xi.x();
+        gradient[openingParamOffset() + 2 * n + 1] = d_xi.y();
+      }
     }
     for (int k = 0; k <= n; ++k) dT[k] += d_gate_time;
   }
@@ -411,6 +515,7 @@ void RacingCost::fillBreakdown(RacingSummary* summary) const {
   summary->energy = energy_;
   summary->time_cost = time_cost_;
   summary->soft_gate_cost = soft_gate_cost_;
+  summary->jerk_continuity_cost = jerk_cost_;
   summary->penalty_costs.clear();
   for (std::size_t i = 0; i < accumulator_.terms().size(); ++i)
     summary->penalty_costs.emplace_back(accumulator_.terms()[i]->name(), accumulator_.costs()[i]);
@@ -453,6 +558,7 @@ RacingSolution initialGuess(const RacingProblem& problem, const RacingOptions& o
     s.velocities.push_back(options.initial_speed * dir.normalized());
     s.accelerations.push_back(Eigen::Vector3d::Zero());
     s.gate_points.push_back(points[n]);
+    s.gate_offsets.push_back(Eigen::Vector2d::Zero());
   }
   return s;
 }
@@ -594,6 +700,8 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   if (options_.gate_constraint == GateConstraintMode::kSoft &&
       guess.gate_points.size() != problem.gates.size())
     guess.gate_points = initialGuess(problem, options_).gate_points;
+  if (guess.gate_offsets.size() != problem.gates.size())
+    guess.gate_offsets.assign(problem.gates.size(), Eigen::Vector2d::Zero());
   // Slow the guess down until the penalties no longer dominate: cubic penalties of a far
   // infeasible start give gradients that no line search can use.
   for (int k = 0; k < kMaxGuessSlowdowns; ++k) {
@@ -670,8 +778,20 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   // Dense validation: gates, limits, finiteness. Only a validated result is usable.
   for (std::size_t n = 0; n < problem.gates.size(); ++n) {
     const double tn = summary.gate_times[n];
-    summary.gate_errors.push_back(
-        (result.trajectory.position(tn) - problem.gates[n].center->position(tn)).norm());
+    const Eigen::Vector3d miss =
+        result.trajectory.position(tn) - problem.gates[n].center->position(tn);
+    if (options_.gate_constraint == GateConstraintMode::kOpening) {
+      // Off the gate plane plus outside the usable opening.
+      const GateOpening& o = problem.gates[n].opening;
+      const Eigen::Vector2d in_plane = o.axes().transpose() * miss;
+      const double off_plane = (miss - o.axes() * in_plane).norm();
+      summary.gate_errors.push_back(
+          std::hypot(off_plane, openingExcess(o, options_.gate_margin, in_plane)));
+      summary.gate_offsets.push_back(in_plane.norm());
+    } else {
+      summary.gate_errors.push_back(miss.norm());
+      summary.gate_offsets.push_back(0.0);
+    }
   }
   summary.stats =
       checkTrajectory(result.trajectory, quadrotor_, options_.validation_samples_per_piece,
@@ -684,7 +804,7 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     usable = false;
     message << "; limits violated: " << limit_reason;
   }
-  if (options_.gate_constraint == GateConstraintMode::kHard) {
+  if (options_.gate_constraint != GateConstraintMode::kSoft) {
     for (double e : summary.gate_errors)
       if (!(e <= options_.gate_tolerance)) {
         usable = false;
@@ -701,6 +821,54 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     usable = false;
     message << "; " << summary.stats.min_height << " m above the ground, below floor_height "
             << options_.floor_height << " - " << options_.floor_tolerance;
+  }
+  // Body-rate jumps at gates: the same state with the jerk of either side.
+  {
+    FlatnessMap map(quadrotor_);
+    const auto& pieces = result.trajectory.pieces();
+    const int M = options_.pieces_per_segment;
+    for (std::size_t n = 0; n + 1 < problem.gates.size(); ++n) {
+      const core::PolynomialPiece& before = pieces[(n + 1) * M - 1];
+      const core::PolynomialPiece& after = pieces[(n + 1) * M];
+      const double t = summary.gate_times[n];
+      const Eigen::Vector3d v = result.trajectory.velocity(t),
+                            a = result.trajectory.acceleration(t);
+      Eigen::Vector3d rate[2];
+      const core::PolynomialPiece* sides[2] = {&before, &after};
+      for (int k = 0; k < 2; ++k) {
+        const double tau = k == 0 ? before.duration : 0.0;
+        Eigen::Vector3d jerk = Eigen::Vector3d::Zero();
+        const auto& c = sides[k]->coeffs;
+        for (int d = 3; d < c.cols(); ++d)
+          jerk += d * (d - 1) * (d - 2) * std::pow(tau, d - 3) * c.col(d);
+        double thrust;
+        Eigen::Vector4d quat;
+        Eigen::Vector3d omega;
+        map.forward(v, a, jerk, 0.0, 0.0, &thrust, &quat, &omega);
+        rate[k] = options_.yaw_free_body_rate ? map.bodyZRate() : omega;
+      }
+      summary.gate_body_rate_jumps.push_back((rate[1] - rate[0]).norm());
+      summary.max_gate_body_rate_jump =
+          std::max(summary.max_gate_body_rate_jump, summary.gate_body_rate_jumps.back());
+    }
+  }
+  // Quality guard: a detour or a crawl is not a racing plan even when it is feasible.
+  summary.straight_line_length = straightLineLength(problem);
+  summary.path_length = pathLength(result.trajectory);
+  if (options_.max_detour_factor > 0.0) {
+    const double length_bound = options_.max_detour_factor * summary.straight_line_length;
+    const double time_bound =
+        options_.max_detour_factor * straightLineTimeBound(problem, quadrotor_, options_);
+    if (summary.path_length > length_bound) {
+      usable = false;
+      message << "; detour: path " << summary.path_length << " m > " << options_.max_detour_factor
+              << " x straight line " << summary.straight_line_length << " m";
+    }
+    if (summary.total_time > time_bound) {
+      usable = false;
+      message << "; crawl: " << summary.total_time << " s > " << options_.max_detour_factor
+              << " x straight-line time " << time_bound / options_.max_detour_factor << " s";
+    }
   }
   if (!usable && summary.termination != RacingTermination::kFailed)
     summary.termination = RacingTermination::kInfeasible;

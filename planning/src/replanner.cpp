@@ -10,7 +10,6 @@ namespace {
 
 constexpr double kMinGuessDuration = 0.05;   // s
 constexpr double kMinClearanceHeight = 0.3;  // m: "under" candidates must stay above ground
-constexpr int kLengthSamples = 400;          // for the reported path length
 
 double elapsedMs(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
@@ -32,13 +31,17 @@ bool ReplannerOptions::isValid(std::string* why) const {
     if (why) *why = "threads must be >= 1";
     return false;
   }
+  if (!(topology_min_gain >= 0.0 && topology_min_gain < 1.0)) {
+    if (why) *why = "topology_min_gain must be in [0, 1)";
+    return false;
+  }
   return racing.isValid(why);
 }
 
 RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
                                   const RacingProblem& problem,
                                   const std::vector<double>& reference_times,
-                                  int pieces_per_segment) {
+                                  int pieces_per_segment, bool keep_crossing_offsets) {
   const int N = static_cast<int>(problem.gates.size());
   const int M = pieces_per_segment;
   RacingSolution s;
@@ -53,19 +56,26 @@ RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
     const double r0 = reference_times[n], r1 = reference_times[n + 1];
     const double duration = std::max(kMinGuessDuration, r1 - r0);
     t_problem += duration;
-    const Eigen::Vector3d target = problem.gates[n].center->position(t_problem);
+    const GateTarget& gate = problem.gates[n];
+    const Eigen::Vector3d centre = gate.center->position(t_problem);
+    Eigen::Vector2d offset = Eigen::Vector2d::Zero();
+    if (keep_crossing_offsets && gate.opening.shape != OpeningShape::kPoint)
+      offset = gate.opening.axes().transpose() *
+               (reference.position(r1) - gate.center->position(r1));  // same clock
+    const Eigen::Vector3d target = centre + gate.opening.axes() * offset;
     const Eigen::Vector3d shift_end = target - reference.position(r1);
     Eigen::Matrix3Xd q(3, M - 1);
     for (int i = 1; i < M; ++i) {
       const double f = static_cast<double>(i) / M;
-      q.col(i - 1) = reference.position(r0 + (r1 - r0) * f) + (1.0 - f) * shift_begin +
-                     f * shift_end;
+      q.col(i - 1) =
+          reference.position(r0 + (r1 - r0) * f) + (1.0 - f) * shift_begin + f * shift_end;
     }
     s.durations.push_back(duration);
     s.waypoints.push_back(q);
     s.velocities.push_back(reference.velocity(r1));
     s.accelerations.push_back(reference.acceleration(r1));
     s.gate_points.push_back(target);
+    s.gate_offsets.push_back(offset);
     shift_begin = shift_end;
   }
   return s;
@@ -159,6 +169,7 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
     return outcome;
   }
   const RacingOptions& racing = options_.racing;
+  const bool keep_offsets = racing.gate_constraint == GateConstraintMode::kOpening;
 
   // Warm start: the last accepted plan where it covers the targets, else the global reference,
   // else straight lines.
@@ -170,7 +181,7 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
       last_gate_times_[shift] > input.time) {
     std::vector<double> times{input.time};
     for (int n = 0; n < n_gates; ++n) times.push_back(last_gate_times_[shift + n]);
-    base = guessFromReference(trajectory_, problem, times, racing.pieces_per_segment);
+    base = guessFromReference(trajectory_, problem, times, racing.pieces_per_segment, keep_offsets);
   } else if (!reference_.empty() && first >= 0 &&
              first + n_gates <= static_cast<int>(reference_gate_times_.size())) {
     // Same time to the next gate as the reference, from wherever the drone is now.
@@ -179,7 +190,7 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
     const double to_next = std::max(kMinGuessDuration, base.durations[0]);
     std::vector<double> times{std::max(t_prev, t_next - to_next)};
     for (int n = 0; n < n_gates; ++n) times.push_back(reference_gate_times_[first + n]);
-    base = guessFromReference(reference_, problem, times, racing.pieces_per_segment);
+    base = guessFromReference(reference_, problem, times, racing.pieces_per_segment, keep_offsets);
   }
 
   std::vector<std::pair<std::string, RacingSolution>> guesses{{"direct", base}};
@@ -208,16 +219,16 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   int best = -1;
   for (std::size_t c = 0; c < results.size(); ++c) {
     const RacingSummary& s = results[c].summary;
-    double length = 0.0;
-    if (!results[c].trajectory.empty()) {
-      const auto points = results[c].trajectory.sample(kLengthSamples);
-      for (std::size_t k = 1; k < points.size(); ++k) length += (points[k] - points[k - 1]).norm();
-    }
     outcome.candidates.push_back(
-        {guesses[c].first, s.usable, s.total_time, s.compute_ms, length, s.message});
+        {guesses[c].first, s.usable, s.total_time, s.compute_ms, s.path_length, s.message});
     if (!s.usable) continue;
     if (best < 0 || s.total_time < results[best].summary.total_time) best = static_cast<int>(c);
   }
+  // guesses[0] is the direct path: keep it unless a topology is clearly faster.
+  if (best > 0 && results[0].summary.usable &&
+      results[best].summary.total_time >
+          (1.0 - options_.topology_min_gain) * results[0].summary.total_time)
+    best = 0;
   outcome.compute_ms = elapsedMs(t_begin);
   if (best < 0) {
     // Keep flying the last good trajectory; say why the new one was refused.

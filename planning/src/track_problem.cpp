@@ -10,6 +10,10 @@ GateTarget gateTarget(const core::Gate& gate) {
   target.center = gate.motion ? gate.motion : std::make_shared<core::StaticMotion>(gate.center);
   target.normal = gate.normal();
   target.attitude = gate.attitude;
+  const double r = gate.openingRadius();
+  target.opening = gate.shape == core::GateShape::kRing
+                       ? makeOpening(OpeningShape::kDisk, Eigen::Vector2d(r, r), target.normal)
+                       : makeOpening(OpeningShape::kRectangle, 0.5 * gate.size, target.normal);
   return target;
 }
 

@@ -1,6 +1,7 @@
 // `racer plan` end to end on the bundled problems and on malformed files.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -11,6 +12,7 @@ namespace {
 
 using racer::testing::runRacer;
 
+constexpr int kNoPlanExit = 1;
 constexpr int kBadInputExit = 2;
 constexpr double kGateTolerance = 1e-6;  // m
 
@@ -71,7 +73,7 @@ TEST(PlanCommand, MissingTrackFileIsNamed) {
   EXPECT_NE(run.err.find("missing_track.yaml"), std::string::npos) << run.err;
 }
 
-TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
+TEST(PlanCommand, QuadrotorThatCannotHoverIsBadInputNamingFileAndField) {
   const std::string quad =
       ::testing::TempDir() + "/" + std::to_string(getpid()) + "_weak_quad.yaml";
   std::ofstream(quad) << "mass: 1.0\nthrust_min: 0\nthrust_max: 5.0\nbody_rate_max: 10\n";
@@ -81,10 +83,45 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
                       << "/tracks/split_s.yaml\nquadrotor: " << quad
                       << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
   const auto run = runRacer("plan " + path);
+  EXPECT_EQ(run.exit_code, kBadInputExit) << run.out;
+  EXPECT_NE(run.err.find(quad), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("thrust_max"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("hover"), std::string::npos) << run.err;
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+}
+
+TEST(PlanCommand, ValidInputWithoutAUsablePlanExitsOneAndSaysWhy) {
+  // A curved two-gate replan can never be as short as the straight line through the gates:
+  // with max_detour_factor 1 no plan is usable.
+  const std::string file = writeProblem(
+      "plan_no_plan.yaml",
+      "planner: {horizon: 2, max_detour_factor: 1.0}\n"
+      "start: {position: [-1.1, -1.6, 3.6], velocity: [8, 0, 0], time: 2.0, next_gate: 1}\n");
+  const auto run = runRacer("plan " + file);
+  EXPECT_EQ(run.exit_code, kNoPlanExit) << run.err;
+  const auto json = nlohmann::json::parse(run.out);
+  EXPECT_NE(json["status"], "ok");
+  EXPECT_NE(json["message"].get<std::string>().find("detour"), std::string::npos)
+      << json["message"];
+}
+
+TEST(PlanCommand, OpeningModeCrossesInsideTheOpeningMinusTheMargin) {
+  constexpr double kMargin = 0.4;    // m
+  constexpr double kHalfSide = 1.2;  // m, Split-S gates are 2.4 m squares
+  const std::string file = writeProblem(
+      "plan_opening.yaml",
+      "planner: {horizon: 2, gate_constraint: opening, gate_margin: 0.4}\n"
+      "start: {position: [-1.1, -1.6, 3.6], velocity: [8, 0, 0], time: 2.0, next_gate: 1}\n");
+  const auto run = runRacer("plan " + file);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   const auto json = nlohmann::json::parse(run.out);
-  EXPECT_EQ(json["status"], "infeasible");
-  EXPECT_NE(json["message"].get<std::string>().find("hover"), std::string::npos);
+  EXPECT_EQ(json["status"], "ok") << json["message"];
+  EXPECT_EQ(json["gate_constraint"], "opening");
+  ASSERT_EQ(json["gate_offsets"].size(), 2u);
+  for (const auto& e : json["gate_errors"]) EXPECT_LE(e.get<double>(), kGateTolerance);
+  // Inside the usable square: |offset| <= sqrt(2) (half side - margin).
+  for (const auto& d : json["gate_offsets"])
+    EXPECT_LE(d.get<double>(), std::sqrt(2.0) * (kHalfSide - kMargin) + kGateTolerance);
 }
 
 }  // namespace

@@ -25,6 +25,17 @@ core::QuadrotorParams testQuadrotor(bool drag) {
   return q;
 }
 
+/// Tightly converged settings (the planner's defaults stop local replans early, at a relative
+/// cost change of 1e-5): for tests that compare optima or check the soft floor closely.
+RacingOptions convergedOptions() {
+  RacingOptions o;
+  o.samples_per_piece = 16;
+  o.limit_margin = 0.97;
+  o.max_iterations = 400;
+  o.function_tolerance = 1e-10;
+  return o;
+}
+
 std::shared_ptr<core::TimeFunction> staticAt(double x, double y, double z) {
   return std::make_shared<core::StaticMotion>(Eigen::Vector3d(x, y, z));
 }
@@ -36,12 +47,16 @@ RacingProblem fullProblem() {
   p.start.col(0) = Eigen::Vector3d(0, 0, 1.5);
   p.start.col(1) = Eigen::Vector3d(2, 0, 0);
   p.start_time = 0.5;
-  GateTarget g1{staticAt(6, 1, 2), Eigen::Vector3d::UnitX(), std::nullopt};
+  GateTarget g1{staticAt(6, 1, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}};
   GateTarget g2{std::make_shared<core::BackAndForthMotion>(Eigen::Vector3d(12, -1, 2),
                                                            Eigen::Vector3d::UnitY(), 1.0, 2.0, 0.3),
-                Eigen::Vector3d::UnitX(), std::nullopt};
-  GateTarget g3{staticAt(18, 2, 1.5), Eigen::Vector3d::UnitX(),
-                core::GateAttitude{Eigen::Vector3d(0, 0.6, 0.8).normalized(), 0.2}};
+                Eigen::Vector3d::UnitX(),
+                std::nullopt,
+                {}};
+  GateTarget g3{staticAt(18, 2, 1.5),
+                Eigen::Vector3d::UnitX(),
+                core::GateAttitude{Eigen::Vector3d(0, 0.6, 0.8).normalized(), 0.2},
+                {}};
   p.gates = {g1, g2, g3};
   ObstaclePrediction o;
   o.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(9, 0, 2),
@@ -57,16 +72,29 @@ struct GradientCase {
   GateConstraintMode mode;
   bool drag;
   bool yaw_free;
+  double jerk_weight = 0.0;  ///< lambda_j
 };
 
 class RacingCostGradientTest : public ::testing::TestWithParam<GradientCase> {};
 
+/// fullProblem() with the gates' openings: a 2.4 m square, a 1.2 m radius ring, a 2 x 1.6 m
+/// rectangle.
+RacingProblem fullProblemWithOpenings() {
+  RacingProblem p = fullProblem();
+  p.gates[0].opening = makeOpening(OpeningShape::kRectangle, {1.2, 1.2}, p.gates[0].normal);
+  p.gates[1].opening = makeOpening(OpeningShape::kDisk, {1.2, 1.2}, p.gates[1].normal);
+  p.gates[2].opening = makeOpening(OpeningShape::kRectangle, {1.0, 0.8}, p.gates[2].normal);
+  return p;
+}
+
 TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
   const GradientCase& c = GetParam();
-  const RacingProblem problem = fullProblem();
+  const bool opening = c.mode == GateConstraintMode::kOpening;
+  const RacingProblem problem = opening ? fullProblemWithOpenings() : fullProblem();
   RacingOptions options;
   options.gate_constraint = c.mode;
   options.yaw_free_body_rate = c.yaw_free;
+  options.jerk_continuity_weight = c.jerk_weight;
   options.samples_per_piece = 6;
   options.initial_speed = 9.0;  // fast enough that thrust/rate penalties are active
   const core::QuadrotorParams quadrotor = testQuadrotor(c.drag);
@@ -75,6 +103,11 @@ TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
   std::mt19937 rng(11);
   std::normal_distribution<double> noise(0.0, 0.05);
   for (double& v : x) v += noise(rng);
+  if (opening) {  // crossing parameters (the last 2 N) away from the centre, up to |xi| ~ 2
+    ASSERT_EQ(x.size(), static_cast<std::size_t>(cost.numParameters()));
+    for (std::size_t a = x.size() - 2 * problem.gates.size(); a < x.size(); ++a)
+      x[a] = 20.0 * noise(rng);
+  }
   std::vector<double> grad(x.size());
   double value = 0.0;
   ASSERT_TRUE(cost.evaluate(x.data(), &value, grad.data()));
@@ -105,7 +138,10 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(GradientCase{"hard", GateConstraintMode::kHard, false, true},
                       GradientCase{"hard_drag", GateConstraintMode::kHard, true, true},
                       GradientCase{"soft_drag", GateConstraintMode::kSoft, true, true},
-                      GradientCase{"hard_zero_yaw_rates", GateConstraintMode::kHard, true, false}),
+                      GradientCase{"hard_zero_yaw_rates", GateConstraintMode::kHard, true, false},
+                      GradientCase{"opening_drag", GateConstraintMode::kOpening, true, true},
+                      GradientCase{"hard_jerk_continuity", GateConstraintMode::kHard, true, true,
+                                   10.0}),
     [](const auto& info) { return info.param.name; });
 
 TEST(RacingCost, DurationMapIsPositiveAndInvertible) {
@@ -189,6 +225,96 @@ TEST(RacingOptimizer, SoftGatesTradeAccuracyForTime) {
   EXPECT_LT(rs.summary.total_time, rh.summary.total_time);  // ... and flies faster
 }
 
+TEST(RacingOptimizer, OpeningsAreCrossedInsideTheMarginAndFasterThanCentres) {
+  RacingProblem problem = fullProblemWithOpenings();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[1].center = staticAt(12, -1, 2);
+  RacingOptions hard = convergedOptions();
+  RacingOptions open = hard;
+  open.gate_constraint = GateConstraintMode::kOpening;
+  open.gate_margin = 0.3;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult rh = RacingOptimizer(quadrotor, hard).solve(problem);
+  const RacingResult ro = RacingOptimizer(quadrotor, open).solve(problem);
+  ASSERT_TRUE(rh.summary.usable) << rh.summary.message;
+  ASSERT_TRUE(ro.summary.usable) << ro.summary.message;
+  double largest_offset = 0.0;
+  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
+    const double t = ro.summary.gate_times[n];
+    const Eigen::Vector3d miss = ro.trajectory.position(t) - problem.gates[n].center->position(t);
+    const GateOpening& o = problem.gates[n].opening;
+    // In the gate plane, and inside the opening minus the margin (independent check).
+    EXPECT_LE(std::abs(miss.dot(problem.gates[n].normal)), kGateTolerance);
+    const Eigen::Vector2d in_plane = o.axes().transpose() * miss;
+    const Eigen::Vector2d h = o.usable(open.gate_margin);
+    if (o.shape == OpeningShape::kDisk) {
+      EXPECT_LE(in_plane.norm(), h.x() + kGateTolerance);
+    } else {
+      EXPECT_LE((in_plane.cwiseAbs() - h).maxCoeff(), kGateTolerance) << in_plane.transpose();
+    }
+    largest_offset = std::max(largest_offset, in_plane.norm());
+    EXPECT_LE(ro.summary.gate_errors[n], kGateTolerance);
+  }
+  EXPECT_GT(largest_offset, 0.1);                           // it does use the opening ...
+  EXPECT_LT(ro.summary.total_time, rh.summary.total_time);  // ... to fly a shorter lap
+}
+
+TEST(RacingOptimizer, JerkContinuityRemovesTheBodyRateJumpAtGates) {
+  constexpr double kMaxJump = 0.3;  // rad/s, the bound on the body-rate jump at a gate
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[1].center = staticAt(12, -1, 2);
+  RacingOptions plain;
+  plain.max_iterations = 400;
+  RacingOptions smooth = plain;
+  smooth.jerk_continuity_weight = 1.0e3;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult rp = RacingOptimizer(quadrotor, plain).solve(problem);
+  const RacingResult rs = RacingOptimizer(quadrotor, smooth).solve(problem);
+  ASSERT_TRUE(rp.summary.usable) << rp.summary.message;
+  ASSERT_TRUE(rs.summary.usable) << rs.summary.message;
+  ASSERT_EQ(rs.summary.gate_body_rate_jumps.size(), 2u);  // gates followed by a segment
+  EXPECT_GT(rp.summary.max_gate_body_rate_jump, kMaxJump);
+  EXPECT_LE(rs.summary.max_gate_body_rate_jump, kMaxJump);
+  for (double e : rs.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
+}
+
+TEST(RacingOptimizer, DetourAndCrawlAreNotUsable) {
+  // Two gates 10 m apart along x; a warm start looping 15 m sideways (a detour) and one 10x
+  // slower than flying straight (a crawl), each optimised with a handful of iterations so the
+  // solver cannot repair it: the guard must refuse both; without it they are "usable".
+  RacingProblem problem;
+  problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
+  problem.gates = {{staticAt(5, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}},
+                   {staticAt(10, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}}};
+  RacingOptions options;
+  options.max_iterations = 1;
+  RacingSolution detour = initialGuess(problem, options);
+  for (auto& q : detour.waypoints) q.row(1).setConstant(15.0);
+  for (auto& d : detour.durations) d *= 6.0;
+  RacingSolution crawl = initialGuess(problem, options);
+  for (auto& d : crawl.durations) d *= 10.0;
+  for (auto& v : crawl.velocities) v /= 10.0;
+  const core::QuadrotorParams quadrotor = testQuadrotor(false);
+  for (const RacingSolution* guess : {&detour, &crawl}) {
+    const RacingResult guarded = RacingOptimizer(quadrotor, options).solve(problem, guess);
+    EXPECT_FALSE(guarded.summary.usable) << guarded.summary.message;
+    RacingOptions off = options;
+    off.max_detour_factor = 0.0;
+    const RacingResult unguarded = RacingOptimizer(quadrotor, off).solve(problem, guess);
+    EXPECT_TRUE(unguarded.summary.usable) << unguarded.summary.message;
+  }
+  EXPECT_NE(
+      RacingOptimizer(quadrotor, options).solve(problem, &detour).summary.message.find("detour"),
+      std::string::npos);
+  EXPECT_NE(
+      RacingOptimizer(quadrotor, options).solve(problem, &crawl).summary.message.find("crawl"),
+      std::string::npos);
+  EXPECT_DOUBLE_EQ(straightLineLength(problem), 10.0);
+}
+
 TEST(RacingOptimizer, QuadrotorThatCannotHoverIsInfeasible) {
   core::QuadrotorParams q = testQuadrotor(false);
   q.thrust_max = 0.9 * q.mass * q.gravity;
@@ -213,7 +339,9 @@ TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
   problem.start.col(0) = Eigen::Vector3d(0, 0, 1);
   problem.gates.push_back({std::make_shared<core::LinearMotion>(Eigen::Vector3d(5, 0, 1),
                                                                 Eigen::Vector3d(200, 0, 0), 0.0),
-                           Eigen::Vector3d::UnitX(), std::nullopt});
+                           Eigen::Vector3d::UnitX(),
+                           std::nullopt,
+                           {}});
   RacingOptions options;
   options.max_iterations = 100;
   // With rotor drag the top speed is bounded (~80 m/s here), so the gate is never caught.
@@ -245,7 +373,7 @@ TEST(RacingOptimizer, FloorKeepsThePlanAboveTheGround) {
   problem.obstacles.clear();
   problem.gates[2].attitude.reset();
   problem.start.col(1) = Eigen::Vector3d(2.0, 0.0, -2.5);
-  RacingOptions options;
+  RacingOptions options = convergedOptions();
   options.max_iterations = 300;
   const RacingResult free_fall = RacingOptimizer(testQuadrotor(true), options).solve(problem);
   ASSERT_TRUE(free_fall.summary.usable) << free_fall.summary.message;
@@ -298,13 +426,12 @@ TEST(Replanner, GuessFromReferenceBlendsOntoMovedTargets) {
     const double r0 = times[0] + (times[1] - times[0]) * f;
     const double r1 = times[1] + (times[2] - times[1]) * f;
     // Segment 0: start unmoved, gate moved -> shift f * moved; segment 1: (1 - f) * moved.
-    EXPECT_LT((guess.waypoints[0].col(i - 1) - reference.trajectory.position(r0) - f * moved)
+    EXPECT_LT(
+        (guess.waypoints[0].col(i - 1) - reference.trajectory.position(r0) - f * moved).norm(),
+        1e-9);
+    EXPECT_LT((guess.waypoints[1].col(i - 1) - reference.trajectory.position(r1) - (1 - f) * moved)
                   .norm(),
               1e-9);
-    EXPECT_LT(
-        (guess.waypoints[1].col(i - 1) - reference.trajectory.position(r1) - (1 - f) * moved)
-            .norm(),
-        1e-9);
   }
   EXPECT_LT((guess.gate_points[0] - Eigen::Vector3d(6, 2, 2)).norm(), 1e-12);
 }
@@ -334,8 +461,8 @@ TEST(Replanner, KeepsLastGoodTrajectoryWhenAReplanFails) {
 TEST(Replanner, TopologiesAroundAnObstacleAreAllReportedAndFastestWins) {
   RacingProblem problem;
   problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
-  problem.gates.push_back({staticAt(8, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt});
-  problem.gates.push_back({staticAt(16, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt});
+  problem.gates.push_back({staticAt(8, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}});
+  problem.gates.push_back({staticAt(16, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}});
   ObstaclePrediction o;
   o.motion = staticAt(12, 0.3, 2.2);
   o.shape = Eigen::Matrix3d::Identity();  // 1 m sphere on the line of flight

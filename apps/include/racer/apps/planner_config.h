@@ -8,14 +8,18 @@
 
 namespace racer::apps {
 
+/// Defaults equal config/planner.yaml (tests/apps/planner_config_test.cpp checks it field by
+/// field): the struct defaults of the planning options are the one source.
 struct PlannerConfig {
   int horizon = 2;                       ///< gates ahead; <= 0 means all
   planning::ReplannerOptions replanner;  ///< local settings (replanner.racing)
-  planning::RacingOptions global;        ///< settings for horizon: all
+  /// Settings for horizon: all.
+  planning::RacingOptions global = planning::RacingOptions::globalDefaults();
 };
 
 /// Applies every key present in `node` (a map) on top of `config`; unknown keys are errors.
-/// `global:` applies to config->global (which starts from the local settings).
+/// Top-level racing keys apply to both the local and the global settings; `global:` applies to
+/// config->global only, after them.
 void applyPlannerConfig(const YamlField& node, PlannerConfig* config);
 /// Defaults from the file (config/planner.yaml).
 PlannerConfig loadPlannerConfig(const std::string& file);

@@ -18,20 +18,27 @@
 #include "racer/core/time_function.h"
 #include "racer/core/track.h"
 #include "racer/planning/flatness.h"
+#include "racer/planning/gate_opening.h"
 #include "racer/planning/minco.h"
 #include "racer/planning/penalties.h"
 #include "racer/planning/trajectory_check.h"
 
 namespace racer::planning {
 
-enum class GateConstraintMode { kHard, kSoft };
+/// kHard: the paper's hard constraint at the gate centre; kSoft: lambda |p - g|^2; kOpening:
+/// hard, anywhere inside the opening minus a margin (gate_opening.h).
+enum class GateConstraintMode { kHard, kSoft, kOpening };
 
+/// Defaults are those of the local replans in config/planner.yaml (a test checks that loading
+/// the shipped file gives exactly these); globalDefaults() gives its `global:` settings.
 struct RacingOptions {
   int pieces_per_segment = 4;  ///< M (paper competition setting: 4)
-  int samples_per_piece = 16;  ///< constraint points per piece (kappa_n = M * this)
+  int samples_per_piece = 8;   ///< constraint points per piece (kappa_n = M * this)
   double time_weight = 1.0e4;  ///< rho, cost per second of flight
   GateConstraintMode gate_constraint = GateConstraintMode::kHard;
   double soft_gate_weight = 1.0e4;  ///< lambda_gate of the soft variant, 1/m^2
+  /// m kept from the frame by crossing points in kOpening mode (plus GateOpening::extra_margin).
+  double gate_margin = 0.4;
   double thrust_weight = 100.0;     ///< lambda_t
   double body_rate_weight = 100.0;  ///< lambda_b
   /// lambda_g and lambda_d. The paper's 1e4 goes with its time weight; G_g and G_d are O(1)
@@ -49,15 +56,15 @@ struct RacingOptions {
   double floor_tolerance = 0.2;
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits.
-  double limit_margin = 0.97;
+  double limit_margin = 0.93;
   double initial_speed = 6.0;  ///< m/s, for the initial time allocation without warm start
   /// Multi-start without warm start: one solve per factor on initial_speed, best kept
   /// (moving gates make the crossing times multimodal).
   std::vector<double> initial_speed_factors{1.0};
-  double min_segment_time = 0.05;     ///< s, lower bound of the initial guess
-  int max_iterations = 400;           ///< L-BFGS iterations
-  double function_tolerance = 1e-10;  ///< relative cost change that stops L-BFGS
-  double gradient_tolerance = 1e-7;   ///< absolute
+  double min_segment_time = 0.05;    ///< s, lower bound of the initial guess
+  int max_iterations = 200;          ///< L-BFGS iterations
+  double function_tolerance = 1e-5;  ///< relative cost change that stops L-BFGS
+  double gradient_tolerance = 1e-7;  ///< absolute
   int validation_samples_per_piece = 50;
   double limit_tolerance = 0.03;  ///< relative overshoot allowed by validation
   double gate_tolerance = 1e-6;   ///< m, hard gates must be met to this (checked)
@@ -67,8 +74,18 @@ struct RacingOptions {
   /// body rates are those of zero yaw (Hopf parametrisation), which adds a spurious omega_z at
   /// large tilt.
   bool yaw_free_body_rate = true;
+  /// Quality guard: a plan whose path is longer than this times the straight line through the
+  /// targets, or whose duration exceeds this times the straight-line time bound (see
+  /// straightLineTimeBound), is not usable (a detour or a crawl). 0 disables.
+  double max_detour_factor = 3.0;
+  /// lambda_j: cost per (m/s^3)^2 of jerk jump between the segments at each gate. Jerk is the
+  /// one derivative time-uniform MINCO segments do not share, so the thrust direction rate
+  /// jumps at gates; this drives the jump to ~0. 0 = off (the paper).
+  double jerk_continuity_weight = 0.0;
 
   bool isValid(std::string* why) const;
+  /// Settings of the global plan through every gate (config/planner.yaml `global:`).
+  static RacingOptions globalDefaults();
 };
 
 /// What segment n must reach at its end.
@@ -76,6 +93,7 @@ struct GateTarget {
   core::TimeFunctionPtr center;                       ///< g_n(t), absolute clock
   Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  ///< flying direction, for initial guesses
   std::optional<core::GateAttitude> attitude;         ///< SE(3) narrow gap
+  GateOpening opening;  ///< free opening (kOpening mode); kPoint = centre only
 };
 
 struct RacingProblem {
@@ -92,6 +110,8 @@ struct RacingSolution {
   std::vector<Eigen::Vector3d> velocities;     ///< at the end of each segment, N
   std::vector<Eigen::Vector3d> accelerations;  ///< at the end of each segment, N
   std::vector<Eigen::Vector3d> gate_points;    ///< soft mode: end positions, N
+  /// Opening mode: in-plane crossing offsets from the centres (m, along GateOpening axes), N.
+  std::vector<Eigen::Vector2d> gate_offsets;
 };
 
 enum class RacingTermination { kConverged, kMaxIterations, kFailed, kInvalidProblem, kInfeasible };
@@ -109,8 +129,19 @@ struct RacingSummary {
   double cost = 0.0, energy = 0.0, time_cost = 0.0, soft_gate_cost = 0.0;
   std::vector<std::pair<std::string, double>> penalty_costs;  ///< lambda_x J_x by term
   std::vector<double> gate_times;                             ///< absolute
-  std::vector<double> gate_errors;                            ///< |sigma(t_n) - g_n(t_n)|, m
-  TrajectoryStats stats;                                      ///< dense validation
+  /// m: hard |sigma(t_n) - g_n(t_n)|; soft the same (not enforced); opening: distance of
+  /// sigma(t_n) from the opening minus the margin (0 inside).
+  std::vector<double> gate_errors;
+  /// |in-plane offset of sigma(t_n) from the gate centre|, m (opening mode; 0 otherwise).
+  std::vector<double> gate_offsets;
+  /// |tilt rate after - before| at each gate followed by another segment, rad/s (the body-rate
+  /// jump that a jerk discontinuity causes).
+  std::vector<double> gate_body_rate_jumps;
+  double max_gate_body_rate_jump = 0.0;
+  double jerk_continuity_cost = 0.0;
+  double path_length = 0.0;           ///< m, of the validated trajectory
+  double straight_line_length = 0.0;  ///< m, start -> targets in straight lines
+  TrajectoryStats stats;              ///< dense validation
 };
 
 struct RacingResult {
@@ -147,6 +178,8 @@ class RacingCost {
   int durationOffset() const { return 3 * (pieces_ - 1) * num_segments_; }
   int junctionOffset() const { return durationOffset() + num_segments_; }
   int softGateOffset() const { return junctionOffset() + 6 * num_junction_states_; }
+  int openingParamOffset() const { return softGateOffset(); }  // kSoft and kOpening exclude
+  double gateMargin(int n) const;
 
   const RacingProblem& problem_;
   core::QuadrotorParams quadrotor_;
@@ -162,9 +195,19 @@ class RacingCost {
   std::vector<MincoGradient> minco_grad_;
   std::vector<double> durations_, gate_times_, partial_durations_, time_shift_grad_;
   std::vector<Eigen::Vector3d> gate_points_, gate_velocities_, soft_residuals_;
-  std::vector<double> duration_slopes_, duration_grad_;  // dT/dtau, dcost/dT
-  double energy_ = 0.0, time_cost_ = 0.0, soft_gate_cost_ = 0.0;
+  std::vector<Eigen::Matrix<double, 3, 2>> opening_jacobians_;  // d gate point / d xi
+  std::vector<double> duration_slopes_, duration_grad_;         // dT/dtau, dcost/dT
+  double energy_ = 0.0, time_cost_ = 0.0, soft_gate_cost_ = 0.0, jerk_cost_ = 0.0;
 };
+
+/// Length of the straight lines start -> target 0 -> ... -> target N-1 (targets where they are
+/// at the start time), m.
+double straightLineLength(const RacingProblem& problem);
+/// Time lower-bound scale for flying `length` metres from speed v0: the larger of
+/// length / initial_speed and the rest-to-rest bang-bang time 2 sqrt(length / a) with the
+/// largest horizontal acceleration a of the quadrotor, s.
+double straightLineTimeBound(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                             const RacingOptions& options);
 
 /// Builds the initial guess without warm start: straight lines between gate centres at
 /// initial_speed, end velocities along the gate normals, zero accelerations.

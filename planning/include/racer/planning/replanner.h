@@ -19,6 +19,9 @@ struct ReplannerOptions {
   bool topologies = true;  ///< also try paths around each obstacle between gates
   /// Candidate initial paths pass an obstacle at its semi-axis + margin + this offset, m.
   double topology_offset = 0.5;
+  /// A path around an obstacle replaces a usable direct path only when it is faster by more
+  /// than this fraction of the direct time (a detour never wins on solver noise).
+  double topology_min_gain = 0.02;
   int threads = 2;  ///< parallel candidate optimisations
   bool isValid(std::string* why) const;
 };
@@ -60,10 +63,12 @@ std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(const Racing
 /// Initial values for the segments of `problem` sampled from a reference trajectory:
 /// reference_times[0] is the reference time matching the start, reference_times[n + 1] the one
 /// at which the reference crosses target n (N + 1 increasing values on the reference's clock).
+/// With `keep_crossing_offsets` (opening mode) the guess crosses each target where the
+/// reference did, projected onto the gate plane, instead of at its centre.
 RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
                                   const RacingProblem& problem,
                                   const std::vector<double>& reference_times,
-                                  int pieces_per_segment);
+                                  int pieces_per_segment, bool keep_crossing_offsets = false);
 
 class Replanner {
  public:
