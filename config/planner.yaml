@@ -37,7 +37,7 @@ free_tail: true            # optimise the end velocity and acceleration
 yaw_free_body_rate: true   # bound the tilt rate; the heading cancels omega_z
 topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
-topology_min_gain: 0.02    # a path around an obstacle must beat a usable direct one by 2 %
+topology_min_gain: 0.0     # fraction a path around an obstacle must beat a usable direct one by
 threads: 2
 global:
   pieces_per_segment: 3

@@ -224,6 +224,7 @@ nlohmann::json gapExperiment(const std::string& config_dir, const std::string& o
   constexpr double kRollSlackDeg = 10.0;  // allowed deviation of z_b from z_des
   constexpr double kSlotFraction = 0.45;  // slot width / span: needs roll >= acos(0.45) = 63 deg
   constexpr double kReplanEvery = 0.05;   // s
+  constexpr double kGapWeight = 1e12;     // lambda_g, see below
   const core::QuadrotorParams quadrotor = loadDefaultQuadrotor(config_dir);
   const double span = 2.0 * quadrotor.arm_length;  // motor to motor, m
   const double slot = kSlotFraction * span;
@@ -242,6 +243,10 @@ nlohmann::json gapExperiment(const std::string& config_dir, const std::string& o
     return gates;
   };
   PlannerConfig config = loadPlannerConfig(config_dir + "/planner.yaml");
+  // G_g is cubic in the violation of a small tolerance (here 0.03): a violation of 0.01 costs
+  // 1e-6 * lambda_g, so lambda_g must be far above rho for the slot to shape the plan.
+  config.global.gap_weight = kGapWeight;
+  config.replanner.racing.gap_weight = kGapWeight;
   RacingProblem global_problem;
   global_problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
   global_problem.gates = targets(true);

@@ -856,18 +856,28 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   summary.straight_line_length = straightLineLength(problem);
   summary.path_length = pathLength(result.trajectory);
   if (options_.max_detour_factor > 0.0) {
-    const double length_bound = options_.max_detour_factor * summary.straight_line_length;
+    // Allowance for one half turn per target at the larger of the start speed and
+    // initial_speed (a turn of radius v^2 / a: length pi v^2 / a, time pi v / a), so that a
+    // gate behind the drone or stacked gates flown in opposite directions are not "detours".
+    const double a_thrust = quadrotor_.thrust_max / quadrotor_.mass;
+    const double a_turn =
+        std::sqrt(std::max(1e-9, a_thrust * a_thrust - quadrotor_.gravity * quadrotor_.gravity));
+    const double v_ref = std::max(problem.start.col(1).norm(), options_.initial_speed);
+    const double turns = static_cast<double>(problem.gates.size());
+    const double length_bound = options_.max_detour_factor * summary.straight_line_length +
+                                turns * M_PI * v_ref * v_ref / a_turn;
     const double time_bound =
-        options_.max_detour_factor * straightLineTimeBound(problem, quadrotor_, options_);
+        options_.max_detour_factor * straightLineTimeBound(problem, quadrotor_, options_) +
+        turns * M_PI * v_ref / a_turn;
     if (summary.path_length > length_bound) {
       usable = false;
-      message << "; detour: path " << summary.path_length << " m > " << options_.max_detour_factor
-              << " x straight line " << summary.straight_line_length << " m";
+      message << "; detour: path " << summary.path_length << " m > bound " << length_bound << " m ("
+              << options_.max_detour_factor << " x straight line " << summary.straight_line_length
+              << " m + turns)";
     }
     if (summary.total_time > time_bound) {
       usable = false;
-      message << "; crawl: " << summary.total_time << " s > " << options_.max_detour_factor
-              << " x straight-line time " << time_bound / options_.max_detour_factor << " s";
+      message << "; crawl: " << summary.total_time << " s > bound " << time_bound << " s";
     }
   }
   if (!usable && summary.termination != RacingTermination::kFailed)

@@ -282,7 +282,7 @@ TEST(RacingOptimizer, JerkContinuityRemovesTheBodyRateJumpAtGates) {
 }
 
 TEST(RacingOptimizer, DetourAndCrawlAreNotUsable) {
-  // Two gates 10 m apart along x; a warm start looping 15 m sideways (a detour) and one 10x
+  // Two gates 10 m apart along x; a warm start looping 40 m sideways (a detour) and one 30x
   // slower than flying straight (a crawl), each optimised with a handful of iterations so the
   // solver cannot repair it: the guard must refuse both; without it they are "usable".
   RacingProblem problem;
@@ -292,11 +292,11 @@ TEST(RacingOptimizer, DetourAndCrawlAreNotUsable) {
   RacingOptions options;
   options.max_iterations = 1;
   RacingSolution detour = initialGuess(problem, options);
-  for (auto& q : detour.waypoints) q.row(1).setConstant(15.0);
-  for (auto& d : detour.durations) d *= 6.0;
+  for (auto& q : detour.waypoints) q.row(1).setConstant(40.0);
+  for (auto& d : detour.durations) d *= 12.0;
   RacingSolution crawl = initialGuess(problem, options);
-  for (auto& d : crawl.durations) d *= 10.0;
-  for (auto& v : crawl.velocities) v /= 10.0;
+  for (auto& d : crawl.durations) d *= 30.0;
+  for (auto& v : crawl.velocities) v /= 30.0;
   const core::QuadrotorParams quadrotor = testQuadrotor(false);
   for (const RacingSolution* guess : {&detour, &crawl}) {
     const RacingResult guarded = RacingOptimizer(quadrotor, options).solve(problem, guess);
@@ -483,6 +483,46 @@ TEST(Replanner, TopologiesAroundAnObstacleAreAllReportedAndFastestWins) {
     if (c.usable) fastest = std::min(fastest, c.total_time);
   EXPECT_DOUBLE_EQ(outcome.best.summary.total_time, fastest);
   EXPECT_GE(outcome.best.summary.stats.min_obstacle_clearance, 0.0);
+}
+
+}  // namespace
+}  // namespace racer::planning
+
+namespace racer::planning {
+namespace {
+
+// The quality rules of the topology set: a candidate that is a detour (path > 3x the straight
+// line) is never usable, so never chosen; and with topology_min_gain a usable direct path is
+// kept unless a path around the obstacle is faster by more than that fraction.
+TEST(Replanner, TopologySetNeverChoosesADetourOverAValidDirectPath) {
+  RacingProblem problem;
+  problem.start.col(0) = Eigen::Vector3d(0, 0, 2);
+  problem.gates.push_back({staticAt(8, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}});
+  problem.gates.push_back({staticAt(16, 0, 2), Eigen::Vector3d::UnitX(), std::nullopt, {}});
+  ObstaclePrediction o;
+  o.motion = staticAt(12, 2.2, 2.0);  // beside the line (0.9 m clear): direct is valid
+  o.shape = Eigen::Matrix3d::Identity();
+  o.min_semi_axis = 1.0;
+  problem.obstacles = {o};
+  ReplannerOptions options;
+  options.racing.max_iterations = 300;
+  options.topology_min_gain = 0.5;  // only a much faster path may replace the direct one
+  Replanner replanner(testQuadrotor(false), options);
+  ReplanInput input;
+  input.state = problem.start;
+  input.gates = problem.gates;
+  input.obstacles = problem.obstacles;
+  const ReplanOutcome outcome = replanner.replan(input);
+  ASSERT_TRUE(outcome.accepted) << outcome.reason;
+  ASSERT_GE(outcome.candidates.size(), 2u);
+  ASSERT_EQ(outcome.candidates[0].name, "direct");
+  ASSERT_TRUE(outcome.candidates[0].usable) << outcome.candidates[0].message;
+  EXPECT_EQ(outcome.reason, "direct");
+  for (const auto& c : outcome.candidates) {
+    if (c.usable) {
+      EXPECT_LE(c.length, 3.0 * straightLineLength(problem)) << c.name;
+    }
+  }
 }
 
 }  // namespace

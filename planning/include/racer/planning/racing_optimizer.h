@@ -76,7 +76,8 @@ struct RacingOptions {
   bool yaw_free_body_rate = true;
   /// Quality guard: a plan whose path is longer than this times the straight line through the
   /// targets, or whose duration exceeds this times the straight-line time bound (see
-  /// straightLineTimeBound), is not usable (a detour or a crawl). 0 disables.
+  /// straightLineTimeBound), is not usable (a detour or a crawl). Both bounds add one half
+  /// turn per target at max(start speed, initial_speed) (stacked or reversed gates). 0 = off.
   double max_detour_factor = 3.0;
   /// lambda_j: cost per (m/s^3)^2 of jerk jump between the segments at each gate. Jerk is the
   /// one derivative time-uniform MINCO segments do not share, so the thrust direction rate

@@ -20,8 +20,9 @@ struct ReplannerOptions {
   /// Candidate initial paths pass an obstacle at its semi-axis + margin + this offset, m.
   double topology_offset = 0.5;
   /// A path around an obstacle replaces a usable direct path only when it is faster by more
-  /// than this fraction of the direct time (a detour never wins on solver noise).
-  double topology_min_gain = 0.02;
+  /// than this fraction of the direct time. 0 (default): the fastest usable candidate wins
+  /// (0.02 made default-track seed 4 1.2 s slower in the closed loop).
+  double topology_min_gain = 0.0;
   int threads = 2;  ///< parallel candidate optimisations
   bool isValid(std::string* why) const;
 };
