@@ -91,17 +91,16 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsBadInputNamingFileAndField) {
 }
 
 TEST(PlanCommand, ValidInputWithoutAUsablePlanExitsOneAndSaysWhy) {
-  // A curved two-gate replan can never be as short as the straight line through the gates:
-  // with max_detour_factor 1 no plan is usable.
+  // Hard gates are met to ~1e-13 m in floating point, never to 1e-30 m: no plan is usable.
   const std::string file = writeProblem(
       "plan_no_plan.yaml",
-      "planner: {horizon: 2, max_detour_factor: 1.0}\n"
+      "planner: {horizon: 2, gate_tolerance: 1.0e-30}\n"
       "start: {position: [-1.1, -1.6, 3.6], velocity: [8, 0, 0], time: 2.0, next_gate: 1}\n");
   const auto run = runRacer("plan " + file);
   EXPECT_EQ(run.exit_code, kNoPlanExit) << run.err;
   const auto json = nlohmann::json::parse(run.out);
   EXPECT_NE(json["status"], "ok");
-  EXPECT_NE(json["message"].get<std::string>().find("detour"), std::string::npos)
+  EXPECT_NE(json["message"].get<std::string>().find("gate missed"), std::string::npos)
       << json["message"];
 }
 
