@@ -45,3 +45,38 @@ if(RACER_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+
+# Installable CMake package (cmake/RacerInstall.cmake; each module adds its own target).
+include(cmake/RacerInstall.cmake)
+include(CMakePackageConfigHelpers)
+set(RACER_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/racer)
+install(TARGETS racer_build_options EXPORT racerTargets)
+install(EXPORT racerTargets NAMESPACE racer:: DESTINATION ${RACER_CMAKE_DIR})
+get_directory_property(RosbagStorage_FOUND DIRECTORY datasets DEFINITION RosbagStorage_FOUND)
+get_directory_property(OpenNI2_FOUND DIRECTORY datasets DEFINITION OpenNI2_FOUND)
+foreach(flag BUILD_SHARED_LIBS RosbagStorage_FOUND OpenNI2_FOUND)
+  if(${flag})
+    set(${flag} TRUE)
+  else()
+    set(${flag} FALSE)
+  endif()
+endforeach()
+configure_package_config_file(cmake/racerConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/racerConfig.cmake INSTALL_DESTINATION ${RACER_CMAKE_DIR})
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/racerConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/racerConfig.cmake
+  ${PROJECT_BINARY_DIR}/racerConfigVersion.cmake cmake/FindRosbagStorage.cmake
+  DESTINATION ${RACER_CMAKE_DIR})
+
+# Python bindings (python/): on by default when Debian's pybind11 is found. The system
+# interpreter is the one Debian's python3-numpy / python3-pytest belong to.
+if(NOT DEFINED PYTHON_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(PYTHON_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter for the bindings")
+endif()
+find_package(pybind11 CONFIG QUIET)
+option(RACER_PYTHON "Build the Python module racer into build/python/" ${pybind11_FOUND})
+if(RACER_PYTHON)
+  find_package(pybind11 CONFIG REQUIRED)
+  add_subdirectory(python)
+endif()

@@ -6,3 +6,6 @@ add_library(racer::control ALIAS racer_control)
 target_include_directories(racer_control PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_control PUBLIC racer::core PRIVATE Ceres::ceres racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_control)  # exported as racer::control

@@ -7,3 +7,6 @@ target_include_directories(racer_core PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_core PUBLIC Eigen3::Eigen PRIVATE racer_build_options)
 target_compile_features(racer_core PUBLIC cxx_std_17)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_core)  # exported as racer::core

@@ -30,3 +30,6 @@ if(OpenNI2_FOUND)
   target_compile_definitions(racer_datasets PRIVATE RACER_HAVE_OPENNI2=1)
 endif()
 target_link_libraries(racer_datasets PRIVATE Threads::Threads)  # live grabber thread
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_datasets)  # exported as racer::datasets

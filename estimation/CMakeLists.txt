@@ -5,3 +5,6 @@ add_library(racer::estimation ALIAS racer_estimation)
 target_include_directories(racer_estimation PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_estimation PUBLIC racer::core PRIVATE racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_estimation)  # exported as racer::estimation

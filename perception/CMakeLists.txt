@@ -1,19 +1,15 @@
 # racer::perception: depth frame -> point cloud, ring / rectangle gate detector, obstacle
-# detector. PCL (sample consensus) is a private implementation detail. OpenCV is linked PUBLIC
-# so that the edge code in racer::apps (the `racer detect` command decodes 16-bit PNG / 32-bit
-# TIFF depth files with imgcodecs) gets it through racer::perception; the public headers of this
-# library do not include OpenCV.
+# detector. PCL (sample consensus) is a private implementation detail; no OpenCV here (the edge
+# code in racer::apps decodes depth files and links OpenCV itself).
 find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 file(GLOB RACER_PERCEPTION_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 add_library(racer_perception ${RACER_PERCEPTION_SOURCES})
 add_library(racer::perception ALIAS racer_perception)
 target_include_directories(racer_perception PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_include_directories(racer_perception SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_include_directories(racer_perception SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_compile_definitions(racer_perception PRIVATE ${PCL_DEFINITIONS})
-target_link_libraries(racer_perception PUBLIC racer::core ${OpenCV_LIBS}
+target_link_libraries(racer_perception PUBLIC racer::core
   PRIVATE ${PCL_LIBRARIES} racer_build_options)
 if(RACER_SANITIZE)
   # Under AddressSanitizer Eigen drops its "glibc malloc is 16-byte aligned" assumption and
@@ -22,3 +18,6 @@ if(RACER_SANITIZE)
   # (ASan's allocator is 16-byte aligned too). Public headers only use fixed-size Eigen types.
   target_compile_definitions(racer_perception PRIVATE EIGEN_MALLOC_ALREADY_ALIGNED=1)
 endif()
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_perception)  # exported as racer::perception

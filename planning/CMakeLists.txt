@@ -5,5 +5,8 @@ add_library(racer_planning ${RACER_PLANNING_SOURCES})
 add_library(racer::planning ALIAS racer_planning)
 target_include_directories(racer_planning PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
-target_link_libraries(racer_planning PUBLIC racer::core Ceres::ceres Threads::Threads
-  PRIVATE racer_build_options)
+target_link_libraries(racer_planning PUBLIC racer::core Threads::Threads PRIVATE Ceres::ceres
+  racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_planning)  # exported as racer::planning

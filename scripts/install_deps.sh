@@ -8,7 +8,12 @@ packages=(build-essential cmake pkg-config libeigen3-dev libceres-dev libpcl-dev
   librosbag-storage-dev libsensor-msgs-dev libgeometry-msgs-dev libnav-msgs-dev
   python3-rosbag python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
   # OpenNI2 depth cameras (racer live --device openni2)
-  libopenni2-dev)
+  libopenni2-dev
+  # Python bindings (python/) and their tests; headless browser for the run viewer test
+  pybind11-dev python3-dev python3-numpy python3-pytest chromium nodejs)
+# npm bundles three.js into the run viewer at build time (viewer/); Node.js builds that ship
+# their own npm (e.g. NodeSource) conflict with Debian's npm package, so only add it when absent.
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -7,3 +7,6 @@ add_library(racer::sim ALIAS racer_sim)
 target_include_directories(racer_sim PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_sim PUBLIC racer::core Threads::Threads PRIVATE racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_sim)  # exported as racer::sim

@@ -10,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "racer/apps/command.h"
+#include "racer/apps/json_commands.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/perception/gate_detector.h"
@@ -63,36 +64,39 @@ std::vector<float> readDepth(const std::string& file, const core::PinholeCamera&
   return metres;
 }
 
-nlohmann::json runDetect(const DetectArgs& args) {
-  const core::PinholeCamera camera = loadCamera(args.camera_file);
-  std::optional<Eigen::Isometry3d> world_T_camera;
-  if (!args.pose.empty()) {
-    if (args.pose.size() != 7)
-      throw InputError("--pose: expected 7 numbers px py pz qw qx qy qz, got " +
-                       std::to_string(args.pose.size()));
-    for (double v : args.pose)
-      if (!std::isfinite(v)) throw InputError("--pose: values must be finite");
-    Eigen::Quaterniond q(args.pose[3], args.pose[4], args.pose[5], args.pose[6]);
-    if (!(q.norm() > 1e-9)) throw InputError("--pose: quaternion must be non-zero");
-    q.normalize();
-    Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
-    world_T_body.linear() = q.toRotationMatrix();
-    world_T_body.translation() = Eigen::Vector3d(args.pose[0], args.pose[1], args.pose[2]);
-    world_T_camera = world_T_body * camera.body_T_camera;
-  }
-  const std::vector<float> depth = readDepth(args.depth_file, camera, args.camera_file);
+}  // namespace
 
+std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>& pose,
+                                                      const core::PinholeCamera& camera,
+                                                      const std::string& option) {
+  if (pose.empty()) return std::nullopt;
+  if (pose.size() != 7)
+    throw InputError(option + ": expected 7 numbers px py pz qw qx qy qz, got " +
+                     std::to_string(pose.size()));
+  for (double v : pose)
+    if (!std::isfinite(v)) throw InputError(option + ": values must be finite");
+  Eigen::Quaterniond q(pose[3], pose[4], pose[5], pose[6]);
+  if (!(q.norm() > 1e-9)) throw InputError(option + ": quaternion must be non-zero");
+  q.normalize();
+  Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
+  world_T_body.linear() = q.toRotationMatrix();
+  world_T_body.translation() = Eigen::Vector3d(pose[0], pose[1], pose[2]);
+  return world_T_body * camera.body_T_camera;
+}
+
+nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_m,
+                          const Eigen::Isometry3d* world_T_camera, bool allow_nan,
+                          const std::string& source) {
   perception::GateDetectorOptions options;
-  options.allow_non_finite = args.allow_nan;
+  options.allow_non_finite = allow_nan;
   perception::GateDetector detector(options);
-  const perception::DepthFrame frame{camera.width, camera.height, depth.data()};
-  const perception::FrameDetections det =
-      detector.detect(frame, camera, world_T_camera ? &*world_T_camera : nullptr);
+  const perception::DepthFrame frame{camera.width, camera.height, depth_m};
+  const perception::FrameDetections det = detector.detect(frame, camera, world_T_camera);
 
   nlohmann::json out;
   out["frame"] = world_T_camera ? "world" : "camera";
   out["status"] = perception::toString(det.summary.status);
-  if (!det.summary.ok()) out["message"] = args.depth_file + ": " + det.summary.message;
+  if (!det.summary.ok()) out["message"] = source + ": " + det.summary.message;
   nlohmann::json gates = nlohmann::json::array();
   for (const perception::GateDetection& g : det.gates) {
     nlohmann::json j;
@@ -118,6 +122,17 @@ nlohmann::json runDetect(const DetectArgs& args) {
   out["ms"] = det.summary.timings.total_ms;
   out["ground_found"] = det.summary.ground_found;
   return out;
+}
+
+namespace {
+
+nlohmann::json runDetect(const DetectArgs& args) {
+  const core::PinholeCamera camera = loadCamera(args.camera_file);
+  const std::optional<Eigen::Isometry3d> world_T_camera =
+      worldTCameraFromPose(args.pose, camera, "--pose");
+  const std::vector<float> depth = readDepth(args.depth_file, camera, args.camera_file);
+  return detectJson(camera, depth.data(), world_T_camera ? &*world_T_camera : nullptr,
+                    args.allow_nan, args.depth_file);
 }
 
 }  // namespace

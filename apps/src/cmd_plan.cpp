@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "racer/apps/command.h"
+#include "racer/apps/json_commands.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/plan_json.h"
 #include "racer/apps/planner_config.h"
@@ -28,10 +29,7 @@ nlohmann::json trajectoryJson(const core::PiecewisePolynomial& trajectory) {
   return {{"start_time", trajectory.startTime()}, {"pieces", pieces}};
 }
 
-namespace {
-
-nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
-  const YamlField root = YamlField::loadFile(file);
+nlohmann::json planJson(const YamlField& root, const std::string& config_dir) {
   const core::Track track = loadTrack(resolveRelative(root, root["track"].asString()));
   const core::QuadrotorParams quadrotor =
       loadQuadrotor(resolveRelative(root, root["quadrotor"].asString()));
@@ -114,8 +112,6 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   return out;
 }
 
-}  // namespace
-
 void registerPlanCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("plan", "plan through a track's gate sequence");
   auto file = std::make_shared<std::string>();
@@ -124,7 +120,8 @@ void registerPlanCommand(CLI::App& app) {
       ->required();
   sub->add_option("--config-dir", *config_dir, "directory holding planner.yaml");
   sub->callback([file, config_dir] {
-    runJsonCommand([file, config_dir] { return runPlan(*file, *config_dir); });
+    runJsonCommand(
+        [file, config_dir] { return planJson(YamlField::loadFile(*file), *config_dir); });
     // A plan that is not usable is reported (status, message) but is not bad input.
   });
 }

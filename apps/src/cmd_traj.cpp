@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "racer/apps/command.h"
+#include "racer/apps/json_commands.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/planning/minco.h"
 
@@ -28,8 +29,9 @@ nlohmann::json matrixRowsJson(const Eigen::Matrix3Xd& m) {
   return rows;
 }
 
-nlohmann::json runTraj(const std::string& file) {
-  const YamlField root = YamlField::loadFile(file);
+}  // namespace
+
+nlohmann::json trajJson(const YamlField& root) {
   const planning::BoundaryState head = root["head"].asMatrix(3, 3).transpose();
   const planning::BoundaryState tail = root["tail"].asMatrix(3, 3).transpose();
   const Eigen::MatrixXd waypoint_rows = root["waypoints"].asMatrix(-1, 3);
@@ -79,7 +81,8 @@ nlohmann::json runTraj(const std::string& file) {
     if (pieces < 1) root["durations"].fail("at least one duration is needed");
     for (int i = 0; i < pieces; ++i)
       if (!(durations[i] > 0.0))
-        YamlField(root.node(), file, "durations[" + std::to_string(i) + "]").fail("must be > 0");
+        YamlField(root.node(), root.file(), "durations[" + std::to_string(i) + "]")
+            .fail("must be > 0");
     if (waypoints.cols() != pieces - 1)
       root["waypoints"].fail("expected " + std::to_string(pieces - 1) +
                              " rows (durations - 1), got " + std::to_string(waypoints.cols()));
@@ -102,8 +105,6 @@ nlohmann::json runTraj(const std::string& file) {
   return out;
 }
 
-}  // namespace
-
 void registerTrajCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("traj", "minimum-jerk MINCO trajectory through waypoints");
   auto file = std::make_shared<std::string>();
@@ -111,7 +112,8 @@ void registerTrajCommand(CLI::App& app) {
                   "YAML with head, tail, waypoints and durations or "
                   "total_time + pieces")
       ->required();
-  sub->callback([file] { runJsonCommand([file] { return runTraj(*file); }); });
+  sub->callback(
+      [file] { runJsonCommand([file] { return trajJson(YamlField::loadFile(*file)); }); });
 }
 
 }  // namespace racer::apps

@@ -1,0 +1,36 @@
+#pragma once
+// The JSON bodies of `racer plan`, `racer traj` and `racer detect`, callable from other front
+// ends (the Python module in python/) with input that is not a file. Same fields, same one-line
+// InputError messages as the command line.
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "racer/apps/yaml_field.h"
+#include "racer/core/camera.h"
+
+namespace racer::apps {
+
+/// `racer plan`: `root` is a problem map (track, quadrotor, planner, start); relative paths
+/// resolve against root.directory(). `config_dir` holds planner.yaml.
+nlohmann::json planJson(const YamlField& root, const std::string& config_dir);
+
+/// `racer traj`: `root` holds head, tail, waypoints and durations or total_time + pieces.
+nlohmann::json trajJson(const YamlField& root);
+
+/// Camera pose in the world from a body pose `px py pz qw qx qy qz` (empty: none). `option`
+/// names the input in error messages ("--pose").
+std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>& pose,
+                                                      const core::PinholeCamera& camera,
+                                                      const std::string& option);
+
+/// `racer detect` on a z-depth image in metres (camera.width x camera.height, row-major).
+/// `source` names the image in messages; world_T_camera may be null (camera-frame output).
+nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_m,
+                          const Eigen::Isometry3d* world_T_camera, bool allow_nan,
+                          const std::string& source);
+
+}  // namespace racer::apps

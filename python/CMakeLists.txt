@@ -1,0 +1,18 @@
+# Python module `racer` (pybind11), written to <build>/python/ so that
+#   PYTHONPATH=build/python python3 -c "import racer"
+# works from the repository root. Tests: python/tests (pytest), run by ctest as python_tests.
+pybind11_add_module(racer_python MODULE racer_module.cpp)
+set_target_properties(racer_python PROPERTIES
+  OUTPUT_NAME racer
+  LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
+target_link_libraries(racer_python PRIVATE racer::apps racer_build_options)
+target_compile_definitions(racer_python PRIVATE
+  RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+
+if(BUILD_TESTING)
+  add_test(NAME python_tests
+    COMMAND ${PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/tests
+    WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+  set_tests_properties(python_tests PROPERTIES LABELS python
+    ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;RACER_BINARY=$<TARGET_FILE:racer>;RACER_CONFIG_DIR=${PROJECT_SOURCE_DIR}/config;RACER_SAMPLE_DATASET_DIR=${PROJECT_SOURCE_DIR}/datasets/sample")
+endif()
