@@ -2,9 +2,10 @@
 // THREE; the run is the JSON in <script id="run-data">). World frame: x forward, y left, z up,
 // metres and seconds on the run's clock.
 //
-// URL hash options: #t=<seconds> opens paused at that time (used by the tests).
+// URL hash options (used by the tests): t=<seconds> opens paused at that time; w=<px>&h=<px>
+// fixes the canvas size; probes=<t1>,<t2>,... reports screen pixels at those times too.
 // The element #status reports "ok" or the errors seen, and data-probes holds the screen pixels
-// of a few objects at the current time (for screenshot checks).
+// of the drone, the first gate's top and the first obstacle (for screenshot checks).
 (function () {
   'use strict';
   const statusEl = document.getElementById('status');
@@ -232,6 +233,11 @@
     placeCamera();
     camera.updateMatrixWorld();
     renderer.render(scene, camera);
+    statusEl.dataset.frames = String(Number(statusEl.dataset.frames || 0) + 1);
+  }
+
+  /** Screen pixels of the drone, the first gate's top and the first obstacle now. */
+  function probe() {
     const probes = { time: now, drone: pixelOf(drone.position) };
     if (gates.length) {
       const g = gates[0];
@@ -239,8 +245,7 @@
       probes.gate_top = pixelOf(g.object.position.clone().add(new THREE.Vector3(0, 0, top)));
     }
     if (obstacles.length) probes.obstacle = pixelOf(obstacles[0].object.position);
-    statusEl.dataset.probes = JSON.stringify(probes);
-    statusEl.dataset.frames = String(Number(statusEl.dataset.frames || 0) + 1);
+    return probes;
   }
 
   function tick(stamp) {
@@ -260,10 +265,24 @@
   });
   window.addEventListener('resize', render);
 
-  const hashTime = /(?:^#|&)t=([0-9.eE+-]+)/.exec(window.location.hash);
-  if (hashTime) playing = false;
+  const hash = new URLSearchParams(window.location.hash.slice(1));
+  if (hash.has('w') && hash.has('h')) {
+    canvas.style.width = Number(hash.get('w')) + 'px';
+    canvas.style.height = Number(hash.get('h')) + 'px';
+  }
+  if (hash.has('t')) playing = false;
   playButton.textContent = playing ? 'pause' : 'play';
-  setTime(hashTime ? Number(hashTime[1]) : t0);
+  const start = hash.has('t') ? Number(hash.get('t')) : t0;
+  const probes = [];
+  if (hash.has('probes')) {
+    for (const t of hash.get('probes').split(',').map(Number)) {
+      setTime(t);
+      probes.push(probe());
+    }
+  }
+  setTime(start);
+  probes.push(probe());
+  statusEl.dataset.probes = JSON.stringify(probes);
   report();
   requestAnimationFrame(tick);
   window.racerViewer = { setTime, render, data };

@@ -154,12 +154,14 @@ Axes::Axes(cv::Mat* image, cv::Rect area, Range x, Range y)
       y_(y) {}
 
 void Axes::setEqualAspect() {
-  const double sx = x_.span() / area_.width, sy = y_.span() / area_.height;  // m per px
+  // Same pixel spacing as toPixel: the span maps onto (size - 1) pixels.
+  const double w = std::max(area_.width - 1, 1), h = std::max(area_.height - 1, 1);
+  const double sx = x_.span() / w, sy = y_.span() / h;  // m per px
   if (sx > sy) {
-    const double grow = (sx * area_.height - y_.span()) / 2.0;
+    const double grow = (sx * h - y_.span()) / 2.0;
     y_ = {y_.min - grow, y_.max + grow};
   } else {
-    const double grow = (sy * area_.width - x_.span()) / 2.0;
+    const double grow = (sy * w - x_.span()) / 2.0;
     x_ = {x_.min - grow, x_.max + grow};
   }
 }

@@ -63,7 +63,7 @@ TEST(Figure, RendersFrameTicksSeriesLegendAndColorBar) {
   axes.line({{0.0, 0.0}, {10.0, 5.0}}, colors::kRed, 3, LineStyle::kSolid, "red line");
   axes.scatter({{2.0, 4.0}}, colors::kBlue, Marker::kSquare, 5, "blue squares");
   axes.hline(1.0, colors::kGreen, LineStyle::kDashed, "limit");
-  const std::vector<cv::Point> swatches = axes.drawLegend(Corner::kTopLeft);
+  const std::vector<cv::Point> swatches = axes.drawLegend(Corner::kBottomRight);
   const cv::Rect bar = axes.drawColorBar(0.0, 20.0, "speed [m/s]");
 
   // Frame: black at the left edge away from ticks; tick mark below the x axis at x = 5.
@@ -80,11 +80,15 @@ TEST(Figure, RendersFrameTicksSeriesLegendAndColorBar) {
   ASSERT_EQ(swatches.size(), 3u);
   EXPECT_TRUE(near(image.at<cv::Vec3b>(swatches[0]), colors::kRed));
   EXPECT_TRUE(near(image.at<cv::Vec3b>(swatches[1]), colors::kBlue, 0));
-  // Colour bar: top = colormap(max), bottom = colormap(min).
-  EXPECT_TRUE(
-      near(image.at<cv::Vec3b>(bar.y + 2, bar.x + bar.width / 2), colormap(20.0, 0.0, 20.0), 3));
-  EXPECT_TRUE(near(image.at<cv::Vec3b>(bar.y + bar.height - 3, bar.x + bar.width / 2),
-                   colormap(0.0, 0.0, 20.0), 3));
+  // Colour bar: row r (from the top) shows colormap(max - (max - min) r / (height - 1)), to one
+  // level of rounding.
+  for (int row : {2, bar.height / 2, bar.height - 3}) {
+    const double v = 20.0 - 20.0 * row / (bar.height - 1);
+    EXPECT_TRUE(
+        near(image.at<cv::Vec3b>(bar.y + row, bar.x + bar.width / 2), colormap(v, 0.0, 20.0), 1))
+        << "colour bar row " << row;
+  }
+  EXPECT_GT(colormap(20.0, 0.0, 20.0)[2], 240);  // the top end is yellow
   // Data outside the area are clipped: nothing drawn left of the frame by the line.
   EXPECT_TRUE(near(at(image, axes.toPixel(-1.0, -0.5)), colors::kWhite, 0));
 }
@@ -126,9 +130,9 @@ TEST(Figure, RunPlotDrawsFlownPathBySpeedAndPanelsWithLimits) {
   Axes top(nullptr, layout.top_view, layout.top_x, layout.top_y);
   EXPECT_DOUBLE_EQ(layout.speed_max, 10.0);
   EXPECT_TRUE(near(at(image, top.toPixel(-10.0, 0.0)), colormap(6.0, 0.0, 10.0), 12));
-  // The true gate g0 at (10, 0), bar along y: black; the detection cross (10.1, 0.05) is red
-  // but drawn over the bar, so check the bar 0.6 m from the centre.
-  EXPECT_TRUE(near(at(image, top.toPixel(10.0, -0.6)), colors::kBlack, 60));
+  // The true gate g0 at (10, 0) faces +y (yaw 90 deg): its bar runs along x, black; 0.6 m
+  // from the centre it is clear of the flown path and the detection cross.
+  EXPECT_TRUE(near(at(image, top.toPixel(9.4, 0.0)), colors::kBlack, 60));
   EXPECT_FALSE(layout.color_bar.empty());
   const cv::Vec3b bar_top = image.at<cv::Vec3b>(layout.color_bar.y + 2, layout.color_bar.x + 5);
   EXPECT_TRUE(near(bar_top, colormap(1e9, 0.0, 1.0), 3));  // top of the bar is the map's max

@@ -97,7 +97,7 @@ std::string runChromium(const std::string& url, const std::string& extra, const 
       profile.string() +
       " --use-angle=swiftshader --enable-unsafe-swiftshader --hide-scrollbars"
       " --window-size=" +
-      std::to_string(kWidth) + "," + std::to_string(kHeight) + " --virtual-time-budget=4000 " +
+      std::to_string(kWidth) + "," + std::to_string(kHeight) + " --virtual-time-budget=1000 " +
       extra + " '" + url + "' 2>" + (dir / "stderr.txt").string();
   std::string out;
   if (FILE* pipe = popen(command.c_str(), "r")) {
@@ -113,23 +113,22 @@ struct Probe {
   cv::Point drone, gate_top, obstacle;
 };
 
-/// The #status element of the dumped DOM: its text, and the probes' pixels.
-bool parseStatus(const std::string& dom, std::string* text, Probe* probe) {
+/// The #status element of the dumped DOM: its text and the probes (one per probed time).
+bool parseStatus(const std::string& dom, std::string* text, std::vector<Probe>* probes) {
   const std::regex status_re(R"re(<span id="status"([^>]*)>([^<]*)</span>)re");
   std::smatch m;
   if (!std::regex_search(dom, m, status_re)) return false;
   *text = m[2];
-  std::string attributes = m[1];
-  attributes = std::regex_replace(attributes, std::regex("&quot;"), "\"");
-  auto pixel = [&](const std::string& key, cv::Point* p) {
-    std::smatch pm;
-    if (!std::regex_search(attributes, pm, std::regex("\"" + key + R"re(":\[(-?\d+),(-?\d+)\])re")))
-      return false;
-    *p = cv::Point(std::stoi(pm[1]), std::stoi(pm[2]));
-    return true;
-  };
-  return pixel("drone", &probe->drone) && pixel("gate_top", &probe->gate_top) &&
-         pixel("obstacle", &probe->obstacle);
+  const std::string attributes = std::regex_replace(std::string(m[1]), std::regex("&quot;"), "\"");
+  const std::regex probe_re(
+      R"re(\{"time":[-0-9.e]+,"drone":\[(-?\d+),(-?\d+)\],"gate_top":\[(-?\d+),(-?\d+)\],"obstacle":\[(-?\d+),(-?\d+)\]\})re");
+  for (auto it = std::sregex_iterator(attributes.begin(), attributes.end(), probe_re);
+       it != std::sregex_iterator(); ++it) {
+    const std::smatch& pm = *it;
+    auto px = [&](int i) { return cv::Point(std::stoi(pm[i]), std::stoi(pm[i + 1])); };
+    probes->push_back({px(1), px(3), px(5)});
+  }
+  return !probes->empty();
 }
 
 bool inside(const cv::Point& p) {
@@ -148,17 +147,21 @@ TEST(Viewer, HeadlessChromiumRendersTheRunWithoutErrors) {
   std::string error;
   ASSERT_TRUE(writeRunViewer(syntheticRun(), page.string(), &error)) << error;
 
-  Probe probes[2];
+  // One page load reports where the drone, the gate's top and the obstacle are on screen at
+  // both times (fixed canvas size, so the screenshots below match); one screenshot per time.
   const double times[2] = {1.0, 3.0};
+  const std::string base =
+      "file://" + page.string() + "#w=" + std::to_string(kWidth) + "&h=" + std::to_string(kHeight);
+  const std::string dom = runChromium(base + "&t=1&probes=1,3", "--dump-dom", dir);
+  std::string text;
+  std::vector<Probe> probes;
+  ASSERT_TRUE(parseStatus(dom, &text, &probes))
+      << "no #status with probes in the page; chromium stderr in " << dir;
+  EXPECT_EQ(text, "ok") << "errors on the page";
+  ASSERT_EQ(probes.size(), 3u);  // t = 1, t = 3, then the opening time t = 1 again
   for (int i = 0; i < 2; ++i) {
-    const std::string url = "file://" + page.string() + "#t=" + std::to_string(times[i]);
-    const std::string dom = runChromium(url, "--dump-dom", dir);
-    std::string text;
-    ASSERT_TRUE(parseStatus(dom, &text, &probes[i]))
-        << "no #status with probes in the page; chromium stderr in " << dir;
-    EXPECT_EQ(text, "ok") << "page errors at t = " << times[i];
     const fs::path shot = dir / ("shot" + std::to_string(i) + ".png");
-    runChromium(url, "--screenshot=" + shot.string(), dir);
+    runChromium(base + "&t=" + std::to_string(times[i]), "--screenshot=" + shot.string(), dir);
     const cv::Mat image = cv::imread(shot.string());
     ASSERT_FALSE(image.empty()) << "no screenshot " << shot;
     ASSERT_EQ(image.cols, kWidth);
@@ -177,12 +180,13 @@ TEST(Viewer, HeadlessChromiumRendersTheRunWithoutErrors) {
     // Gate (lit blue #1d4ed8) and obstacle (lit orange #f07f1a): shading scales the channels,
     // the dominant channel stays.
     const cv::Vec3b gate = image.at<cv::Vec3b>(p.gate_top);
-    EXPECT_GT(gate[0], gate[2] + 60) << "gate pixel is not blue";
+    EXPECT_GT(gate[0], gate[2] + 60) << "gate pixel is not blue at t = " << times[i];
     EXPECT_GT(gate[0], gate[1] + 20);
     const cv::Vec3b obstacle = image.at<cv::Vec3b>(p.obstacle);
-    EXPECT_GT(obstacle[2], obstacle[1] + 30) << "obstacle pixel is not orange";
+    EXPECT_GT(obstacle[2], obstacle[1] + 30) << "obstacle pixel is not orange at t = " << times[i];
     EXPECT_GT(obstacle[1], obstacle[0] + 30);
   }
+  EXPECT_EQ(probes[2].drone, probes[0].drone);  // same time, same pixel
   // The run's clock moves the drone (6 m along x) and the obstacle (2 m along -y) on screen;
   // the static gate stays.
   EXPECT_GT(cv::norm(probes[1].drone - probes[0].drone), 50.0);
