@@ -10,7 +10,6 @@ build=${RACER_INSTALL_BUILD_DIR:-build-install}
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 jobs=$(nproc)
-[ "$jobs" -gt 2 ] || jobs=2
 
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBUILD_SHARED_LIBS=ON -DBUILD_TESTING=OFF \
   -DRACER_BUILD_BENCHMARKS=OFF -DRACER_PYTHON=OFF "$@" >"$work/configure.log" \
@@ -22,6 +21,11 @@ for f in lib/cmake/racer/racerConfig.cmake lib/cmake/racer/racerConfigVersion.cm
     include/racer/planning/racing_optimizer.h; do
   [ -f "$work/prefix/$f" ] || { echo "test_install: $f not installed" >&2; exit 1; }
 done
+
+if grep -rq "$root" "$work/prefix/lib/cmake/racer"; then
+  echo "test_install: the installed package refers to the source or build tree" >&2
+  exit 1
+fi
 
 # The consumer sees only the installed tree: a copy of examples/ away from the sources.
 cp -r examples "$work/example"
