@@ -22,8 +22,6 @@ target_link_libraries(racer PRIVATE racer::apps racer_build_options)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_include_directories(racer_apps SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(racer_apps PUBLIC ${OpenCV_LIBS})
-# Position-independent so that the Python extension (python/) can link it.
-set_target_properties(racer_apps PROPERTIES POSITION_INDEPENDENT_CODE ON)
 
 # Run viewer (viewer.cpp): three.js from npm (viewer/package-lock.json) and viewer/viewer.js are
 # embedded at build time into a generated source; without npm the viewer reports that three.js
