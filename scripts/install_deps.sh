@@ -9,10 +9,12 @@ packages=(build-essential cmake pkg-config libeigen3-dev libceres-dev libpcl-dev
   python3-rosbag python3-sensor-msgs python3-geometry-msgs python3-nav-msgs
   # OpenNI2 depth cameras (racer live --device openni2)
   libopenni2-dev
-  # MAVLink interop test with node-mavlink (tests/link/node, scripts/install_node_deps.sh)
-  nodejs)
-# npm: Debian's package, unless npm is already there (a NodeSource nodejs bundles it and
-# conflicts with Debian's npm).
+  # MAVLink interop test with node-mavlink (tests/link/node, scripts/install_node_deps.sh),
+  # Python bindings (python/) and their tests, headless browser for the run viewer test
+  pybind11-dev python3-dev python3-numpy python3-pytest chromium nodejs)
+# npm bundles three.js into the run viewer at build time (viewer/) and installs node-mavlink;
+# Node.js builds that ship their own npm (e.g. NodeSource) conflict with Debian's npm package,
+# so only add it when absent.
 command -v npm >/dev/null 2>&1 || packages+=(npm)
 missing=()
 for p in "${packages[@]}"; do

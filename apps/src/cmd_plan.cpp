@@ -2,6 +2,7 @@
 #include <cmath>
 
 #include "racer/apps/command.h"
+#include "racer/apps/json_commands.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/plan_json.h"
 #include "racer/apps/planner_config.h"
@@ -42,8 +43,9 @@ const char* gateConstraintName(planning::GateConstraintMode mode) {
   return "unknown";
 }
 
-nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
-  const YamlField root = YamlField::loadFile(file);
+}  // namespace
+
+nlohmann::json planJson(const YamlField& root, const std::string& config_dir) {
   const core::Track track = loadTrack(resolveRelative(root, root["track"].asString()));
   const std::string quadrotor_file = resolveRelative(root, root["quadrotor"].asString());
   const core::QuadrotorParams quadrotor = loadQuadrotor(quadrotor_file);
@@ -141,8 +143,6 @@ nlohmann::json runPlan(const std::string& file, const std::string& config_dir) {
   return out;
 }
 
-}  // namespace
-
 void registerPlanCommand(CLI::App& app) {
   auto* sub = app.add_subcommand("plan", "plan through a track's gate sequence");
   auto file = std::make_shared<std::string>();
@@ -153,7 +153,7 @@ void registerPlanCommand(CLI::App& app) {
   sub->callback([file, config_dir] {
     bool usable = false;
     runJsonCommand([file, config_dir, &usable] {
-      nlohmann::json out = runPlan(*file, *config_dir);
+      nlohmann::json out = planJson(YamlField::loadFile(*file), *config_dir);
       usable = out["status"] == "ok";
       return out;
     });
