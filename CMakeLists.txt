@@ -30,7 +30,7 @@ endif()
 
 add_subdirectory(core)
 add_subdirectory(planning)
-foreach(module perception estimation control sim datasets runtime harness link)
+foreach(module perception estimation control sim datasets runtime harness link viz)
   add_subdirectory(${module})
 endforeach()
 add_subdirectory(apps)

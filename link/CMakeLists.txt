@@ -12,3 +12,6 @@ add_library(racer::link ALIAS racer_link)
 target_include_directories(racer_link PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_link PUBLIC racer::core racer::sim PRIVATE racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_link)  # exported as racer::link

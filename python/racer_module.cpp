@@ -10,11 +10,11 @@
 #include <limits>
 #include <string>
 
-#include "racer/apps/figure.h"
+#include "racer/viz/figure.h"
 #include "racer/apps/json_commands.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/planner_config.h"
-#include "racer/apps/viewer.h"
+#include "racer/viz/viewer.h"
 #include "racer/apps/yaml_field.h"
 #include "racer/core/piecewise_polynomial.h"
 #include "racer/core/time_function.h"
@@ -282,12 +282,12 @@ double doubleOr(const py::dict& d, const char* key, double fallback) {
   return d.contains(key) && !d[key].is_none() ? d[key].cast<double>() : fallback;
 }
 
-std::vector<apps::figure::GateMark> gateMarks(const py::dict& d, const char* key) {
-  std::vector<apps::figure::GateMark> out;
+std::vector<viz::figure::GateMark> gateMarks(const py::dict& d, const char* key) {
+  std::vector<viz::figure::GateMark> out;
   if (!d.contains(key)) return out;
   for (const auto& item : d[key]) {
     const py::dict g = item.cast<py::dict>();
-    apps::figure::GateMark mark;
+    viz::figure::GateMark mark;
     mark.id = g.contains("id") ? py::str(g["id"]).cast<std::string>() : "";
     const auto c = arrayPoints(py::array_t<double>(g["center"]).attr("reshape")(1, 3), key);
     mark.center = c.at(0);
@@ -299,7 +299,7 @@ std::vector<apps::figure::GateMark> gateMarks(const py::dict& d, const char* key
 }
 
 void writeRunPlot(const py::dict& d, const std::string& path) {
-  apps::figure::RunPlotData data;
+  viz::figure::RunPlotData data;
   if (d.contains("title")) data.title = py::str(d["title"]).cast<std::string>();
   data.flown_position = pointsOf(d, "flown_position");
   data.flown_speed = vectorOf(d, "flown_speed");
@@ -322,11 +322,11 @@ void writeRunPlot(const py::dict& d, const std::string& path) {
   data.thrust_min = doubleOr(d, "thrust_min", nan);
   data.body_rate_max = doubleOr(d, "body_rate_max", nan);
   data.gate_crossing_times = vectorOf(d, "gate_crossing_times");
-  if (!apps::figure::writeRunPlot(data, path)) throw InputError(path + ": cannot write the plot");
+  if (!viz::figure::writeRunPlot(data, path)) throw InputError(path + ": cannot write the plot");
 }
 
-apps::viewer::TimedPoints timedOf(const py::dict& d, const std::string& what) {
-  apps::viewer::TimedPoints tp;
+viz::viewer::TimedPoints timedOf(const py::dict& d, const std::string& what) {
+  viz::viewer::TimedPoints tp;
   tp.t = vectorOf(d, "t");
   tp.p = pointsOf(d, "p");
   if (tp.t.empty() && tp.p.size() == 1) tp.t = {0.0};
@@ -334,7 +334,7 @@ apps::viewer::TimedPoints timedOf(const py::dict& d, const std::string& what) {
 }
 
 void writeRunViewer(const py::dict& d, const std::string& path) {
-  apps::viewer::RunViewData data;
+  viz::viewer::RunViewData data;
   if (d.contains("title")) data.title = py::str(d["title"]).cast<std::string>();
   data.time = vectorOf(d, "time");
   data.position = pointsOf(d, "position");
@@ -342,7 +342,7 @@ void writeRunViewer(const py::dict& d, const std::string& path) {
   if (d.contains("gates"))
     for (const auto& item : d["gates"]) {
       const py::dict g = item.cast<py::dict>();
-      apps::viewer::ViewGate gate;
+      viz::viewer::ViewGate gate;
       gate.id = g.contains("id") ? py::str(g["id"]).cast<std::string>() : "";
       if (g.contains("shape")) gate.shape = py::str(g["shape"]).cast<std::string>();
       gate.radius = doubleOr(g, "radius", gate.radius);
@@ -356,7 +356,7 @@ void writeRunViewer(const py::dict& d, const std::string& path) {
   if (d.contains("obstacles"))
     for (const auto& item : d["obstacles"]) {
       const py::dict o = item.cast<py::dict>();
-      apps::viewer::ViewObstacle obstacle;
+      viz::viewer::ViewObstacle obstacle;
       obstacle.id = o.contains("id") ? py::str(o["id"]).cast<std::string>() : "";
       const auto axes =
           arrayPoints(py::array_t<double>(o["semi_axes"]).attr("reshape")(1, 3), "semi_axes");
@@ -377,7 +377,7 @@ void writeRunViewer(const py::dict& d, const std::string& path) {
       data.detections.push_back({det["t"].cast<double>(), c.at(0), doubleOr(det, "radius", 0.0)});
     }
   std::string error;
-  if (!apps::viewer::writeRunViewer(data, path, &error)) throw InputError("run viewer: " + error);
+  if (!viz::viewer::writeRunViewer(data, path, &error)) throw InputError("run viewer: " + error);
 }
 
 }  // namespace
@@ -416,7 +416,7 @@ PYBIND11_MODULE(racer, m) {
         "coeffs (M, 3, 6; ascending powers, local time), durations, grad_waypoints, "
         "grad_durations, and floats energy (and grad_total_time for the uniform form).");
   m.def("write_run_plot", &writeRunPlot, py::arg("data"), py::arg("path"),
-        "Writes the run figure (PNG): data holds the fields of racer::apps::figure::RunPlotData "
+        "Writes the run figure (PNG): data holds the fields of racer::viz::figure::RunPlotData "
         "(flown_position N x 3, flown_speed, planned_path, global_reference, prior_gates / "
         "true_gates as [{id, center, yaw_deg, extent}], obstacle_paths, obstacle_radii, "
         "detections, time, speed, thrust, body_rate, speed_limit, thrust_max, thrust_min, "
@@ -426,7 +426,7 @@ PYBIND11_MODULE(racer, m) {
         "(N x 3), speed, gates [{id, shape, radius, size, thickness, yaw_deg, center: {t, p}}], "
         "obstacles [{id, semi_axes, center: {t, p}}], plans [{t, points}], detections [{t, "
         "center, radius}].");
-  m.attr("viewer_has_three") = racer::apps::viewer::viewerHasThree();
+  m.attr("viewer_has_three") = racer::viz::viewer::viewerHasThree();
   py::class_<PyTimeFunction>(m, "TimeFunction",
                              "A motion model of a track file (`motion:` map) about a centre.")
       .def(py::init<const py::object&, const Eigen::Vector3d&>(), py::arg("motion"),

@@ -16,3 +16,6 @@ target_link_libraries(racer_runtime
   PUBLIC racer::core racer::perception racer::estimation racer::planning racer::control
     Threads::Threads
   PRIVATE racer_build_options)
+
+include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
+racer_install_module(racer_runtime)  # exported as racer::runtime

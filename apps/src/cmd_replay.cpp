@@ -9,15 +9,12 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
-#include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "racer/apps/command.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/planner_config.h"
-#include "racer/apps/plot.h"
+#include "racer/viz/figure.h"
 #include "racer/apps/replay_input.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/apps/yaml_field.h"
@@ -45,52 +42,24 @@ nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 nlohmann::json statsJson(const std::vector<double>& values) { return timingJson(values); }
 
-// Top view: recorded path (grey), true gates (black bar across the opening, motion path),
-// detections (green: true positive, red: false positive, blue: no ground truth).
-struct PlotPoint {
-  Eigen::Vector3d p;
-  int kind;  // 0 TP, 1 FP, 2 unknown
-};
-
+// Top view of a replay (figure.h): the recorded path, the true gates and the detections.
 bool writeDetectionPlot(const std::optional<core::Track>& track,
-                        const std::vector<Eigen::Vector3d>& path,
-                        const std::vector<PlotPoint>& detections, const std::string& title,
+                        const std::vector<Eigen::Vector3d>& path, const std::vector<double>& times,
+                        const std::vector<Eigen::Vector3d>& detections, const std::string& title,
                         const std::string& file) {
-  const int width = 1000, height = 900;
-  cv::Mat image(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
-  Eigen::AlignedBox2d box;
-  for (const Eigen::Vector3d& p : path) box.extend(p.head<2>());
+  viz::figure::RunPlotData d;
+  d.title = title;
+  d.flown_position = path;
+  for (std::size_t k = 0; k < path.size(); ++k) {  // speed between recorded poses
+    const std::size_t a = k > 0 ? k - 1 : 0, b = k > 0 ? k : std::min<std::size_t>(1, path.size() - 1);
+    const double dt = times[b] - times[a];
+    d.flown_speed.push_back(dt > 0.0 ? (path[b] - path[a]).norm() / dt : 0.0);
+  }
+  d.detections = detections;
   if (track)
-    for (const core::Gate& g : track->gates) box.extend(g.center.head<2>());
-  for (const PlotPoint& d : detections) box.extend(d.p.head<2>());
-  if (box.isEmpty()) box.extend(Eigen::Vector2d::Zero());
-  const double margin = 2.0;
-  const Eigen::Vector2d lo = box.min() - Eigen::Vector2d::Constant(margin);
-  const Eigen::Vector2d span = box.sizes() + Eigen::Vector2d::Constant(2 * margin);
-  const double scale = std::min((width - 20) / span.x(), (height - 50) / span.y());
-  auto px = [&](const Eigen::Vector3d& p) {
-    return cv::Point(static_cast<int>(10 + (p.x() - lo.x()) * scale),
-                     static_cast<int>(height - 10 - (p.y() - lo.y()) * scale));
-  };
-  std::vector<cv::Point> line;
-  for (const Eigen::Vector3d& p : path) line.push_back(px(p));
-  if (line.size() > 1) cv::polylines(image, line, false, cv::Scalar(150, 150, 150), 2, cv::LINE_AA);
-  if (track) {
-    for (const core::Gate& g : track->gates) drawGateTopView(&image, g, px);
-  }
-  const cv::Scalar colours[3] = {cv::Scalar(0, 170, 0), cv::Scalar(0, 0, 220),
-                                 cv::Scalar(220, 80, 0)};
-  for (const PlotPoint& d : detections) cv::circle(image, px(d.p), 3, colours[d.kind], cv::FILLED);
-  cv::putText(image, title, cv::Point(10, 22), cv::FONT_HERSHEY_SIMPLEX, 0.55, cv::Scalar(0, 0, 0),
-              1, cv::LINE_AA);
-  cv::putText(image, "grey: recorded path; green: true positive; red: false positive",
-              cv::Point(10, 42), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
-              cv::LINE_AA);
-  try {
-    return cv::imwrite(file, image);
-  } catch (const cv::Exception&) {
-    return false;
-  }
+    for (const core::Gate& g : track->gates)
+      d.true_gates.push_back({g.id, g.center, g.yaw_deg, g.extent()});
+  return viz::figure::writeRunPlot(d, file);
 }
 
 nlohmann::json skipsJson(const datasets::SkipLog& log) {
@@ -131,7 +100,8 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   datasets::SkipLog replay_skips;  // frames without a pose
   datasets::DepthImage image;
   std::vector<Eigen::Vector3d> path;
-  std::vector<PlotPoint> plot_points;
+  std::vector<Eigen::Vector3d> plot_points;
+  std::vector<double> path_times;
   double t_first = 0.0, t_last = 0.0;
   int processed = 0;
   while (in.frames->next(&image)) {
@@ -146,6 +116,7 @@ nlohmann::json runReplay(const ReplayArgs& args) {
     t_last = b.t;
     ++processed;
     path.push_back(world_T_body->translation());
+    path_times.push_back(b.t);
     if (jsonl.is_open()) {
       nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
       for (std::size_t i = 0; i < b.gates_world.size(); ++i) {
@@ -163,7 +134,7 @@ nlohmann::json runReplay(const ReplayArgs& args) {
           if (m >= 0) jg["center_error"] = r.match.detection_error[i];
         }
         gates.push_back(jg);
-        plot_points.push_back({g.center, in.track ? (r.match.detection_gate[i] >= 0 ? 0 : 1) : 2});
+        plot_points.push_back(g.center);
       }
       for (const perception::ObstacleDetection& ob : b.obstacles_world)
         obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
@@ -251,7 +222,7 @@ nlohmann::json runReplay(const ReplayArgs& args) {
     title << std::fixed << std::setprecision(3) << s.frames << " frames";
     if (in.track)
       title << "  recall " << s.metrics.recall() << "  precision " << s.metrics.precision();
-    if (!writeDetectionPlot(in.track, path, plot_points, title.str(),
+    if (!writeDetectionPlot(in.track, path, path_times, plot_points, title.str(),
                             (dir / "detections.png").string()))
       std::cerr << "warning: " << (dir / "detections.png").string() << " could not be written"
                 << std::endl;

@@ -49,13 +49,18 @@ struct SimulateArgs {
   double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
 
+// summary.json, log.csv, plot.png and view.html of one run.
 void writeOutputs(const harness::RunSummary& s, const nlohmann::json& j, const core::Track& track,
+                  const core::QuadrotorParams& quadrotor, double speed_limit,
                   const std::string& dir) {
   std::filesystem::create_directories(dir);
   writeJsonFile(j, dir + "/summary.json");
   writeLogCsv(s, dir + "/log.csv");
-  if (!writePlot(s, track, dir + "/plot.png"))
+  if (!writePlot(s, track, quadrotor, speed_limit, dir + "/plot.png"))
     std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
+  std::string why;
+  if (!writeViewer(s, track, dir + "/view.html", &why))
+    std::cerr << "warning: " << dir << "/view.html: " << why << std::endl;
 }
 
 nlohmann::json stats(std::vector<double> v) {
@@ -132,7 +137,8 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         loop.run([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
     nlohmann::json j = closedLoopSummaryJson(s, first);
     j["track"] = track_file;
-    if (!args.out_dir.empty()) writeOutputs(s, j, track, args.out_dir);
+    if (!args.out_dir.empty()) writeOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
+                                           args.out_dir);
     return j;
   }
 
@@ -156,7 +162,8 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
       const harness::RunSummary s = loop.run();
       nlohmann::json j = closedLoopSummaryJson(s, first + k);
       if (!args.out_dir.empty())
-        writeOutputs(s, j, track, args.out_dir + "/seed_" + std::to_string(first + k));
+        writeOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
+                     args.out_dir + "/seed_" + std::to_string(first + k));
       std::lock_guard<std::mutex> lock(mutex);
       std::cerr << "seed " << first + k << ": "
                 << (s.completed ? "completed" : "FAILED (" + s.failure + ")") << ", lap "

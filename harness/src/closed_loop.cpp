@@ -113,233 +113,314 @@ ClosedLoop::ClosedLoop(core::Track track, core::QuadrotorParams quadrotor,
     throw std::invalid_argument("track: needs gates and a sequence");
 }
 
-RunSummary ClosedLoop::run(const std::function<void(const std::string&)>& progress,
-                           bool verbose) const {
-  const core::Stopwatch wall;
-  const SimOptions& o = options_.sim;
-  auto say = [&](const std::string& line) {
-    if (progress) progress(line);
-  };
-  RunSummary S;
-  const int num_sequence = static_cast<int>(track_.sequence.size());
-  S.gates_total = num_sequence;
-  S.min_obstacle_clearance = std::numeric_limits<double>::infinity();
+namespace {
 
-  // --- what the drone is given: the prior map (or, in the ablation, the truth).
-  const sim::World world(track_);
-  const core::Track prior = priorMap(track_, o.seed, options_.pipeline.tracking.prior_motion);
-  for (const core::Gate& g : prior.gates) S.prior_gate_centers.push_back(g.center);
-  runtime::PipelineOptions pipeline_options = options_.pipeline;
-  pipeline_options.threads = o.threads;
-  pipeline_options.plan_ahead = o.planning_latency;
-  pipeline_options.track_map = !o.known_gates;
-  runtime::Pipeline pipeline(o.known_gates ? track_ : prior, quadrotor_, camera_, pipeline_options,
-                             runtime::simulatedExecutor(o.planning_latency, o.measured_latency));
-  pipeline.setLog(say, verbose);
-  planning::BoundaryState start = planning::BoundaryState::Zero();
-  start.col(0) = track_.start_position;
-  start.col(1) = track_.start_velocity;
-  pipeline.planGlobal(start, 0.0);
+// One run: the simulated world, the flight software and the scoring, advanced step by step.
+class Flight {
+ public:
+  Flight(const core::Track& track, const core::QuadrotorParams& quadrotor,
+         const core::PinholeCamera& camera, const ClosedLoopOptions& options,
+         const ClosedLoop::FrameObserver& observer,
+         const std::function<void(const std::string&)>& progress, bool verbose)
+      : track_(track),
+        quadrotor_(quadrotor),
+        camera_(camera),
+        o_(options.sim),
+        options_(options),
+        observer_(observer),
+        progress_(progress),
+        world_(track),
+        prior_(priorMap(track, o_.seed, options.pipeline.tracking.prior_motion)),
+        pipeline_(o_.known_gates ? track : prior_, quadrotor, camera, pipelineOptions(),
+                  runtime::simulatedExecutor(o_.planning_latency, o_.measured_latency)),
+        quad_(quadrotor, quadrotorOptions(), initialState(), 0.0),
+        controller_(quadrotor, options.controller),
+        depth_camera_(camera, o_.render),
+        drop_rng_(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o_.seed) << 20)),
+        scoring_(track, options.scoring.crossing_zone),
+        actuators_(hoverCommand()),
+        odometry_(quad_) {
+    quad_.setTrack(&track_);
+    pipeline_.setLog(progress_, verbose);
+    S_.gates_total = static_cast<int>(track_.sequence.size());
+    S_.min_obstacle_clearance = std::numeric_limits<double>::infinity();
+    for (const core::Gate& g : prior_.gates) S_.prior_gate_centers.push_back(g.center);
+  }
 
-  // --- the simulated world
-  sim::QuadrotorSimOptions sim_options = o.quadrotor;
-  sim_options.wind.seed = o.seed * 7919u + 13u;
-  core::QuadrotorState initial;
-  initial.p_world = track_.start_position;
-  initial.v_world = track_.start_velocity;
-  initial.thrust = quadrotor_.mass * quadrotor_.gravity;
-  sim::QuadrotorSim quad(quadrotor_, sim_options, initial, 0.0);
-  quad.setTrack(&track_);
-  runtime::Controller controller(quadrotor_, options_.controller);
-  sim::DepthCamera depth_camera(camera_, o.render);
-  std::mt19937_64 drop_rng(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o.seed) << 20));
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  runtime::GateProgress scoring(track_, options_.scoring.crossing_zone);
-
-  std::vector<double> render_ms, mpc_ms;
-  std::deque<PendingBatch> pending;
-  double last_available = 0.0;
-  double last_capture = -1.0;
-  const double dt = sim_options.step;
-  const long steps_per_mpc = std::max(1L, std::lround(1.0 / (o.mpc_rate * dt)));
-  const long max_steps = static_cast<long>(std::min(o.timeout / dt, 1e12));
-  const long steps_per_log =
-      o.log_rate > 0 ? std::max(1L, std::lround(1.0 / (o.log_rate * dt))) : 0;
-  long frame_index = 0;
-  bool finished = false;
-  core::ThrustRateCommand hover;
-  hover.thrust = quadrotor_.mass * quadrotor_.gravity;
-  HeldCommand actuators(hover);
-  SimulatedOdometry odometry(quad);
-  runtime::SimulatedClock clock;
-
-  auto integrateBatch = [&](const runtime::MeasurementBatch& batch) {
-    pipeline.integrate(batch);
-    last_capture = batch.t;
-  };
-  auto captureFrame = [&](double t) {
-    ++S.frames;
-    if (o.drop_frames > 0.0 && unit(drop_rng) < o.drop_frames) {
-      ++S.frames_dropped;
-      return;
+  RunSummary run() {
+    const core::Stopwatch wall;
+    planning::BoundaryState start = planning::BoundaryState::Zero();
+    start.col(0) = track_.start_position;
+    start.col(1) = track_.start_velocity;
+    pipeline_.planGlobal(start, 0.0);
+    say(std::string("flying ") + (track_.name.empty() ? "track" : track_.name) + ": " +
+        std::to_string(S_.gates_total) + " gates, seed " + std::to_string(o_.seed) +
+        (o_.known_gates ? ", known gates (ablation)" : ", perception on"));
+    const double dt = quad_.options().step;
+    const long max_steps = static_cast<long>(std::min(o_.timeout / dt, 1e12));
+    long step = 0;
+    for (; step <= max_steps; ++step) {
+      if (!advance(step, dt)) break;
     }
-    const Eigen::Isometry3d world_T_truth = quad.state().worldTBody();  // renders at the truth
-    sim::RenderOptions render = o.render;
-    render.seed =
-        (static_cast<std::uint64_t>(o.seed) << 32) ^ static_cast<std::uint64_t>(frame_index);
-    render.threads = o.threads;
-    depth_camera.setOptions(render);
-    sim::DepthImage image;
-    const core::Stopwatch render_watch;
-    depth_camera.render(world.scene(t), sim::worldTCamera(world_T_truth, camera_), &image);
-    render_ms.push_back(render_watch.ms());
-    // Perception places detections with the pose estimate, never the truth.
-    const Eigen::Isometry3d world_T_body = odometry.estimate(t)->worldTBody();
-    PendingBatch p;
-    p.batch = pipeline.perceive({image.width, image.height, image.depth.data(), t}, world_T_body);
-    if (frame_observer_) frame_observer_(image, t, world_T_truth, p.batch);
-    const double latency = (o.measured_latency ? p.batch.detect_ms / 1000.0 : o.detection_latency) +
-                           o.extra_detection_latency;
-    p.available = std::max(last_available, t + latency);  // consumed in capture order
-    last_available = p.available;
-    pending.push_back(std::move(p));
-  };
+    // Detections still on their way when the run ended reach the tracks (final estimates).
+    for (const PendingBatch& p : pending_) integrate(p.batch);
+    S_.sim_time = std::min(step, max_steps) * dt;
+    if (!finished_ && S_.failure.empty()) S_.failure = "timeout after " + fmt(o_.timeout, 1) + " s";
+    S_.completed = finished_ && S_.failure.empty() && S_.gates_passed == S_.gates_total;
+    summarise();
+    S_.wall_s = wall.ms() / 1000.0;
+    say(std::string(S_.completed ? "completed" : "FAILED: " + S_.failure) + ", lap " +
+        fmt(S_.lap_time) + " s, " + std::to_string(S_.gates_passed) + "/" +
+        std::to_string(S_.gates_total) + " gates, " + std::to_string(S_.replans) + " replans (" +
+        std::to_string(S_.replans_rejected) + " rejected), wall " + fmt(S_.wall_s, 1) + " s");
+    return std::move(S_);
+  }
 
-  say(std::string("flying ") + (track_.name.empty() ? "track" : track_.name) + ": " +
-      std::to_string(num_sequence) + " gates, seed " + std::to_string(o.seed) +
-      (o.known_gates ? ", known gates" : ", perception on"));
+ private:
+  runtime::PipelineOptions pipelineOptions() const {
+    runtime::PipelineOptions p = options_.pipeline;
+    p.threads = o_.threads;
+    p.plan_ahead = o_.planning_latency;
+    p.track_map = !o_.known_gates;
+    return p;
+  }
+  sim::QuadrotorSimOptions quadrotorOptions() const {
+    sim::QuadrotorSimOptions q = o_.quadrotor;
+    q.wind.seed = o_.seed * 7919u + 13u;
+    return q;
+  }
+  core::QuadrotorState initialState() const {
+    core::QuadrotorState initial;
+    initial.p_world = track_.start_position;
+    initial.v_world = track_.start_velocity;
+    initial.thrust = quadrotor_.mass * quadrotor_.gravity;
+    return initial;
+  }
+  core::ThrustRateCommand hoverCommand() const {
+    core::ThrustRateCommand hover;
+    hover.thrust = quadrotor_.mass * quadrotor_.gravity;
+    return hover;
+  }
+  void say(const std::string& line) const {
+    if (progress_) progress_(line);
+  }
 
-  long step = 0;
-  for (; step <= max_steps; ++step) {
+  // One simulator step from t = step dt; false when the run ends.
+  bool advance(long step, double dt) {
     const double t = step * dt;
-    clock.set(t);
-    if (!o.known_gates) {
-      while (frame_index / o.camera_rate <= t + 1e-12) {
+    clock_.set(t);
+    if (!o_.known_gates) {
+      while (frame_index_ / o_.camera_rate <= t + 1e-12) {
         captureFrame(t);
-        ++frame_index;
+        ++frame_index_;
       }
-      while (!pending.empty() && pending.front().available <= t + 1e-12) {
-        integrateBatch(pending.front().batch);
-        pending.pop_front();
+      while (!pending_.empty() && pending_.front().available <= t + 1e-12) {
+        integrate(pending_.front().batch);
+        pending_.pop_front();
       }
     }
-    const core::QuadrotorState estimate = *odometry.estimate(clock.now());
-    if (pipeline.update(t, estimate))
-      controller.setPlan(pipeline.plan(), runtime::yawOf(estimate.world_q_body));
+    const core::QuadrotorState estimate = *odometry_.estimate(clock_.now());
+    if (pipeline_.update(t, estimate)) {
+      controller_.setPlan(pipeline_.plan(), runtime::yawOf(estimate.world_q_body));
+      recordPlan(t);
+    }
+    const long steps_per_mpc = std::max(1L, std::lround(1.0 / (o_.mpc_rate * dt)));
     if (step % steps_per_mpc == 0) {
       double ms = 0.0;
-      actuators.send(t, controller.command(t, estimate, &ms));
-      if (controller.hasPlan()) mpc_ms.push_back(ms);
+      actuators_.send(t, controller_.command(t, estimate, &ms));
+      if (controller_.hasPlan()) mpc_ms_.push_back(ms);
     }
-    const core::ThrustRateCommand& command = actuators.command();
-    if (steps_per_log > 0 && step % steps_per_log == 0) {
-      const sim::QuadrotorState& st = quad.state();
-      LogRow row;
-      row.t = t;
-      row.p_world = st.p_world;
-      row.v_world = st.v_world;
-      row.world_q_body = st.world_q_body;
-      row.p_ref_world =
-          pipeline.plan() ? Eigen::Vector3d(pipeline.plan()->position(t)) : st.p_world;
-      row.command = command;
-      row.next_gate = scoring.next();
-      if (scoring.next() < num_sequence) {
-        const int gi = track_.sequence[scoring.next()];
-        row.next_gate_true = world.gateCenter(gi, t);
-        row.next_gate_estimate = pipeline.gatePrediction(gi)->position(t);
-      }
-      S.log.push_back(row);
-    }
+    const long steps_per_log =
+        o_.log_rate > 0 ? std::max(1L, std::lround(1.0 / (o_.log_rate * dt))) : 0;
+    if (steps_per_log > 0 && step % steps_per_log == 0) logRow(t);
+    quad_.step(actuators_.command());
+    return score((step + 1) * dt);
+  }
 
-    quad.step(command);
-    const double t1 = (step + 1) * dt;
-    const sim::QuadrotorState& st = quad.state();
-    const Eigen::Vector3d& p = st.p_world;
-    if (!p.allFinite() || !st.v_world.allFinite() || !std::isfinite(command.thrust)) {
-      S.failure = "non-finite state at t=" + fmt(t1, 3);
-      break;
+  void captureFrame(double t) {
+    ++S_.frames;
+    if (o_.drop_frames > 0.0 && unit_(drop_rng_) < o_.drop_frames) {
+      ++S_.frames_dropped;
+      return;
     }
-    S.max_speed = std::max(S.max_speed, st.v_world.norm());
+    const Eigen::Isometry3d world_T_truth = quad_.state().worldTBody();  // renders at the truth
+    sim::RenderOptions render = o_.render;
+    render.seed =
+        (static_cast<std::uint64_t>(o_.seed) << 32) ^ static_cast<std::uint64_t>(frame_index_);
+    render.threads = o_.threads;
+    depth_camera_.setOptions(render);
+    sim::DepthImage image;
+    const core::Stopwatch render_watch;
+    depth_camera_.render(world_.scene(t), sim::worldTCamera(world_T_truth, camera_), &image);
+    render_ms_.push_back(render_watch.ms());
+    // Perception places detections with the pose estimate, never the truth.
+    const Eigen::Isometry3d world_T_body = odometry_.estimate(t)->worldTBody();
+    PendingBatch p;
+    p.batch = pipeline_.perceive({image.width, image.height, image.depth.data(), t}, world_T_body);
+    if (observer_) observer_(image, t, world_T_truth, p.batch);
+    const double latency =
+        (o_.measured_latency ? p.batch.detect_ms / 1000.0 : o_.detection_latency) +
+        o_.extra_detection_latency;
+    p.available = std::max(last_available_, t + latency);  // consumed in capture order
+    last_available_ = p.available;
+    pending_.push_back(std::move(p));
+  }
+
+  void integrate(const runtime::MeasurementBatch& batch) {
+    pipeline_.integrate(batch);
+    last_capture_ = batch.t;
+    for (std::size_t i = 0; i < batch.gates_world.size(); ++i)
+      if (batch.gate_used[i])
+        S_.detections.push_back(
+            {batch.t, batch.gates_world[i].center, batch.gates_world[i].radius});
+  }
+
+  void recordPlan(double t) {
+    constexpr int kPlanSamples = 40;
+    const core::PiecewisePolynomial& plan = *pipeline_.plan();
+    PlanRecord record;
+    record.t = t;
+    const double t0 = std::max(t, plan.startTime()), t1 = std::max(t0, plan.endTime());
+    for (int k = 0; k <= kPlanSamples; ++k)
+      record.points.push_back(plan.position(t0 + (t1 - t0) * k / kPlanSamples));
+    S_.plans.push_back(std::move(record));
+  }
+
+  void logRow(double t) {
+    const core::QuadrotorState& st = quad_.state();
+    LogRow row;
+    row.t = t;
+    row.p_world = st.p_world;
+    row.v_world = st.v_world;
+    row.world_q_body = st.world_q_body;
+    row.p_ref_world =
+        pipeline_.plan() ? Eigen::Vector3d(pipeline_.plan()->position(t)) : st.p_world;
+    row.command = actuators_.command();
+    row.next_gate = scoring_.next();
+    if (!scoring_.sequenceDone()) {
+      const int gi = track_.sequence[scoring_.next()];
+      row.next_gate_true = world_.gateCenter(gi, t);
+      row.next_gate_estimate = pipeline_.gatePrediction(gi)->position(t);
+    }
+    S_.log.push_back(row);
+  }
+
+  // Scoring on the truth after the step to t1; false when the run ends.
+  bool score(double t1) {
+    const core::QuadrotorState& st = quad_.state();
+    const Eigen::Vector3d& p = st.p_world;
+    if (!p.allFinite() || !st.v_world.allFinite() || !std::isfinite(actuators_.command().thrust)) {
+      S_.failure = "non-finite state at t=" + fmt(t1, 3);
+      return false;
+    }
+    S_.max_speed = std::max(S_.max_speed, st.v_world.norm());
     for (const core::Obstacle& ob : track_.obstacles) {
       const double e = ob.ellipsoidValue(t1, p);
-      S.min_obstacle_clearance = std::min(
-          S.min_obstacle_clearance, (std::sqrt(std::max(e, 0.0)) - 1.0) * ob.semi_axes.minCoeff());
+      S_.min_obstacle_clearance = std::min(
+          S_.min_obstacle_clearance, (std::sqrt(std::max(e, 0.0)) - 1.0) * ob.semi_axes.minCoeff());
     }
-    if (!quad.collisions().empty()) {
-      S.collisions = quad.collisions();
-      const sim::Collision& c = S.collisions.front();
-      S.failure = std::string("collision with ") + sim::toString(c.kind) +
-                  (c.index >= 0 ? " " + std::to_string(c.index) : "") + " at t=" + fmt(c.t, 3);
-      say(S.failure);
-      break;
+    if (!quad_.collisions().empty()) {
+      S_.collisions = quad_.collisions();
+      const sim::Collision& c = S_.collisions.front();
+      S_.failure = std::string("collision with ") + sim::toString(c.kind) +
+                   (c.index >= 0 ? " " + std::to_string(c.index) : "") + " at t=" + fmt(c.t, 3);
+      say(S_.failure);
+      return false;
     }
-    // Scoring on the truth: passage of the next gate's plane.
-    if (!scoring.sequenceDone()) {
-      const int seq = scoring.next();
-      const core::Gate& gate = track_.sequenceGate(seq);
-      const auto event = scoring.update(t1, p, world.gateCenter(track_.sequence[seq], t1));
-      if (!event) continue;
-      GateCrossing crossing;
-      crossing.sequence_index = seq;
-      crossing.gate_id = gate.id;
-      crossing.t = event->t;
-      crossing.error = event->offset.norm();
-      crossing.inside = runtime::insideOpening(gate, event->offset);
-      S.crossings.push_back(crossing);
-      if (!crossing.inside) {
-        S.failure = "missed gate " + gate.id + " (sequence " + std::to_string(seq) + ") by " +
-                    fmt(crossing.error) + " m";
-        say("t=" + fmt(crossing.t) + " " + S.failure);
-        break;
+    if (scoring_.sequenceDone()) {
+      if (track_.finish_position &&
+          (p - *track_.finish_position).norm() < options_.scoring.finish_radius) {
+        finished_ = true;
+        S_.lap_time = t1;
+        say("t=" + fmt(t1) + " finish reached");
+        return false;
       }
-      ++S.gates_passed;
-      say("t=" + fmt(crossing.t) + " gate " + std::to_string(seq + 1) + "/" +
-          std::to_string(num_sequence) + " " + gate.id + " passed, error " +
-          fmt(crossing.error, 3) + " m, speed " + fmt(st.v_world.norm(), 1) + " m/s");
-      if (scoring.sequenceDone() && !track_.finish_position) {
-        finished = true;
-        S.lap_time = crossing.t;
-        break;
-      }
-    } else if (track_.finish_position &&
-               (p - *track_.finish_position).norm() < options_.scoring.finish_radius) {
-      finished = true;
-      S.lap_time = t1;
-      say("t=" + fmt(t1) + " finish reached");
-      break;
+      return true;
     }
+    const int seq = scoring_.next();
+    const core::Gate& gate = track_.sequenceGate(seq);
+    const auto event = scoring_.update(t1, p, world_.gateCenter(track_.sequence[seq], t1));
+    if (!event) return true;
+    GateCrossing crossing;
+    crossing.sequence_index = seq;
+    crossing.gate_id = gate.id;
+    crossing.t = event->t;
+    crossing.error = event->offset.norm();
+    crossing.inside = runtime::insideOpening(gate, event->offset);
+    S_.crossings.push_back(crossing);
+    if (!crossing.inside) {
+      S_.failure = "missed gate " + gate.id + " (sequence " + std::to_string(seq) + ") by " +
+                   fmt(crossing.error) + " m";
+      say("t=" + fmt(crossing.t) + " " + S_.failure);
+      return false;
+    }
+    ++S_.gates_passed;
+    say("t=" + fmt(crossing.t) + " gate " + std::to_string(seq + 1) + "/" +
+        std::to_string(S_.gates_total) + " " + gate.id + " passed, error " +
+        fmt(crossing.error, 3) + " m, speed " + fmt(st.v_world.norm(), 1) + " m/s");
+    if (scoring_.sequenceDone() && !track_.finish_position) {
+      finished_ = true;
+      S_.lap_time = crossing.t;
+      return false;
+    }
+    return true;
   }
-  // Detections still on their way when the run ended reach the tracks (final estimates).
-  for (const PendingBatch& p : pending) integrateBatch(p.batch);
 
-  S.sim_time = std::min(step, max_steps) * dt;
-  if (!finished && S.failure.empty()) S.failure = "timeout after " + fmt(o.timeout, 1) + " s";
-  S.completed = finished && S.failure.empty() && S.gates_passed == num_sequence;
-  const runtime::PipelineStats& ps = pipeline.stats();
-  S.replan_ms = core::TimingStats::of(ps.replan_ms);
-  S.detect_ms = core::TimingStats::of(ps.detect_ms);
-  S.render_ms = core::TimingStats::of(render_ms);
-  S.mpc_ms = core::TimingStats::of(mpc_ms);
-  S.replans = ps.replans;
-  S.replans_rejected = ps.replans_rejected;
-  S.replans_kept_previous = ps.replans_kept_previous;
-  S.reject_reasons = ps.reject_reasons;
-  S.topologies_tried = ps.topologies_tried;
-  S.global_plan_ms = ps.global_plan_ms;
-  S.global_lap = ps.global_lap;
-  S.global_usable = ps.global_usable;
-  S.global_reference = ps.global_reference;
-  S.track_resets = pipeline.tracks() ? pipeline.tracks()->resets() : 0;
-  S.final_estimate_time = std::max(last_capture, 0.0);
-  for (std::size_t g = 0; g < track_.gates.size(); ++g)
-    S.final_gate_estimates.push_back(
-        pipeline.gatePrediction(static_cast<int>(g))->position(S.final_estimate_time));
-  S.wall_s = wall.ms() / 1000.0;
-  say(std::string(S.completed ? "completed" : "FAILED: " + S.failure) + ", lap " + fmt(S.lap_time) +
-      " s, " + std::to_string(S.gates_passed) + "/" + std::to_string(num_sequence) + " gates, " +
-      std::to_string(S.replans) + " replans (" + std::to_string(S.replans_rejected) +
-      " rejected), wall " + fmt(S.wall_s, 1) + " s");
-  return S;
+  void summarise() {
+    const runtime::PipelineStats& ps = pipeline_.stats();
+    S_.replan_ms = core::TimingStats::of(ps.replan_ms);
+    S_.detect_ms = core::TimingStats::of(ps.detect_ms);
+    S_.render_ms = core::TimingStats::of(render_ms_);
+    S_.mpc_ms = core::TimingStats::of(mpc_ms_);
+    S_.replans = ps.replans;
+    S_.replans_rejected = ps.replans_rejected;
+    S_.replans_kept_previous = ps.replans_kept_previous;
+    S_.reject_reasons = ps.reject_reasons;
+    S_.topologies_tried = ps.topologies_tried;
+    S_.global_plan_ms = ps.global_plan_ms;
+    S_.global_lap = ps.global_lap;
+    S_.global_usable = ps.global_usable;
+    S_.global_reference = ps.global_reference;
+    S_.track_resets = pipeline_.tracks() ? pipeline_.tracks()->resets() : 0;
+    S_.final_estimate_time = std::max(last_capture_, 0.0);
+    for (std::size_t g = 0; g < track_.gates.size(); ++g)
+      S_.final_gate_estimates.push_back(
+          pipeline_.gatePrediction(static_cast<int>(g))->position(S_.final_estimate_time));
+  }
+
+  const core::Track& track_;
+  const core::QuadrotorParams& quadrotor_;
+  const core::PinholeCamera& camera_;
+  const SimOptions& o_;
+  const ClosedLoopOptions& options_;
+  const ClosedLoop::FrameObserver& observer_;
+  const std::function<void(const std::string&)>& progress_;
+  const sim::World world_;
+  const core::Track prior_;  // what the drone is given
+  runtime::Pipeline pipeline_;
+  sim::QuadrotorSim quad_;
+  runtime::Controller controller_;
+  sim::DepthCamera depth_camera_;
+  std::mt19937_64 drop_rng_;
+  std::uniform_real_distribution<double> unit_{0.0, 1.0};
+  runtime::GateProgress scoring_;
+  HeldCommand actuators_;
+  SimulatedOdometry odometry_;
+  runtime::SimulatedClock clock_;
+  RunSummary S_;
+  std::vector<double> render_ms_, mpc_ms_;
+  std::deque<PendingBatch> pending_;
+  double last_available_ = 0.0, last_capture_ = -1.0;
+  long frame_index_ = 0;
+  bool finished_ = false;
+};
+
+}  // namespace
+
+RunSummary ClosedLoop::run(const std::function<void(const std::string&)>& progress,
+                           bool verbose) const {
+  Flight flight(track_, quadrotor_, camera_, options_, frame_observer_, progress, verbose);
+  return flight.run();
 }
 
 }  // namespace racer::harness

@@ -8,7 +8,7 @@ import pytest
 
 import racer
 
-FIGURE_WIDTH = 1200  # px, racer::apps::figure run figure
+FIGURE_WIDTH = 1200  # px, racer::viz::figure run figure
 
 
 def _run():

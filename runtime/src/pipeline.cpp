@@ -73,9 +73,10 @@ core::Track Pipeline::estimatedTrack(double t) const {
 void Pipeline::planGlobal(const planning::BoundaryState& start, double t0) {
   if (!options_.global_reference) return;
   const int num_sequence = static_cast<int>(prior_.sequence.size());
-  // Paper §IV-E "Global Planning": one plan through every gate of the map.
+  // Paper §IV-E "Global Planning": one plan through every gate of the map as given (before any
+  // detection; learnt obstacles would only be inflated priors here).
   const planning::RacingProblem problem =
-      planning::trackProblem(estimatedTrack(t0), start, t0, 0, num_sequence + 1, true);
+      planning::trackProblem(prior_, start, t0, 0, num_sequence + 1, true);
   const planning::RacingOptimizer optimizer(quadrotor_, options_.global);
   const core::Stopwatch watch;
   const planning::RacingResult global = optimizer.solve(problem);

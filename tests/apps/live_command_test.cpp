@@ -121,6 +121,28 @@ TEST_F(LiveCommand, TwiceOverloadedDropsFramesInsteadOfBuildingLatency) {
   EXPECT_LT(j["latency_ms"]["max"].get<double>(), 1000.0);
 }
 
+// Replanning runs on its own thread: a planner made slow on purpose (every solve repeated until
+// it takes >= 80 ms, several frame periods) costs no more frames than no planning at all.
+constexpr double kSlowPlanMs = 80.0;
+
+TEST_F(LiveCommand, SlowPlannerDropsNoMoreFramesThanNoPlanning) {
+  const nlohmann::json calibration = live("--plan-overload 1");
+  ASSERT_FALSE(calibration.empty());
+  ASSERT_GT(calibration["replans"].get<int>(), 0);
+  const double solve_ms = std::max(0.5, calibration["replan_ms"]["median"].get<double>());
+  const int k = std::min(1000, static_cast<int>(std::ceil(kSlowPlanMs / solve_ms)));
+  const nlohmann::json slow = live("--plan-overload " + std::to_string(k));
+  const nlohmann::json none = live("--no-replan");
+  ASSERT_FALSE(slow.empty());
+  ASSERT_FALSE(none.empty());
+  ASSERT_GT(slow["replans"].get<int>(), 0);
+  EXPECT_GE(slow["replan_ms"]["median"].get<double>(), 0.5 * kSlowPlanMs) << "overload " << k;
+  const int frames = slow["frames_captured"].get<int>();
+  const int slack = std::max(1, static_cast<int>(std::floor(0.01 * frames)));
+  EXPECT_LE(slow["frames_dropped"].get<int>(), none["frames_dropped"].get<int>() + slack);
+  EXPECT_LT(slow["latency_ms"]["median"].get<double>(), kPeriodMs);
+}
+
 TEST_F(LiveCommand, DurationAndSpeedOptions) {
   const nlohmann::json j = live("--no-replan --duration 1.0 --speed 2");
   ASSERT_FALSE(j.empty());

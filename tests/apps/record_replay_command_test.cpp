@@ -129,6 +129,36 @@ class RecordReplay : public ::testing::Test {
   fs::path dir_;
 };
 
+// The flight and the replay of its recording run the same pipeline: with every frame written
+// and the flight's prior map (--prior-seed), the replay's gate tracks end where the flight's
+// did. They differ only by the recording's quantisation (1 mm depth, 17-digit poses) and by
+// when the detections were integrated (after the 30 ms latency in flight, at once in replay).
+constexpr double kSameTracksTolerance = 0.02;  // m
+
+TEST_F(RecordReplay, ReplayOfAFlightEndsWithTheFlightsGateTracks) {
+  const fs::path data = dir_ / "data", out = dir_ / "out";
+  const CommandRun rec = runRacer("record " + std::string(RACER_CONFIG_DIR) +
+                                  "/tracks/sample.yaml --out " + data.string() + " --seed 3");
+  ASSERT_EQ(rec.exit_code, 0) << rec.err;
+  const nlohmann::json r = nlohmann::json::parse(rec.out);
+  ASSERT_EQ(r["frames_written"], r["frames_rendered"]);
+  const CommandRun rep = runRacer("replay " + data.string() + " --prior-seed 3 --no-replan");
+  ASSERT_EQ(rep.exit_code, 0) << rep.err;
+  const nlohmann::json j = nlohmann::json::parse(rep.out);
+  const nlohmann::json& flight = r["gate_tracks"];
+  const nlohmann::json& replay = j["gate_tracks"];
+  ASSERT_EQ(flight.size(), replay.size());
+  ASSERT_GT(flight.size(), 0u);
+  for (std::size_t g = 0; g < flight.size(); ++g) {
+    EXPECT_EQ(flight[g]["id"], replay[g]["id"]);
+    EXPECT_NEAR(flight[g]["t"].get<double>(), replay[g]["t"].get<double>(), 1e-6);
+    for (int k = 0; k < 3; ++k)
+      EXPECT_NEAR(flight[g]["estimate"][k].get<double>(), replay[g]["estimate"][k].get<double>(),
+                  kSameTracksTolerance)
+          << flight[g]["id"] << " axis " << k;
+  }
+}
+
 TEST_F(RecordReplay, ReplayReproducesTheRecordingsDetectionMetrics) {
   const fs::path data = dir_ / "data", out = dir_ / "out";
   const CommandRun rec =

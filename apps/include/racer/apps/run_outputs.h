@@ -1,8 +1,10 @@
 #pragma once
-// What `racer simulate` writes beside its JSON: the flight log as CSV and the plot.
+// What `racer simulate` writes beside its JSON: the flight log as CSV, the run figure and the
+// 3-D run viewer.
 
 #include <string>
 
+#include "racer/core/quadrotor.h"
 #include "racer/core/track.h"
 #include "racer/harness/closed_loop.h"
 
@@ -11,9 +13,13 @@ namespace racer::apps {
 /// CSV flight log (header row; t, px..qz of the true state, then reference, commands, gate
 /// estimates). Throws std::runtime_error when the file cannot be written.
 void writeLogCsv(const harness::RunSummary& summary, const std::string& file);
-/// Top view (gates, obstacles, flown path coloured by speed, planned reference) above a speed
-/// plot, as PNG. Returns false when the image could not be written.
+/// The run figure (figure.h): top view and speed / thrust / body-rate panels against the
+/// quadrotor's limits (speed_limit <= 0: none). False when the image could not be written.
 bool writePlot(const harness::RunSummary& summary, const core::Track& track,
+               const core::QuadrotorParams& quadrotor, double speed_limit,
                const std::string& file);
+/// view.html (viewer.h); false with *error set when it could not be written.
+bool writeViewer(const harness::RunSummary& summary, const core::Track& track,
+                 const std::string& file, std::string* error);
 
 }  // namespace racer::apps

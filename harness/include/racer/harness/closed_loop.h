@@ -88,6 +88,19 @@ struct LogRow {
   Eigen::Vector3d next_gate_true = Eigen::Vector3d::Zero();
 };
 
+/// A plan the pipeline put in force, sampled (for the viewer).
+struct PlanRecord {
+  double t = 0.0;                       ///< s, when it took over
+  std::vector<Eigen::Vector3d> points;  ///< world, from t to its end
+};
+
+/// A gate detection that reached the tracks.
+struct DetectionRecord {
+  double t = 0.0;  ///< s, capture
+  Eigen::Vector3d center_world = Eigen::Vector3d::Zero();
+  double radius = 0.0;  ///< m
+};
+
 struct RunSummary {
   bool completed = false;
   std::string failure;    ///< empty when completed
@@ -118,6 +131,8 @@ struct RunSummary {
   /// Per gate of the map: the pipeline's prediction at the last integrated frame's time.
   std::vector<Eigen::Vector3d> final_gate_estimates;
   double final_estimate_time = 0.0;  ///< s, that frame's capture time
+  std::vector<PlanRecord> plans;            ///< every plan put in force
+  std::vector<DetectionRecord> detections;  ///< filtered gate detections
 };
 
 /// The prior map of seed `seed`: gates shifted within their prior_uncertainty; with

@@ -1,4 +1,4 @@
-#include "racer/apps/figure.h"
+#include "racer/viz/figure.h"
 
 #include <algorithm>
 #include <cmath>
@@ -6,7 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-namespace racer::apps::figure {
+namespace racer::viz::figure {
 namespace {
 
 constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
@@ -521,4 +521,4 @@ bool writeRunPlot(const RunPlotData& data, const std::string& path) {
   }
 }
 
-}  // namespace racer::apps::figure
+}  // namespace racer::viz::figure

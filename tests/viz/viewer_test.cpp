@@ -1,7 +1,7 @@
 // Run viewer: the page data (JSON, consistency checks) and, with Debian's chromium, a headless
 // render of a synthetic run: no errors on the page, and screenshot colours at the pixels the
 // page reports for the drone, a gate and an obstacle at two times of the run's clock.
-#include "racer/apps/viewer.h"
+#include "racer/viz/viewer.h"
 
 #include <gtest/gtest.h>
 
@@ -16,7 +16,7 @@
 
 namespace {
 
-using namespace racer::apps::viewer;
+using namespace racer::viz::viewer;
 namespace fs = std::filesystem;
 
 constexpr int kWidth = 800, kHeight = 600;  // px, browser window

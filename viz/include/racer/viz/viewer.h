@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-namespace racer::apps::viewer {
+namespace racer::viz::viewer {
 
 /// Positions sampled on the run's clock (s, m); one sample means "does not move".
 struct TimedPoints {
@@ -67,4 +67,4 @@ bool viewerHasThree();
 /// bundled or the file cannot be written.
 bool writeRunViewer(const RunViewData& data, const std::string& path, std::string* error = nullptr);
 
-}  // namespace racer::apps::viewer
+}  // namespace racer::viz::viewer

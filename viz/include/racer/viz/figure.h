@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace racer::apps::figure {
+namespace racer::viz::figure {
 
 /// Colours (OpenCV order: blue, green, red).
 namespace colors {
@@ -166,4 +166,4 @@ cv::Mat renderRunPlot(const RunPlotData& data, RunPlotLayout* layout = nullptr);
 /// renderRunPlot() written as PNG; false when the file cannot be written.
 bool writeRunPlot(const RunPlotData& data, const std::string& path);
 
-}  // namespace racer::apps::figure
+}  // namespace racer::viz::figure

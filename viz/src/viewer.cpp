@@ -1,4 +1,4 @@
-#include "racer/apps/viewer.h"
+#include "racer/viz/viewer.h"
 
 #include <cctype>
 #include <cmath>
@@ -6,7 +6,7 @@
 
 #include "racer/apps/plan_json.h"
 
-namespace racer::apps::viewer {
+namespace racer::viz::viewer {
 namespace assets {
 // Defined in the generated viewer_assets.cpp (cmake/ViewerAssets.cmake): null-terminated
 // arrays of string pieces.
@@ -203,4 +203,4 @@ bool writeRunViewer(const RunViewData& data, const std::string& path, std::strin
   return true;
 }
 
-}  // namespace racer::apps::viewer
+}  // namespace racer::viz::viewer

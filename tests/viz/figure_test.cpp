@@ -1,6 +1,6 @@
 // Plot toolkit: ticks, pixel mapping, and rendered pixels (frame, ticks, series, legend
 // swatches, colour bar) at positions the API reports.
-#include "racer/apps/figure.h"
+#include "racer/viz/figure.h"
 
 #include <gtest/gtest.h>
 
@@ -10,7 +10,7 @@
 
 namespace {
 
-using namespace racer::apps::figure;
+using namespace racer::viz::figure;
 
 // Anti-aliased drawing blends edges; a pixel at the centre of a 2-3 px wide stroke keeps its
 // colour to within this many levels per channel.
@@ -93,7 +93,7 @@ TEST(Figure, RendersFrameTicksSeriesLegendAndColorBar) {
   EXPECT_TRUE(near(at(image, axes.toPixel(-1.0, -0.5)), colors::kWhite, 0));
 }
 
-racer::apps::figure::RunPlotData syntheticRun() {
+racer::viz::figure::RunPlotData syntheticRun() {
   RunPlotData d;
   d.title = "synthetic";
   for (int k = 0; k <= 200; ++k) {

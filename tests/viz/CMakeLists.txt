@@ -1,0 +1,1 @@
+racer_add_tests(viz racer::viz)
