@@ -1,22 +1,54 @@
 #!/usr/bin/env bash
-# CI step after scripts/test.sh: the dataset and perception tests under AddressSanitizer and
-# UndefinedBehaviorSanitizer (RACER_SANITIZE=ON), in build-asan/. Builds only those test targets
-# (they do not run the racer binary), then `ctest -L 'datasets|perception'`.
-# Suppressions in scripts/sanitizer/ cover third-party libraries only (see the files).
+# CI steps after scripts/test.sh:
+#  1. ASan + UBSan (RACER_SANITIZE=ON, -O1) over the whole test suite in build-asan/ (the racer
+#     binary the CLI tests run is instrumented too), except RACER_ASAN_EXCLUDE below.
+#  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the live loop
+#     (grabber thread), `racer live`, and the replanner's topology threads (`racer plan` local
+#     replans, closed-loop runs).
+# Suppressions in scripts/sanitizer/ cover third-party driver plugins only (see the files).
+#   scripts/test_sanitize.sh [asan|tsan|all]   (default all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install_deps.sh
-start=$(date +%s)
-cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRACER_SANITIZE=ON \
-  -DRACER_BUILD_BENCHMARKS=OFF >/dev/null
-targets=()
-for src in tests/datasets/*_test.cpp tests/perception/*_test.cpp; do
-  targets+=("$(basename "$src" .cpp)")
-done
-cmake --build build-asan -j"$(nproc)" --target "${targets[@]}"
+which="${1:-all}"
+jobs=2  # the CI machine has two cores
+# Closed-loop integration tests: minutes each under ASan on 2 cores; the same code paths run in
+# the CLI tests (simulate, replay, record). Excluded from the ASan run only.
+RACER_ASAN_EXCLUDE='ClosedLoop\.'
+# Tests whose executables TSan builds and runs.
+tsan_targets=(live_test live_command_test plan_command_test racer)
+
 supp="$PWD/scripts/sanitizer"
-export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
-export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
-export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
-ctest --test-dir build-asan -L 'datasets|perception' --output-on-failure -j"$(nproc)" --timeout 900
-echo "test_sanitize: configure + build + tests took $(( $(date +%s) - start )) s" >&2
+launcher=()
+command -v ccache >/dev/null && launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+flags=(-DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
+  -DRACER_BUILD_BENCHMARKS=OFF "${launcher[@]}")
+
+step() { echo "test_sanitize: $1 took $(( $(date +%s) - $2 )) s" >&2; }
+
+if [ "$which" = all ] || [ "$which" = asan ]; then
+  start=$(date +%s)
+  cmake -S . -B build-asan "${flags[@]}" -DRACER_SANITIZE=ON >/dev/null
+  cmake --build build-asan -j"$jobs"
+  step "ASan build" "$start"
+  start=$(date +%s)
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
+  export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
+  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
+  ctest --test-dir build-asan -E "$RACER_ASAN_EXCLUDE" --output-on-failure -j"$jobs" \
+    --timeout 900
+  step "ASan + UBSan tests" "$start"
+  unset ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS
+fi
+
+if [ "$which" = all ] || [ "$which" = tsan ]; then
+  start=$(date +%s)
+  cmake -S . -B build-tsan "${flags[@]}" -DRACER_TSAN=ON >/dev/null
+  cmake --build build-tsan -j"$jobs" --target "${tsan_targets[@]}"
+  step "TSan build" "$start"
+  start=$(date +%s)
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
+  # Only the executables above are built; ctest lists the others as *_NOT_BUILT.
+  ctest --test-dir build-tsan -E '_NOT_BUILT' --output-on-failure -j1 --timeout 900
+  step "TSan tests" "$start"
+fi

@@ -12,12 +12,15 @@
 #include "racer/apps/command.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/yaml_field.h"
+#include "racer/datasets/tum.h"
 #include "racer/perception/gate_detector.h"
 
 namespace racer::apps {
 namespace {
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+constexpr double kMaxPosition = 1e5;  // m, |px|, |py|, |pz| of --pose
 
 struct DetectArgs {
   std::string depth_file;
@@ -30,23 +33,21 @@ struct DetectArgs {
 std::vector<float> readDepth(const std::string& file, const core::PinholeCamera& camera,
                              const std::string& camera_file) {
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);  // one-line errors
-  if (!std::filesystem::is_regular_file(file))
-    throw InputError(file + ": cannot read depth image (no such file)");
+  // Regular file, size limit, and the header's width x height checked against the camera
+  // before the decoder allocates anything (datasets::readDepthImageFile).
   cv::Mat image;
-  try {
-    image = cv::imread(file, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    throw InputError(file + ": cannot decode image (" + std::string(e.what()).substr(0, 80) + ")");
-  }
-  if (image.empty())
-    throw InputError(file + ": cannot read depth image (missing, unreadable or corrupt)");
+  std::string detail;
+  const std::string reason =
+      datasets::readDepthImageFile(file, camera.width, camera.height, &image, &detail);
+  if (reason == datasets::skip::kWrongSize)
+    throw InputError(file + ": image is " + detail + " (" + camera_file + ")");
+  if (reason == datasets::skip::kMissingFile)
+    throw InputError(file + ": cannot read depth image (" + detail + ")");
+  if (!reason.empty())
+    throw InputError(file + ": cannot read depth image: " + reason + " (" + detail + ")");
   if (image.channels() != 1)
     throw InputError(file + ": expected a single-channel depth image, got " +
                      std::to_string(image.channels()) + " channels");
-  if (image.cols != camera.width || image.rows != camera.height)
-    throw InputError(file + ": image is " + std::to_string(image.cols) + "x" +
-                     std::to_string(image.rows) + " but " + camera_file + " says " +
-                     std::to_string(camera.width) + "x" + std::to_string(camera.height));
   std::vector<float> metres(static_cast<std::size_t>(image.cols) * image.rows);
   if (image.depth() == CV_16U) {
     cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
@@ -72,8 +73,15 @@ nlohmann::json runDetect(const DetectArgs& args) {
                        std::to_string(args.pose.size()));
     for (double v : args.pose)
       if (!std::isfinite(v)) throw InputError("--pose: values must be finite");
+    for (int i = 0; i < 3; ++i)
+      if (!(std::abs(args.pose[i]) <= kMaxPosition))
+        throw InputError("--pose: position values must be within +-1e5 m");
     Eigen::Quaterniond q(args.pose[3], args.pose[4], args.pose[5], args.pose[6]);
-    if (!(q.norm() > 1e-9)) throw InputError("--pose: quaternion must be non-zero");
+    // Scaled by the largest component first: the norm of huge components overflows to Inf
+    // and normalising by it would give a zero (not a unit) quaternion.
+    const double q_scale = q.coeffs().cwiseAbs().maxCoeff();
+    if (!(q_scale > 0.0)) throw InputError("--pose: quaternion must be non-zero");
+    q.coeffs() /= q_scale;
     q.normalize();
     Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
     world_T_body.linear() = q.toRotationMatrix();

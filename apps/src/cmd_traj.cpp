@@ -28,11 +28,35 @@ nlohmann::json matrixRowsJson(const Eigen::Matrix3Xd& m) {
   return rows;
 }
 
+// Input bounds: beyond them the minimum-jerk energy (~ x^2 / T^5) overflows double.
+constexpr double kMaxAbsValue = 1e6;   // m, m/s, m/s^2 of head, tail and waypoints
+constexpr double kMinDuration = 1e-3;  // s per piece
+constexpr double kMaxDuration = 1e6;   // s per piece or in total
+constexpr int kMaxPieces = 100000;
+
+Eigen::MatrixXd boundedMatrix(const YamlField& f, int rows, int cols) {
+  const Eigen::MatrixXd m = f.asMatrix(rows, cols);
+  if (m.size() > 0 && !(m.cwiseAbs().maxCoeff() <= kMaxAbsValue))
+    f.fail("values must be within +-" + formatNumber(kMaxAbsValue));
+  return m;
+}
+
+// The result must be finite; otherwise the input is at fault (extreme but in-range values).
+void requireFinite(const YamlField& root, const nlohmann::json& out) {
+  nlohmann::json copy = out;
+  if (!replaceNonFinite(&copy).empty())
+    root.fail(
+        "the trajectory is not finite for these values (energy overflow: waypoints too far "
+        "apart for the durations)");
+}
+
 nlohmann::json runTraj(const std::string& file) {
   const YamlField root = YamlField::loadFile(file);
-  const planning::BoundaryState head = root["head"].asMatrix(3, 3).transpose();
-  const planning::BoundaryState tail = root["tail"].asMatrix(3, 3).transpose();
-  const Eigen::MatrixXd waypoint_rows = root["waypoints"].asMatrix(-1, 3);
+  const planning::BoundaryState head = boundedMatrix(root["head"], 3, 3).transpose();
+  const planning::BoundaryState tail = boundedMatrix(root["tail"], 3, 3).transpose();
+  if (root["waypoints"].node().IsSequence() && root["waypoints"].node().size() > kMaxPieces)
+    root["waypoints"].fail("at most " + std::to_string(kMaxPieces - 1) + " waypoints");
+  const Eigen::MatrixXd waypoint_rows = boundedMatrix(root["waypoints"], -1, 3);
   const Eigen::Matrix3Xd waypoints = waypoint_rows.transpose();
   const bool uniform = root.has("total_time") || root.has("pieces");
   if (uniform && root.has("durations"))
@@ -40,9 +64,9 @@ nlohmann::json runTraj(const std::string& file) {
 
   nlohmann::json out;
   if (uniform) {
-    const double total_time = root["total_time"].asPositive();
     const int pieces = root["pieces"].asInt();
-    if (pieces < 1 || pieces > 100000) root["pieces"].fail("must be in 1..100000");
+    if (pieces < 1 || pieces > kMaxPieces) root["pieces"].fail("must be in 1..100000");
+    const double total_time = root["total_time"].asDoubleIn(kMinDuration * pieces, kMaxDuration);
     if (waypoints.cols() != pieces - 1)
       root["waypoints"].fail("expected " + std::to_string(pieces - 1) + " rows (pieces - 1), got " +
                              std::to_string(waypoints.cols()));
@@ -74,12 +98,16 @@ nlohmann::json runTraj(const std::string& file) {
         std::vector<double>(grad_general.durations.data(), grad_general.durations.data() + pieces);
     out["grad_total_time"] = grad.durations[0];
   } else {
+    if (root["durations"].node().IsSequence() && root["durations"].node().size() > kMaxPieces)
+      root["durations"].fail("at most " + std::to_string(kMaxPieces) + " durations");
     const Eigen::VectorXd durations = root["durations"].asVector();
     const int pieces = static_cast<int>(durations.size());
     if (pieces < 1) root["durations"].fail("at least one duration is needed");
     for (int i = 0; i < pieces; ++i)
-      if (!(durations[i] > 0.0))
-        YamlField(root.node(), file, "durations[" + std::to_string(i) + "]").fail("must be > 0");
+      if (!(durations[i] >= kMinDuration && durations[i] <= kMaxDuration))
+        YamlField(root.node(), file, "durations[" + std::to_string(i) + "]")
+            .fail("must be in [" + formatNumber(kMinDuration) + ", " + formatNumber(kMaxDuration) +
+                  "] s");
     if (waypoints.cols() != pieces - 1)
       root["waypoints"].fail("expected " + std::to_string(pieces - 1) +
                              " rows (durations - 1), got " + std::to_string(waypoints.cols()));
@@ -99,6 +127,7 @@ nlohmann::json runTraj(const std::string& file) {
     out["grad_durations"] =
         std::vector<double>(grad.durations.data(), grad.durations.data() + pieces);
   }
+  requireFinite(root, out);
   return out;
 }
 

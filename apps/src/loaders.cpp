@@ -5,6 +5,16 @@
 #include <memory>
 
 namespace racer::apps {
+namespace {
+// Bounds of track fields (bounded work, finite arithmetic downstream): far beyond any racing
+// track, small enough that squares and sums of them stay finite.
+constexpr double kMaxCoordinate = 1e5;   // m, positions and motion axes
+constexpr double kMaxSpeed = 1e3;        // m/s, motion speeds and start velocity
+constexpr double kMaxGateSize = 1e3;     // m, radius, sides, thickness, obstacle semi-axes
+constexpr double kMaxAngleDeg = 3600.0;  // deg, yaw, roll/pitch/yaw
+constexpr double kMinPeriod = 1e-3;      // s
+constexpr double kMaxPeriod = 1e6;       // s, also |phase|
+}  // namespace
 
 std::string resolveRelative(const YamlField& referrer, const std::string& path) {
   if (path.empty() || path[0] == '/') return path;
@@ -18,26 +28,35 @@ core::TimeFunctionPtr parseMotion(const std::optional<YamlField>& motion,
   // Either "motion: static" or "motion: {type: ..., ...}".
   const std::string type = m.node().IsScalar() ? m.asString() : m["type"].asString();
   if (type == "static") return std::make_shared<core::StaticMotion>(center);
-  const double phase = m.doubleOr("phase", 0.0);
+  const double phase = m.has("phase") ? m["phase"].asDoubleIn(-kMaxPeriod, kMaxPeriod) : 0.0;
   auto axis = [&]() {
-    const Eigen::Vector3d a = m["axis"].asVector3();
+    // Bounded components: the norm of huge ones overflows and the direction is lost.
+    const Eigen::Vector3d a = m["axis"].asVector3In(kMaxCoordinate);
     if (!(a.norm() > 1e-9)) m["axis"].fail("must be a non-zero vector");
     return a;
   };
+  auto positive = [&](const char* key, double hi) {
+    const double v = m[key].asDoubleIn(0.0, hi);
+    if (!(v > 0.0)) m[key].fail("must be > 0");
+    return v;
+  };
+  auto period = [&] { return m["period"].asDoubleIn(kMinPeriod, kMaxPeriod); };
   if (type == "linear") {
-    return std::make_shared<core::LinearMotion>(center, m["velocity"].asVector3(), phase);
+    return std::make_shared<core::LinearMotion>(center, m["velocity"].asVector3In(kMaxSpeed),
+                                                phase);
   }
   if (type == "back_and_forth") {
-    return std::make_shared<core::BackAndForthMotion>(center, axis(), m["amplitude"].asPositive(),
-                                                      m["speed"].asPositive(), phase);
+    return std::make_shared<core::BackAndForthMotion>(
+        center, axis(), positive("amplitude", kMaxCoordinate), positive("speed", kMaxSpeed), phase);
   }
   if (type == "sinusoid") {
-    return std::make_shared<core::SinusoidMotion>(center, axis(), m["amplitude"].asDouble(),
-                                                  m["period"].asPositive(), phase);
+    return std::make_shared<core::SinusoidMotion>(
+        center, axis(), m["amplitude"].asDoubleIn(-kMaxCoordinate, kMaxCoordinate), period(),
+        phase);
   }
   if (type == "circle") {
-    return std::make_shared<core::CircleMotion>(center, axis(), m["amplitude"].asPositive(),
-                                                m["period"].asPositive(), phase);
+    return std::make_shared<core::CircleMotion>(
+        center, axis(), positive("amplitude", kMaxCoordinate), period(), phase);
   }
   (m.node().IsScalar() ? m : m["type"])
       .fail("unknown motion type '" + type +
@@ -48,39 +67,44 @@ core::Track parseTrack(const YamlField& root) {
   core::Track track;
   track.name = root.stringOr("name", "");
   const YamlField start = root["start"];
-  track.start_position = start["position"].asVector3();
-  if (start.has("velocity")) track.start_velocity = start["velocity"].asVector3();
+  track.start_position = start["position"].asVector3In(kMaxCoordinate);
+  if (start.has("velocity")) track.start_velocity = start["velocity"].asVector3In(kMaxSpeed);
   if (auto finish = root.optional("finish"))
-    track.finish_position = (*finish)["position"].asVector3();
+    track.finish_position = (*finish)["position"].asVector3In(kMaxCoordinate);
 
   std::map<std::string, int> index_of;
   for (const YamlField& g : root["gates"].asSequence()) {
     core::Gate gate;
     gate.id = g["id"].asString();
+    if (gate.id.empty() || gate.id.size() > 256) g["id"].fail("must be 1..256 characters");
     if (index_of.count(gate.id)) g["id"].fail("duplicate gate id '" + gate.id + "'");
     const std::string shape = g["shape"].asString();
     if (shape == "ring") {
       gate.shape = core::GateShape::kRing;
       gate.radius = g["radius"].asPositive();
+      if (gate.radius > kMaxGateSize) g["radius"].fail("must be <= " + formatNumber(kMaxGateSize));
       gate.thickness = g.has("thickness") ? g["thickness"].asPositive() : 0.05;
       if (gate.thickness >= 2.0 * gate.radius) g["thickness"].fail("must be < 2 * radius");
     } else if (shape == "rectangle") {
       gate.shape = core::GateShape::kRectangle;
       const Eigen::VectorXd size = g["size"].asVector(2);
-      if (!(size.array() > 0.0).all()) g["size"].fail("both sides must be > 0");
+      if (!(size.array() > 0.0).all() || !(size.array() <= kMaxGateSize).all())
+        g["size"].fail("both sides must be in (0, " + formatNumber(kMaxGateSize) + "]");
       gate.size = size;
       gate.thickness = g.has("thickness") ? g["thickness"].asPositive() : 0.1;
+      if (gate.thickness > kMaxGateSize)
+        g["thickness"].fail("must be <= " + formatNumber(kMaxGateSize));
     } else {
       g["shape"].fail("unknown shape '" + shape + "' (ring, rectangle)");
     }
-    gate.center = g["center"].asVector3();
-    gate.yaw_deg = g.doubleOr("yaw_deg", 0.0);
+    gate.center = g["center"].asVector3In(kMaxCoordinate);
+    gate.yaw_deg = g.has("yaw_deg") ? g["yaw_deg"].asDoubleIn(-kMaxAngleDeg, kMaxAngleDeg) : 0.0;
     gate.motion = parseMotion(g.optional("motion"), gate.center);
-    gate.prior_uncertainty = g.doubleOr("prior_uncertainty", 0.0);
-    if (gate.prior_uncertainty < 0.0) g["prior_uncertainty"].fail("must be >= 0");
+    gate.prior_uncertainty =
+        g.has("prior_uncertainty") ? g["prior_uncertainty"].asDoubleIn(0.0, kMaxGateSize) : 0.0;
     if (auto att = g.optional("attitude")) {
       core::GateAttitude a;
-      const Eigen::Vector3d z = (*att)["z_des"].asVector3();
+      const Eigen::Vector3d z = (*att)["z_des"].asVector3In(kMaxCoordinate);
       if (!(z.norm() > 1e-9)) (*att)["z_des"].fail("must be a non-zero vector");
       a.z_des = z.normalized();
       a.tolerance = (*att)["tolerance"].asDouble();
@@ -104,12 +128,13 @@ core::Track parseTrack(const YamlField& root) {
     for (const YamlField& o : obstacles->asSequence()) {
       core::Obstacle obs;
       obs.id = o["id"].asString();
+      if (obs.id.empty() || obs.id.size() > 256) o["id"].fail("must be 1..256 characters");
       const std::string shape = o.stringOr("shape", "ellipsoid");
       if (shape != "ellipsoid") o["shape"].fail("unknown shape '" + shape + "' (ellipsoid)");
-      obs.center = o["center"].asVector3();
-      obs.semi_axes = o["semi_axes"].asVector3();
+      obs.center = o["center"].asVector3In(kMaxCoordinate);
+      obs.semi_axes = o["semi_axes"].asVector3In(kMaxGateSize);
       if (!(obs.semi_axes.array() > 0.0).all()) o["semi_axes"].fail("all must be > 0");
-      if (o.has("rpy_deg")) obs.rpy_deg = o["rpy_deg"].asVector3();
+      if (o.has("rpy_deg")) obs.rpy_deg = o["rpy_deg"].asVector3In(kMaxAngleDeg);
       obs.motion = parseMotion(o.optional("motion"), obs.center);
       track.obstacles.push_back(std::move(obs));
     }
@@ -138,6 +163,13 @@ core::QuadrotorParams parseQuadrotor(const YamlField& root) {
     const std::string field = why.substr(0, why.find(':'));
     YamlField(root.node(), root.file(), field).fail(why.substr(why.find(':') + 2));
   }
+  // Valid for the planners (which report it as infeasible), but as a file it is bad input.
+  if (q.thrust_max <= q.mass * q.gravity)
+    root["thrust_max"].fail("must exceed mass * gravity = " + formatNumber(q.mass * q.gravity) +
+                            " N (the quadrotor cannot hover)");
+  if (q.thrust_min >= q.mass * q.gravity)
+    root["thrust_min"].fail("must be below mass * gravity = " + formatNumber(q.mass * q.gravity) +
+                            " N (the quadrotor cannot hover)");
   return q;
 }
 

@@ -13,11 +13,5 @@ int main(int argc, char** argv) {
   racer::apps::registerRecordCommand(app);
   racer::apps::registerReplayCommand(app);
   racer::apps::registerLiveCommand(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    const int code = app.exit(e);
-    return code == 0 ? 0 : 2;  // usage errors are bad input
-  }
-  return racer::apps::commandExitCode();
+  return racer::apps::runCli(app, argc, argv);
 }

@@ -52,7 +52,8 @@ ReplayInput openReplayInput(const std::string& path, const ReplayInputOptions& o
   if (fs::is_directory(path, ec)) return openTumReplayInput(path, options);
   if (fs::path(path).extension() == ".bag") return openBagReplayInput(path, options);
   if (!fs::exists(path, ec)) throw InputError(path + ": no such dataset directory or file");
-  throw InputError(path + ": unsupported input (expected a TUM-layout dataset directory)");
+  throw InputError(path +
+                   ": unsupported input (expected a TUM-layout dataset directory or a .bag file)");
 }
 
 std::ofstream openDetectionsJsonl(const std::string& out_dir) {
@@ -90,15 +91,15 @@ void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file)
   out << YAML::EndSeq << YAML::EndMap;
   std::ofstream f(file);
   f << out.c_str() << '\n';
-  if (!f) throw std::runtime_error(file + ": cannot write");
+  if (!f) throw InputError(file + ": cannot write");
 }
 
 void writeTrackYaml(const std::string& track_file, const std::string& out_file) {
   YAML::Node root;
   try {
-    root = YAML::LoadFile(track_file);
+    root = YAML::Load(readInputFile(track_file, kMaxYamlFileBytes));
   } catch (const YAML::Exception& e) {
-    throw InputError(track_file + ": " + e.what());
+    throw InputError(track_file + ": " + oneLine(e.what()));
   }
   root.remove("quadrotor");
   root.remove("camera");
@@ -109,7 +110,7 @@ void writeTrackYaml(const std::string& track_file, const std::string& out_file) 
   out << root;
   std::ofstream f(out_file);
   f << out.c_str() << '\n';
-  if (!f) throw std::runtime_error(out_file + ": cannot write");
+  if (!f) throw InputError(out_file + ": cannot write");
 }
 
 }  // namespace racer::apps

@@ -1,24 +1,85 @@
 #include "racer/apps/yaml_field.h"
 
+#include <algorithm>
 #include <cmath>
-#include <fstream>
+#include <cstdio>
+#include <set>
+
+#include "racer/datasets/dataset.h"
 
 namespace racer::apps {
+namespace {
+
+// Duplicate keys are an error (yaml-cpp keeps both and `node[key]` silently returns the first).
+// Aliases share nodes, so a small file can expand to exponentially many ("billion laughs"): the
+// walk counts nodes and stops at kMaxYamlNodes.
+constexpr long kMaxYamlNodes = 1000000;
+
+void checkDuplicateKeys(const YAML::Node& node, const std::string& file, const std::string& path,
+                        int depth, long* visited) {
+  if (++*visited > kMaxYamlNodes)
+    throw InputError(file + ": more than " + std::to_string(kMaxYamlNodes) +
+                     " values once aliases are expanded");
+  if (depth > kMaxYamlDepth)
+    throw InputError(file + ": " + (path.empty() ? "(top level)" : path) + ": nested deeper than " +
+                     std::to_string(kMaxYamlDepth) + " levels");
+  if (node.IsMap()) {
+    std::set<std::string> seen;
+    for (const auto& entry : node) {
+      const std::string key = entry.first.IsScalar() ? entry.first.Scalar() : "(complex key)";
+      const std::string child = path.empty() ? key : path + "." + key;
+      if (!entry.first.IsScalar())
+        throw InputError(file + ": " + (path.empty() ? "(top level)" : path) +
+                         ": keys must be plain strings");
+      if (!seen.insert(key).second) throw InputError(file + ": " + child + ": duplicate key");
+      checkDuplicateKeys(entry.second, file, child, depth + 1, visited);
+    }
+  } else if (node.IsSequence()) {
+    for (std::size_t i = 0; i < node.size(); ++i)
+      checkDuplicateKeys(node[i], file, path + "[" + std::to_string(i) + "]", depth + 1, visited);
+  }
+}
+
+}  // namespace
+
+std::string readInputFile(const std::string& file, std::size_t max_bytes) {
+  std::string text, why;
+  if (!datasets::readRegularFile(file, max_bytes, &text, &why))
+    throw InputError(datasets::sanitizeUtf8(file) + ": " + why);
+  return text;
+}
 
 YamlField::YamlField(YAML::Node node, std::string file, std::string path)
     : node_(std::move(node)), file_(std::move(file)), path_(std::move(path)) {}
 
 YamlField YamlField::loadFile(const std::string& file) {
-  std::ifstream in(file);
-  if (!in) throw InputError(file + ": cannot open file");
+  const std::string text = readInputFile(file, kMaxYamlFileBytes);
+  std::size_t bad = 0;
+  if (!datasets::isValidUtf8(text, &bad))
+    throw InputError(datasets::sanitizeUtf8(file) + ": line " +
+                     std::to_string(1 + std::count(text.begin(), text.begin() + bad, '\n')) +
+                     ": invalid UTF-8 (YAML files must be UTF-8)");
+  return loadText(text, file);
+}
+
+YamlField YamlField::loadText(const std::string& text, const std::string& file) {
   try {
-    YAML::Node root = YAML::LoadFile(file);
+    YAML::Node root = YAML::Load(text);
     if (!root.IsMap()) throw InputError(file + ": top level must be a map of keys");
+    long visited = 0;
+    checkDuplicateKeys(root, file, "", 0, &visited);
     return YamlField(root, file, "");
   } catch (const YAML::Exception& e) {
     throw InputError(file + ": invalid YAML at line " + std::to_string(e.mark.line + 1) + ": " +
-                     e.msg);
+                     oneLine(e.msg));
   }
+}
+
+std::string oneLine(const std::string& text) {
+  std::string out = datasets::sanitizeUtf8(text);
+  for (char& c : out)
+    if (c == '\n' || c == '\r') c = ' ';
+  return out;
 }
 
 std::string YamlField::directory() const {
@@ -27,8 +88,8 @@ std::string YamlField::directory() const {
 }
 
 void YamlField::fail(const std::string& reason) const {
-  throw InputError(file_ + ": " + (path_.empty() ? std::string("(top level)") : path_) + ": " +
-                   reason);
+  throw InputError(
+      oneLine(file_ + ": " + (path_.empty() ? std::string("(top level)") : path_) + ": " + reason));
 }
 
 bool YamlField::has(const std::string& key) const {
@@ -58,6 +119,26 @@ double YamlField::asDouble() const {
   }
   if (!std::isfinite(v)) fail("must be finite, got '" + node_.Scalar() + "'");
   return v;
+}
+
+double YamlField::asDoubleIn(double lo, double hi) const {
+  const double v = asDouble();
+  if (!(v >= lo && v <= hi))
+    fail("must be in [" + formatNumber(lo) + ", " + formatNumber(hi) + "], got " + node_.Scalar());
+  return v;
+}
+
+Eigen::Vector3d YamlField::asVector3In(double max_abs) const {
+  const Eigen::Vector3d v = asVector3();
+  if (!(v.cwiseAbs().maxCoeff() <= max_abs))
+    fail("components must be within +-" + formatNumber(max_abs));
+  return v;
+}
+
+std::string formatNumber(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
 }
 
 double YamlField::asPositive() const {

@@ -11,23 +11,48 @@ bool fail(std::string* why, const char* msg) {
   return false;
 }
 bool finitePositive(double x) { return std::isfinite(x) && x > 0.0; }
+bool inRange(double x, double lo, double hi) { return x >= lo && x <= hi; }  // false for NaN
+
+// Physical plausibility bounds (far outside any racing drone or depth camera, but small enough
+// that products such as mass * gravity or z * depth_scale stay finite and meaningful).
+constexpr double kMaxMass = 1e3;       // kg
+constexpr double kMaxGravity = 100.0;  // m/s^2
+constexpr double kMaxThrust = 1e6;     // N
+constexpr double kMaxBodyRate = 1e3;   // rad/s
+constexpr double kMaxDragCoefficient = 1e3;
+constexpr double kMaxInertia = 1e3;             // kg m^2
+constexpr double kMaxArmLength = 100.0;         // m
+constexpr double kMaxMotorTimeConstant = 10.0;  // s
+constexpr double kMinFocal = 1.0;               // px
+constexpr double kMaxFocal = 1e6;               // px
+constexpr double kMaxPrincipalOffset = 1e6;     // px, |cx|, |cy|
+constexpr double kMinDepthScale = 1e-3;         // units per metre
+constexpr double kMaxDepthScale = 1e6;
+constexpr double kMaxRange = 1e4;         // m
+constexpr double kMaxCameraOffset = 1e3;  // m, |T_body_camera translation|
 }  // namespace
 
 bool QuadrotorParams::isValid(std::string* why) const {
-  if (!finitePositive(mass)) return fail(why, "mass: must be > 0");
-  if (!finitePositive(gravity)) return fail(why, "gravity: must be > 0");
-  if (!std::isfinite(thrust_min) || thrust_min < 0.0) return fail(why, "thrust_min: must be >= 0");
-  if (!std::isfinite(thrust_max) || thrust_max <= thrust_min)
-    return fail(why, "thrust_max: must be > thrust_min");
-  if (!finitePositive(body_rate_max)) return fail(why, "body_rate_max: must be > 0");
-  if (!std::isfinite(drag.dh) || drag.dh < 0.0) return fail(why, "drag.dh: must be >= 0");
-  if (!std::isfinite(drag.dv) || drag.dv < 0.0) return fail(why, "drag.dv: must be >= 0");
-  if (!std::isfinite(drag.cp) || drag.cp < 0.0) return fail(why, "drag.cp: must be >= 0");
-  if (!(inertia.array() > 0.0).all() || !inertia.allFinite())
-    return fail(why, "inertia: must be three positive numbers");
-  if (!finitePositive(arm_length)) return fail(why, "arm_length: must be > 0");
-  if (!std::isfinite(motor_time_constant) || motor_time_constant < 0.0)
-    return fail(why, "motor_time_constant: must be >= 0");
+  if (!finitePositive(mass) || mass > kMaxMass) return fail(why, "mass: must be in (0, 1000] kg");
+  if (!finitePositive(gravity) || gravity > kMaxGravity)
+    return fail(why, "gravity: must be in (0, 100] m/s^2");
+  if (!inRange(thrust_min, 0.0, kMaxThrust)) return fail(why, "thrust_min: must be in [0, 1e6] N");
+  if (!inRange(thrust_max, 0.0, kMaxThrust) || thrust_max <= thrust_min)
+    return fail(why, "thrust_max: must be > thrust_min and <= 1e6 N");
+  if (!finitePositive(body_rate_max) || body_rate_max > kMaxBodyRate)
+    return fail(why, "body_rate_max: must be in (0, 1000] rad/s");
+  if (!inRange(drag.dh, 0.0, kMaxDragCoefficient))
+    return fail(why, "drag.dh: must be in [0, 1000]");
+  if (!inRange(drag.dv, 0.0, kMaxDragCoefficient))
+    return fail(why, "drag.dv: must be in [0, 1000]");
+  if (!inRange(drag.cp, 0.0, kMaxDragCoefficient))
+    return fail(why, "drag.cp: must be in [0, 1000]");
+  if (!(inertia.array() > 0.0).all() || !(inertia.array() <= kMaxInertia).all())
+    return fail(why, "inertia: must be three numbers in (0, 1000] kg m^2");
+  if (!finitePositive(arm_length) || arm_length > kMaxArmLength)
+    return fail(why, "arm_length: must be in (0, 100] m");
+  if (!inRange(motor_time_constant, 0.0, kMaxMotorTimeConstant))
+    return fail(why, "motor_time_constant: must be in [0, 10] s");
   return true;
 }
 
@@ -36,18 +61,27 @@ double PinholeCamera::horizontalFov() const { return 2.0 * std::atan(0.5 * width
 bool PinholeCamera::isValid(std::string* why) const {
   if (width <= 0 || width > 8192) return fail(why, "width: must be in 1..8192");
   if (height <= 0 || height > 8192) return fail(why, "height: must be in 1..8192");
-  if (!finitePositive(fx)) return fail(why, "fx: must be > 0");
-  if (!finitePositive(fy)) return fail(why, "fy: must be > 0");
-  if (!std::isfinite(cx)) return fail(why, "cx: must be finite");
-  if (!std::isfinite(cy)) return fail(why, "cy: must be finite");
-  if (!finitePositive(depth_scale)) return fail(why, "depth_scale: must be > 0");
-  if (!std::isfinite(min_range) || min_range < 0.0) return fail(why, "min_range: must be >= 0");
-  if (!std::isfinite(max_range) || max_range <= min_range)
-    return fail(why, "max_range: must be > min_range");
+  if (!inRange(fx, kMinFocal, kMaxFocal)) return fail(why, "fx: must be in [1, 1e6] px");
+  if (!inRange(fy, kMinFocal, kMaxFocal)) return fail(why, "fy: must be in [1, 1e6] px");
+  if (!inRange(cx, -kMaxPrincipalOffset, kMaxPrincipalOffset))
+    return fail(why, "cx: must be in [-1e6, 1e6] px");
+  if (!inRange(cy, -kMaxPrincipalOffset, kMaxPrincipalOffset))
+    return fail(why, "cy: must be in [-1e6, 1e6] px");
+  if (!inRange(depth_scale, kMinDepthScale, kMaxDepthScale))
+    return fail(why, "depth_scale: must be in [1e-3, 1e6] units per metre");
+  if (!inRange(min_range, 0.0, kMaxRange)) return fail(why, "min_range: must be in [0, 1e4] m");
+  if (!inRange(max_range, 0.0, kMaxRange) || max_range <= min_range)
+    return fail(why, "max_range: must be > min_range and <= 1e4 m");
   if (!body_T_camera.matrix().allFinite()) return fail(why, "T_body_camera: must be finite");
+  if (!(body_T_camera.translation().cwiseAbs().maxCoeff() <= kMaxCameraOffset))
+    return fail(why, "T_body_camera: translation must be within +-1000 m");
   const Eigen::Matrix3d r = body_T_camera.linear();
   if (!(r * r.transpose()).isApprox(Eigen::Matrix3d::Identity(), 1e-6))
     return fail(why, "T_body_camera: rotation part is not orthonormal");
+  // An orthonormal matrix with determinant -1 is a mirror image, not a rotation.
+  if (!(r.determinant() > 0.0))
+    return fail(why,
+                "T_body_camera: rotation part is a reflection (determinant -1), not a rotation");
   return true;
 }
 

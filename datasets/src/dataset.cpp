@@ -2,8 +2,101 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
 
 namespace racer::datasets {
+
+bool readRegularFile(const std::string& path, std::size_t max_bytes, std::string* contents,
+                     std::string* why) {
+  namespace fs = std::filesystem;
+  auto fail = [&](const std::string& reason) {
+    if (why) *why = reason;
+    return false;
+  };
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);  // follows symlinks
+  if (ec || !fs::exists(status)) return fail("no such file");
+  if (fs::is_directory(status)) return fail("is a directory, not a file");
+  if (!fs::is_regular_file(status)) return fail("not a regular file (FIFO, device or socket)");
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (ec) return fail("cannot read size (" + ec.message() + ")");
+  if (size > max_bytes)
+    return fail("file is " + std::to_string(size) + " bytes, larger than the limit of " +
+                std::to_string(max_bytes));
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return fail("cannot open (permission denied or unreadable)");
+  // Read exactly the checked size: a file growing after the check stays bounded.
+  std::string data(static_cast<std::size_t>(size), '\0');
+  in.read(data.data(), static_cast<std::streamsize>(data.size()));
+  data.resize(static_cast<std::size_t>(in.gcount()));
+  if (in.bad()) return fail("read error");
+  if (in.peek() != std::char_traits<char>::eof()) return fail("file grew while being read");
+  *contents = std::move(data);
+  return true;
+}
+
+namespace {
+// Length of the valid UTF-8 sequence starting at s[i], 0 when it is invalid: shortest form only,
+// no UTF-16 surrogates, nothing above U+10FFFF (RFC 3629).
+std::size_t utf8SequenceLength(const unsigned char* s, std::size_t n, std::size_t i) {
+  const unsigned char c = s[i];
+  if (c < 0x80) return 1;
+  std::size_t len = 0;
+  std::uint32_t cp = 0;
+  if ((c & 0xE0) == 0xC0) {
+    len = 2;
+    cp = c & 0x1F;
+  } else if ((c & 0xF0) == 0xE0) {
+    len = 3;
+    cp = c & 0x0F;
+  } else if ((c & 0xF8) == 0xF0) {
+    len = 4;
+    cp = c & 0x07;
+  } else {
+    return 0;
+  }
+  if (i + len > n) return 0;
+  for (std::size_t k = 1; k < len; ++k) {
+    if ((s[i + k] & 0xC0) != 0x80) return 0;
+    cp = (cp << 6) | (s[i + k] & 0x3F);
+  }
+  static const std::uint32_t kMinForLength[5] = {0, 0, 0x80, 0x800, 0x10000};
+  if (cp < kMinForLength[len] || cp > 0x10FFFF || (cp >= 0xD800 && cp <= 0xDFFF)) return 0;
+  return len;
+}
+}  // namespace
+
+bool isValidUtf8(const std::string& text, std::size_t* bad_offset) {
+  const auto* s = reinterpret_cast<const unsigned char*>(text.data());
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t len = utf8SequenceLength(s, text.size(), i);
+    if (len == 0) {
+      if (bad_offset) *bad_offset = i;
+      return false;
+    }
+    i += len;
+  }
+  return true;
+}
+
+std::string sanitizeUtf8(const std::string& text) {
+  const auto* s = reinterpret_cast<const unsigned char*>(text.data());
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t len = utf8SequenceLength(s, text.size(), i);
+    if (len == 0) {
+      out += '?';
+      ++i;
+    } else {
+      out.append(text, i, len);
+      i += len;
+    }
+  }
+  return out;
+}
 
 void SkipLog::add(const std::string& reason, const std::string& detail) {
   ++counts_[reason];

@@ -44,31 +44,185 @@ bool parseNumber(const std::string& token, double* v) {
   }
 }
 
+constexpr unsigned char kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
+
 // A PNG ends with the IEND chunk: length 0, "IEND", CRC AE 42 60 82.
-bool endsWithIend(const std::string& file) {
+bool endsWithIend(const std::string& bytes) {
   static const unsigned char kIend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
-  std::ifstream in(file, std::ios::binary | std::ios::ate);
-  if (!in) return false;
-  const std::streamoff size = in.tellg();
-  if (size < 12) return false;
-  in.seekg(size - 12);
-  unsigned char tail[12];
-  if (!in.read(reinterpret_cast<char*>(tail), 12)) return false;
-  return std::equal(tail, tail + 12, kIend);
+  if (bytes.size() < 12) return false;
+  return std::equal(kIend, kIend + 12,
+                    reinterpret_cast<const unsigned char*>(bytes.data()) + bytes.size() - 12);
 }
 
-bool hasPngSignature(const std::string& file) {
-  static const unsigned char kSig[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
-  std::ifstream in(file, std::ios::binary);
-  unsigned char head[8];
-  if (!in.read(reinterpret_cast<char*>(head), 8)) return false;
-  return std::equal(head, head + 8, kSig);
+bool hasPngSignature(const std::string& bytes) {
+  return bytes.size() >= 8 && std::equal(kPngSignature, kPngSignature + 8,
+                                         reinterpret_cast<const unsigned char*>(bytes.data()));
+}
+
+// Reads an unsigned integer of `size` bytes at `offset` (big or little endian); false when it
+// lies outside the buffer.
+bool readUnsigned(const std::string& bytes, std::size_t offset, int size, bool big_endian,
+                  std::uint32_t* v) {
+  if (offset > bytes.size() || bytes.size() - offset < static_cast<std::size_t>(size)) return false;
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data()) + offset;
+  std::uint32_t out = 0;
+  for (int i = 0; i < size; ++i) {
+    const int shift = big_endian ? 8 * (size - 1 - i) : 8 * i;
+    out |= static_cast<std::uint32_t>(p[i]) << shift;
+  }
+  *v = out;
+  return true;
+}
+
+bool failWhy(std::string* why, const std::string& reason) {
+  if (why) *why = reason;
+  return false;
+}
+
+// Lines of a text list, read whole with the size limit (a FIFO, a device or a huge file is a
+// DatasetError naming the file, never a hang).
+std::vector<std::string> readListLines(const std::string& file, const std::string& what) {
+  std::string text, why;
+  if (!readRegularFile(file, InputLimits::kMaxTextFileBytes, &text, &why))
+    throw DatasetError(file + ": cannot use (" + why + "; " + what + ")");
+  std::vector<std::string> lines;
+  std::size_t begin = 0;
+  while (begin < text.size()) {
+    std::size_t end = text.find('\n', begin);
+    if (end == std::string::npos) end = text.size();
+    lines.push_back(text.substr(begin, end - begin));
+    begin = end + 1;
+  }
+  return lines;
+}
+
+// Why a list line cannot even be tokenised ("" when it can): too long or not UTF-8 (its text
+// would end up in JSON summaries).
+std::string unusableLine(const std::string& line) {
+  if (line.size() > InputLimits::kMaxLineBytes)
+    return "longer than " + std::to_string(InputLimits::kMaxLineBytes) + " bytes";
+  if (!isValidUtf8(line)) return "invalid UTF-8";
+  return "";
+}
+
+// TIFF 6.0 header and first IFD: ImageWidth (256), ImageLength (257), TileWidth (322),
+// TileLength (323) as SHORT (3) or LONG (4).
+bool tiffHeader(const std::string& bytes, int* width, int* height, std::string* why) {
+  const bool big = bytes[0] == 'M';
+  std::uint32_t magic = 0, ifd = 0, count = 0;
+  if (!readUnsigned(bytes, 2, 2, big, &magic) || magic != 42)
+    return failWhy(why, "not a classic TIFF (BigTIFF and others are not supported)");
+  if (!readUnsigned(bytes, 4, 4, big, &ifd) || !readUnsigned(bytes, ifd, 2, big, &count))
+    return failWhy(why, "TIFF directory offset outside the file");
+  std::uint32_t tags[4] = {0, 0, 0, 0};  // width, length, tile width, tile length
+  for (std::uint32_t i = 0; i < count; ++i) {
+    const std::size_t entry = static_cast<std::size_t>(ifd) + 2 + 12 * static_cast<std::size_t>(i);
+    std::uint32_t tag = 0, type = 0, n = 0, value = 0;
+    if (!readUnsigned(bytes, entry, 2, big, &tag) ||
+        !readUnsigned(bytes, entry + 2, 2, big, &type) ||
+        !readUnsigned(bytes, entry + 4, 4, big, &n))
+      return failWhy(why, "TIFF directory entry outside the file");
+    int slot = tag == 256 ? 0 : tag == 257 ? 1 : tag == 322 ? 2 : tag == 323 ? 3 : -1;
+    if (slot < 0) continue;
+    if (n != 1 || (type != 3 && type != 4) ||
+        !readUnsigned(bytes, entry + 8, type == 3 ? 2 : 4, big, &value))
+      return failWhy(why, "TIFF size tag " + std::to_string(tag) + " is malformed");
+    tags[slot] = value;
+  }
+  if (tags[0] == 0 || tags[1] == 0) return failWhy(why, "TIFF without image width/length");
+  if (tags[0] > static_cast<std::uint32_t>(kMaxDepthImageSide) ||
+      tags[1] > static_cast<std::uint32_t>(kMaxDepthImageSide))
+    return failWhy(why, "image is " + std::to_string(tags[0]) + "x" + std::to_string(tags[1]) +
+                            ", larger than " + std::to_string(kMaxDepthImageSide) + " px a side");
+  // Tiles larger than the (bounded) image would make the decoder allocate beyond it.
+  if (tags[2] > tags[0] + 16 || tags[3] > tags[1] + 16)
+    return failWhy(why, "TIFF tiles larger than the image");
+  *width = static_cast<int>(tags[0]);
+  *height = static_cast<int>(tags[1]);
+  return true;
 }
 
 }  // namespace
 
 bool parseTimestamp(const std::string& token, double* t) {
-  return parseNumber(token, t) && *t >= 0;
+  return parseNumber(token, t) && *t >= 0 && *t <= InputLimits::kMaxTimestamp;
+}
+
+bool depthImageHeader(const std::string& bytes, int* width, int* height, std::string* format,
+                      std::string* why) {
+  if (hasPngSignature(bytes)) {
+    *format = "png";
+    std::uint32_t length = 0, w = 0, h = 0;
+    // The first chunk must be IHDR (PNG 1.2, 11.2.2): length 13, width and height big-endian.
+    if (!readUnsigned(bytes, 8, 4, true, &length) || length != 13 || bytes.size() < 24 ||
+        bytes.compare(12, 4, "IHDR") != 0 || !readUnsigned(bytes, 16, 4, true, &w) ||
+        !readUnsigned(bytes, 20, 4, true, &h))
+      return failWhy(why, "PNG without a valid IHDR chunk");
+    if (w == 0 || h == 0) return failWhy(why, "PNG of zero width or height");
+    if (w > static_cast<std::uint32_t>(kMaxDepthImageSide) ||
+        h > static_cast<std::uint32_t>(kMaxDepthImageSide))
+      return failWhy(why, "image is " + std::to_string(w) + "x" + std::to_string(h) +
+                              ", larger than " + std::to_string(kMaxDepthImageSide) + " px a side");
+    *width = static_cast<int>(w);
+    *height = static_cast<int>(h);
+    return true;
+  }
+  if (bytes.size() >= 8 && (bytes.compare(0, 2, "II") == 0 || bytes.compare(0, 2, "MM") == 0)) {
+    *format = "tiff";
+    return tiffHeader(bytes, width, height, why);
+  }
+  *format = "";
+  return failWhy(why, "not a PNG or TIFF file");
+}
+
+std::string decodeDepthImage(const std::string& bytes, int expected_width, int expected_height,
+                             cv::Mat* raw, std::string* detail) {
+  int width = 0, height = 0;
+  std::string format, why;
+  if (!depthImageHeader(bytes, &width, &height, &format, &why)) {
+    if (detail) *detail = why;
+    return why.find("larger than") != std::string::npos ? skip::kWrongSize : skip::kUnreadableImage;
+  }
+  if ((expected_width > 0 && width != expected_width) ||
+      (expected_height > 0 && height != expected_height)) {
+    if (detail)
+      *detail = std::to_string(width) + "x" + std::to_string(height) + ", camera " +
+                std::to_string(expected_width) + "x" + std::to_string(expected_height);
+    return skip::kWrongSize;
+  }
+  if (format == "png" && !endsWithIend(bytes)) {
+    if (detail) *detail = "no IEND chunk at the end";
+    return skip::kTruncatedPng;
+  }
+  try {
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1,
+                         const_cast<char*>(bytes.data()));
+    *raw = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
+  } catch (const std::exception& e) {
+    raw->release();
+  }
+  if (raw->empty()) {
+    if (detail) *detail = "the " + format + " decoder failed (corrupt data)";
+    return skip::kUnreadableImage;
+  }
+  // The decoder's size must be the header's (a multi-page or odd file could differ).
+  if (raw->cols != width || raw->rows != height) {
+    if (detail) *detail = "decoded size differs from the header";
+    raw->release();
+    return skip::kUnreadableImage;
+  }
+  return "";
+}
+
+std::string readDepthImageFile(const std::string& path, int expected_width, int expected_height,
+                               cv::Mat* raw, std::string* detail) {
+  std::string bytes, why;
+  if (!readRegularFile(path, InputLimits::kMaxImageFileBytes, &bytes, &why)) {
+    if (detail) *detail = why;
+    return why.find("larger than") != std::string::npos ? skip::kUnreadableImage
+                                                        : skip::kMissingFile;
+  }
+  return decodeDepthImage(bytes, expected_width, expected_height, raw, detail);
 }
 
 cv::Mat metresToUnits(const cv::Mat& depth_m, double depth_scale) {
@@ -112,17 +266,20 @@ TumDepthSource::TumDepthSource(const std::string& dir, const core::PinholeCamera
   if (!options_.isValid(&why)) throw std::invalid_argument("TUM reader options: " + why);
   if (!camera_.isValid(&why)) throw std::invalid_argument("camera: " + why);
   const std::string list = (fs::path(dir) / TumLayout::kDepthList).string();
-  std::ifstream in(list);
-  if (!in) throw DatasetError(list + ": cannot open (the depth frame list of a TUM dataset)");
-  std::string line;
+  const std::vector<std::string> lines =
+      readListLines(list, "the depth frame list of a TUM dataset");
   int number = 0;
   double last_t = -1.0;
   std::vector<Entry> parsed;
-  while (std::getline(in, line)) {
+  for (const std::string& line : lines) {
     ++number;
     if (isComment(line)) continue;
     ++listed_lines_;
     const std::string where = std::string(TumLayout::kDepthList) + ":" + std::to_string(number);
+    if (const std::string bad = unusableLine(line); !bad.empty()) {
+      skipped_.add(skip::kMalformedLine, where + " (" + bad + ")");
+      continue;
+    }
     const std::vector<std::string> tok = tokens(line);
     if (tok.size() != 2) {
       skipped_.add(skip::kMalformedLine, where + " (expected 'timestamp filename')");
@@ -156,31 +313,28 @@ bool TumDepthSource::next(DepthImage* image) {
   while (next_ < entries_.size()) {
     const Entry& e = entries_[next_++];
     const std::string path = (fs::path(dir_) / e.file).string();
-    std::error_code ec;
-    if (!fs::is_regular_file(path, ec)) {
-      skipped_.add(skip::kMissingFile, e.file);
-      continue;
-    }
-    const bool png = hasPngSignature(path);
-    if (png && options_.check_png_end && !endsWithIend(path)) {
-      skipped_.add(skip::kTruncatedPng, e.file);
-      continue;
-    }
     cv::Mat raw;
-    try {
-      raw = cv::imread(path, cv::IMREAD_UNCHANGED);
-    } catch (const cv::Exception&) {
-      raw.release();
-    }
-    if (raw.empty()) {
-      skipped_.add(skip::kUnreadableImage, e.file);
-      continue;
-    }
-    if (raw.cols != camera_.width || raw.rows != camera_.height) {
-      skipped_.add(skip::kWrongSize, e.file + " (" + std::to_string(raw.cols) + "x" +
-                                         std::to_string(raw.rows) + ", camera " +
-                                         std::to_string(camera_.width) + "x" +
-                                         std::to_string(camera_.height) + ")");
+    std::string detail;
+    const std::string reason =
+        readDepthImageFile(path, camera_.width, camera_.height, &raw, &detail);
+    if (reason == skip::kTruncatedPng && !options_.check_png_end) {
+      // The caller accepts PNGs without IEND: decode what is there.
+      std::string bytes, why;
+      if (readRegularFile(path, InputLimits::kMaxImageFileBytes, &bytes, &why)) {
+        try {
+          raw = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8UC1, bytes.data()),
+                             cv::IMREAD_UNCHANGED);
+        } catch (const std::exception&) {
+          raw.release();
+        }
+      }
+      if (raw.empty() || raw.cols != camera_.width || raw.rows != camera_.height) {
+        skipped_.add(skip::kUnreadableImage, sanitizeUtf8(e.file));
+        continue;
+      }
+    } else if (!reason.empty()) {
+      skipped_.add(
+          reason, sanitizeUtf8(e.file) + (reason == skip::kMissingFile ? "" : " (" + detail + ")"));
       continue;
     }
     if (raw.type() == CV_16UC1) {
@@ -205,16 +359,18 @@ bool TumDepthSource::next(DepthImage* image) {
 }
 
 PoseHistory readTumGroundTruth(const std::string& file, SkipLog* skipped) {
-  std::ifstream in(file);
-  if (!in) throw DatasetError(file + ": cannot open (ground-truth poses of a TUM dataset)");
-  const std::string name = fs::path(file).filename().string();
+  const std::vector<std::string> lines = readListLines(file, "ground-truth poses of a TUM dataset");
+  const std::string name = sanitizeUtf8(fs::path(file).filename().string());
   PoseHistory history;
-  std::string line;
   int number = 0;
-  while (std::getline(in, line)) {
+  for (const std::string& line : lines) {
     ++number;
     if (isComment(line)) continue;
     const std::string where = name + ":" + std::to_string(number);
+    if (const std::string bad = unusableLine(line); !bad.empty()) {
+      skipped->add(skip::kMalformedLine, where + " (" + bad + ")");
+      continue;
+    }
     const std::vector<std::string> tok = tokens(line);
     if (tok.size() != 8) {
       skipped->add(skip::kMalformedLine, where + " (expected 'timestamp tx ty tz qx qy qz qw')");
@@ -228,8 +384,12 @@ PoseHistory readTumGroundTruth(const std::string& file, SkipLog* skipped) {
     double v[7];
     bool ok = true;
     for (int i = 0; i < 7; ++i) ok = ok && parseNumber(tok[i + 1], &v[i]);
-    const Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);  // file order qx qy qz qw
-    if (!ok || !(q.norm() > 1e-6)) {
+    Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);  // file order qx qy qz qw
+    // Scaled by its largest component first: the norm of huge components overflows to Inf
+    // (and normalising by it gives a zero quaternion).
+    const double q_scale = ok ? q.coeffs().cwiseAbs().maxCoeff() : 0.0;
+    if (q_scale > 0.0) q.coeffs() /= q_scale;
+    if (!ok || !(q_scale > 0.0) || !(q.norm() * q_scale > 1e-6)) {
       skipped->add(skip::kBadPose, where);
       continue;
     }

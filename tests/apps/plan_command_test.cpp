@@ -71,7 +71,7 @@ TEST(PlanCommand, MissingTrackFileIsNamed) {
   EXPECT_NE(run.err.find("missing_track.yaml"), std::string::npos) << run.err;
 }
 
-TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
+TEST(PlanCommand, QuadrotorFileThatCannotHoverIsBadInput) {
   const std::string quad =
       ::testing::TempDir() + "/" + std::to_string(getpid()) + "_weak_quad.yaml";
   std::ofstream(quad) << "mass: 1.0\nthrust_min: 0\nthrust_max: 5.0\nbody_rate_max: 10\n";
@@ -80,11 +80,12 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsReportedNotCrashed) {
   std::ofstream(path) << "track: " << RACER_CONFIG_DIR
                       << "/tracks/split_s.yaml\nquadrotor: " << quad
                       << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
+  // The planners report such a quadrotor as infeasible (racing_optimizer_test); as a file it is
+  // bad input naming the file and the field.
   const auto run = runRacer("plan " + path);
-  ASSERT_EQ(run.exit_code, 0) << run.err;
-  const auto json = nlohmann::json::parse(run.out);
-  EXPECT_EQ(json["status"], "infeasible");
-  EXPECT_NE(json["message"].get<std::string>().find("hover"), std::string::npos);
+  EXPECT_EQ(run.exit_code, kBadInputExit) << run.out;
+  EXPECT_NE(run.err.find(quad + ": thrust_max"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("cannot hover"), std::string::npos) << run.err;
 }
 
 }  // namespace

@@ -55,7 +55,7 @@ ReplayInput openTumReplayInput(const std::string& dir, const ReplayInputOptions&
 ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions& options);
 
 /// camera.yaml in the camera-file format of DESIGN.md (numbers with 17 significant digits, so
-/// that loadCamera reads back exactly what was written). Throws std::runtime_error on failure.
+/// that loadCamera reads back exactly what was written). Throws InputError when it cannot write.
 void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file);
 
 /// Creates out_dir (and parents) and opens out_dir/detections.jsonl for writing; InputError

@@ -18,12 +18,28 @@ class InputError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
+/// Limits of YAML input files (bounded work): 4 MiB is thousands of gates; 64 levels of
+/// nesting are far more than any racer file uses.
+inline constexpr std::size_t kMaxYamlFileBytes = std::size_t{4} << 20;
+inline constexpr int kMaxYamlDepth = 64;
+
+/// Whole input file when it is a regular file of at most max_bytes; InputError naming the file
+/// otherwise (a FIFO, /dev/zero or a directory is rejected before it is opened).
+std::string readInputFile(const std::string& file, std::size_t max_bytes);
+/// `text` on one line, valid UTF-8 (newlines become spaces, bad bytes '?'): for messages.
+std::string oneLine(const std::string& text);
+/// %g of v, for range messages.
+std::string formatNumber(double v);
+
 class YamlField {
  public:
   YamlField(YAML::Node node, std::string file, std::string path);
 
-  /// Parses a file; throws InputError when it is missing, unreadable or not valid YAML.
+  /// Parses a file; throws InputError when it is missing, not a regular file, larger than
+  /// kMaxYamlFileBytes, not UTF-8, not valid YAML, has duplicate keys or is nested too deeply.
   static YamlField loadFile(const std::string& file);
+  /// The same checks on text already read (`file` names it in messages; used by fuzzing).
+  static YamlField loadText(const std::string& text, const std::string& file);
 
   const std::string& file() const { return file_; }
   const std::string& path() const { return path_; }
@@ -36,8 +52,10 @@ class YamlField {
   YamlField operator[](const std::string& key) const;
   std::optional<YamlField> optional(const std::string& key) const;
 
-  double asDouble() const;    ///< finite number
-  double asPositive() const;  ///< finite number > 0
+  double asDouble() const;                            ///< finite number
+  double asPositive() const;                          ///< finite number > 0
+  double asDoubleIn(double lo, double hi) const;      ///< finite number in [lo, hi]
+  Eigen::Vector3d asVector3In(double max_abs) const;  ///< 3 numbers, each |x| <= max_abs
   int asInt() const;
   bool asBool() const;
   std::string asString() const;

@@ -19,6 +19,9 @@ struct PinholeCamera {
 
   /// Horizontal field of view, rad.
   double horizontalFov() const;
+  /// False with a reason (field name first) when a parameter is out of range: sides 1..8192 px,
+  /// fx, fy in [1, 1e6] px, depth_scale in [1e-3, 1e6], ranges <= 1e4 m, body_T_camera finite
+  /// with a proper rotation (orthonormal, determinant +1; a mirror image is rejected).
   bool isValid(std::string* why) const;
 };
 

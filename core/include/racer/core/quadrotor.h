@@ -32,8 +32,10 @@ struct QuadrotorParams {
   /// Thrust-to-weight ratio thrust_max / (mass * gravity).
   double thrustToWeight() const { return thrust_max / (mass * gravity); }
 
-  /// False with a reason (field name first) when a parameter is out of range. A quadrotor that
-  /// cannot hover (thrust_max <= m g) is valid here; planners report it as infeasible.
+  /// False with a reason (field name first) when a parameter is out of range (plausibility
+  /// bounds: mass <= 1000 kg, thrust <= 1e6 N, body rates <= 1000 rad/s, ...). A quadrotor that
+  /// cannot hover (thrust_max <= m g) is valid here; planners report it as infeasible (the
+  /// quadrotor file loader of racer::apps rejects it as bad input).
   bool isValid(std::string* why) const;
 };
 

@@ -16,6 +16,33 @@
 
 namespace racer::datasets {
 
+/// Input size limits checked before anything is read or allocated (bounded work on any input).
+struct InputLimits {
+  /// YAML files, depth.txt, groundtruth.txt: 64 MiB is ~1e6 lines, far more than any dataset
+  /// list and small enough to hold in memory.
+  static constexpr std::size_t kMaxTextFileBytes = std::size_t{64} << 20;
+  /// One depth image file (a 8192x8192 float TIFF is 256 MiB uncompressed; files beyond that
+  /// are not depth frames).
+  static constexpr std::size_t kMaxImageFileBytes = std::size_t{256} << 20;
+  /// One line of a text list (a timestamp, a file name, a pose: far below this).
+  static constexpr std::size_t kMaxLineBytes = 4096;
+  /// Timestamps above this (s, ~year 2286 as a Unix time) are rejected: differences of larger
+  /// values lose all sub-second resolution in double.
+  static constexpr double kMaxTimestamp = 1e10;
+};
+
+/// Reads a whole file when it is a regular file (not a FIFO, device, directory) of at most
+/// max_bytes; false with a short reason ("not a regular file", "larger than N bytes") otherwise.
+/// Never blocks on a FIFO: the type is checked before the file is opened.
+bool readRegularFile(const std::string& path, std::size_t max_bytes, std::string* contents,
+                     std::string* why);
+/// True when `text` is valid UTF-8 (no overlongs, surrogates or code points above U+10FFFF).
+/// *bad_offset (optional) is the first bad byte.
+bool isValidUtf8(const std::string& text, std::size_t* bad_offset = nullptr);
+/// Copy of `text` with every byte of an invalid UTF-8 sequence replaced by '?', so that text
+/// from input files can go into JSON.
+std::string sanitizeUtf8(const std::string& text);
+
 /// Pose of the body in the world at time t (s, the dataset's clock).
 struct StampedPose {
   double t = 0.0;

@@ -99,7 +99,28 @@ class TumDepthSource : public DepthSource {
 /// time) are counted in `skipped`. Throws DatasetError when the file cannot be opened.
 PoseHistory readTumGroundTruth(const std::string& file, SkipLog* skipped);
 
-/// Parses one timestamp token: finite and >= 0, all characters used; false otherwise.
+/// Largest depth image accepted (width and height, px; PinholeCamera allows the same).
+inline constexpr int kMaxDepthImageSide = 8192;
+
+/// Width and height from the header of a PNG (IHDR) or TIFF (first IFD; tiles must not be
+/// larger than the image) without decoding it; false with a reason for any other content or a
+/// header that is malformed. *format is "png" or "tiff".
+bool depthImageHeader(const std::string& bytes, int* width, int* height, std::string* format,
+                      std::string* why);
+/// Decodes a depth image (PNG or TIFF bytes) into *raw (OpenCV IMREAD_UNCHANGED). The header's
+/// size is checked before the decoder allocates anything: it must be at most
+/// kMaxDepthImageSide per side and equal to expected_width x expected_height when those are
+/// > 0. Returns "" on success, otherwise one of the skip:: reasons (kWrongSize,
+/// kUnreadableImage, kTruncatedPng) with *detail saying why. Never throws.
+std::string decodeDepthImage(const std::string& bytes, int expected_width, int expected_height,
+                             cv::Mat* raw, std::string* detail);
+/// readRegularFile (size limit InputLimits::kMaxImageFileBytes) + decodeDepthImage; a missing
+/// or non-regular file gives skip::kMissingFile.
+std::string readDepthImageFile(const std::string& path, int expected_width, int expected_height,
+                               cv::Mat* raw, std::string* detail);
+
+/// Parses one timestamp token: finite, in 0..InputLimits::kMaxTimestamp, all characters used;
+/// false otherwise.
 bool parseTimestamp(const std::string& token, double* t);
 
 /// Depth in metres (CV_32FC1, 0 = none) -> PNG units round(z * depth_scale) (CV_16UC1),

@@ -1,0 +1,31 @@
+# libFuzzer harnesses: one executable per fuzz/*_fuzz.cpp (new harnesses are picked up by the
+# glob). Built only with clang and -DRACER_FUZZ=ON, in a separate tree:
+#   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DRACER_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
+#   scripts/fuzz.sh SECONDS
+# The racer libraries get -fsanitize=fuzzer-no-link,address,undefined through
+# racer_build_options (top-level CMakeLists.txt); the harnesses link -fsanitize=fuzzer.
+# The YAML / CLI sources of apps/ are compiled into a small support library here instead of
+# linking racer::apps, so that the fuzz tree does not build perception, control and sim.
+set(apps_dir ${PROJECT_SOURCE_DIR}/apps/src)
+add_library(racer_fuzz_apps STATIC
+  ${apps_dir}/yaml_field.cpp ${apps_dir}/loaders.cpp ${apps_dir}/planner_config.cpp
+  ${apps_dir}/command.cpp ${apps_dir}/cmd_traj.cpp ${apps_dir}/cmd_plan.cpp)
+target_include_directories(racer_fuzz_apps PUBLIC ${PROJECT_SOURCE_DIR}/apps/include)
+target_link_libraries(racer_fuzz_apps PUBLIC racer::core racer::planning racer::datasets yaml-cpp
+  nlohmann_json::nlohmann_json CLI11::CLI11 PRIVATE racer_build_options)
+target_compile_definitions(racer_fuzz_apps PRIVATE
+  RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+
+file(GLOB fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
+set(RACER_FUZZ_TARGETS "")
+foreach(src ${fuzz_sources})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE racer_fuzz_apps racer_build_options)
+  target_link_options(${name} PRIVATE -fsanitize=fuzzer)
+  target_compile_definitions(${name} PRIVATE
+    RACER_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config"
+    RACER_SAMPLE_DATASET_DIR="${PROJECT_SOURCE_DIR}/datasets/sample")
+  list(APPEND RACER_FUZZ_TARGETS ${name})
+endforeach()
+add_custom_target(racer_fuzz DEPENDS ${RACER_FUZZ_TARGETS})
