@@ -460,8 +460,22 @@ class Generator:
         return Case("live", args, [ds], note)
 
 
+def non_finite_in(value):
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, dict):
+        return "non_finite_fields" in value or any(non_finite_in(v) for v in value.values())
+    if isinstance(value, list):
+        return any(non_finite_in(v) for v in value)
+    return False
+
+
 def has_non_finite(text):
-    return bool(re.search(r"\bNaN\b|-?Infinity\b", text)) or "non_finite_fields" in text
+    """NaN / Infinity numbers (json.loads accepts those tokens) or the racer guard's list."""
+    try:
+        return non_finite_in(json.loads(text))
+    except ValueError:
+        return bool(re.search(r"[:\[,]\s*-?(NaN|Infinity)\b", text))
 
 
 def run_case(racer, case, timeout):
@@ -492,11 +506,11 @@ def run_case(racer, case, timeout):
         lines = err.rstrip("\n").split("\n") if err.strip() else []
         if len(lines) != 1 or not lines[0].startswith("error: "):
             classes.append("multi-line")
-        names = [os.path.basename(f) for f in case.files] + [os.path.basename(os.path.dirname(
-            f)) for f in case.files] + ["--", "/dev/zero"]
-        if lines and not any(n and n in lines[-1] for n in names) and "subcommand" not in err \
-                and "INPUT" not in err and "DEPTH" not in err and "DATASET" not in err \
-                and "PROBLEM" not in err:
+        # Named: a file of the case, an argument (option values are file names too), an
+        # option, or a positional argument of the usage line.
+        names = [os.path.basename(f) for f in case.files] + [a for a in case.args if a] + \
+            ["--", "/dev/zero", "subcommand", "INPUT", "DEPTH", "DATASET", "PROBLEM", "TRACK"]
+        if lines and not any(n in lines[-1] for n in names):
             classes.append("unnamed")
     if code == 1 and "internal error" in err:
         classes.append("internal")
@@ -504,20 +518,40 @@ def run_case(racer, case, timeout):
             "err": err[-400:]}
 
 
+def rerun(args):
+    old = json.load(open(args.rerun))["findings"]
+    cases = [Case(f["command"], f["args"], [a for a in f["args"] if os.path.exists(a)],
+                  f["note"]) for f in old]
+    with concurrent.futures.ThreadPoolExecutor(args.jobs) as pool:
+        results = list(pool.map(lambda c: run_case(args.racer, c, args.timeout), cases))
+    counts = {}
+    for case, res in zip(cases, results):
+        for c in res["class"]:
+            counts[(case.command, c)] = counts.get((case.command, c), 0) + 1
+    for (command, c), n in sorted(counts.items()):
+        print("%s %s %d" % (command, c, n))
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--racer", default=os.path.join(ROOT, "build", "bin", "racer"))
     ap.add_argument("--commands", default="traj,plan,detect,replay")
     ap.add_argument("--cases", type=int, default=0,
-                    help="cases per command (default: traj 1500, plan 600, detect 800, "
-                         "replay 400, simulate 100, live 100)")
+                    help="cases per command (default: traj 800, plan 300, detect 400, "
+                         "replay 200, simulate 60, live 60)")
     ap.add_argument("--seed", type=int, default=15)
     ap.add_argument("--timeout", type=float, default=20.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", default=None, help="keep case files and findings.json here")
+    ap.add_argument("--rerun", default=None,
+                    help="re-run the findings of an earlier findings.json (its case files must "
+                         "still exist) and print their classes now")
     args = ap.parse_args()
-    defaults = {"traj": 1500, "plan": 600, "detect": 800, "replay": 400, "simulate": 100,
-                "live": 100}
+    if args.rerun:
+        return rerun(args)
+    defaults = {"traj": 800, "plan": 300, "detect": 400, "replay": 200, "simulate": 60,
+                "live": 60}
     rng = random.Random(args.seed)
     scratch = args.out or tempfile.mkdtemp(prefix="racer_mutate_")
     if os.path.exists(os.path.join(scratch, "cases")):

@@ -1,9 +1,13 @@
 // `racer detect DEPTH.png --camera CAMERA.yaml [--pose px py pz qw qx qy qz]`: one depth frame
 // through the gate / obstacle detector (DESIGN.md, Interfaces). The image is decoded here, at
 // the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utils/logger.hpp>
@@ -37,8 +41,18 @@ std::vector<float> readDepth(const std::string& file, const core::PinholeCamera&
   // before the decoder allocates anything (datasets::readDepthImageFile).
   cv::Mat image;
   std::string detail;
+  // libpng and OpenCV print decoder complaints straight to stderr; the contract is one error
+  // line, so stderr is closed while decoding (this command is single-threaded).
+  std::fflush(stderr);
+  const int saved_stderr = ::dup(STDERR_FILENO);
+  const int null_fd = ::open("/dev/null", O_WRONLY);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
   const std::string reason =
       datasets::readDepthImageFile(file, camera.width, camera.height, &image, &detail);
+  std::fflush(stderr);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(saved_stderr, STDERR_FILENO);
+  if (null_fd >= 0) ::close(null_fd);
+  if (saved_stderr >= 0) ::close(saved_stderr);
   if (reason == datasets::skip::kWrongSize)
     throw InputError(file + ": image is " + detail + " (" + camera_file + ")");
   if (reason == datasets::skip::kMissingFile)
@@ -97,6 +111,12 @@ nlohmann::json runDetect(const DetectArgs& args) {
   const perception::FrameDetections det =
       detector.detect(frame, camera, world_T_camera ? &*world_T_camera : nullptr);
 
+  // Corrupt pixel values are bad input, not "no result".
+  if (det.summary.status == perception::FrameStatus::kNonFiniteDepth)
+    throw InputError(args.depth_file + ": " + det.summary.message +
+                     " (pass --allow-nan to treat them as missing returns)");
+  if (det.summary.status == perception::FrameStatus::kNegativeDepth)
+    throw InputError(args.depth_file + ": " + det.summary.message);
   nlohmann::json out;
   out["frame"] = world_T_camera ? "world" : "camera";
   out["status"] = perception::toString(det.summary.status);

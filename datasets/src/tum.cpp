@@ -44,6 +44,9 @@ bool parseNumber(const std::string& token, double* v) {
   }
 }
 
+// Far more chunks than any encoder writes (one IDAT per 8 KiB of a 256 MiB file is 32768).
+constexpr int kMaxPngChunks = 100000;
+
 constexpr unsigned char kPngSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1A, '\n'};
 
 // A PNG ends with the IEND chunk: length 0, "IEND", CRC AE 42 60 82.
@@ -163,6 +166,21 @@ bool depthImageHeader(const std::string& bytes, int* width, int* height, std::st
         h > static_cast<std::uint32_t>(kMaxDepthImageSide))
       return failWhy(why, "image is " + std::to_string(w) + "x" + std::to_string(h) +
                               ", larger than " + std::to_string(kMaxDepthImageSide) + " px a side");
+    // Every chunk must lie inside the file (a chunk claiming gigabytes made the decoder spin);
+    // the walk stops at IEND or at the end of the bytes (truncation is reported later).
+    std::size_t offset = 8;
+    for (int chunks = 0; offset + 12 <= bytes.size(); ++chunks) {
+      std::uint32_t chunk_length = 0;
+      readUnsigned(bytes, offset, 4, true, &chunk_length);
+      if (chunk_length > bytes.size() - offset - 12)
+        return failWhy(why, "PNG chunk '" + sanitizeUtf8(bytes.substr(offset + 4, 4)) +
+                                "' at byte " + std::to_string(offset) + " claims " +
+                                std::to_string(chunk_length) +
+                                " bytes, beyond the end of the file");
+      if (bytes.compare(offset + 4, 4, "IEND") == 0) break;
+      if (chunks > kMaxPngChunks) return failWhy(why, "PNG with too many chunks");
+      offset += 12 + static_cast<std::size_t>(chunk_length);
+    }
     *width = static_cast<int>(w);
     *height = static_cast<int>(h);
     return true;

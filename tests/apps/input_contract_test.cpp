@@ -11,7 +11,10 @@
 #include <cstdint>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
 #include "racer_process.h"
@@ -195,6 +198,34 @@ TEST_F(ContractTest, HugeImageDimensionsAreRejectedBeforeDecoding) {
       {"over.png", "larger than 8192"});
   expectBadInput(runRacer("detect " + write("text.png", "not an image") + " --camera " + camera),
                  {"text.png", "not a PNG or TIFF"});
+}
+
+TEST_F(ContractTest, CorruptImagesAreOneErrorLineWithoutDecoderNoise) {
+  const std::string camera = std::string(RACER_SAMPLE_DATASET_DIR) + "/camera.yaml";
+  std::ifstream in(std::string(RACER_SAMPLE_DATASET_DIR) + "/depth/0.000000.png", std::ios::binary);
+  std::string png(std::istreambuf_iterator<char>(in), {});
+  // A chunk claiming 2 GiB (the decoder spun until killed) ...
+  std::string huge_chunk = png.substr(0, 33) + std::string("\x7f\xff\xff\xf0", 4) + "tEXt" +
+                           std::string(64, 'x') + png.substr(33);
+  expectBadInput(runRacer("detect " + write("chunk.png", huge_chunk) + " --camera " + camera),
+                 {"chunk.png", "tEXt", "beyond the end"});
+  // ... and corrupt compressed data (libpng printed its own lines on stderr).
+  for (std::size_t i = 200; i < 260; ++i) png[i] = static_cast<char>(png[i] ^ 0x5A);
+  expectBadInput(runRacer("detect " + write("corrupt.png", png) + " --camera " + camera),
+                 {"corrupt.png"});
+}
+
+TEST_F(ContractTest, NonFiniteFloatPixelsAreBadInputUnlessAllowed) {
+  const std::string camera = std::string(RACER_SAMPLE_DATASET_DIR) + "/camera.yaml";
+  cv::Mat metres(480, 640, CV_32FC1, cv::Scalar(3.0f));
+  metres.at<float>(10, 10) = std::numeric_limits<float>::quiet_NaN();
+  metres.at<float>(20, 20) = -std::numeric_limits<float>::infinity();
+  const std::string tiff = (dir_ / "nan.tiff").string();
+  ASSERT_TRUE(cv::imwrite(tiff, metres));
+  expectBadInput(runRacer("detect " + tiff + " --camera " + camera), {"nan.tiff", "--allow-nan"});
+  const CommandRun allowed = runRacer("detect " + tiff + " --camera " + camera + " --allow-nan");
+  EXPECT_EQ(allowed.exit_code, 0) << allowed.err;
+  EXPECT_EQ(allowed.out.find("non_finite_fields"), std::string::npos) << allowed.out;
 }
 
 // --- command line ---------------------------------------------------------------------------

@@ -130,6 +130,21 @@ TEST(DepthImageHeader, SizesAreReadWithoutDecoding) {
   EXPECT_FALSE(depthImageHeader(pngHeader(640, 480).substr(0, 20), &w, &h, &format, &why));
 }
 
+TEST(DepthImageHeader, PngChunksMustLieInsideTheFile) {
+  // Campaign finding: a tEXt chunk claiming 2 GiB in a small file made `racer detect` and
+  // `racer replay` spin in the decoder until killed.
+  std::string png = pngHeader(16, 12);
+  png += std::string("\x7f\xff\xff\xf0", 4) + "tEXt" + std::string(64, 'x');
+  int w = 0, h = 0;
+  std::string format, why;
+  EXPECT_FALSE(depthImageHeader(png, &w, &h, &format, &why));
+  EXPECT_NE(why.find("'tEXt'"), std::string::npos) << why;
+  EXPECT_NE(why.find("beyond the end of the file"), std::string::npos) << why;
+  cv::Mat raw;
+  std::string detail;
+  EXPECT_EQ(decodeDepthImage(png, 16, 12, &raw, &detail), skip::kUnreadableImage);
+}
+
 TEST(DepthImageHeader, DecodeChecksTheCameraSizeFirst) {
   cv::Mat raw;
   std::string detail;
