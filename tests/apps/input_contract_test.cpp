@@ -141,9 +141,10 @@ TEST_F(ContractTest, HugeQuadrotorMassIsBadInput) {
 
 TEST_F(ContractTest, HugeMotionAxisIsBadInputNamingTheField) {
   std::string track = readText(configFile("tracks/moving_gate.yaml"));
-  const auto pos = track.find("axis:");
+  const std::string axis = "axis: [0.0, 1.0, 0.0]";
+  const auto pos = track.find(axis);
   ASSERT_NE(pos, std::string::npos);
-  track.replace(pos, track.find('\n', pos) - pos, "axis: [1e308, 1e308, 0]");
+  track.replace(pos, axis.size(), "axis: [1e308, 1e308, 0]");
   expectBadInput(runRacer("plan " + problem(track, "")), {"track.yaml", "axis"});
 }
 
