@@ -197,6 +197,25 @@ std::string decodeDepthImage(const std::string& bytes, int expected_width, int e
                              cv::Mat* raw, std::string* detail) {
   int width = 0, height = 0;
   std::string format, why;
+  // A PNG cut short (no IEND at the end) has a partial last chunk: its size (IHDR alone, the
+  // first 33 bytes) is still checked first, then it is reported as truncated.
+  if (hasPngSignature(bytes) && !endsWithIend(bytes)) {
+    constexpr std::size_t kSignatureAndIhdr = 33;
+    if (depthImageHeader(bytes.substr(0, kSignatureAndIhdr), &width, &height, &format, &why)) {
+      if ((expected_width > 0 && width != expected_width) ||
+          (expected_height > 0 && height != expected_height)) {
+        if (detail)
+          *detail = std::to_string(width) + "x" + std::to_string(height) + ", camera " +
+                    std::to_string(expected_width) + "x" + std::to_string(expected_height);
+        return skip::kWrongSize;
+      }
+    } else if (why.find("larger than") != std::string::npos) {
+      if (detail) *detail = why;
+      return skip::kWrongSize;
+    }
+    if (detail) *detail = "no IEND chunk at the end";
+    return skip::kTruncatedPng;
+  }
   if (!depthImageHeader(bytes, &width, &height, &format, &why)) {
     if (detail) *detail = why;
     return why.find("larger than") != std::string::npos ? skip::kWrongSize : skip::kUnreadableImage;
@@ -207,10 +226,6 @@ std::string decodeDepthImage(const std::string& bytes, int expected_width, int e
       *detail = std::to_string(width) + "x" + std::to_string(height) + ", camera " +
                 std::to_string(expected_width) + "x" + std::to_string(expected_height);
     return skip::kWrongSize;
-  }
-  if (format == "png" && !endsWithIend(bytes)) {
-    if (detail) *detail = "no IEND chunk at the end";
-    return skip::kTruncatedPng;
   }
   try {
     const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8UC1,

@@ -142,7 +142,10 @@ TEST(DepthImageHeader, PngChunksMustLieInsideTheFile) {
   EXPECT_NE(why.find("beyond the end of the file"), std::string::npos) << why;
   cv::Mat raw;
   std::string detail;
+  EXPECT_EQ(decodeDepthImage(png, 16, 12, &raw, &detail), skip::kTruncatedPng);  // no IEND
+  png += std::string("\0\0\0\0IEND\xae\x42\x60\x82", 12);
   EXPECT_EQ(decodeDepthImage(png, 16, 12, &raw, &detail), skip::kUnreadableImage);
+  EXPECT_NE(detail.find("beyond the end"), std::string::npos) << detail;
 }
 
 TEST(DepthImageHeader, DecodeChecksTheCameraSizeFirst) {
