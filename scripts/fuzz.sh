@@ -54,8 +54,11 @@ for h in "${harnesses[@]}"; do
     elif [ -f "$s" ]; then cp -n "$s" "$corpus"/ 2>/dev/null || true; fi
   done
   echo "fuzz.sh: $h for $seconds s ($(ls "$corpus" | wc -l) corpus files)" >&2
-  # -timeout: one input may take at most 10 s (a hang is a finding); -rss_limit_mb: 2 GB.
-  if ! (cd "$findings" && "$root/$tree/bin/$h" -max_total_time="$seconds" -timeout=10 \
+  # -timeout: one input may take at most 10 s (a hang is a finding); the problem harness runs
+  # whole plans (the global Split-S seed takes >10 s instrumented): 120 s. -rss_limit_mb: 2 GB.
+  per_input=10
+  [ "$h" = problem_yaml_fuzz ] && per_input=120
+  if ! (cd "$findings" && "$root/$tree/bin/$h" -max_total_time="$seconds" -timeout="$per_input" \
         -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 "$root/$corpus" \
         >"$root/$tree/findings/$h.log" 2>&1); then
     echo "fuzz.sh: $h FAILED, see $tree/findings/$h.log and $findings/" >&2
