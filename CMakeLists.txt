@@ -12,6 +12,8 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 option(RACER_BUILD_BENCHMARKS "Build Google Benchmark programs under bench/" ON)
 option(RACER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(RACER_TSAN "Build with ThreadSanitizer (separate tree, see scripts/test_sanitize.sh)" OFF)
+option(RACER_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only, separate tree)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -27,6 +29,19 @@ if(RACER_SANITIZE)
   target_compile_options(racer_build_options INTERFACE -fsanitize=address,undefined -fno-omit-frame-pointer)
   target_link_options(racer_build_options INTERFACE -fsanitize=address,undefined)
 endif()
+if(RACER_TSAN)
+  target_compile_options(racer_build_options INTERFACE -fsanitize=thread -fno-omit-frame-pointer)
+  target_link_options(racer_build_options INTERFACE -fsanitize=thread)
+endif()
+if(RACER_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RACER_FUZZ needs clang (CC=clang CXX=clang++)")
+  endif()
+  target_compile_options(racer_build_options INTERFACE
+    -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+    -fno-omit-frame-pointer)
+  target_link_options(racer_build_options INTERFACE -fsanitize=address,undefined)
+endif()
 
 add_subdirectory(core)
 add_subdirectory(planning)
@@ -34,6 +49,9 @@ foreach(module perception estimation control sim datasets runtime harness link v
   add_subdirectory(${module})
 endforeach()
 add_subdirectory(apps)
+if(RACER_FUZZ)
+  add_subdirectory(fuzz)
+endif()
 
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)

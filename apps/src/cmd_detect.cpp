@@ -1,9 +1,13 @@
 // `racer detect DEPTH.png --camera CAMERA.yaml [--pose px py pz qw qx qy qz]`: one depth frame
 // through the gate / obstacle detector (DESIGN.md, Interfaces). The image is decoded here, at
 // the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/core/utils/logger.hpp>
@@ -13,12 +17,15 @@
 #include "racer/apps/json_commands.h"
 #include "racer/apps/loaders.h"
 #include "racer/apps/yaml_field.h"
+#include "racer/datasets/tum.h"
 #include "racer/perception/gate_detector.h"
 
 namespace racer::apps {
 namespace {
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
+
+constexpr double kMaxPosition = 1e5;  // m, |px|, |py|, |pz| of --pose
 
 struct DetectArgs {
   std::string depth_file;
@@ -32,23 +39,31 @@ struct DetectArgs {
 std::vector<float> readDepth(const std::string& file, const core::PinholeCamera& camera,
                              const std::string& camera_file) {
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);  // one-line errors
-  if (!std::filesystem::is_regular_file(file))
-    throw InputError(file + ": cannot read depth image (no such file)");
+  // Regular file, size limit, and the header's width x height checked against the camera
+  // before the decoder allocates anything (datasets::readDepthImageFile).
   cv::Mat image;
-  try {
-    image = cv::imread(file, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    throw InputError(file + ": cannot decode image (" + std::string(e.what()).substr(0, 80) + ")");
-  }
-  if (image.empty())
-    throw InputError(file + ": cannot read depth image (missing, unreadable or corrupt)");
+  std::string detail;
+  // libpng and OpenCV print decoder complaints straight to stderr; the contract is one error
+  // line, so stderr is closed while decoding (this command is single-threaded).
+  std::fflush(stderr);
+  const int saved_stderr = ::dup(STDERR_FILENO);
+  const int null_fd = ::open("/dev/null", O_WRONLY);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
+  const std::string reason =
+      datasets::readDepthImageFile(file, camera.width, camera.height, &image, &detail);
+  std::fflush(stderr);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(saved_stderr, STDERR_FILENO);
+  if (null_fd >= 0) ::close(null_fd);
+  if (saved_stderr >= 0) ::close(saved_stderr);
+  if (reason == datasets::skip::kWrongSize)
+    throw InputError(file + ": image is " + detail + " (" + camera_file + ")");
+  if (reason == datasets::skip::kMissingFile)
+    throw InputError(file + ": cannot read depth image (" + detail + ")");
+  if (!reason.empty())
+    throw InputError(file + ": cannot read depth image: " + reason + " (" + detail + ")");
   if (image.channels() != 1)
     throw InputError(file + ": expected a single-channel depth image, got " +
                      std::to_string(image.channels()) + " channels");
-  if (image.cols != camera.width || image.rows != camera.height)
-    throw InputError(file + ": image is " + std::to_string(image.cols) + "x" +
-                     std::to_string(image.rows) + " but " + camera_file + " says " +
-                     std::to_string(camera.width) + "x" + std::to_string(camera.height));
   std::vector<float> metres(static_cast<std::size_t>(image.cols) * image.rows);
   if (image.depth() == CV_16U) {
     cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
@@ -76,8 +91,15 @@ std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>&
                      std::to_string(pose.size()));
   for (double v : pose)
     if (!std::isfinite(v)) throw InputError(option + ": values must be finite");
+  for (int i = 0; i < 3; ++i)
+    if (!(std::abs(pose[i]) <= kMaxPosition))
+      throw InputError(option + ": position values must be within +-1e5 m");
   Eigen::Quaterniond q(pose[3], pose[4], pose[5], pose[6]);
-  if (!(q.norm() > 1e-9)) throw InputError(option + ": quaternion must be non-zero");
+  // Scaled by the largest component first: the norm of huge components overflows to Inf and
+  // normalising by it would give a zero (not a unit) quaternion.
+  const double q_scale = q.coeffs().cwiseAbs().maxCoeff();
+  if (!(q_scale > 0.0)) throw InputError(option + ": quaternion must be non-zero");
+  q.coeffs() /= q_scale;
   q.normalize();
   Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
   world_T_body.linear() = q.toRotationMatrix();
@@ -101,6 +123,12 @@ nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_
   const perception::DepthFrame frame{camera.width, camera.height, depth_m};
   const perception::FrameDetections det = detector.detect(frame, camera, world_T_camera);
 
+  // Corrupt pixel values are bad input, not "no result".
+  if (det.summary.status == perception::FrameStatus::kNonFiniteDepth)
+    throw InputError(source + ": " + det.summary.message +
+                     " (pass --allow-nan to treat them as missing returns)");
+  if (det.summary.status == perception::FrameStatus::kNegativeDepth)
+    throw InputError(source + ": " + det.summary.message);
   nlohmann::json out;
   out["frame"] = world_T_camera ? "world" : "camera";
   out["status"] = perception::toString(det.summary.status);

@@ -82,6 +82,8 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsBadInputNamingFileAndField) {
   std::ofstream(path) << "track: " << RACER_CONFIG_DIR
                       << "/tracks/split_s.yaml\nquadrotor: " << quad
                       << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
+  // The planners report such a quadrotor as infeasible (racing_optimizer_test); as a file it is
+  // bad input naming the file and the field.
   const auto run = runRacer("plan " + path);
   EXPECT_EQ(run.exit_code, kBadInputExit) << run.out;
   EXPECT_NE(run.err.find(quad), std::string::npos) << run.err;
