@@ -45,7 +45,7 @@ endif()
 
 add_subdirectory(core)
 add_subdirectory(planning)
-foreach(module perception estimation control sim datasets runtime harness link viz)
+foreach(module perception estimation control sim datasets runtime harness link viz io)
   add_subdirectory(${module})
 endforeach()
 add_subdirectory(apps)

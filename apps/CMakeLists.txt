@@ -1,4 +1,5 @@
-# racer::apps: file loaders and the subcommands of the `racer` CLI; the executable is thin.
+# racer::apps: the subcommands of the `racer` CLI (arguments -> configuration -> runtime or
+# harness -> JSON, CSV, plots); the executable is thin.
 file(GLOB RACER_APPS_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
 list(REMOVE_ITEM RACER_APPS_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/src/main.cpp)
 add_library(racer_apps ${RACER_APPS_SOURCES})
@@ -7,9 +8,7 @@ target_include_directories(racer_apps PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_apps PUBLIC racer::core racer::planning yaml-cpp nlohmann_json::nlohmann_json
   CLI11::CLI11 PRIVATE racer_build_options)
-target_compile_definitions(racer_apps PRIVATE
-  RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
-foreach(module perception estimation control sim datasets runtime harness viz)
+foreach(module perception estimation control sim datasets runtime harness viz io)
   if(TARGET racer::${module})
     target_link_libraries(racer_apps PUBLIC racer::${module})
   endif()

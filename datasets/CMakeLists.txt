@@ -1,4 +1,4 @@
-# racer::datasets: recorded depth data (DESIGN.md "Datasets"). Shared types (DepthImage,
+# racer::datasets: recorded depth data (docs/ARCHITECTURE.md "Datasets"). Shared types (DepthImage,
 # PoseHistory, SkipLog, DepthSource) and the TUM RGB-D layout reader / writer. This is the I/O
 # module: it reads and writes files, but knows no YAML (camera.yaml / track.yaml are parsed by
 # the loaders in racer::apps).

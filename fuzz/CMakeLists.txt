@@ -4,17 +4,15 @@
 #   scripts/fuzz.sh SECONDS
 # The racer libraries get -fsanitize=fuzzer-no-link,address,undefined through
 # racer_build_options (top-level CMakeLists.txt); the harnesses link -fsanitize=fuzzer.
-# The YAML / CLI sources of apps/ are compiled into a small support library here instead of
-# linking racer::apps, so that the fuzz tree does not build perception, control and sim.
+# The loaders (racer::io) and the CLI sources of `racer traj` / `racer plan` are compiled into a
+# small support library here instead of linking racer::apps, so that the fuzz tree does not
+# build perception and control.
 set(apps_dir ${PROJECT_SOURCE_DIR}/apps/src)
 add_library(racer_fuzz_apps STATIC
-  ${apps_dir}/yaml_field.cpp ${apps_dir}/loaders.cpp ${apps_dir}/planner_config.cpp
   ${apps_dir}/command.cpp ${apps_dir}/cmd_traj.cpp ${apps_dir}/cmd_plan.cpp)
 target_include_directories(racer_fuzz_apps PUBLIC ${PROJECT_SOURCE_DIR}/apps/include)
-target_link_libraries(racer_fuzz_apps PUBLIC racer::core racer::planning racer::datasets yaml-cpp
-  nlohmann_json::nlohmann_json CLI11::CLI11 PRIVATE racer_build_options)
-target_compile_definitions(racer_fuzz_apps PRIVATE
-  RACER_SOURCE_CONFIG_DIR="${PROJECT_SOURCE_DIR}/config")
+target_link_libraries(racer_fuzz_apps PUBLIC racer::io racer::link nlohmann_json::nlohmann_json
+  CLI11::CLI11 PRIVATE racer_build_options)
 
 file(GLOB fuzz_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_fuzz.cpp)
 set(RACER_FUZZ_TARGETS "")

@@ -12,10 +12,10 @@
 
 #include "racer/viz/figure.h"
 #include "racer/apps/json_commands.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
 #include "racer/viz/viewer.h"
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 #include "racer/core/piecewise_polynomial.h"
 #include "racer/core/time_function.h"
 

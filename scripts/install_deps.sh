@@ -11,7 +11,9 @@ packages=(build-essential cmake pkg-config libeigen3-dev libceres-dev libpcl-dev
   libopenni2-dev
   # MAVLink interop test with node-mavlink (tests/link/node, scripts/install_node_deps.sh),
   # Python bindings (python/) and their tests, headless browser for the run viewer test
-  pybind11-dev python3-dev python3-numpy python3-pytest chromium nodejs)
+  pybind11-dev python3-dev python3-numpy python3-pytest chromium nodejs
+  # libFuzzer harnesses (fuzz/, scripts/fuzz.sh) and the sanitizer runtimes
+  clang libclang-rt-14-dev)
 # npm bundles three.js into the run viewer at build time (viewer/) and installs node-mavlink;
 # Node.js builds that ship their own npm (e.g. NodeSource) conflict with Debian's npm package,
 # so only add it when absent.

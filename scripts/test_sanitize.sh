@@ -29,14 +29,25 @@ step() { echo "test_sanitize: $1 took $(( $(date +%s) - $2 )) s" >&2; }
 if [ "$which" = all ] || [ "$which" = asan ]; then
   start=$(date +%s)
   cmake -S . -B build-asan "${flags[@]}" -DRACER_SANITIZE=ON >/dev/null
-  cmake --build build-asan -j"$jobs"
+  # The labels of RACER_ASAN_LABELS (default: the whole suite but the closed-loop runs).
+  if [ -n "${RACER_ASAN_LABELS:-}" ]; then
+    asan_targets=()
+    for dir in ${RACER_ASAN_LABELS//|/ }; do
+      for src in tests/"$dir"/*_test.cpp; do asan_targets+=("$(basename "$src" .cpp)"); done
+    done
+    cmake --build build-asan -j"$jobs" --target "${asan_targets[@]}"
+  else
+    cmake --build build-asan -j"$jobs"
+  fi
   step "ASan build" "$start"
   start=$(date +%s)
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
   export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
-  ctest --test-dir build-asan -E "$RACER_ASAN_EXCLUDE" --output-on-failure -j"$jobs" \
-    --timeout 900
+  label_args=()
+  [ -n "${RACER_ASAN_LABELS:-}" ] && label_args=(-L "${RACER_ASAN_LABELS}")
+  ctest --test-dir build-asan "${label_args[@]}" -E "$RACER_ASAN_EXCLUDE|_NOT_BUILT" \
+    --output-on-failure -j"$jobs" --timeout 900
   step "ASan + UBSan tests" "$start"
   unset ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS
 fi

@@ -1,6 +1,6 @@
 // `racer detect DEPTH.png --camera CAMERA.yaml [--pose px py pz qw qx qy qz]`: one depth frame
-// through the gate / obstacle detector (DESIGN.md, Interfaces). The image is decoded here, at
-// the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
+// through the gate / obstacle detector (docs/ARCHITECTURE.md, Interfaces). The image is decoded
+// here, at the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -15,9 +15,9 @@
 
 #include "racer/apps/command.h"
 #include "racer/apps/json_commands.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/io/loaders.h"
+#include "racer/io/yaml_field.h"
 #include "racer/perception/gate_detector.h"
 
 namespace racer::apps {

@@ -9,8 +9,8 @@
 #include <numeric>
 
 #include "racer/apps/command.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
 #include "racer/planning/replanner.h"
 #include "racer/planning/track_problem.h"
 

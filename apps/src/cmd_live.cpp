@@ -10,12 +10,12 @@
 #include <iostream>
 
 #include "racer/apps/command.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
-#include "racer/apps/replay_input.h"
 #include "racer/apps/simulate_setup.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/live.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
+#include "racer/io/replay_input.h"
+#include "racer/io/yaml_field.h"
 #include "racer/runtime/replay.h"
 
 namespace racer::apps {

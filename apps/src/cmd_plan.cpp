@@ -1,11 +1,12 @@
-// `racer plan PROBLEM.yaml`: plan through a track's gate sequence (DESIGN.md, Interfaces).
+// `racer plan PROBLEM.yaml`: plan through a track's gate sequence (docs/ARCHITECTURE.md,
+// Interfaces).
 #include <cmath>
 
 #include "racer/apps/command.h"
 #include "racer/apps/json_commands.h"
-#include "racer/apps/loaders.h"
 #include "racer/apps/plan_json.h"
-#include "racer/apps/planner_config.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
 #include "racer/planning/replanner.h"
 #include "racer/planning/track_problem.h"
 

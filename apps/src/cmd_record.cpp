@@ -1,6 +1,6 @@
 // `racer record TRACK.yaml --out DIR [--seed K] [--every N] [--max-frames M] [--duration S]`:
 // flies the closed loop of `racer simulate` (racer::harness) and writes what its depth camera saw
-// as a TUM-layout dataset with ground truth (DESIGN.md "Datasets"):
+// as a TUM-layout dataset with ground truth (docs/ARCHITECTURE.md "Datasets"):
 //   DIR/depth/<t>.png (16-bit, the camera's depth_scale), DIR/depth.txt, DIR/groundtruth.txt
 //   (the exact pose of every written frame plus the flight log at its 100 Hz), DIR/camera.yaml,
 //   DIR/track.yaml (the track without its simulate-only keys), DIR/quadrotor.yaml (copy) and
@@ -14,10 +14,10 @@
 #include <opencv2/core.hpp>
 
 #include "racer/apps/command.h"
-#include "racer/apps/replay_input.h"
 #include "racer/apps/simulate_setup.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/io/replay_input.h"
+#include "racer/io/yaml_field.h"
 #include "racer/runtime/replay.h"
 
 namespace racer::apps {

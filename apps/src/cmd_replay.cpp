@@ -12,15 +12,15 @@
 #include <sstream>
 
 #include "racer/apps/command.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
-#include "racer/viz/figure.h"
-#include "racer/apps/replay_input.h"
 #include "racer/apps/simulate_setup.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
+#include "racer/io/replay_input.h"
+#include "racer/io/yaml_field.h"
 #include "racer/runtime/replay.h"
 #include "racer/sim/world.h"
+#include "racer/viz/figure.h"
 
 namespace racer::apps {
 namespace {
@@ -51,7 +51,8 @@ bool writeDetectionPlot(const std::optional<core::Track>& track,
   d.title = title;
   d.flown_position = path;
   for (std::size_t k = 0; k < path.size(); ++k) {  // speed between recorded poses
-    const std::size_t a = k > 0 ? k - 1 : 0, b = k > 0 ? k : std::min<std::size_t>(1, path.size() - 1);
+    const std::size_t a = k > 0 ? k - 1 : 0,
+                      b = k > 0 ? k : std::min<std::size_t>(1, path.size() - 1);
     const double dt = times[b] - times[a];
     d.flown_speed.push_back(dt > 0.0 ? (path[b] - path[a]).norm() / dt : 0.0);
   }

@@ -18,11 +18,11 @@
 #include <thread>
 
 #include "racer/apps/command.h"
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
 #include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
-#include "racer/apps/yaml_field.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
+#include "racer/io/yaml_field.h"
 
 namespace racer::apps {
 namespace {
@@ -137,8 +137,9 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         loop.run([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
     nlohmann::json j = closedLoopSummaryJson(s, first);
     j["track"] = track_file;
-    if (!args.out_dir.empty()) writeOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
-                                           args.out_dir);
+    if (!args.out_dir.empty())
+      writeOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
+                   args.out_dir);
     return j;
   }
 

@@ -1,9 +1,9 @@
-// `racer traj INPUT.yaml`: minimum-jerk MINCO through waypoints (DESIGN.md, Interfaces).
+// `racer traj INPUT.yaml`: minimum-jerk MINCO through waypoints (docs/ARCHITECTURE.md, Interfaces).
 #include <cmath>
 
 #include "racer/apps/command.h"
 #include "racer/apps/json_commands.h"
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 #include "racer/planning/minco.h"
 
 namespace racer::apps {

@@ -5,7 +5,7 @@
 #include <iostream>
 #include <new>
 
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 
 namespace racer::apps {
 namespace {

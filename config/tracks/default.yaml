@@ -5,7 +5,7 @@
 # banked (an `attitude` gate, paper §IV-B.2), two moving ellipsoid obstacles crossing the
 # route, and a prior map that is off by up to 2 m per gate (`prior_uncertainty`).
 #
-# Optional keys read by `racer simulate` (not part of DESIGN.md's track format; paths are
+# Optional keys read by `racer simulate` (not part of the architecture document's track format; paths are
 # relative to this file): `quadrotor` (quadrotor file) and `camera` (depth camera file).
 name: default
 quadrotor: ../quadrotors/racer.yaml

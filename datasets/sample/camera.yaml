@@ -1,4 +1,4 @@
-# Depth camera of this dataset (DESIGN.md camera file): intrinsics in px, depth_scale in PNG units per metre, ranges in m, T_body_camera maps camera-frame points into the body
+# Depth camera of this dataset (docs/ARCHITECTURE.md camera file): intrinsics in px, depth_scale in PNG units per metre, ranges in m, T_body_camera maps camera-frame points into the body
 width: 640
 height: 480
 fx: 337.19999999999999

@@ -12,7 +12,7 @@
 #include <sstream>
 
 #include "racer_process.h"
-#include "racer/apps/loaders.h"
+#include "racer/io/loaders.h"
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/world.h"
 

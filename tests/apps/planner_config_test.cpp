@@ -1,7 +1,7 @@
 // One source of planner defaults: the shipped config/planner.yaml and the option structs'
 // defaults agree field by field (local replans: ReplannerOptions{}, global plan:
 // RacingOptions::globalDefaults()).
-#include "racer/apps/planner_config.h"
+#include "racer/io/planner_config.h"
 
 #include <gtest/gtest.h>
 

@@ -14,7 +14,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
-#include "racer/apps/loaders.h"
+#include "racer/io/loaders.h"
 #include "racer/datasets/tum.h"
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/world.h"
@@ -33,7 +33,7 @@ using racer::testing::runRacer;
 constexpr double kSampleMinRecall = 0.5;
 constexpr double kSampleMinPrecision = 0.9;
 // Synthetic ring at 5.3-5.7 m straight ahead, fully in view: the detector's measured centre
-// error there is ~1 cm (DESIGN.md reference detector: median 0.1 cm, p95 0.8 cm at 2-8 m).
+// error there is ~1 cm (docs/ARCHITECTURE.md reference detector: median 0.1 cm, p95 0.8 cm at 2-8 m).
 constexpr double kSyntheticCenterTolerance = 0.05;  // m
 
 std::string readFile(const fs::path& p) {

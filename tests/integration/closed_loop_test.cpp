@@ -5,10 +5,10 @@
 
 #include <string>
 
-#include "racer/apps/loaders.h"
-#include "racer/apps/planner_config.h"
+#include "racer/io/loaders.h"
+#include "racer/io/planner_config.h"
 #include "racer/apps/simulate_setup.h"
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 
 namespace racer::apps {
 namespace {

@@ -4,9 +4,15 @@
 #include <cmath>
 #include <fstream>
 
-#include "racer/apps/plan_json.h"
 
 namespace racer::viz::viewer {
+namespace {
+// JSON has no Inf or NaN: such numbers become null (the page draws nothing for them).
+nlohmann::json finiteOrNull(double value) {
+  return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr);
+}
+}  // namespace
+
 namespace assets {
 // Defined in the generated viewer_assets.cpp (cmake/ViewerAssets.cmake): null-terminated
 // arrays of string pieces.

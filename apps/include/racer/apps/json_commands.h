@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
-#include "racer/apps/yaml_field.h"
 #include "racer/core/camera.h"
+#include "racer/io/yaml_field.h"
 
 namespace racer::apps {
 

@@ -16,8 +16,7 @@ void writeLogCsv(const harness::RunSummary& summary, const std::string& file);
 /// The run figure (figure.h): top view and speed / thrust / body-rate panels against the
 /// quadrotor's limits (speed_limit <= 0: none). False when the image could not be written.
 bool writePlot(const harness::RunSummary& summary, const core::Track& track,
-               const core::QuadrotorParams& quadrotor, double speed_limit,
-               const std::string& file);
+               const core::QuadrotorParams& quadrotor, double speed_limit, const std::string& file);
 /// view.html (viewer.h); false with *error set when it could not be written.
 bool writeViewer(const harness::RunSummary& summary, const core::Track& track,
                  const std::string& file, std::string* error);

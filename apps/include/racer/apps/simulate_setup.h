@@ -6,9 +6,9 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
-#include "racer/apps/planner_config.h"
 #include "racer/core/status.h"
 #include "racer/harness/closed_loop.h"
+#include "racer/io/planner_config.h"
 
 namespace racer::apps {
 

@@ -1,6 +1,6 @@
 #pragma once
 // Things that move as functions of time (gates, obstacles, predictions): position, velocity and
-// acceleration at absolute time t. Motion models follow DESIGN.md ("motion" in track files).
+// acceleration at absolute time t. Motion models follow docs/ARCHITECTURE.md ("motion" in track files).
 
 #include <Eigen/Core>
 #include <memory>

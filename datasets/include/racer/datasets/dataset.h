@@ -1,5 +1,5 @@
 #pragma once
-// Shared types of recorded and live depth data (DESIGN.md "Datasets"): depth images in metres
+// Shared types of recorded and live depth data (docs/ARCHITECTURE.md "Datasets"): depth images in metres
 // with their capture time, body poses in the world, and a log of what was skipped and why.
 // Every reader (TUM layout, ROS1 bag) and every live device produces these, so replay and live
 // run one processing path.

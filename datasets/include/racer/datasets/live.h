@@ -1,5 +1,5 @@
 #pragma once
-// Live depth cameras and the real-time loop (DESIGN.md "racer live"): a device (OpenNI2, V4L2 Z16
+// Live depth cameras and the real-time loop (docs/ARCHITECTURE.md "racer live"): a device (OpenNI2, V4L2 Z16
 // such as a RealSense D4xx over UVC, or a recorded dataset replayed at its recorded rate on the
 // wall clock), an odometry source, and a loop that drops frames instead of queueing latency: a
 // grabber thread keeps only the newest frame (single-slot mailbox) and the processing thread

@@ -1,5 +1,5 @@
 #pragma once
-// ROS1 bags (DESIGN.md "Datasets") read with Debian's rosbag_storage, without a ROS install:
+// ROS1 bags (docs/ARCHITECTURE.md "Datasets") read with Debian's rosbag_storage, without a ROS install:
 // sensor_msgs/Image depth (16UC1 in mm, 32FC1 in m), sensor_msgs/CameraInfo (intrinsics that
 // override the camera file), geometry_msgs/PoseStamped or nav_msgs/Odometry (the body in the
 // world). Uncompressed, bz2 and lz4 chunks. rosbag headers stay inside the .cpp (the build

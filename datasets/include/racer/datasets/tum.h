@@ -1,5 +1,5 @@
 #pragma once
-// TUM RGB-D dataset layout (DESIGN.md "Datasets"; Sturm et al., IROS 2012, file formats of
+// TUM RGB-D dataset layout (docs/ARCHITECTURE.md "Datasets"; Sturm et al., IROS 2012, file formats of
 // https://cvg.cit.tum.de/data/datasets/rgbd-dataset/file_formats):
 //   DIR/depth.txt        "timestamp filename" per line, filename relative to DIR
 //   DIR/depth/*.png      16-bit single-channel, camera depth_scale units per metre (0 = none)

@@ -1,6 +1,6 @@
 #pragma once
 // Motion predictions of tracked gates / obstacles, exposed as core::TimeFunction so that the
-// planner can use them directly as g_n(t) and p_d(t) (DESIGN.md, data flow). Each prediction is
+// planner can use them directly as g_n(t) and p_d(t) (docs/ARCHITECTURE.md, data flow). Each prediction is
 // an immutable snapshot of a filter state at its reference time t0 (absolute clock, s).
 
 #include <Eigen/Core>

@@ -1,5 +1,5 @@
 #pragma once
-// Gate detector for one depth frame (DESIGN.md "perception"):
+// Gate detector for one depth frame (docs/ARCHITECTURE.md "perception"):
 //   validate -> point grid -> ground removal -> image-space connected components ->
 //   per component: PCL SACMODEL_CIRCLE3D RANSAC -> own Gauss-Newton 3-D circle refit on the
 //   full-resolution points with a per-point tube-bias correction -> coverage / hole tests;

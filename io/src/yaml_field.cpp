@@ -1,4 +1,4 @@
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 
 #include <algorithm>
 #include <cmath>
@@ -7,7 +7,7 @@
 
 #include "racer/datasets/dataset.h"
 
-namespace racer::apps {
+namespace racer::io {
 namespace {
 
 // Duplicate keys are an error (yaml-cpp keeps both and `node[key]` silently returns the first).
@@ -216,4 +216,4 @@ std::string YamlField::stringOr(const std::string& key, const std::string& fallb
   return has(key) ? (*this)[key].asString() : fallback;
 }
 
-}  // namespace racer::apps
+}  // namespace racer::io

@@ -17,7 +17,7 @@
 #include "racer/core/track.h"
 #include "racer/datasets/dataset.h"
 
-namespace racer::apps {
+namespace racer::io {
 
 struct ReplayInputOptions {
   std::string camera_file;  ///< "" = the dataset's camera.yaml (TUM); bags: required
@@ -55,8 +55,9 @@ ReplayInput openTumReplayInput(const std::string& dir, const ReplayInputOptions&
 /// camera-info topic overrides its intrinsics. Throws InputError naming the file and the topic.
 ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions& options);
 
-/// camera.yaml in the camera-file format of DESIGN.md (numbers with 17 significant digits, so
-/// that loadCamera reads back exactly what was written). Throws InputError when it cannot write.
+/// camera.yaml in the camera-file format of docs/ARCHITECTURE.md (numbers with 17 significant
+/// digits, so that loadCamera reads back exactly what was written). Throws InputError when it
+/// cannot write.
 void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file);
 
 /// Creates out_dir (and parents) and opens out_dir/detections.jsonl for writing; InputError
@@ -69,4 +70,17 @@ std::ofstream openDetectionsJsonl(const std::string& out_dir);
 /// relative to the original file that would not resolve next to the copy).
 void writeTrackYaml(const std::string& track_file, const std::string& out_file);
 
+}  // namespace racer::io
+
+// The CLI (racer::apps) uses these names as its own.
+namespace racer::apps {
+using io::depthView;
+using io::openBagReplayInput;
+using io::openDetectionsJsonl;
+using io::openReplayInput;
+using io::openTumReplayInput;
+using io::ReplayInput;
+using io::ReplayInputOptions;
+using io::writeCameraYaml;
+using io::writeTrackYaml;
 }  // namespace racer::apps

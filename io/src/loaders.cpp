@@ -1,10 +1,10 @@
-#include "racer/apps/loaders.h"
+#include "racer/io/loaders.h"
 
 #include <cmath>
 #include <map>
 #include <memory>
 
-namespace racer::apps {
+namespace racer::io {
 namespace {
 // Bounds of track fields (bounded work, finite arithmetic downstream): far beyond any racing
 // track, small enough that squares and sums of them stay finite.
@@ -229,4 +229,4 @@ core::PinholeCamera loadCamera(const std::string& file) {
   return parseCamera(YamlField::loadFile(file));
 }
 
-}  // namespace racer::apps
+}  // namespace racer::io

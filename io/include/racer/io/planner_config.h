@@ -3,10 +3,10 @@
 
 #include <string>
 
-#include "racer/apps/yaml_field.h"
+#include "racer/io/yaml_field.h"
 #include "racer/planning/replanner.h"
 
-namespace racer::apps {
+namespace racer::io {
 
 /// Defaults equal config/planner.yaml (tests/apps/planner_config_test.cpp checks it field by
 /// field): the struct defaults of the planning options are the one source.
@@ -26,4 +26,12 @@ PlannerConfig loadPlannerConfig(const std::string& file);
 /// Directory of the bundled config files (compile-time default, env RACER_CONFIG_DIR wins).
 std::string defaultConfigDir();
 
+}  // namespace racer::io
+
+// The CLI (racer::apps) uses these names as its own.
+namespace racer::apps {
+using io::applyPlannerConfig;
+using io::defaultConfigDir;
+using io::loadPlannerConfig;
+using io::PlannerConfig;
 }  // namespace racer::apps

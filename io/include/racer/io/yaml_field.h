@@ -10,7 +10,7 @@
 #include <string>
 #include <vector>
 
-namespace racer::apps {
+namespace racer::io {
 
 /// Bad user input: the CLI prints what() on one line and exits with code 2.
 class InputError : public std::runtime_error {
@@ -80,4 +80,13 @@ class YamlField {
   std::string path_;
 };
 
+}  // namespace racer::io
+
+// The CLI (racer::apps) uses these names as its own.
+namespace racer::apps {
+using io::formatNumber;
+using io::InputError;
+using io::oneLine;
+using io::readInputFile;
+using io::YamlField;
 }  // namespace racer::apps

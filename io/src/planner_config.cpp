@@ -1,11 +1,11 @@
-#include "racer/apps/planner_config.h"
+#include "racer/io/planner_config.h"
 
 #include <cstdlib>
 #include <functional>
 #include <limits>
 #include <map>
 
-namespace racer::apps {
+namespace racer::io {
 namespace {
 
 using Setter = std::function<void(const YamlField&, planning::RacingOptions*)>;
@@ -140,4 +140,4 @@ std::string defaultConfigDir() {
   return RACER_SOURCE_CONFIG_DIR;
 }
 
-}  // namespace racer::apps
+}  // namespace racer::io

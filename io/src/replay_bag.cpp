@@ -4,12 +4,12 @@
 // (intrinsics overridden by the camera-info topic when given).
 #include <filesystem>
 
-#include "racer/apps/loaders.h"
-#include "racer/apps/replay_input.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/rosbag_source.h"
+#include "racer/io/loaders.h"
+#include "racer/io/replay_input.h"
+#include "racer/io/yaml_field.h"
 
-namespace racer::apps {
+namespace racer::io {
 
 #ifdef RACER_HAVE_ROSBAG
 ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions& options) {
@@ -64,4 +64,4 @@ ReplayInput openBagReplayInput(const std::string& file, const ReplayInputOptions
 }
 #endif
 
-}  // namespace racer::apps
+}  // namespace racer::io

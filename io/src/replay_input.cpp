@@ -1,15 +1,15 @@
-#include "racer/apps/replay_input.h"
+#include "racer/io/replay_input.h"
 
 #include <yaml-cpp/yaml.h>
 
 #include <filesystem>
 #include <fstream>
 
-#include "racer/apps/loaders.h"
-#include "racer/apps/yaml_field.h"
 #include "racer/datasets/tum.h"
+#include "racer/io/loaders.h"
+#include "racer/io/yaml_field.h"
 
-namespace racer::apps {
+namespace racer::io {
 namespace fs = std::filesystem;
 
 ReplayInput openTumReplayInput(const std::string& dir, const ReplayInputOptions& options) {
@@ -75,7 +75,8 @@ void writeCameraYaml(const core::PinholeCamera& camera, const std::string& file)
   YAML::Emitter out;
   out.SetDoublePrecision(17);
   out << YAML::Comment(
-      "Depth camera of this dataset (DESIGN.md camera file): intrinsics in px, depth_scale in "
+      "Depth camera of this dataset (docs/ARCHITECTURE.md camera file): intrinsics in px, "
+      "depth_scale in "
       "PNG units per metre, ranges in m, T_body_camera maps camera-frame points into the body");
   out << YAML::BeginMap;
   out << YAML::Key << "width" << YAML::Value << camera.width;
@@ -119,4 +120,4 @@ void writeTrackYaml(const std::string& track_file, const std::string& out_file) 
   if (!f) throw InputError(out_file + ": cannot write");
 }
 
-}  // namespace racer::apps
+}  // namespace racer::io
