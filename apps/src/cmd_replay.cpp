@@ -69,6 +69,40 @@ nlohmann::json skipsJson(const datasets::SkipLog& log) {
   return {{"total", log.total()}, {"reasons", reasons}, {"examples", log.examples()}};
 }
 
+// One line of detections.jsonl: the frame's raw gates (world frame) with whether the tracks
+// used them and, with ground truth, which true gate each matched.
+nlohmann::json frameJson(const runtime::ReplayFrame& r, const std::string& origin,
+                         const std::optional<core::Track>& truth) {
+  const runtime::MeasurementBatch& b = r.batch;
+  nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
+  for (std::size_t i = 0; i < b.gates_world.size(); ++i) {
+    const perception::GateDetection& g = b.gates_world[i];
+    nlohmann::json jg = {{"center", vec(g.center)},
+                         {"normal", vec(g.normal)},
+                         {"radius", g.radius},
+                         {"shape", g.shape == core::GateShape::kRing ? "ring" : "rectangle"},
+                         {"confidence", g.confidence},
+                         {"used", bool(b.gate_used[i])}};
+    if (g.shape == core::GateShape::kRectangle) jg["size"] = {g.size.x(), g.size.y()};
+    if (truth) {
+      const int m = r.match.detection_gate[i];
+      jg["true_gate"] = m >= 0 ? nlohmann::json(truth->gates[m].id) : nullptr;
+      if (m >= 0) jg["center_error"] = r.match.detection_error[i];
+    }
+    gates.push_back(jg);
+  }
+  for (const perception::ObstacleDetection& ob : b.obstacles_world)
+    obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
+  nlohmann::json line = {{"t", b.t}, {"frame", origin}, {"gates", gates}, {"obstacles", obstacles}};
+  if (!b.ok) line["error"] = b.message;
+  if (truth) {
+    nlohmann::json visible = nlohmann::json::array();
+    for (int g : r.match.visible) visible.push_back(truth->gates[g].id);
+    line["visible_gates"] = visible;
+  }
+  return line;
+}
+
 nlohmann::json runReplay(const ReplayArgs& args) {
   if (!(args.max_pose_gap > 0.0)) throw InputError("--max-pose-gap: must be > 0");
   const std::string config_dir = args.config_dir.empty() ? defaultConfigDir() : args.config_dir;
@@ -118,37 +152,8 @@ nlohmann::json runReplay(const ReplayArgs& args) {
     ++processed;
     path.push_back(world_T_body->translation());
     path_times.push_back(b.t);
-    if (jsonl.is_open()) {
-      nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
-      for (std::size_t i = 0; i < b.gates_world.size(); ++i) {
-        const perception::GateDetection& g = b.gates_world[i];
-        nlohmann::json jg = {{"center", vec(g.center)},
-                             {"normal", vec(g.normal)},
-                             {"radius", g.radius},
-                             {"shape", g.shape == core::GateShape::kRing ? "ring" : "rectangle"},
-                             {"confidence", g.confidence},
-                             {"used", bool(b.gate_used[i])}};
-        if (g.shape == core::GateShape::kRectangle) jg["size"] = {g.size.x(), g.size.y()};
-        if (in.track) {
-          const int m = r.match.detection_gate[i];
-          jg["true_gate"] = m >= 0 ? nlohmann::json(in.track->gates[m].id) : nullptr;
-          if (m >= 0) jg["center_error"] = r.match.detection_error[i];
-        }
-        gates.push_back(jg);
-        plot_points.push_back(g.center);
-      }
-      for (const perception::ObstacleDetection& ob : b.obstacles_world)
-        obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-      nlohmann::json line = {
-          {"t", b.t}, {"frame", image.origin}, {"gates", gates}, {"obstacles", obstacles}};
-      if (!b.ok) line["error"] = b.message;
-      if (in.track) {
-        nlohmann::json visible = nlohmann::json::array();
-        for (int g : r.match.visible) visible.push_back(in.track->gates[g].id);
-        line["visible_gates"] = visible;
-      }
-      jsonl << line.dump() << '\n';
-    }
+    for (const perception::GateDetection& g : b.gates_world) plot_points.push_back(g.center);
+    if (jsonl.is_open()) jsonl << frameJson(r, image.origin, in.track).dump() << '\n';
     if (args.progress_every > 0 && processed % args.progress_every == 0)
       std::cerr << "frame " << processed << " t=" << std::fixed << std::setprecision(3) << b.t
                 << std::defaultfloat << ": " << b.gates_world.size() << " gates, detect "

@@ -97,7 +97,7 @@ def test_bad_input_messages_match_the_cli(run_cli, tmp_path):
         racer.minco(HEAD, TAIL, WAYPOINTS, durations=[1.0, 1.0])
     # Same message; the dict is named "minco" where the CLI names its file.
     assert "error: " + str(info.value) == err.replace(str(f), "minco")
-    with pytest.raises(ValueError, match=r"^minco: durations\[1\]: must be > 0$"):
+    with pytest.raises(ValueError, match=r"^minco: durations\[1\]: must be in "):
         racer.minco(HEAD, TAIL, WAYPOINTS, durations=[1.0, -1.0, 1.0])
     with pytest.raises(ValueError, match="give either durations or total_time"):
         racer.minco(HEAD, TAIL, WAYPOINTS, durations=DURATIONS, total_time=3.0, pieces=3)

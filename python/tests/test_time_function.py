@@ -42,6 +42,6 @@ def test_back_and_forth_turns_at_the_amplitude():
 def test_bad_motion_raises_value_error():
     with pytest.raises(ValueError, match=r"^motion: type: unknown motion type 'spin'"):
         racer.TimeFunction({"type": "spin"}, [0, 0, 0])
-    with pytest.raises(ValueError, match=r"^motion: period: must be > 0"):
+    with pytest.raises(ValueError, match=r"^motion: period: must be in "):
         racer.TimeFunction({"type": "sinusoid", "axis": [1, 0, 0], "amplitude": 1,
                             "period": -1}, [0, 0, 0])

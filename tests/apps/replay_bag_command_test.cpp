@@ -14,6 +14,31 @@
 
 namespace racer {
 namespace {
+
+// m, s, -: agreement of numbers computed from poses that differ in their last bits.
+constexpr double kSameNumberTolerance = 1e-9;
+
+// Equal JSON, numbers within kSameNumberTolerance.
+void expectSameJson(const nlohmann::json& a, const nlohmann::json& b, const std::string& path) {
+  if (a.is_number() && b.is_number()) {
+    EXPECT_NEAR(a.get<double>(), b.get<double>(), kSameNumberTolerance) << path;
+    return;
+  }
+  ASSERT_EQ(a.type(), b.type()) << path;
+  if (a.is_array()) {
+    ASSERT_EQ(a.size(), b.size()) << path;
+    for (std::size_t i = 0; i < a.size(); ++i)
+      expectSameJson(a[i], b[i], path + "[" + std::to_string(i) + "]");
+  } else if (a.is_object()) {
+    ASSERT_EQ(a.size(), b.size()) << path;
+    for (auto it = a.begin(); it != a.end(); ++it) {
+      ASSERT_TRUE(b.contains(it.key())) << path << "." << it.key();
+      expectSameJson(it.value(), b[it.key()], path + "." + it.key());
+    }
+  } else {
+    EXPECT_EQ(a, b) << path;
+  }
+}
 namespace fs = std::filesystem;
 using testing::runRacer;
 
@@ -117,9 +142,12 @@ TEST_F(ReplayBag, BagsReplayToTheDetectionsOfTheSameTumFrames) {
     EXPECT_EQ(j["kind"], "bag");
     EXPECT_EQ(j["frames"].get<int>(), RACER_TEST_BAG_FRAMES);
     EXPECT_EQ(j["frames_skipped"]["total"].get<int>(), 0);
-    // Same depth values (bit for bit, see rosbag_source_test) and the same poses: the same
-    // detections, matches and metrics, number for number.
-    EXPECT_EQ(detections(out / "detections.jsonl"), expected);
+    // Same depth values (bit for bit, see rosbag_source_test) and the same poses up to the last
+    // bit of their normalisation (the TUM reader scales a quaternion before normalising it):
+    // the same detections, matches and metrics.
+    const std::vector<nlohmann::json> got = detections(out / "detections.jsonl");
+    ASSERT_EQ(got.size(), expected.size());
+    for (std::size_t k = 0; k < got.size(); ++k) expectSameJson(got[k], expected[k], "frame");
     EXPECT_EQ(j["detection"]["recall"], tj["detection"]["recall"]);
     EXPECT_EQ(j["detection"]["precision"], tj["detection"]["precision"]);
     EXPECT_EQ(j["detection"]["detections"], tj["detection"]["detections"]);

@@ -1,0 +1,423 @@
+#include <Eigen/Eigenvalues>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "racer/planning/racing_optimizer.h"
+
+// The racing cost of paper §IV (eq. 12-16): time-uniform MINCO segments through the gates,
+// penalties sampled per piece, and the chain rule to waypoints, durations and free tails.
+
+namespace racer::planning {
+namespace {
+
+constexpr double kMaxLogDuration = 9.0;  // exp(9) ~ 8100 s: beyond any race segment
+// Junction velocities and accelerations are optimised in these units so that all variables
+// have similar magnitudes (m, log s, ~10 m/s, ~10 m/s^2).
+constexpr double kVelocityScale = 10.0;
+constexpr double kAccelerationScale = 10.0;
+
+struct PieceState {
+  Eigen::Vector3d pos, vel, acc, jerk, snap;
+};
+
+PieceState evaluatePiece(const CoefficientMatrix& C, int i, double tau) {
+  const auto c = [&](int k) { return C.row(6 * i + k).transpose(); };
+  const double t2 = tau * tau, t3 = t2 * tau, t4 = t3 * tau, t5 = t4 * tau;
+  PieceState s;
+  s.pos = c(0) + c(1) * tau + c(2) * t2 + c(3) * t3 + c(4) * t4 + c(5) * t5;
+  s.vel = c(1) + 2.0 * c(2) * tau + 3.0 * c(3) * t2 + 4.0 * c(4) * t3 + 5.0 * c(5) * t4;
+  s.acc = 2.0 * c(2) + 6.0 * c(3) * tau + 12.0 * c(4) * t2 + 20.0 * c(5) * t3;
+  s.jerk = 6.0 * c(3) + 24.0 * c(4) * tau + 60.0 * c(5) * t2;
+  s.snap = 24.0 * c(4) + 120.0 * c(5) * tau;
+  return s;
+}
+
+/// Adds dF/dC for a sample at local time tau given dF/d(pos, vel, acc, jerk).
+void addSampleCoefficientGradient(const PenaltyGradient& g, int i, double tau,
+                                  CoefficientMatrix* grad) {
+  const double t2 = tau * tau, t3 = t2 * tau, t4 = t3 * tau, t5 = t4 * tau;
+  auto row = [&](int k) { return grad->row(6 * i + k); };
+  const Eigen::RowVector3d p = g.pos.transpose(), v = g.vel.transpose(), a = g.acc.transpose(),
+                           j = g.jerk.transpose();
+  row(0) += p;
+  row(1) += p * tau + v;
+  row(2) += p * t2 + 2.0 * v * tau + 2.0 * a;
+  row(3) += p * t3 + 3.0 * v * t2 + 6.0 * a * tau + 6.0 * j;
+  row(4) += p * t4 + 4.0 * v * t3 + 12.0 * a * t2 + 24.0 * j * tau;
+  row(5) += p * t5 + 5.0 * v * t4 + 20.0 * a * t3 + 60.0 * j * t2;
+}
+
+/// H of the ellipsoid inflated by `margin` on every semi-axis; also its smallest semi-axis.
+Eigen::Matrix3d inflatedShape(const Eigen::Matrix3d& shape, double margin) {
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(shape);
+  const Eigen::Vector3d axes = eig.eigenvalues().cwiseMax(1e-12).cwiseSqrt().cwiseInverse();
+  const Eigen::Vector3d inflated = (axes.array() + margin).matrix();
+  return eig.eigenvectors() * inflated.cwiseProduct(inflated).cwiseInverse().asDiagonal() *
+         eig.eigenvectors().transpose();
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------- RacingCost
+
+double RacingCost::durationFromParameter(double tau, double* dT_dtau) {
+  // T = exp(tau): scale-free steps for segments of very different lengths.
+  const double duration = std::exp(std::min(tau, kMaxLogDuration));
+  if (dT_dtau) *dT_dtau = tau < kMaxLogDuration ? duration : 0.0;
+  return duration;
+}
+
+double RacingCost::parameterFromDuration(double duration) { return std::log(duration); }
+
+RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                       const RacingOptions& options)
+    : problem_(problem), quadrotor_(quadrotor), options_(options) {
+  num_segments_ = static_cast<int>(problem.gates.size());
+  pieces_ = options.pieces_per_segment;
+  num_junction_states_ = num_segments_ - 1 + (options.free_tail ? 1 : 0);
+  num_parameters_ =
+      3 * (pieces_ - 1) * num_segments_ + num_segments_ + 6 * num_junction_states_ +
+      (options.gate_constraint == GateConstraintMode::kSoft ? 3 * num_segments_ : 0) +
+      (options.gate_constraint == GateConstraintMode::kOpening ? 2 * num_segments_ : 0);
+  flatness_.reset(quadrotor);
+
+  // Penalty terms: limits tightened by limit_margin.
+  ThrustPenaltyOptions thrust = ThrustPenaltyOptions::fromQuadrotor(quadrotor);
+  const double band = (1.0 - options.limit_margin) * quadrotor.thrust_max;
+  thrust.thrust_max = quadrotor.thrust_max - band;
+  thrust.thrust_min =
+      std::min(quadrotor.thrust_min + band, 0.5 * (thrust.thrust_max + quadrotor.thrust_min));
+  thrust.weight = options.thrust_weight;
+  terms_.push_back(std::make_unique<ThrustPenalty>(thrust));
+  BodyRatePenaltyOptions rate = BodyRatePenaltyOptions::fromQuadrotor(quadrotor);
+  rate.body_rate_max = quadrotor.body_rate_max * options.limit_margin;
+  rate.weight = options.body_rate_weight;
+  terms_.push_back(std::make_unique<BodyRatePenalty>(rate));
+  for (int n = 0; n < num_segments_; ++n) {
+    if (!problem.gates[n].attitude) continue;
+    auto gap = GapTiltPenaltyOptions::fromGateAttitude(*problem.gates[n].attitude, n + 1,
+                                                       options.gap_sample_range);
+    gap.weight = options.gap_weight;
+    terms_.push_back(std::make_unique<GapTiltPenalty>(gap));
+  }
+  for (const auto& obstacle : problem.obstacles) {
+    EllipsoidObstaclePenaltyOptions o;
+    o.motion = obstacle.motion;
+    o.shape = inflatedShape(obstacle.shape, options.obstacle_margin);
+    o.threshold = 1.0;
+    o.weight = options.obstacle_weight;
+    terms_.push_back(std::make_unique<EllipsoidObstaclePenalty>(o));
+  }
+  if (std::isfinite(options.floor_height)) {
+    FloorPenaltyOptions floor;
+    floor.height = options.floor_height;
+    floor.weight = options.floor_weight;
+    terms_.push_back(std::make_unique<FloorPenalty>(floor));
+  }
+  if (options.speed_max > 0.0) {
+    SpeedPenaltyOptions s;
+    s.speed_max = options.speed_max;
+    terms_.push_back(std::make_unique<SpeedPenalty>(s));
+  }
+  std::vector<const PenaltyTerm*> term_ptrs;
+  for (auto& t : terms_) {
+    term_ptrs.push_back(t.get());
+  }
+  accumulator_.setTerms(term_ptrs);
+
+  minco_.resize(num_segments_);
+  for (auto& m : minco_) m.reset(pieces_);
+  grad_coeffs_.assign(num_segments_, CoefficientMatrix::Zero(6 * pieces_, 3));
+  minco_grad_.resize(num_segments_);
+  durations_.assign(num_segments_, 0.0);
+  gate_times_.assign(num_segments_, 0.0);
+  partial_durations_.assign(num_segments_, 0.0);
+  time_shift_grad_.assign(num_segments_, 0.0);
+  gate_points_.assign(num_segments_, Eigen::Vector3d::Zero());
+  gate_velocities_.assign(num_segments_, Eigen::Vector3d::Zero());
+  duration_slopes_.assign(num_segments_, 0.0);
+  duration_grad_.assign(num_segments_, 0.0);
+  soft_residuals_.assign(num_segments_, Eigen::Vector3d::Zero());
+  opening_jacobians_.assign(num_segments_, Eigen::Matrix<double, 3, 2>::Zero());
+}
+
+double RacingCost::gateMargin(int /*n*/) const { return options_.gate_margin; }
+
+std::vector<double> RacingCost::pack(const RacingSolution& s) const {
+  std::vector<double> x(num_parameters_, 0.0);
+  for (int n = 0; n < num_segments_; ++n) {
+    for (int i = 0; i < pieces_ - 1; ++i)
+      for (int k = 0; k < 3; ++k) x[waypointOffset(n) + 3 * i + k] = s.waypoints[n](k, i);
+    x[durationOffset() + n] = parameterFromDuration(s.durations[n]);
+  }
+  for (int n = 0; n < num_junction_states_; ++n) {
+    for (int k = 0; k < 3; ++k) {
+      x[junctionOffset() + 6 * n + k] = s.velocities[n][k] / kVelocityScale;
+      x[junctionOffset() + 6 * n + 3 + k] = s.accelerations[n][k] / kAccelerationScale;
+    }
+  }
+  if (options_.gate_constraint == GateConstraintMode::kSoft)
+    for (int n = 0; n < num_segments_; ++n)
+      for (int k = 0; k < 3; ++k) x[softGateOffset() + 3 * n + k] = s.gate_points[n][k];
+  if (options_.gate_constraint == GateConstraintMode::kOpening)
+    for (int n = 0; n < num_segments_; ++n) {
+      const Eigen::Vector2d offset =
+          n < static_cast<int>(s.gate_offsets.size()) ? s.gate_offsets[n] : Eigen::Vector2d::Zero();
+      const Eigen::Vector2d xi = openingParameter(problem_.gates[n].opening, gateMargin(n), offset);
+      x[openingParamOffset() + 2 * n] = xi.x();
+      x[openingParamOffset() + 2 * n + 1] = xi.y();
+    }
+  return x;
+}
+
+RacingSolution RacingCost::unpack(const double* x) const {
+  RacingSolution s;
+  for (int n = 0; n < num_segments_; ++n) {
+    Eigen::Matrix3Xd q(3, pieces_ - 1);
+    for (int i = 0; i < pieces_ - 1; ++i)
+      for (int k = 0; k < 3; ++k) q(k, i) = x[waypointOffset(n) + 3 * i + k];
+    s.waypoints.push_back(q);
+    s.durations.push_back(durationFromParameter(x[durationOffset() + n]));
+  }
+  for (int n = 0; n < num_segments_; ++n) {
+    if (n < num_junction_states_) {
+      s.velocities.emplace_back(kVelocityScale *
+                                Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() + 6 * n));
+      s.accelerations.emplace_back(
+          kAccelerationScale * Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() + 6 * n + 3));
+    } else {
+      s.velocities.push_back(Eigen::Vector3d::Zero());
+      s.accelerations.push_back(Eigen::Vector3d::Zero());
+    }
+    if (options_.gate_constraint == GateConstraintMode::kSoft)
+      s.gate_points.emplace_back(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n));
+    if (options_.gate_constraint == GateConstraintMode::kOpening)
+      s.gate_offsets.push_back(
+          openingOffset(problem_.gates[n].opening, gateMargin(n),
+                        Eigen::Map<const Eigen::Vector2d>(x + openingParamOffset() + 2 * n)));
+  }
+  return s;
+}
+
+bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
+  const int N = num_segments_, M = pieces_;
+  const bool soft = options_.gate_constraint == GateConstraintMode::kSoft;
+  const bool opening = options_.gate_constraint == GateConstraintMode::kOpening;
+  std::vector<double>& dT_dtau = duration_slopes_;
+  double t = problem_.start_time;
+  for (int n = 0; n < N; ++n) {
+    durations_[n] = durationFromParameter(x[durationOffset() + n], &dT_dtau[n]);
+    if (!std::isfinite(durations_[n]) || !(durations_[n] > 0.0)) return false;
+    t += durations_[n];
+    gate_times_[n] = t;
+    const core::KinematicState g = problem_.gates[n].center->evaluate(t);
+    gate_velocities_[n] = g.velocity;
+    gate_points_[n] =
+        soft ? Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(x + softGateOffset() + 3 * n))
+             : g.position;
+    if (opening) {
+      // Crossing point c(t_n) + U d(xi_n): the opening is rigid with the centre (gate attitude
+      // static), so d(point)/dt_n = c'(t_n) as for the centre constraint.
+      const GateOpening& o = problem_.gates[n].opening;
+      Eigen::Matrix2d dd_dxi;
+      const Eigen::Vector2d d = openingOffset(
+          o, gateMargin(n), Eigen::Map<const Eigen::Vector2d>(x + openingParamOffset() + 2 * n),
+          &dd_dxi);
+      gate_points_[n] += o.axes() * d;
+      opening_jacobians_[n] = o.axes() * dd_dxi;
+    }
+  }
+  auto junctionVel = [&](int n) -> Eigen::Vector3d {
+    return n < num_junction_states_
+               ? Eigen::Vector3d(kVelocityScale *
+                                 Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() + 6 * n))
+               : Eigen::Vector3d::Zero();
+  };
+  auto junctionAcc = [&](int n) -> Eigen::Vector3d {
+    return n < num_junction_states_
+               ? Eigen::Vector3d(kAccelerationScale * Eigen::Map<const Eigen::Vector3d>(
+                                                          x + junctionOffset() + 6 * n + 3))
+               : Eigen::Vector3d::Zero();
+  };
+
+  // MINCO per segment, energy and time cost.
+  energy_ = 0.0;
+  time_cost_ = 0.0;
+  soft_gate_cost_ = 0.0;
+  accumulator_.clear();
+  BoundaryState head = problem_.start;
+  for (int n = 0; n < N; ++n) {
+    BoundaryState tail;
+    tail << gate_points_[n], junctionVel(n), junctionAcc(n);
+    const Eigen::Map<const Eigen::Matrix3Xd> q(x + waypointOffset(n), 3, M - 1);
+    if (!minco_[n].setParameters(head, tail, q, durations_[n])) return false;
+    energy_ += minco_[n].energy();
+    time_cost_ += options_.time_weight * durations_[n];
+    head = tail;
+    grad_coeffs_[n].setZero();
+    partial_durations_[n] = options_.time_weight;
+    time_shift_grad_[n] = 0.0;
+    minco_[n].addEnergyPartials(&grad_coeffs_[n], &partial_durations_[n]);
+  }
+
+  // Penalties at kappa + 1 constraint points per segment (paper Eq. inequality_cost).
+  const int K = options_.samples_per_piece;
+  const int kappa = M * K;
+  PenaltySample sample;
+  PenaltyGradient g;
+  double segment_start = problem_.start_time;
+  for (int n = 0; n < N; ++n) {
+    const double h = durations_[n] / M;
+    const CoefficientMatrix& C = minco_[n].coefficients();
+    sample.segment = n;
+    sample.samples_in_segment = kappa;
+    for (int j = 0; j <= kappa; ++j) {
+      const int i = std::min(j / K, M - 1);
+      const double step = static_cast<double>(j - i * K) / K;  // in pieces
+      const double tau = step * h;
+      const PieceState s = evaluatePiece(C, i, tau);
+      sample.t = segment_start + durations_[n] * j / kappa;
+      sample.pos = s.pos;
+      sample.vel = s.vel;
+      sample.acc = s.acc;
+      sample.jerk = s.jerk;
+      sample.index = j;
+      flatness_.forward(s.vel, s.acc, s.jerk, 0.0, 0.0, &sample.flat.thrust, &sample.flat.quat,
+                        &sample.flat.omega);
+      // Yaw-free body rate: the penalty sees z_b' (|z_b'| = tilt rate), so its omega gradient
+      // is d/d(z_b') and goes back through that input of the map.
+      if (options_.yaw_free_body_rate) sample.flat.omega = flatness_.bodyZRate();
+      const double weight = trapezoidWeight(j, kappa);
+      const double factor = weight * durations_[n] / kappa;
+      g.setZero();
+      const double unscaled = accumulator_.accumulate(sample, factor, gradient ? &g : nullptr);
+      if (!std::isfinite(unscaled)) return false;
+      if (!gradient || unscaled == 0.0) continue;
+      if (options_.yaw_free_body_rate) {
+        Eigen::Vector3d g_vel, g_acc, g_jerk;
+        flatness_.backward(g.thrust, g.quat, Eigen::Vector3d::Zero(), g.omega, &g_vel, &g_acc,
+                           &g_jerk, nullptr, nullptr);
+        g.vel += g_vel;
+        g.acc += g_acc;
+        g.jerk += g_jerk;
+      } else {
+        backpropagateFlatOutputs(flatness_, &g);
+      }
+      addSampleCoefficientGradient(g, i, tau, &grad_coeffs_[n]);
+      // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
+      partial_durations_[n] +=
+          (g.pos.dot(s.vel) + g.vel.dot(s.acc) + g.acc.dot(s.jerk) + g.jerk.dot(s.snap)) * step /
+              M +
+          unscaled * weight / kappa + g.t * j / kappa;
+      time_shift_grad_[n] += g.t;  // d t / d T_k = 1 for every earlier segment k < n
+    }
+    segment_start += durations_[n];
+  }
+
+  // Jerk continuity at gates: lambda_j |j_n(T_n) - j_{n+1}(0)|^2.
+  jerk_cost_ = 0.0;
+  if (options_.jerk_continuity_weight > 0.0) {
+    for (int n = 0; n + 1 < N; ++n) {
+      const double h = durations_[n] / M;
+      const PieceState left = evaluatePiece(minco_[n].coefficients(), M - 1, h);
+      const Eigen::Vector3d right_jerk = 6.0 * minco_[n + 1].coefficients().row(3).transpose();
+      const Eigen::Vector3d jump = left.jerk - right_jerk;
+      jerk_cost_ += options_.jerk_continuity_weight * jump.squaredNorm();
+      if (!gradient) continue;
+      PenaltyGradient gj;
+      gj.setZero();
+      gj.jerk = 2.0 * options_.jerk_continuity_weight * jump;
+      addSampleCoefficientGradient(gj, M - 1, h, &grad_coeffs_[n]);
+      grad_coeffs_[n + 1].row(3) -= 6.0 * gj.jerk.transpose();
+      partial_durations_[n] += gj.jerk.dot(left.snap) / M;  // tau = T_n / M at the end
+    }
+  }
+  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_;
+  // Soft gates: lambda |sigma(t_n) - g_n(t_n)|^2.
+  std::vector<Eigen::Vector3d>& soft_residual = soft_residuals_;
+  if (soft) {
+    for (int n = 0; n < N; ++n) {
+      soft_residual[n] = gate_points_[n] - problem_.gates[n].center->position(gate_times_[n]);
+      soft_gate_cost_ += options_.soft_gate_weight * soft_residual[n].squaredNorm();
+    }
+    total += soft_gate_cost_;
+  }
+  if (!std::isfinite(total)) return false;
+  *cost = total;
+  if (!gradient) return true;
+
+  // Back through MINCO, then assemble the flat gradient.
+  std::fill(gradient, gradient + num_parameters_, 0.0);
+  for (int n = 0; n < N; ++n)
+    minco_[n].propagateGradient(grad_coeffs_[n], partial_durations_[n], &minco_grad_[n]);
+  std::vector<double>& dT = duration_grad_;
+  std::fill(dT.begin(), dT.end(), 0.0);
+  double shift = 0.0;  // sum over later segments of their explicit-time gradient
+  for (int n = N - 1; n >= 0; --n) {
+    dT[n] += minco_grad_[n].durations[0] + shift;
+    shift += time_shift_grad_[n];
+  }
+  for (int n = 0; n < N; ++n) {
+    const MincoGradient& mg = minco_grad_[n];
+    for (int i = 0; i < M - 1; ++i)
+      for (int k = 0; k < 3; ++k) gradient[waypointOffset(n) + 3 * i + k] = mg.waypoints(k, i);
+    Eigen::Vector3d d_vel = mg.tail.col(1), d_acc = mg.tail.col(2), d_pos = mg.tail.col(0);
+    if (n + 1 < N) {
+      d_vel += minco_grad_[n + 1].head.col(1);
+      d_acc += minco_grad_[n + 1].head.col(2);
+      d_pos += minco_grad_[n + 1].head.col(0);
+    }
+    if (n < num_junction_states_) {
+      for (int k = 0; k < 3; ++k) {
+        gradient[junctionOffset() + 6 * n + k] = d_vel[k] * kVelocityScale;
+        gradient[junctionOffset() + 6 * n + 3 + k] = d_acc[k] * kAccelerationScale;
+      }
+    }
+    // End position of segment n: hard -> g_n(t_n) moves with every T_k, k <= n (paper §IV-C);
+    // soft -> free variable plus lambda |p - g_n(t_n)|^2.
+    double d_gate_time = 0.0;
+    if (soft) {
+      const Eigen::Vector3d d_residual = 2.0 * options_.soft_gate_weight * soft_residual[n];
+      for (int k = 0; k < 3; ++k) gradient[softGateOffset() + 3 * n + k] = d_pos[k] + d_residual[k];
+      d_gate_time = -d_residual.dot(gate_velocities_[n]);
+    } else {
+      d_gate_time = d_pos.dot(gate_velocities_[n]);
+      if (opening) {
+        const Eigen::Vector2d d_xi = opening_jacobians_[n].transpose() * d_pos;
+        gradient[openingParamOffset() + 2 * n] = d_xi.x();
+        gradient[openingParamOffset() + 2 * n + 1] = d_xi.y();
+      }
+    }
+    for (int k = 0; k <= n; ++k) dT[k] += d_gate_time;
+  }
+  for (int n = 0; n < N; ++n) gradient[durationOffset() + n] = dT[n] * dT_dtau[n];
+  for (int a = 0; a < num_parameters_; ++a)
+    if (!std::isfinite(gradient[a])) return false;
+  return true;
+}
+
+core::PiecewisePolynomial RacingCost::trajectory() const {
+  std::vector<core::PolynomialPiece> pieces;
+  for (const auto& m : minco_) {
+    const core::PiecewisePolynomial seg = m.trajectory();
+    pieces.insert(pieces.end(), seg.pieces().begin(), seg.pieces().end());
+  }
+  return core::PiecewisePolynomial(problem_.start_time, std::move(pieces));
+}
+
+void RacingCost::fillBreakdown(RacingSummary* summary) const {
+  summary->energy = energy_;
+  summary->time_cost = time_cost_;
+  summary->soft_gate_cost = soft_gate_cost_;
+  summary->jerk_continuity_cost = jerk_cost_;
+  summary->penalty_costs.clear();
+  for (std::size_t i = 0; i < accumulator_.terms().size(); ++i)
+    summary->penalty_costs.emplace_back(accumulator_.terms()[i]->name(), accumulator_.costs()[i]);
+  summary->gate_times = gate_times_;
+  summary->total_time = 0.0;
+  for (double d : durations_) summary->total_time += d;
+}
+
+}  // namespace racer::planning
