@@ -15,7 +15,7 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DBUILD_SHARED_LIBS=ON -DBUILD
   -DRACER_BUILD_BENCHMARKS=OFF -DRACER_PYTHON=OFF "$@" >"$work/configure.log" \
   || { cat "$work/configure.log"; exit 1; }
 cmake --build "$build" -j"$jobs" --target racer_core racer_planning racer_perception \
-  racer_estimation racer_control racer_sim racer_datasets
+  racer_estimation racer_control racer_sim racer_datasets racer_runtime racer_harness racer_link
 cmake --install "$build" --prefix "$work/prefix" >"$work/install.log"
 for f in lib/cmake/racer/racerConfig.cmake lib/cmake/racer/racerConfigVersion.cmake \
     include/racer/planning/racing_optimizer.h; do

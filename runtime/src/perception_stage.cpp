@@ -31,11 +31,31 @@ estimation::PositionMeasurement worldMeasurement(const Eigen::Vector3d& p_camera
                                               noise);
 }
 
+namespace {
+// The map's ring tube radius when every ring of it has the same thickness (the detector then
+// uses it instead of estimating it per ring); 0 otherwise.
+double mapTubeRadius(const core::Track& map) {
+  double thickness = 0.0;
+  for (const core::Gate& g : map.gates) {
+    if (g.shape != core::GateShape::kRing) continue;
+    if (thickness > 0.0 && g.thickness != thickness) return 0.0;
+    thickness = g.thickness;
+  }
+  return thickness > 0.0 ? 0.5 * thickness : 0.0;
+}
+
+PerceptionOptions withMapTube(PerceptionOptions options, const core::Track& map) {
+  if (options.use_map_tube_radius && options.detector.known_tube_radius == 0.0)
+    options.detector.known_tube_radius = mapTubeRadius(map);
+  return options;
+}
+}  // namespace
+
 PerceptionStage::PerceptionStage(core::PinholeCamera camera, core::Track map,
                                  PerceptionOptions options)
     : camera_(std::move(camera)),
       map_(std::move(map)),
-      options_(std::move(options)),
+      options_(withMapTube(std::move(options), map_)),
       detector_(options_.detector) {
   std::string why;
   if (!options_.isValid(&why)) throw std::invalid_argument("perception options: " + why);

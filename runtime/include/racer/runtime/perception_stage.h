@@ -28,6 +28,9 @@ struct DetectionFilterOptions {
 
 struct PerceptionOptions {
   perception::GateDetectorOptions detector;
+  /// The gates' tube radius from the map (when all rings share a thickness) instead of the
+  /// detector's estimate per ring.
+  bool use_map_tube_radius = true;
   DetectionFilterOptions filter;
   estimation::DetectionNoise detection_noise;
   bool isValid(std::string* why) const;
