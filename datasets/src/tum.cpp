@@ -418,11 +418,14 @@ PoseHistory readTumGroundTruth(const std::string& file, SkipLog* skipped) {
     bool ok = true;
     for (int i = 0; i < 7; ++i) ok = ok && parseNumber(tok[i + 1], &v[i]);
     Eigen::Quaterniond q(v[6], v[3], v[4], v[5]);  // file order qx qy qz qw
-    // Scaled by its largest component first: the norm of huge components overflows to Inf
-    // (and normalising by it gives a zero quaternion).
+    // Huge components are scaled by the largest first: their norm overflows to Inf (and
+    // normalising by it gives a zero quaternion). Ordinary ones are left as written, so that
+    // a pose reads back bit for bit as it was written.
     const double q_scale = ok ? q.coeffs().cwiseAbs().maxCoeff() : 0.0;
-    if (q_scale > 0.0) q.coeffs() /= q_scale;
-    if (!ok || !(q_scale > 0.0) || !(q.norm() * q_scale > 1e-6)) {
+    constexpr double kScaleAbove = 1e100;
+    const double q_divisor = q_scale > kScaleAbove ? q_scale : 1.0;
+    q.coeffs() /= q_divisor;
+    if (!ok || !(q_scale > 0.0) || !(q.norm() * q_divisor > 1e-6)) {
       skipped->add(skip::kBadPose, where);
       continue;
     }
