@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "racer/apps/command.h"
+#include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/tum.h"
 #include "racer/io/loaders.h"
@@ -21,6 +22,7 @@
 #include "racer/runtime/replay.h"
 #include "racer/sim/world.h"
 #include "racer/viz/figure.h"
+#include "racer/viz/viewer.h"
 
 namespace racer::apps {
 namespace {
@@ -136,6 +138,7 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   datasets::DepthImage image;
   std::vector<Eigen::Vector3d> path;
   std::vector<Eigen::Vector3d> plot_points;
+  std::vector<double> plot_times;
   std::vector<double> path_times;
   double t_first = 0.0, t_last = 0.0;
   int processed = 0;
@@ -152,7 +155,10 @@ nlohmann::json runReplay(const ReplayArgs& args) {
     ++processed;
     path.push_back(world_T_body->translation());
     path_times.push_back(b.t);
-    for (const perception::GateDetection& g : b.gates_world) plot_points.push_back(g.center);
+    for (const perception::GateDetection& g : b.gates_world) {
+      plot_points.push_back(g.center);
+      plot_times.push_back(b.t);
+    }
     if (jsonl.is_open()) jsonl << frameJson(r, image.origin, in.track).dump() << '\n';
     if (args.progress_every > 0 && processed % args.progress_every == 0)
       std::cerr << "frame " << processed << " t=" << std::fixed << std::setprecision(3) << b.t
@@ -232,6 +238,19 @@ nlohmann::json runReplay(const ReplayArgs& args) {
                             (dir / "detections.png").string()))
       std::cerr << "warning: " << (dir / "detections.png").string() << " could not be written"
                 << std::endl;
+    // view.html: the recorded path, the map and the detections on the recording's clock.
+    viz::viewer::RunViewData view;
+    view.title = title.str();
+    for (std::size_t k = 0; k < path.size(); ++k) {
+      view.time.push_back(path_times[k] - t_first);
+      view.position.push_back(path[k]);
+    }
+    if (in.track) addTrackToView(*in.track, t_first, t_last - t_first, &view);
+    for (std::size_t k = 0; k < plot_points.size(); ++k)
+      view.detections.push_back({plot_times[k] - t_first, plot_points[k], 0.0});
+    std::string why;
+    if (!viz::viewer::writeRunViewer(view, (dir / "view.html").string(), &why))
+      std::cerr << "warning: " << (dir / "view.html").string() << ": " << why << std::endl;
   }
   std::cerr << "replayed " << s.frames << " frames (" << skipped.total() << " skipped)";
   if (in.track)

@@ -84,23 +84,16 @@ bool writePlot(const harness::RunSummary& s, const core::Track& track,
   return viz::figure::writeRunPlot(d, file);
 }
 
-bool writeViewer(const harness::RunSummary& s, const core::Track& track, const std::string& file,
-                 std::string* error) {
-  viz::viewer::RunViewData v;
-  v.title = title(s);
-  for (const harness::LogRow& r : s.log) {
-    v.time.push_back(r.t);
-    v.position.push_back(r.p_world);
-    v.speed.push_back(r.v_world.norm());
-  }
-  const double t_end = v.time.empty() ? 0.0 : v.time.back();
+void addTrackToView(const core::Track& track, double t0, double t_end,
+                    viz::viewer::RunViewData* view) {
+  viz::viewer::RunViewData& v = *view;
   constexpr double kMotionStep = 0.05;  // s between samples of moving gates and obstacles
   auto sampled = [&](const core::TimeFunctionPtr& motion, bool moving) {
     viz::viewer::TimedPoints points;
     const int n = moving ? static_cast<int>(std::ceil(t_end / kMotionStep)) : 0;
     for (int k = 0; k <= n; ++k) {
       points.t.push_back(k * kMotionStep);
-      points.p.push_back(motion->position(k * kMotionStep));
+      points.p.push_back(motion->position(t0 + k * kMotionStep));
     }
     return points;
   };
@@ -122,6 +115,18 @@ bool writeViewer(const harness::RunSummary& s, const core::Track& track, const s
     vo.center = sampled(ob.motion, true);
     v.obstacles.push_back(vo);
   }
+}
+
+bool writeViewer(const harness::RunSummary& s, const core::Track& track, const std::string& file,
+                 std::string* error) {
+  viz::viewer::RunViewData v;
+  v.title = title(s);
+  for (const harness::LogRow& r : s.log) {
+    v.time.push_back(r.t);
+    v.position.push_back(r.p_world);
+    v.speed.push_back(r.v_world.norm());
+  }
+  addTrackToView(track, 0.0, v.time.empty() ? 0.0 : v.time.back(), &v);
   for (const harness::PlanRecord& p : s.plans) v.plans.push_back({p.t, p.points});
   for (const harness::DetectionRecord& det : s.detections)
     v.detections.push_back({det.t, det.center_world, det.radius});

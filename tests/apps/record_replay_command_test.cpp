@@ -16,6 +16,7 @@
 
 #include "racer/datasets/tum.h"
 #include "racer/io/loaders.h"
+#include "racer/viz/viewer.h"
 #include "racer/sim/depth_camera.h"
 #include "racer/sim/world.h"
 #include "racer_process.h"
@@ -207,6 +208,7 @@ TEST_F(RecordReplay, ReplayReproducesTheRecordingsDetectionMetrics) {
   EXPECT_EQ(nlohmann::json::parse(readFile(out / "summary.json")), j);
   EXPECT_EQ(countLines(out / "detections.jsonl"), written);
   EXPECT_GT(fs::file_size(out / "detections.png"), 1000u);
+  if (viz::viewer::viewerHasThree()) EXPECT_GT(fs::file_size(out / "view.html"), 100000u);
   std::ifstream jsonl(out / "detections.jsonl");
   std::string first;
   std::getline(jsonl, first);

@@ -7,6 +7,7 @@
 #include "racer/core/quadrotor.h"
 #include "racer/core/track.h"
 #include "racer/harness/closed_loop.h"
+#include "racer/viz/viewer.h"
 
 namespace racer::apps {
 
@@ -17,6 +18,10 @@ void writeLogCsv(const harness::RunSummary& summary, const std::string& file);
 /// quadrotor's limits (speed_limit <= 0: none). False when the image could not be written.
 bool writePlot(const harness::RunSummary& summary, const core::Track& track,
                const core::QuadrotorParams& quadrotor, double speed_limit, const std::string& file);
+/// The track's gates and obstacles into a view: motions sampled from t0 to t0 + t_end on the
+/// track's clock (s), stamped 0..t_end on the view's.
+void addTrackToView(const core::Track& track, double t0, double t_end,
+                    viz::viewer::RunViewData* view);
 /// view.html (viewer.h); false with *error set when it could not be written.
 bool writeViewer(const harness::RunSummary& summary, const core::Track& track,
                  const std::string& file, std::string* error);
