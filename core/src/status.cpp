@@ -2,8 +2,16 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iomanip>
+#include <sstream>
 
 namespace racer::core {
+
+std::string formatFixed(double v, int digits) {
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(digits) << v;
+  return s.str();
+}
 
 TimingStats TimingStats::of(std::vector<double> values) {
   TimingStats s;

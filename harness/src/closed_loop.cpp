@@ -15,11 +15,7 @@
 namespace racer::harness {
 namespace {
 
-std::string fmt(double v, int digits = 2) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << v;
-  return s.str();
-}
+using core::formatFixed;
 
 // The pose estimate the flight software gets in simulation. Today the simulator's state: the
 // place where an odometry error model plugs in.
@@ -165,14 +161,16 @@ class Flight {
     // Detections still on their way when the run ended reach the tracks (final estimates).
     for (const PendingBatch& p : pending_) integrate(p.batch);
     S_.sim_time = std::min(step, max_steps) * dt;
-    if (!finished_ && S_.failure.empty()) S_.failure = "timeout after " + fmt(o_.timeout, 1) + " s";
+    if (!finished_ && S_.failure.empty())
+      S_.failure = "timeout after " + formatFixed(o_.timeout, 1) + " s";
     S_.completed = finished_ && S_.failure.empty() && S_.gates_passed == S_.gates_total;
     summarise();
     S_.wall_s = wall.ms() / 1000.0;
     say(std::string(S_.completed ? "completed" : "FAILED: " + S_.failure) + ", lap " +
-        fmt(S_.lap_time) + " s, " + std::to_string(S_.gates_passed) + "/" +
+        formatFixed(S_.lap_time) + " s, " + std::to_string(S_.gates_passed) + "/" +
         std::to_string(S_.gates_total) + " gates, " + std::to_string(S_.replans) + " replans (" +
-        std::to_string(S_.replans_rejected) + " rejected), wall " + fmt(S_.wall_s, 1) + " s");
+        std::to_string(S_.replans_rejected) + " rejected), wall " + formatFixed(S_.wall_s, 1) +
+        " s");
     return std::move(S_);
   }
 
@@ -310,7 +308,7 @@ class Flight {
     const core::QuadrotorState& st = quad_.state();
     const Eigen::Vector3d& p = st.p_world;
     if (!p.allFinite() || !st.v_world.allFinite() || !std::isfinite(actuators_.command().thrust)) {
-      S_.failure = "non-finite state at t=" + fmt(t1, 3);
+      S_.failure = "non-finite state at t=" + formatFixed(t1, 3);
       return false;
     }
     S_.max_speed = std::max(S_.max_speed, st.v_world.norm());
@@ -323,7 +321,8 @@ class Flight {
       S_.collisions = quad_.collisions();
       const sim::Collision& c = S_.collisions.front();
       S_.failure = std::string("collision with ") + sim::toString(c.kind) +
-                   (c.index >= 0 ? " " + std::to_string(c.index) : "") + " at t=" + fmt(c.t, 3);
+                   (c.index >= 0 ? " " + std::to_string(c.index) : "") +
+                   " at t=" + formatFixed(c.t, 3);
       say(S_.failure);
       return false;
     }
@@ -332,7 +331,7 @@ class Flight {
           (p - *track_.finish_position).norm() < options_.scoring.finish_radius) {
         finished_ = true;
         S_.lap_time = t1;
-        say("t=" + fmt(t1) + " finish reached");
+        say("t=" + formatFixed(t1) + " finish reached");
         return false;
       }
       return true;
@@ -350,14 +349,14 @@ class Flight {
     S_.crossings.push_back(crossing);
     if (!crossing.inside) {
       S_.failure = "missed gate " + gate.id + " (sequence " + std::to_string(seq) + ") by " +
-                   fmt(crossing.error) + " m";
-      say("t=" + fmt(crossing.t) + " " + S_.failure);
+                   formatFixed(crossing.error) + " m";
+      say("t=" + formatFixed(crossing.t) + " " + S_.failure);
       return false;
     }
     ++S_.gates_passed;
-    say("t=" + fmt(crossing.t) + " gate " + std::to_string(seq + 1) + "/" +
+    say("t=" + formatFixed(crossing.t) + " gate " + std::to_string(seq + 1) + "/" +
         std::to_string(S_.gates_total) + " " + gate.id + " passed, error " +
-        fmt(crossing.error, 3) + " m, speed " + fmt(st.v_world.norm(), 1) + " m/s");
+        formatFixed(crossing.error, 3) + " m, speed " + formatFixed(st.v_world.norm(), 1) + " m/s");
     if (scoring_.sequenceDone() && !track_.finish_position) {
       finished_ = true;
       S_.lap_time = crossing.t;

@@ -9,11 +9,7 @@
 
 namespace racer::runtime {
 namespace {
-std::string fmt(double v, int digits = 2) {
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(digits) << v;
-  return s.str();
-}
+using core::formatFixed;
 }  // namespace
 
 bool PipelineOptions::isValid(std::string* why) const {
@@ -88,7 +84,8 @@ void Pipeline::planGlobal(const planning::BoundaryState& start, double t0) {
     executor_->setReference(global.trajectory, global.summary.gate_times);
   say("global reference: " + std::string(planning::toString(global.summary.termination)) +
       (global.summary.usable ? ", usable" : ", NOT usable (" + global.summary.message + ")") +
-      ", lap " + fmt(global.summary.total_time) + " s, " + fmt(stats_.global_plan_ms, 0) + " ms");
+      ", lap " + formatFixed(global.summary.total_time) + " s, " +
+      formatFixed(stats_.global_plan_ms, 0) + " ms");
 }
 
 MeasurementBatch Pipeline::perceive(const core::DepthImageView& frame,
@@ -133,12 +130,12 @@ bool Pipeline::update(double t, const core::QuadrotorState& estimate) {
       stats_.crossings.push_back(*crossing);
       replan_triggered_ = true;
       if (verbose_)
-        say("t=" + fmt(crossing->t, 3) + " estimated passage of sequence " +
-            std::to_string(crossing->sequence_index) + ", " + fmt(crossing->offset.norm(), 3) +
-            " m from the tracked centre");
+        say("t=" + formatFixed(crossing->t, 3) + " estimated passage of sequence " +
+            std::to_string(crossing->sequence_index) + ", " +
+            formatFixed(crossing->offset.norm(), 3) + " m from the tracked centre");
     }
   }
-  bool changed = collect(t, estimate);
+  bool changed = collect(t);
   if (done()) return changed;
   if ((replan_triggered_ || t >= next_replan_ - 1e-12) && executor_->idle()) {
     const bool triggered = replan_triggered_;
@@ -146,7 +143,7 @@ bool Pipeline::update(double t, const core::QuadrotorState& estimate) {
     next_replan_ = t + 1.0 / options_.replan_rate;
     if (!arbiter_.frozen(t, active_ != nullptr, progress_.next()))
       submitReplan(t, estimate, triggered);
-    if (!active_) changed |= collect(t, estimate);
+    if (!active_) changed |= collect(t);
   }
   return changed;
 }
@@ -176,7 +173,7 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
   executor_->submit(std::move(candidate), t);
 }
 
-bool Pipeline::collect(double t, const core::QuadrotorState& estimate) {
+bool Pipeline::collect(double t) {
   std::optional<SolvedCandidate> solved = executor_->poll(t);
   if (!solved) return false;
   const PlanCandidate& c = solved->candidate;
@@ -184,7 +181,8 @@ bool Pipeline::collect(double t, const core::QuadrotorState& estimate) {
   ++stats_.replans;
   stats_.topologies_tried += static_cast<int>(c.outcome.candidates.size());
   const Decision decision = arbiter_.decide(c, active_.get());
-  const std::string when = "t=" + fmt(t) + " gate " + std::to_string(c.input.next_sequence_index);
+  const std::string when =
+      "t=" + formatFixed(t) + " gate " + std::to_string(c.input.next_sequence_index);
   switch (decision.verdict) {
     case Verdict::kRejected:
       ++stats_.replans_rejected;
@@ -202,11 +200,10 @@ bool Pipeline::collect(double t, const core::QuadrotorState& estimate) {
   }
   if (verbose_) {
     std::string times;
-    for (double g : c.outcome.best.summary.gate_times) times += " " + fmt(g);
-    say(when + " plan (" + c.outcome.reason + ", " + fmt(solved->compute_ms, 1) + " ms): v0 " +
-        fmt(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
+    for (double g : c.outcome.best.summary.gate_times) times += " " + formatFixed(g);
+    say(when + " plan (" + c.outcome.reason + ", " + formatFixed(solved->compute_ms, 1) +
+        " ms): v0 " + formatFixed(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
   }
-  (void)estimate;
   active_ = c.trajectory;
   return true;
 }

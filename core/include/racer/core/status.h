@@ -30,6 +30,9 @@ class Stopwatch {
   Clock::time_point start_;
 };
 
+/// v with `digits` decimals (fixed notation), for progress lines and messages.
+std::string formatFixed(double v, int digits = 2);
+
 /// count, median, p95 (nearest rank) and max of a list of values (e.g. timings in ms); all 0
 /// for an empty list.
 struct TimingStats {

@@ -106,7 +106,7 @@ class Pipeline {
   }
 
  private:
-  bool collect(double t, const core::QuadrotorState& estimate);
+  bool collect(double t);
   void submitReplan(double t, const core::QuadrotorState& estimate, bool triggered);
   planning::BoundaryState planState(double tau) const;
   void say(const std::string& line) const {

@@ -5,7 +5,6 @@
 // renderer (harness).
 
 #include <optional>
-#include <vector>
 
 #include "racer/core/quadrotor_state.h"
 
@@ -19,27 +18,11 @@ class OdometrySource {
   virtual std::optional<core::QuadrotorState> estimate(double t) = 0;
 };
 
-/// Where the controller's commands go: the simulated quadrotor, a log, a flight controller.
+/// Where the controller's commands go: the simulated quadrotor, later a flight controller.
 class CommandSink {
  public:
   virtual ~CommandSink() = default;
   virtual void send(double t, const core::ThrustRateCommand& command) = 0;
-};
-
-/// Keeps every command it is sent (replay, tests).
-class CommandLog final : public CommandSink {
- public:
-  struct Entry {
-    double t;
-    core::ThrustRateCommand command;
-  };
-  void send(double t, const core::ThrustRateCommand& command) override {
-    entries_.push_back({t, command});
-  }
-  const std::vector<Entry>& entries() const { return entries_; }
-
- private:
-  std::vector<Entry> entries_;
 };
 
 /// The time of a mode: simulated (advanced by its owner) or the wall clock.
