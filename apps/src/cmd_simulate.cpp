@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iostream>
 #include <limits>
+#include <map>
 #include <mutex>
 #include <numeric>
 #include <thread>
@@ -45,7 +46,11 @@ struct SimulateArgs {
   double speed_limit = -1.0;  // < 0: the pipeline's default
   bool stop_at_horizon = false;
   int horizon = 0;  // 0: planner.yaml's
-  bool learn_motion = false;
+  bool learn_motion = false;     // accepted for compatibility: the same as --motion learnt
+  std::string motion = "learnt";  // learnt | prior
+  bool true_odometry = false;
+  double odometry_drift = -1.0;    // < 0: the default (fraction of distance)
+  double odometry_latency = -1.0;  // < 0: the default, s
   double obstacle_margin = -1.0;  // <= 0: the pipeline's default
 };
 
@@ -61,6 +66,17 @@ void writeOutputs(const harness::RunSummary& s, const nlohmann::json& j, const c
   std::string why;
   if (!writeViewer(s, track, dir + "/view.html", &why))
     std::cerr << "warning: " << dir << "/view.html: " << why << std::endl;
+}
+
+// "missed gate G2 (sequence 1) by 1.62 m" -> "missed gate G2 (sequence 1)": the cause without
+// the run's numbers, for the batch's table of failures.
+std::string failureCause(const std::string& failure) {
+  std::string cause = failure;
+  for (const char* cut : {" by ", " at t=", " after "}) {
+    const auto at = cause.find(cut);
+    if (at != std::string::npos) cause = cause.substr(0, at);
+  }
+  return cause;
 }
 
 nlohmann::json stats(std::vector<double> v) {
@@ -107,7 +123,23 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
     pipeline.replanner.racing.speed_max = pipeline.global.speed_max = speed_limit;
   if (args.horizon > 0) pipeline.replanner.horizon = args.horizon;
   if (args.stop_at_horizon) pipeline.replanner.racing.free_tail = false;
-  if (args.learn_motion) pipeline.tracking.prior_motion = false;
+  if (args.motion != "learnt" && args.motion != "prior")
+    throw InputError("--motion: expected learnt or prior, got '" + args.motion + "'");
+  if (args.learn_motion && args.motion == "prior")
+    throw InputError("--learn-motion: contradicts --motion prior");
+  pipeline.tracking.prior_motion = args.motion == "prior";
+  sim.odometry.enabled = !args.true_odometry;
+  if (args.odometry_drift != -1.0) {
+    if (!(args.odometry_drift >= 0.0 && args.odometry_drift <= 1.0))
+      throw InputError("--odometry-drift: must be in [0, 1]");
+    sim.odometry.drift_per_distance = args.odometry_drift;
+  }
+  if (args.odometry_latency != -1.0) {
+    if (!(args.odometry_latency >= 0.0 && args.odometry_latency <= 1.0))
+      throw InputError("--odometry-latency: must be in [0, 1] s");
+    sim.odometry.latency = args.odometry_latency;
+    sim.odometry.history = std::max(sim.odometry.history, args.odometry_latency);
+  }
   if (args.obstacle_margin > 0.0) pipeline.replanner.racing.obstacle_margin = args.obstacle_margin;
 
   int first = args.seed, last = args.seed;
@@ -137,6 +169,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         loop.run([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
     nlohmann::json j = closedLoopSummaryJson(s, first);
     j["track"] = track_file;
+    j["mode"] = closedLoopModeJson(options);
     if (!args.out_dir.empty())
       writeOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
                    args.out_dir);
@@ -147,7 +180,8 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   const int count = last - first + 1;
   std::vector<nlohmann::json> runs(count);
   std::mutex mutex;
-  int next = 0;
+  int next = 0, done = 0, done_completed = 0;
+  const core::Stopwatch batch_watch;
   auto worker = [&]() {
     for (;;) {
       int k;
@@ -166,11 +200,16 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         writeOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
                      args.out_dir + "/seed_" + std::to_string(first + k));
       std::lock_guard<std::mutex> lock(mutex);
-      std::cerr << "seed " << first + k << ": "
+      ++done;
+      done_completed += s.completed ? 1 : 0;
+      const double elapsed = batch_watch.ms() / 1000.0;
+      const double left = elapsed / done * (count - done);
+      std::cerr << "[" << done << "/" << count << ", " << done_completed << " completed, "
+                << core::formatFixed(left, 0) << " s left] seed " << first + k << ": "
                 << (s.completed ? "completed" : "FAILED (" + s.failure + ")") << ", lap "
-                << s.lap_time << " s, " << s.gates_passed << "/" << s.gates_total
-                << " gates, replan median " << s.replan_ms.median << " ms, wall " << s.wall_s
-                << " s" << std::endl;
+                << core::formatFixed(s.lap_time) << " s, " << s.gates_passed << "/" << s.gates_total
+                << " gates, replan median " << core::formatFixed(s.replan_ms.median) << " ms, wall "
+                << core::formatFixed(s.wall_s, 1) << " s" << std::endl;
       runs[k] = std::move(j);
     }
   };
@@ -180,10 +219,13 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
 
   std::vector<double> laps, walls, replan_medians;
   int completed = 0, collisions = 0;
+  std::map<std::string, int> failures;
   for (const nlohmann::json& r : runs) {
     if (r["completed"].get<bool>()) {
       ++completed;
       laps.push_back(r["lap_time"].get<double>());
+    } else {
+      ++failures[failureCause(r.value("failure", std::string("incomplete")))];
     }
     collisions += r["collisions"].get<int>();
     walls.push_back(r["wall_s"].get<double>());
@@ -196,6 +238,8 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   j["runs"] = count;
   j["completed"] = completed;
   j["completion_rate"] = double(completed) / count;
+  j["failures_by_cause"] = failures;
+  j["mode"] = closedLoopModeJson(options);
   j["collisions"] = collisions;
   j["lap_time"] = stats(laps);
   j["replan_ms_median"] = stats(replan_medians);
@@ -236,8 +280,18 @@ void registerSimulateCommand(CLI::App& app) {
                 "local plans end at rest at their last gate instead of with a free velocity");
   sub->add_option("--obstacle-margin", args->obstacle_margin,
                   "obstacle margin of the local plans, m (default: planner.yaml's)");
-  sub->add_flag("--learn-motion", args->learn_motion,
-                "moving gates: learn the motion from detections only (ignore the prior pattern)");
+  sub->add_option("--motion", args->motion,
+                  "how moving gates and obstacles are predicted: learnt (default; from "
+                  "detections, the map gives only speed/excursion bounds) or prior (ablation: "
+                  "the track file's true pattern plus a tracked offset)");
+  sub->add_flag("--learn-motion", args->learn_motion, "the same as --motion learnt (the default)");
+  sub->add_flag("--true-odometry", args->true_odometry,
+                "ablation: perception and control get the true state instead of drifting "
+                "odometry");
+  sub->add_option("--odometry-drift", args->odometry_drift,
+                  "odometry position drift, fraction of the distance flown (default 0.005)");
+  sub->add_option("--odometry-latency", args->odometry_latency,
+                  "odometry latency, s (default 0.010; propagated to now with the IMU model)");
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");

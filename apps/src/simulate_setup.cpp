@@ -104,9 +104,31 @@ nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   j["frames_dropped"] = s.frames_dropped;
   j["global_reference"] = {
       {"usable", s.global_usable}, {"lap_time", s.global_lap}, {"compute_ms", s.global_plan_ms}};
+  j["odometry"] = {{"drift_m", s.odometry_drift.norm()},
+                   {"drift_percent_of_distance",
+                    s.distance_flown > 0.0 ? 100.0 * s.odometry_drift.norm() / s.distance_flown
+                                           : 0.0},
+                   {"yaw_drift_deg", s.odometry_yaw_drift * 180.0 / M_PI},
+                   {"distance_flown_m", s.distance_flown}};
   j["sim_time"] = s.sim_time;
   j["wall_s"] = s.wall_s;
   return j;
+}
+
+nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options) {
+  const bool truth_odometry = !options.sim.odometry.enabled;
+  const bool prior_motion = options.pipeline.tracking.prior_motion;
+  const bool known = options.sim.known_gates;
+  std::string ablations;
+  auto add = [&](const char* what) { ablations += (ablations.empty() ? "" : ", ") + std::string(what); };
+  if (known) add("known gates");
+  if (prior_motion) add("motion from the prior pattern");
+  if (truth_odometry) add("true odometry");
+  return {{"motion", prior_motion ? "prior" : "learnt"},
+          {"odometry", truth_odometry ? "truth" : "drifting"},
+          {"known_gates", known},
+          {"uses_truth", known || prior_motion || truth_odometry},
+          {"ablation", ablations.empty() ? nlohmann::json(nullptr) : nlohmann::json(ablations)}};
 }
 
 nlohmann::json gateTracksJson(const core::Track& map, const std::vector<Eigen::Vector3d>& estimates,

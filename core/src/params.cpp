@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 
 #include "racer/core/camera.h"
@@ -121,7 +122,24 @@ double Gate::openingRadius() const {
 double Gate::extent() const { return shape == GateShape::kRing ? radius : 0.5 * size.maxCoeff(); }
 
 bool Gate::isMoving() const {
+  if (motion_bound && (motion_bound->max_speed > 0.0 || motion_bound->max_excursion > 0.0))
+    return true;
   return motion && dynamic_cast<const StaticMotion*>(motion.get()) == nullptr;
+}
+
+MotionBound sampleMotionBound(const TimeFunction& motion, const Eigen::Vector3d& center,
+                              double horizon, double step) {
+  MotionBound bound;
+  const long n = std::max(1L, static_cast<long>(std::ceil(horizon / step)));
+  Eigen::Vector3d previous = motion.position(0.0);
+  bound.max_excursion = (previous - center).norm();
+  for (long k = 1; k <= n; ++k) {
+    const Eigen::Vector3d p = motion.position(k * step);
+    bound.max_excursion = std::max(bound.max_excursion, (p - center).norm());
+    bound.max_speed = std::max(bound.max_speed, (p - previous).norm() / step);
+    previous = p;
+  }
+  return bound;
 }
 
 Eigen::Matrix3d Obstacle::worldRotation() const {

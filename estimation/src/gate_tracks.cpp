@@ -23,6 +23,8 @@ bool GateTracksOptions::isValid(std::string* why) const {
   if (!tracker.isValid(&inner)) return core::fail(why, "tracker." + inner);
   if (reset_after < 0) return core::fail(why, "reset_after: must be >= 0");
   if (!positive(reset_std)) return core::fail(why, "reset_std: must be > 0");
+  if (!positive(static_gate_speed_std))
+    return core::fail(why, "static_gate_speed_std: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
   if (!positive(obstacle_prior_std)) return core::fail(why, "obstacle_prior_std: must be > 0");
   if (!non_negative(obstacle_sigmas)) return core::fail(why, "obstacle_sigmas: must be >= 0");
@@ -67,7 +69,21 @@ std::unique_ptr<WorldTracker> GateTracks::makeTracker(const core::Gate& gate, do
   one.gates = {gate};
   one.sequence = {0};
   one.obstacles.clear();
-  return std::make_unique<WorldTracker>(one, options_.tracker, t0);
+  WorldTrackerOptions tracker = options_.tracker;
+  if (!options_.prior_motion) {
+    MotionTrackerOptions& motion = tracker.gate_motion;
+    if (gate.motion_bound) {
+      // The published bounds scale the motion prior: how far and how fast it may move.
+      motion.initial_motion_std = std::max(gate.motion_bound->max_excursion, 0.05);
+      motion.initial_speed_std = std::max(gate.motion_bound->max_speed, 0.05);
+    } else if (!gate.isMoving()) {
+      // A gate the map says is static only appears to move by the odometry's drift.
+      motion.initial_motion_std = std::max(gate.prior_uncertainty, 0.05);
+      motion.initial_speed_std = options_.static_gate_speed_std;
+      motion.enable_harmonic = false;
+    }
+  }
+  return std::make_unique<WorldTracker>(one, tracker, t0);
 }
 
 std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& detections) {

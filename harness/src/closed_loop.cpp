@@ -19,13 +19,21 @@ using core::formatFixed;
 
 // The pose estimate the flight software gets in simulation. Today the simulator's state: the
 // place where an odometry error model plugs in.
+// The drone's pose estimate: the true state through the odometry error model (drift, noise,
+// latency); with the model disabled, the true state itself (an ablation).
 class SimulatedOdometry final : public runtime::OdometrySource {
  public:
-  explicit SimulatedOdometry(const sim::QuadrotorSim& quad) : quad_(quad) {}
-  std::optional<core::QuadrotorState> estimate(double) override { return quad_.state(); }
+  SimulatedOdometry(const sim::QuadrotorSim& quad, const sim::OdometryErrorOptions& options,
+                    std::uint64_t seed, const core::QuadrotorParams& quadrotor)
+      : quad_(quad), model_(options, seed, quadrotor.mass, quadrotor.gravity) {}
+  /// Feeds the simulator's state at t (once per simulator step, before estimate(t)).
+  void observe(double t) { model_.observe(t, quad_.state()); }
+  std::optional<core::QuadrotorState> estimate(double t) override { return model_.estimate(t); }
+  const sim::OdometryErrorModel& model() const { return model_; }
 
  private:
   const sim::QuadrotorSim& quad_;
+  sim::OdometryErrorModel model_;
 };
 
 // The simulated quadrotor's command input: held between controller updates.
@@ -64,6 +72,7 @@ bool SimOptions::isValid(std::string* why) const {
   std::string inner;
   if (!quadrotor.isValid(&inner)) return core::fail(why, "quadrotor." + inner);
   if (!render.isValid(&inner)) return core::fail(why, "render." + inner);
+  if (!odometry.isValid(&inner)) return core::fail(why, "odometry." + inner);
   if (1.0 / mpc_rate < quadrotor.step)
     return core::fail(why, "mpc_rate: the MPC period must be at least one simulator step");
   return true;
@@ -89,9 +98,21 @@ bool ClosedLoopOptions::isValid(std::string* why) const {
 core::Track priorMap(const core::Track& truth, std::uint32_t seed, bool prior_motion) {
   core::Track prior = truth;
   prior.gates = sim::World(truth).priorMap(seed);
-  if (!prior_motion)
-    for (core::Obstacle& obstacle : prior.obstacles)
-      obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
+  if (prior_motion) return prior;
+  // What an organiser publishes: that a gate or obstacle moves and bounds on its speed and
+  // excursion, not the pattern (type, axis, period, phase).
+  for (std::size_t i = 0; i < prior.gates.size(); ++i) {
+    core::Gate& gate = prior.gates[i];
+    if (!truth.gates[i].isMoving()) continue;
+    gate.motion_bound = core::sampleMotionBound(*truth.gates[i].motion, truth.gates[i].center);
+    gate.motion = std::make_shared<core::StaticMotion>(gate.center);
+  }
+  for (std::size_t k = 0; k < prior.obstacles.size(); ++k) {
+    core::Obstacle& obstacle = prior.obstacles[k];
+    if (!dynamic_cast<const core::StaticMotion*>(obstacle.motion.get()))
+      obstacle.motion_bound = core::sampleMotionBound(*obstacle.motion, obstacle.center);
+    obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
+  }
   return prior;
 }
 
@@ -135,7 +156,7 @@ class Flight {
         drop_rng_(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o_.seed) << 20)),
         scoring_(track, options.scoring.crossing_zone),
         actuators_(hoverCommand()),
-        odometry_(quad_) {
+        odometry_(quad_, o_.odometry, 0x51ED270B27ull * (o_.seed + 1ull), quadrotor) {
     quad_.setTrack(&track_);
     pipeline_.setLog(progress_, verbose);
     S_.gates_total = static_cast<int>(track_.sequence.size());
@@ -207,6 +228,7 @@ class Flight {
   bool advance(long step, double dt) {
     const double t = step * dt;
     clock_.set(t);
+    odometry_.observe(t);
     if (!o_.known_gates) {
       while (frame_index_ / o_.camera_rate <= t + 1e-12) {
         captureFrame(t);
@@ -381,6 +403,9 @@ class Flight {
     S_.global_usable = ps.global_usable;
     S_.global_reference = ps.global_reference;
     S_.track_resets = pipeline_.tracks() ? pipeline_.tracks()->resets() : 0;
+    S_.odometry_drift = odometry_.model().positionDrift();
+    S_.odometry_yaw_drift = odometry_.model().yawDrift();
+    S_.distance_flown = odometry_.model().distanceFlown();
     S_.final_estimate_time = std::max(last_capture_, 0.0);
     for (std::size_t g = 0; g < track_.gates.size(); ++g)
       S_.final_gate_estimates.push_back(

@@ -96,7 +96,9 @@ TEST(GateTracks, PriorPatternPlusOffsetConverges) {
   const core::OffsetMotion truth(g.motion, offset);
   std::mt19937 rng(7);
   std::normal_distribution<double> noise(0.0, kMeasurementStd);
-  GateTracks tracks(map, GateTracksOptions{});
+  GateTracksOptions options;
+  options.prior_motion = true;  // the ablation this test is about
+  GateTracks tracks(map, options);
   for (int k = 0; k < 60; ++k) {
     const double t = k * kFrameDt;
     const Eigen::Vector3d p =

@@ -41,6 +41,9 @@ nlohmann::json timingJson(const core::TimingStats& s);
 nlohmann::json timingJson(const std::vector<double>& values);
 /// `racer simulate`'s summary object (the architecture document's Interfaces) of one run.
 nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed);
+/// What a closed-loop run used: {motion: learnt|prior, odometry: drifting|truth, known_gates,
+/// uses_truth, ablation: null or which truth it used}.
+nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options);
 /// The gate estimates of a run at time t: [{id, t, estimate}] per map gate.
 nlohmann::json gateTracksJson(const core::Track& map, const std::vector<Eigen::Vector3d>& estimates,
                               double t);

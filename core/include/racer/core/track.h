@@ -18,6 +18,17 @@ struct GateAttitude {
   double tolerance = 0.1;                            ///< theta_tol in (0, 1)
 };
 
+/// What an organiser publishes about a moving gate or obstacle when the motion itself is not
+/// given (the prior map of learnt motion): that it moves, and how fast and how far at most.
+struct MotionBound {
+  double max_speed = 0.0;      ///< m/s, bound of the centre's speed
+  double max_excursion = 0.0;  ///< m, bound of the centre's distance from `center`
+};
+
+/// Bound of a motion sampled over [0, horizon] every step s (speed by finite differences).
+MotionBound sampleMotionBound(const TimeFunction& motion, const Eigen::Vector3d& center,
+                              double horizon = 60.0, double step = 0.01);
+
 struct Gate {
   std::string id;
   GateShape shape = GateShape::kRing;
@@ -29,6 +40,8 @@ struct Gate {
   TimeFunctionPtr motion;          ///< centre as a function of time (never null once loaded)
   double prior_uncertainty = 0.0;  ///< m; prior map is off by up to this per seed
   std::optional<GateAttitude> attitude;
+  /// Published bound of a gate that moves with an unknown motion (`motion` is then static).
+  std::optional<MotionBound> motion_bound;
 
   /// Unit normal (flying direction) in the world frame.
   Eigen::Vector3d normal() const;
@@ -37,6 +50,7 @@ struct Gate {
   /// Extent of the gate in its plane (ring: centre-line radius; rectangle: half the larger
   /// side), m: the scale of crossing zones and of drawings.
   double extent() const;
+  /// The motion is not static, or a motion bound says it moves.
   bool isMoving() const;
 };
 
@@ -46,6 +60,8 @@ struct Obstacle {
   Eigen::Vector3d semi_axes{0.5, 0.5, 0.5};  ///< m
   Eigen::Vector3d rpy_deg = Eigen::Vector3d::Zero();
   TimeFunctionPtr motion;  ///< centre as a function of time (never null once loaded)
+  /// Published bound of an obstacle that moves with an unknown motion (`motion` is static).
+  std::optional<MotionBound> motion_bound;
 
   /// Rotation of the ellipsoid's axes into the world frame (R = Rz(yaw) Ry(pitch) Rx(roll)).
   Eigen::Matrix3d worldRotation() const;

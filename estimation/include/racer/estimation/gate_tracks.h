@@ -16,7 +16,8 @@
 // Prior motion (`prior_motion`): a moving gate or obstacle is predicted by the prior map's
 // motion pattern plus a constant offset estimated by a 3-state Kalman filter (random walk of
 // offset_psd) on detection - pattern, chi-square gated (3 dof, 99.7 %) and reset like a track.
-// Otherwise every motion is learnt from detections (MotionTracker models).
+// Otherwise every motion is learnt from detections (MotionTracker models), with the map's
+// published MotionBound (or that the gate is static) as the prior.
 //
 // Obstacles without a known pattern go to one WorldTracker; the planner sees their semi-axes
 // grown by obstacle_sigmas x the largest std of the predicted centre obstacle_sigma_lookahead
@@ -44,7 +45,11 @@ struct GateTracksOptions {
   int reset_after = 3;
   double reset_std = 0.5;  ///< m, prior std of a restarted track
   /// Predict moving gates and obstacles with the prior map's motion pattern plus an offset.
-  bool prior_motion = true;
+  bool prior_motion = false;
+  /// m/s, learnt motion: prior speed std of a gate the map says is static (it appears to move
+  /// only by the odometry's drift); such gates get no harmonic models. Moving gates take their
+  /// motion prior from the map's MotionBound (excursion and speed).
+  double static_gate_speed_std = 0.2;
   double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
   double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
   double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds

@@ -25,6 +25,7 @@
 #include "racer/runtime/controller.h"
 #include "racer/runtime/pipeline.h"
 #include "racer/sim/depth_camera.h"
+#include "racer/sim/odometry_error.h"
 #include "racer/sim/quadrotor_sim.h"
 
 namespace racer::harness {
@@ -48,6 +49,9 @@ struct SimOptions {
   int threads = 2;          ///< renderer rows and replanner candidates
   sim::QuadrotorSimOptions quadrotor;
   sim::RenderOptions render;
+  /// The pose estimate perception and control get (drift, noise, latency; seeded from seed).
+  /// odometry.enabled = false gives them the true state: an ablation.
+  sim::OdometryErrorOptions odometry;
   bool isValid(std::string* why) const;
 };
 
@@ -123,6 +127,10 @@ struct RunSummary {
   double global_plan_ms = 0.0;
   double global_lap = 0.0;  ///< s, total time of the global reference
   bool global_usable = false;
+  /// The odometry's error at the end of the run (odometry frame minus truth, without noise).
+  Eigen::Vector3d odometry_drift = Eigen::Vector3d::Zero();  ///< m
+  double odometry_yaw_drift = 0.0;                           ///< rad
+  double distance_flown = 0.0;                               ///< m
   double sim_time = 0.0;  ///< s simulated
   double wall_s = 0.0;    ///< s wall clock of run()
   std::vector<LogRow> log;
@@ -135,8 +143,9 @@ struct RunSummary {
   std::vector<DetectionRecord> detections;  ///< filtered gate detections
 };
 
-/// The prior map of seed `seed`: gates shifted within their prior_uncertainty; with
-/// prior_motion false, obstacles are known only by where they are at rest.
+/// The prior map of seed `seed`: gates shifted within their prior_uncertainty. With
+/// prior_motion false (learnt motion), moving gates and obstacles keep only their centre and a
+/// published MotionBound (max speed and excursion, sampled from the truth), not the pattern.
 core::Track priorMap(const core::Track& truth, std::uint32_t seed, bool prior_motion);
 
 class ClosedLoop {
