@@ -50,7 +50,7 @@ function(racer_add_tests label)
   endforeach()
 endfunction()
 
-foreach(dir core planning perception estimation control sim datasets runtime link viz apps integration)
+foreach(dir core planning perception estimation control sim datasets runtime link viz harness apps integration)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

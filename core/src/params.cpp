@@ -131,13 +131,10 @@ MotionBound sampleMotionBound(const TimeFunction& motion, const Eigen::Vector3d&
                               double horizon, double step) {
   MotionBound bound;
   const long n = std::max(1L, static_cast<long>(std::ceil(horizon / step)));
-  Eigen::Vector3d previous = motion.position(0.0);
-  bound.max_excursion = (previous - center).norm();
-  for (long k = 1; k <= n; ++k) {
-    const Eigen::Vector3d p = motion.position(k * step);
-    bound.max_excursion = std::max(bound.max_excursion, (p - center).norm());
-    bound.max_speed = std::max(bound.max_speed, (p - previous).norm() / step);
-    previous = p;
+  for (long k = 0; k <= n; ++k) {
+    const KinematicState s = motion.evaluate(k * step);
+    bound.max_excursion = std::max(bound.max_excursion, (s.position - center).norm());
+    bound.max_speed = std::max(bound.max_speed, s.velocity.norm());
   }
   return bound;
 }

@@ -103,8 +103,8 @@ core::Track priorMap(const core::Track& truth, std::uint32_t seed, bool prior_mo
   // excursion, not the pattern (type, axis, period, phase).
   for (std::size_t i = 0; i < prior.gates.size(); ++i) {
     core::Gate& gate = prior.gates[i];
-    if (!truth.gates[i].isMoving()) continue;
-    gate.motion_bound = core::sampleMotionBound(*truth.gates[i].motion, truth.gates[i].center);
+    if (truth.gates[i].isMoving())
+      gate.motion_bound = core::sampleMotionBound(*truth.gates[i].motion, truth.gates[i].center);
     gate.motion = std::make_shared<core::StaticMotion>(gate.center);
   }
   for (std::size_t k = 0; k < prior.obstacles.size(); ++k) {

@@ -134,7 +134,11 @@ std::vector<core::Gate> World::priorMap(std::uint32_t seed) const {
     const Eigen::Vector3d offset = r * dir.normalized();
     if (g.prior_uncertainty <= 0.0) continue;
     g.center += offset;
-    g.motion = std::make_shared<OffsetMotion>(g.motion, offset);
+    // A static gate stays a StaticMotion (so that it reads as static), a moving one is shifted.
+    if (dynamic_cast<const core::StaticMotion*>(g.motion.get()))
+      g.motion = std::make_shared<core::StaticMotion>(g.center);
+    else
+      g.motion = std::make_shared<OffsetMotion>(g.motion, offset);
   }
   return prior;
 }

@@ -25,7 +25,7 @@ struct MotionBound {
   double max_excursion = 0.0;  ///< m, bound of the centre's distance from `center`
 };
 
-/// Bound of a motion sampled over [0, horizon] every step s (speed by finite differences).
+/// Bound of a motion sampled over [0, horizon] every `step` s (its speed and distance from center).
 MotionBound sampleMotionBound(const TimeFunction& motion, const Eigen::Vector3d& center,
                               double horizon = 60.0, double step = 0.01);
 

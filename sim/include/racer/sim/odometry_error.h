@@ -34,7 +34,7 @@ struct OdometryErrorOptions {
   /// Position drift as a fraction of the distance flown (0.005: 0.5 m per 100 m).
   double drift_per_distance = 0.005;
   double correlation_length = 100.0;       ///< m: distance over which the drift turns ~1 rad
-  double yaw_drift_per_distance = 2.0e-4;  ///< rad/m: std of the yaw drift rate (1.1 deg/100 m)
+  double yaw_drift_per_distance = 5.0e-5;  ///< rad/m: std of the yaw drift rate (0.3 deg/100 m)
   double position_noise_std = 0.005;       ///< m, white, per axis
   double velocity_noise_std = 0.02;        ///< m/s, white, per axis
   double attitude_noise_std = 0.002;       ///< rad, white, per axis
