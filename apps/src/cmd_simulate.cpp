@@ -45,13 +45,13 @@ struct SimulateArgs {
   bool verbose = false;
   double speed_limit = -1.0;  // < 0: the pipeline's default
   bool stop_at_horizon = false;
-  int horizon = 0;  // 0: planner.yaml's
-  bool learn_motion = false;     // accepted for compatibility: the same as --motion learnt
+  int horizon = 0;                // 0: planner.yaml's
+  bool learn_motion = false;      // accepted for compatibility: the same as --motion learnt
   std::string motion = "learnt";  // learnt | prior
   bool true_odometry = false;
   double odometry_drift = -1.0;    // < 0: the default (fraction of distance)
   double odometry_latency = -1.0;  // < 0: the default, s
-  double obstacle_margin = -1.0;  // <= 0: the pipeline's default
+  double obstacle_margin = -1.0;   // <= 0: the pipeline's default
 };
 
 // summary.json, log.csv, plot.png and view.html of one run.
@@ -181,6 +181,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   std::vector<nlohmann::json> runs(count);
   std::mutex mutex;
   int next = 0, done = 0, done_completed = 0;
+  std::vector<harness::PredictionErrors> pooled;  // prediction errors over the batch
   const core::Stopwatch batch_watch;
   auto worker = [&]() {
     for (;;) {
@@ -200,6 +201,14 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
         writeOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
                      args.out_dir + "/seed_" + std::to_string(first + k));
       std::lock_guard<std::mutex> lock(mutex);
+      for (const harness::PredictionErrors& e : s.prediction_errors) {
+        auto same = [&](const harness::PredictionErrors& p) {
+          return p.id == e.id && p.horizon == e.horizon;
+        };
+        auto it = std::find_if(pooled.begin(), pooled.end(), same);
+        if (it == pooled.end()) it = pooled.insert(pooled.end(), {e.id, e.horizon, {}});
+        it->errors.insert(it->errors.end(), e.errors.begin(), e.errors.end());
+      }
       ++done;
       done_completed += s.completed ? 1 : 0;
       const double elapsed = batch_watch.ms() / 1000.0;
@@ -239,6 +248,10 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   j["completed"] = completed;
   j["completion_rate"] = double(completed) / count;
   j["failures_by_cause"] = failures;
+  std::sort(pooled.begin(), pooled.end(), [](const auto& a, const auto& b) {
+    return a.id != b.id ? a.id < b.id : a.horizon < b.horizon;
+  });
+  j["prediction_error"] = predictionErrorJson(pooled);
   j["mode"] = closedLoopModeJson(options);
   j["collisions"] = collisions;
   j["lap_time"] = stats(laps);

@@ -65,6 +65,19 @@ namespace {
 nlohmann::json finiteOrNull(double v) { return std::isfinite(v) ? nlohmann::json(v) : nullptr; }
 }  // namespace
 
+nlohmann::json predictionErrorJson(const std::vector<harness::PredictionErrors>& errors) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const harness::PredictionErrors& e : errors) {
+    const core::TimingStats stats = core::TimingStats::of(e.errors);
+    out.push_back({{"id", e.id},
+                   {"horizon_s", e.horizon},
+                   {"count", stats.count},
+                   {"median_m", stats.median},
+                   {"p95_m", stats.p95}});
+  }
+  return out;
+}
+
 nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   nlohmann::json j;
   j["seed"] = seed;
@@ -104,12 +117,13 @@ nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   j["frames_dropped"] = s.frames_dropped;
   j["global_reference"] = {
       {"usable", s.global_usable}, {"lap_time", s.global_lap}, {"compute_ms", s.global_plan_ms}};
-  j["odometry"] = {{"drift_m", s.odometry_drift.norm()},
-                   {"drift_percent_of_distance",
-                    s.distance_flown > 0.0 ? 100.0 * s.odometry_drift.norm() / s.distance_flown
-                                           : 0.0},
-                   {"yaw_drift_deg", s.odometry_yaw_drift * 180.0 / M_PI},
-                   {"distance_flown_m", s.distance_flown}};
+  j["prediction_error"] = predictionErrorJson(s.prediction_errors);
+  j["odometry"] = {
+      {"drift_m", s.odometry_drift.norm()},
+      {"drift_percent_of_distance",
+       s.distance_flown > 0.0 ? 100.0 * s.odometry_drift.norm() / s.distance_flown : 0.0},
+      {"yaw_drift_deg", s.odometry_yaw_drift * 180.0 / M_PI},
+      {"distance_flown_m", s.distance_flown}};
   j["sim_time"] = s.sim_time;
   j["wall_s"] = s.wall_s;
   return j;
@@ -120,7 +134,9 @@ nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options) {
   const bool prior_motion = options.pipeline.tracking.prior_motion;
   const bool known = options.sim.known_gates;
   std::string ablations;
-  auto add = [&](const char* what) { ablations += (ablations.empty() ? "" : ", ") + std::string(what); };
+  auto add = [&](const char* what) {
+    ablations += (ablations.empty() ? "" : ", ") + std::string(what);
+  };
   if (known) add("known gates");
   if (prior_motion) add("motion from the prior pattern");
   if (truth_odometry) add("true odometry");

@@ -1,5 +1,6 @@
 #include "racer/harness/closed_loop.h"
 
+#include <algorithm>
 #include <cmath>
 #include <deque>
 #include <iomanip>
@@ -83,6 +84,12 @@ bool ScoringOptions::isValid(std::string* why) const {
     return core::fail(why, "crossing_zone: must be > 0");
   if (!(std::isfinite(finish_radius) && finish_radius > 0.0))
     return core::fail(why, "finish_radius: must be > 0");
+  if (prediction_horizons.size() > 16) return core::fail(why, "prediction_horizons: at most 16");
+  for (double h : prediction_horizons)
+    if (!(std::isfinite(h) && h > 0.0 && h <= 60.0))
+      return core::fail(why, "prediction_horizons: each must be in (0, 60] s");
+  if (!(std::isfinite(obstacle_match_distance) && obstacle_match_distance > 0.0))
+    return core::fail(why, "obstacle_match_distance: must be > 0");
   return true;
 }
 
@@ -156,8 +163,10 @@ class Flight {
         drop_rng_(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o_.seed) << 20)),
         scoring_(track, options.scoring.crossing_zone),
         actuators_(hoverCommand()),
-        odometry_(quad_, o_.odometry, 0x51ED270B27ull * (o_.seed + 1ull), quadrotor) {
+        odometry_(quad_, o_.odometry, 0x51ED270B27ull * (o_.seed + 1ull), quadrotor),
+        scorer_(movingObjectIds(track), options.scoring.prediction_horizons) {
     quad_.setTrack(&track_);
+    indexMovingObjects();
     pipeline_.setLog(progress_, verbose);
     S_.gates_total = static_cast<int>(track_.sequence.size());
     S_.min_obstacle_clearance = std::numeric_limits<double>::infinity();
@@ -236,9 +245,11 @@ class Flight {
       }
       while (!pending_.empty() && pending_.front().available <= t + 1e-12) {
         integrate(pending_.front().batch);
+        recordPredictions(t, pending_.front().batch);
         pending_.pop_front();
       }
     }
+    scorer_.score(t, [&](int object) { return trueInOdometry(object, t); });
     const core::QuadrotorState estimate = *odometry_.estimate(clock_.now());
     if (pipeline_.update(t, estimate)) {
       controller_.setPlan(pipeline_.plan(), runtime::yawOf(estimate.world_q_body));
@@ -286,8 +297,57 @@ class Flight {
     pending_.push_back(std::move(p));
   }
 
+  // Moving gates and obstacles of the truth, in that order: the objects whose predictions are
+  // scored.
+  static std::vector<std::string> movingObjectIds(const core::Track& track) {
+    std::vector<std::string> ids;
+    for (const core::Gate& g : track.gates)
+      if (g.isMoving()) ids.push_back(g.id);
+    for (const core::Obstacle& o : track.obstacles)
+      if (!dynamic_cast<const core::StaticMotion*>(o.motion.get())) ids.push_back(o.id);
+    return ids;
+  }
+  // Scorer object -> gate index (>= 0) or -(obstacle index + 1).
+  void indexMovingObjects() {
+    for (std::size_t g = 0; g < track_.gates.size(); ++g)
+      if (track_.gates[g].isMoving()) objects_.push_back(static_cast<int>(g));
+    for (std::size_t k = 0; k < track_.obstacles.size(); ++k)
+      if (!dynamic_cast<const core::StaticMotion*>(track_.obstacles[k].motion.get()))
+        objects_.push_back(-static_cast<int>(k) - 1);
+  }
+  Eigen::Vector3d trueInOdometry(int object, double t) const {
+    const int index = objects_[object];
+    const Eigen::Vector3d p_world =
+        index >= 0 ? world_.gateCenter(index, t) : track_.obstacles[-index - 1].motion->position(t);
+    return odometry_.model().toOdometryFrame(p_world);
+  }
+  // After a batch reached the tracks at t: the predictions of the moving objects it detected.
+  void recordPredictions(double t, const runtime::MeasurementBatch& batch) {
+    core::Track estimated;
+    bool have_estimate = false;
+    for (std::size_t object = 0; object < objects_.size(); ++object) {
+      const int index = objects_[object];
+      if (index >= 0) {
+        if (std::find(last_assignment_.begin(), last_assignment_.end(), index) !=
+            last_assignment_.end())
+          scorer_.record(t, static_cast<int>(object), pipeline_.gatePrediction(index));
+        continue;
+      }
+      const int k = -index - 1;
+      const Eigen::Vector3d p_odom = trueInOdometry(static_cast<int>(object), batch.t);
+      bool seen = false;
+      for (const estimation::ObstacleMeasurement& m : batch.obstacles)
+        seen = seen ||
+               (m.center.position_world - p_odom).norm() < options_.scoring.obstacle_match_distance;
+      if (!seen) continue;
+      if (!have_estimate) estimated = pipeline_.estimatedTrack(t), have_estimate = true;
+      if (k < static_cast<int>(estimated.obstacles.size()))
+        scorer_.record(t, static_cast<int>(object), estimated.obstacles[k].motion);
+    }
+  }
+
   void integrate(const runtime::MeasurementBatch& batch) {
-    pipeline_.integrate(batch);
+    last_assignment_ = pipeline_.integrate(batch);
     last_capture_ = batch.t;
     for (std::size_t i = 0; i < batch.gates_world.size(); ++i)
       if (batch.gate_used[i])
@@ -403,6 +463,7 @@ class Flight {
     S_.global_usable = ps.global_usable;
     S_.global_reference = ps.global_reference;
     S_.track_resets = pipeline_.tracks() ? pipeline_.tracks()->resets() : 0;
+    S_.prediction_errors = scorer_.results();
     S_.odometry_drift = odometry_.model().positionDrift();
     S_.odometry_yaw_drift = odometry_.model().yawDrift();
     S_.distance_flown = odometry_.model().distanceFlown();
@@ -430,6 +491,9 @@ class Flight {
   runtime::GateProgress scoring_;
   HeldCommand actuators_;
   SimulatedOdometry odometry_;
+  PredictionScorer scorer_;
+  std::vector<int> objects_;          // scorer object -> gate index or -(obstacle index + 1)
+  std::vector<int> last_assignment_;  // gate of each measurement of the last integrated batch
   runtime::SimulatedClock clock_;
   RunSummary S_;
   std::vector<double> render_ms_, mpc_ms_;

@@ -60,7 +60,8 @@ core::QuadrotorState OdometryErrorModel::report(const core::QuadrotorState& trut
               noise(options_.velocity_noise_std);
   const Eigen::Vector3d theta = noise(options_.attitude_noise_std);
   Eigen::Quaterniond q = Eigen::Quaterniond(odom_R_world) * truth.world_q_body.normalized();
-  if (theta.norm() > 0.0) q = q * Eigen::Quaterniond(Eigen::AngleAxisd(theta.norm(), theta.normalized()));
+  if (theta.norm() > 0.0)
+    q = q * Eigen::Quaterniond(Eigen::AngleAxisd(theta.norm(), theta.normalized()));
   s.world_q_body = q.normalized();
   s.omega_body = truth.omega_body + noise(options_.rate_noise_std);
   return s;
@@ -90,6 +91,11 @@ void OdometryErrorModel::observe(double t, const core::QuadrotorState& truth) {
   }
   samples_.push_back({t, report(truth)});
   while (samples_.size() > 2 && samples_[1].t <= t - options_.history) samples_.pop_front();
+}
+
+Eigen::Vector3d OdometryErrorModel::toOdometryFrame(const Eigen::Vector3d& p_world) const {
+  if (!options_.enabled) return p_world;
+  return p_odom_ + yawRotation(yaw_error_) * (p_world - p_true_);
 }
 
 core::QuadrotorState OdometryErrorModel::estimate(double t) const {

@@ -26,20 +26,20 @@ core::Track movingTrack() {
   core::Gate still = gate("S", {5, 0, 2});
   core::Gate slide = gate("B", {10, 0, 2});
   slide.motion = std::make_shared<core::BackAndForthMotion>(slide.center, Eigen::Vector3d::UnitY(),
-                                                           1.5, 2.0, 0.3);
+                                                            1.5, 2.0, 0.3);
   core::Gate swing = gate("W", {15, 0, 2});
-  swing.motion = std::make_shared<core::SinusoidMotion>(swing.center, Eigen::Vector3d::UnitZ(),
-                                                       0.8, 4.0, 0.0);
+  swing.motion =
+      std::make_shared<core::SinusoidMotion>(swing.center, Eigen::Vector3d::UnitZ(), 0.8, 4.0, 0.0);
   core::Gate turn = gate("C", {20, 0, 2});
-  turn.motion = std::make_shared<core::CircleMotion>(turn.center, Eigen::Vector3d::UnitX(), 0.7,
-                                                    5.0, 0.0);
+  turn.motion =
+      std::make_shared<core::CircleMotion>(turn.center, Eigen::Vector3d::UnitX(), 0.7, 5.0, 0.0);
   track.gates = {still, slide, swing, turn};
   track.sequence = {0, 1, 2, 3};
   core::Obstacle obstacle;
   obstacle.id = "O";
   obstacle.center = {12, 2, 2};
   obstacle.motion = std::make_shared<core::SinusoidMotion>(obstacle.center,
-                                                          Eigen::Vector3d::UnitX(), 2.5, 5.0, 1.0);
+                                                           Eigen::Vector3d::UnitX(), 2.5, 5.0, 1.0);
   track.obstacles = {obstacle};
   return track;
 }
@@ -80,9 +80,9 @@ TEST(PriorMap, PriorMotionAblationKeepsThePatternShiftedByThePriorError) {
     const Eigen::Vector3d offset = prior.gates[i].center - truth.gates[i].center;
     EXPECT_LE(offset.norm(), truth.gates[i].prior_uncertainty + 1e-12);
     for (double t : {0.0, 1.3, 2.7})
-      EXPECT_LT((prior.gates[i].motion->position(t) - truth.gates[i].motion->position(t) - offset)
-                    .norm(),
-                1e-12);
+      EXPECT_LT(
+          (prior.gates[i].motion->position(t) - truth.gates[i].motion->position(t) - offset).norm(),
+          1e-12);
   }
   EXPECT_FALSE(isStatic(prior.obstacles[0].motion));
 }

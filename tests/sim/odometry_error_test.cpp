@@ -55,7 +55,8 @@ TEST(OdometryError, PositionDriftGrowsWithDistanceFlown) {
   constexpr int kSeeds = 40;
   for (int seed = 1; seed <= kSeeds; ++seed) {
     OdometryErrorModel model(o, seed, kMass, kGravity);
-    for (int k = 0; k <= kDuration / kStep; ++k) model.observe(k * kStep, straightFlight(k * kStep, kSpeed));
+    for (int k = 0; k <= kDuration / kStep; ++k)
+      model.observe(k * kStep, straightFlight(k * kStep, kSpeed));
     const double distance = model.distanceFlown();
     const double ratio = model.positionDrift().norm() / (o.drift_per_distance * distance);
     EXPECT_LE(ratio, 1.0 + kBoundSlack) << "seed " << seed;

@@ -39,6 +39,8 @@ runtime::PipelineOptions pipelineOptions(const std::string& config_dir);
 
 nlohmann::json timingJson(const core::TimingStats& s);
 nlohmann::json timingJson(const std::vector<double>& values);
+/// [{id, horizon_s, count, median_m, p95_m}] of a run's (or a batch's pooled) prediction errors.
+nlohmann::json predictionErrorJson(const std::vector<harness::PredictionErrors>& errors);
 /// `racer simulate`'s summary object (the architecture document's Interfaces) of one run.
 nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed);
 /// What a closed-loop run used: {motion: learnt|prior, odometry: drifting|truth, known_gates,

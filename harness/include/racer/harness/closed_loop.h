@@ -22,6 +22,7 @@
 #include "racer/core/quadrotor.h"
 #include "racer/core/status.h"
 #include "racer/core/track.h"
+#include "racer/harness/prediction_error.h"
 #include "racer/runtime/controller.h"
 #include "racer/runtime/pipeline.h"
 #include "racer/sim/depth_camera.h"
@@ -61,6 +62,11 @@ struct ScoringOptions {
   /// gate extents of its centre.
   double crossing_zone = 3.0;
   double finish_radius = 1.0;  ///< m: the lap ends within this distance of the finish
+  /// s ahead at which predictions of moving gates and obstacles are scored (each > 0).
+  std::vector<double> prediction_horizons{0.25, 0.5, 1.0};
+  /// m: an obstacle detection within this distance of a moving obstacle's true position (in
+  /// the odometry frame) counts as a detection of it, for prediction scoring.
+  double obstacle_match_distance = 1.5;
   bool isValid(std::string* why) const;
 };
 
@@ -131,14 +137,18 @@ struct RunSummary {
   Eigen::Vector3d odometry_drift = Eigen::Vector3d::Zero();  ///< m
   double odometry_yaw_drift = 0.0;                           ///< rad
   double distance_flown = 0.0;                               ///< m
-  double sim_time = 0.0;  ///< s simulated
-  double wall_s = 0.0;    ///< s wall clock of run()
+  double sim_time = 0.0;                                     ///< s simulated
+  double wall_s = 0.0;                                       ///< s wall clock of run()
   std::vector<LogRow> log;
   core::PiecewisePolynomial global_reference;
   std::vector<Eigen::Vector3d> prior_gate_centers;  ///< per track.gates
   /// Per gate of the map: the pipeline's prediction at the last integrated frame's time.
   std::vector<Eigen::Vector3d> final_gate_estimates;
   double final_estimate_time = 0.0;  ///< s, that frame's capture time
+  /// Per moving gate and obstacle of the truth and per ScoringOptions::prediction_horizons:
+  /// errors of the pipeline's predictions made right after a detection of it, against the
+  /// truth seen from the odometry frame that far ahead.
+  std::vector<PredictionErrors> prediction_errors;
   std::vector<PlanRecord> plans;            ///< every plan put in force
   std::vector<DetectionRecord> detections;  ///< filtered gate detections
 };

@@ -61,6 +61,9 @@ class OdometryErrorModel {
   /// p_odom - p_true at the last observation, m (the drift without white noise).
   Eigen::Vector3d positionDrift() const { return p_odom_ - p_true_; }
   double yawDrift() const { return yaw_error_; }  ///< rad, at the last observation
+  /// A world point as the odometry frame sees it at the last observation (the frame's drift
+  /// about the drone: p_odom + Rz(yaw_error) (p_world - p_true)), without noise.
+  Eigen::Vector3d toOdometryFrame(const Eigen::Vector3d& p_world) const;
   double distanceFlown() const { return distance_; }  ///< m
   const OdometryErrorOptions& options() const { return options_; }
 
