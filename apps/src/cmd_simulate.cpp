@@ -115,10 +115,10 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   if (args.detection_latency >= 0.0) sim.detection_latency = args.detection_latency;
   if (args.timeout > 0.0) sim.timeout = args.timeout;
   runtime::PipelineOptions& pipeline = options.pipeline;
-  // --speed-limit sets the speed bound of local and global plans (0: none); the known-gates
-  // ablation flies without the perception bound unless one is given.
-  double speed_limit = args.speed_limit;
-  if (speed_limit < 0.0 && args.known_gates) speed_limit = 0.0;
+  // --speed-limit sets the speed bound of local and global plans (0: none). The known-gates
+  // ablation keeps the flight settings' bound too: without it the default track's replans
+  // fly 15 m/s into turns they cannot make (config/planner_split_s.yaml lifts it for Split-S).
+  const double speed_limit = args.speed_limit;
   if (speed_limit >= 0.0)
     pipeline.replanner.racing.speed_max = pipeline.global.speed_max = speed_limit;
   if (args.horizon > 0) pipeline.replanner.horizon = args.horizon;
@@ -285,8 +285,7 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
   sub->add_option("--speed-limit", args->speed_limit,
-                  "speed bound of the plans, m/s (default 9 with perception, none with "
-                  "--known-gates; 0: the planner settings')");
+                  "speed bound of the plans, m/s (default: planner_flight.yaml's, 9; 0: none)");
   sub->add_option("--horizon", args->horizon,
                   "gates ahead of each local replan (default: planner.yaml's, 2)");
   sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
