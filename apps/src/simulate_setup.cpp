@@ -130,7 +130,7 @@ nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
 }
 
 nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options) {
-  const bool truth_odometry = !options.sim.odometry.enabled;
+  const bool truth_odometry = !options.sim.odometry.enabled || options.sim.known_gates;
   const bool prior_motion = options.pipeline.tracking.prior_motion;
   const bool known = options.sim.known_gates;
   std::string ablations;

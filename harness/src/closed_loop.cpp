@@ -163,7 +163,7 @@ class Flight {
         drop_rng_(0x9E3779B97F4A7C15ull ^ (static_cast<std::uint64_t>(o_.seed) << 20)),
         scoring_(track, options.scoring.crossing_zone),
         actuators_(hoverCommand()),
-        odometry_(quad_, o_.odometry, 0x51ED270B27ull * (o_.seed + 1ull), quadrotor),
+        odometry_(quad_, odometryOptions(o_), 0x51ED270B27ull * (o_.seed + 1ull), quadrotor),
         scorer_(movingObjectIds(track), options.scoring.prediction_horizons) {
     quad_.setTrack(&track_);
     indexMovingObjects();
@@ -211,6 +211,13 @@ class Flight {
     p.plan_ahead = o_.planning_latency;
     p.track_map = !o_.known_gates;
     return p;
+  }
+  // Known gates hand the planner the true map in the world frame, and nothing is seen that
+  // could correct a drift: that ablation flies on the true state.
+  static sim::OdometryErrorOptions odometryOptions(const SimOptions& sim) {
+    sim::OdometryErrorOptions o = sim.odometry;
+    if (sim.known_gates) o.enabled = false;
+    return o;
   }
   sim::QuadrotorSimOptions quadrotorOptions() const {
     sim::QuadrotorSimOptions q = o_.quadrotor;

@@ -43,7 +43,8 @@ struct SimOptions {
   /// latencies (breaks determinism).
   bool measured_latency = false;
   double drop_frames = 0.0;  ///< fault: fraction in [0, 1) of depth frames lost (seeded)
-  /// Ablation: the planner gets the true gate and obstacle motions (no camera, no tracks).
+  /// Ablation: the planner gets the true gate and obstacle motions (no camera, no tracks), and
+  /// flies on the true state (odometry is ignored: nothing seen could correct its drift).
   bool known_gates = false;
   double timeout = 60.0;    ///< s of simulated time
   double log_rate = 100.0;  ///< Hz, rows of RunSummary::log (0: no log)
