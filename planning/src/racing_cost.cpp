@@ -202,13 +202,25 @@ RacingSolution RacingCost::unpack(const double* x) const {
 }
 
 bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
-  const int N = num_segments_, M = pieces_;
+  const bool want_gradient = gradient != nullptr;
+  if (!updateGates(x)) return false;
+  if (!updateSegments(x)) return false;
+  if (!accumulatePenalties(want_gradient)) return false;
+  addJerkContinuity(want_gradient);
+  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_;
+  if (options_.gate_constraint == GateConstraintMode::kSoft) total += softGateCost();
+  if (!std::isfinite(total)) return false;
+  *cost = total;
+  if (!gradient) return true;
+  return assembleGradient(gradient);
+}
+
+bool RacingCost::updateGates(const double* x) {
   const bool soft = options_.gate_constraint == GateConstraintMode::kSoft;
   const bool opening = options_.gate_constraint == GateConstraintMode::kOpening;
-  std::vector<double>& dT_dtau = duration_slopes_;
   double t = problem_.start_time;
-  for (int n = 0; n < N; ++n) {
-    durations_[n] = durationFromParameter(x[durationOffset() + n], &dT_dtau[n]);
+  for (int n = 0; n < num_segments_; ++n) {
+    durations_[n] = durationFromParameter(x[durationOffset() + n], &duration_slopes_[n]);
     if (!std::isfinite(durations_[n]) || !(durations_[n] > 0.0)) return false;
     t += durations_[n];
     gate_times_[n] = t;
@@ -229,29 +241,28 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
       opening_jacobians_[n] = o.axes() * dd_dxi;
     }
   }
-  auto junctionVel = [&](int n) -> Eigen::Vector3d {
-    return n < num_junction_states_
-               ? Eigen::Vector3d(kVelocityScale *
-                                 Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() + 6 * n))
-               : Eigen::Vector3d::Zero();
-  };
-  auto junctionAcc = [&](int n) -> Eigen::Vector3d {
-    return n < num_junction_states_
-               ? Eigen::Vector3d(kAccelerationScale * Eigen::Map<const Eigen::Vector3d>(
-                                                          x + junctionOffset() + 6 * n + 3))
-               : Eigen::Vector3d::Zero();
-  };
+  return true;
+}
 
-  // MINCO per segment, energy and time cost.
+bool RacingCost::updateSegments(const double* x) {
+  // MINCO per segment, energy and time cost; the energy partials seed the coefficient
+  // gradient.
   energy_ = 0.0;
   time_cost_ = 0.0;
   soft_gate_cost_ = 0.0;
   accumulator_.clear();
+  const auto junctionState = [&](int n, int which, double scale) -> Eigen::Vector3d {
+    return n < num_junction_states_
+               ? Eigen::Vector3d(scale * Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() +
+                                                                           6 * n + 3 * which))
+               : Eigen::Vector3d::Zero();
+  };
   BoundaryState head = problem_.start;
-  for (int n = 0; n < N; ++n) {
+  for (int n = 0; n < num_segments_; ++n) {
     BoundaryState tail;
-    tail << gate_points_[n], junctionVel(n), junctionAcc(n);
-    const Eigen::Map<const Eigen::Matrix3Xd> q(x + waypointOffset(n), 3, M - 1);
+    tail << gate_points_[n], junctionState(n, 0, kVelocityScale),
+        junctionState(n, 1, kAccelerationScale);
+    const Eigen::Map<const Eigen::Matrix3Xd> q(x + waypointOffset(n), 3, pieces_ - 1);
     if (!minco_[n].setParameters(head, tail, q, durations_[n])) return false;
     energy_ += minco_[n].energy();
     time_cost_ += options_.time_weight * durations_[n];
@@ -261,14 +272,18 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
     time_shift_grad_[n] = 0.0;
     minco_[n].addEnergyPartials(&grad_coeffs_[n], &partial_durations_[n]);
   }
+  return true;
+}
 
+bool RacingCost::accumulatePenalties(bool want_gradient) {
   // Penalties at kappa + 1 constraint points per segment (paper Eq. inequality_cost).
+  const int M = pieces_;
   const int K = options_.samples_per_piece;
   const int kappa = M * K;
   PenaltySample sample;
   PenaltyGradient g;
   double segment_start = problem_.start_time;
-  for (int n = 0; n < N; ++n) {
+  for (int n = 0; n < num_segments_; ++n) {
     const double h = durations_[n] / M;
     const CoefficientMatrix& C = minco_[n].coefficients();
     sample.segment = n;
@@ -292,19 +307,10 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
       const double weight = trapezoidWeight(j, kappa);
       const double factor = weight * durations_[n] / kappa;
       g.setZero();
-      const double unscaled = accumulator_.accumulate(sample, factor, gradient ? &g : nullptr);
+      const double unscaled = accumulator_.accumulate(sample, factor, want_gradient ? &g : nullptr);
       if (!std::isfinite(unscaled)) return false;
-      if (!gradient || unscaled == 0.0) continue;
-      if (options_.yaw_free_body_rate) {
-        Eigen::Vector3d g_vel, g_acc, g_jerk;
-        flatness_.backward(g.thrust, g.quat, Eigen::Vector3d::Zero(), g.omega, &g_vel, &g_acc,
-                           &g_jerk, nullptr, nullptr);
-        g.vel += g_vel;
-        g.acc += g_acc;
-        g.jerk += g_jerk;
-      } else {
-        backpropagateFlatOutputs(flatness_, &g);
-      }
+      if (!want_gradient || unscaled == 0.0) continue;
+      backpropagateSample(&g);
       addSampleCoefficientGradient(g, i, tau, &grad_coeffs_[n]);
       // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
       partial_durations_[n] +=
@@ -315,40 +321,56 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
     }
     segment_start += durations_[n];
   }
+  return true;
+}
 
+void RacingCost::backpropagateSample(PenaltyGradient* g) {
+  // Through the flatness map of the last forward() call.
+  if (options_.yaw_free_body_rate) {
+    Eigen::Vector3d g_vel, g_acc, g_jerk;
+    flatness_.backward(g->thrust, g->quat, Eigen::Vector3d::Zero(), g->omega, &g_vel, &g_acc,
+                       &g_jerk, nullptr, nullptr);
+    g->vel += g_vel;
+    g->acc += g_acc;
+    g->jerk += g_jerk;
+  } else {
+    backpropagateFlatOutputs(flatness_, g);
+  }
+}
+
+void RacingCost::addJerkContinuity(bool want_gradient) {
   // Jerk continuity at gates: lambda_j |j_n(T_n) - j_{n+1}(0)|^2.
   jerk_cost_ = 0.0;
-  if (options_.jerk_continuity_weight > 0.0) {
-    for (int n = 0; n + 1 < N; ++n) {
-      const double h = durations_[n] / M;
-      const PieceState left = evaluatePiece(minco_[n].coefficients(), M - 1, h);
-      const Eigen::Vector3d right_jerk = 6.0 * minco_[n + 1].coefficients().row(3).transpose();
-      const Eigen::Vector3d jump = left.jerk - right_jerk;
-      jerk_cost_ += options_.jerk_continuity_weight * jump.squaredNorm();
-      if (!gradient) continue;
-      PenaltyGradient gj;
-      gj.setZero();
-      gj.jerk = 2.0 * options_.jerk_continuity_weight * jump;
-      addSampleCoefficientGradient(gj, M - 1, h, &grad_coeffs_[n]);
-      grad_coeffs_[n + 1].row(3) -= 6.0 * gj.jerk.transpose();
-      partial_durations_[n] += gj.jerk.dot(left.snap) / M;  // tau = T_n / M at the end
-    }
+  if (!(options_.jerk_continuity_weight > 0.0)) return;
+  const int M = pieces_;
+  for (int n = 0; n + 1 < num_segments_; ++n) {
+    const double h = durations_[n] / M;
+    const PieceState left = evaluatePiece(minco_[n].coefficients(), M - 1, h);
+    const Eigen::Vector3d right_jerk = 6.0 * minco_[n + 1].coefficients().row(3).transpose();
+    const Eigen::Vector3d jump = left.jerk - right_jerk;
+    jerk_cost_ += options_.jerk_continuity_weight * jump.squaredNorm();
+    if (!want_gradient) continue;
+    PenaltyGradient gj;
+    gj.setZero();
+    gj.jerk = 2.0 * options_.jerk_continuity_weight * jump;
+    addSampleCoefficientGradient(gj, M - 1, h, &grad_coeffs_[n]);
+    grad_coeffs_[n + 1].row(3) -= 6.0 * gj.jerk.transpose();
+    partial_durations_[n] += gj.jerk.dot(left.snap) / M;  // tau = T_n / M at the end
   }
-  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_;
-  // Soft gates: lambda |sigma(t_n) - g_n(t_n)|^2.
-  std::vector<Eigen::Vector3d>& soft_residual = soft_residuals_;
-  if (soft) {
-    for (int n = 0; n < N; ++n) {
-      soft_residual[n] = gate_points_[n] - problem_.gates[n].center->position(gate_times_[n]);
-      soft_gate_cost_ += options_.soft_gate_weight * soft_residual[n].squaredNorm();
-    }
-    total += soft_gate_cost_;
-  }
-  if (!std::isfinite(total)) return false;
-  *cost = total;
-  if (!gradient) return true;
+}
 
-  // Back through MINCO, then assemble the flat gradient.
+double RacingCost::softGateCost() {
+  // Soft gates: lambda |sigma(t_n) - g_n(t_n)|^2.
+  for (int n = 0; n < num_segments_; ++n) {
+    soft_residuals_[n] = gate_points_[n] - problem_.gates[n].center->position(gate_times_[n]);
+    soft_gate_cost_ += options_.soft_gate_weight * soft_residuals_[n].squaredNorm();
+  }
+  return soft_gate_cost_;
+}
+
+bool RacingCost::assembleGradient(double* gradient) {
+  // Back through MINCO, then the chain rule to the flat parameter vector.
+  const int N = num_segments_, M = pieces_;
   std::fill(gradient, gradient + num_parameters_, 0.0);
   for (int n = 0; n < N; ++n)
     minco_[n].propagateGradient(grad_coeffs_[n], partial_durations_[n], &minco_grad_[n]);
@@ -375,27 +397,29 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
         gradient[junctionOffset() + 6 * n + 3 + k] = d_acc[k] * kAccelerationScale;
       }
     }
-    // End position of segment n: hard -> g_n(t_n) moves with every T_k, k <= n (paper §IV-C);
-    // soft -> free variable plus lambda |p - g_n(t_n)|^2.
-    double d_gate_time = 0.0;
-    if (soft) {
-      const Eigen::Vector3d d_residual = 2.0 * options_.soft_gate_weight * soft_residual[n];
-      for (int k = 0; k < 3; ++k) gradient[softGateOffset() + 3 * n + k] = d_pos[k] + d_residual[k];
-      d_gate_time = -d_residual.dot(gate_velocities_[n]);
-    } else {
-      d_gate_time = d_pos.dot(gate_velocities_[n]);
-      if (opening) {
-        const Eigen::Vector2d d_xi = opening_jacobians_[n].transpose() * d_pos;
-        gradient[openingParamOffset() + 2 * n] = d_xi.x();
-        gradient[openingParamOffset() + 2 * n + 1] = d_xi.y();
-      }
-    }
+    const double d_gate_time = gateEndGradient(n, d_pos, gradient);
     for (int k = 0; k <= n; ++k) dT[k] += d_gate_time;
   }
-  for (int n = 0; n < N; ++n) gradient[durationOffset() + n] = dT[n] * dT_dtau[n];
+  for (int n = 0; n < N; ++n) gradient[durationOffset() + n] = dT[n] * duration_slopes_[n];
   for (int a = 0; a < num_parameters_; ++a)
     if (!std::isfinite(gradient[a])) return false;
   return true;
+}
+
+double RacingCost::gateEndGradient(int n, const Eigen::Vector3d& d_pos, double* gradient) const {
+  // End position of segment n: hard -> g_n(t_n) moves with every T_k, k <= n (paper §IV-C);
+  // soft -> free variable plus lambda |p - g_n(t_n)|^2; opening -> centre plus U d(xi_n).
+  if (options_.gate_constraint == GateConstraintMode::kSoft) {
+    const Eigen::Vector3d d_residual = 2.0 * options_.soft_gate_weight * soft_residuals_[n];
+    for (int k = 0; k < 3; ++k) gradient[softGateOffset() + 3 * n + k] = d_pos[k] + d_residual[k];
+    return -d_residual.dot(gate_velocities_[n]);
+  }
+  if (options_.gate_constraint == GateConstraintMode::kOpening) {
+    const Eigen::Vector2d d_xi = opening_jacobians_[n].transpose() * d_pos;
+    gradient[openingParamOffset() + 2 * n] = d_xi.x();
+    gradient[openingParamOffset() + 2 * n + 1] = d_xi.y();
+  }
+  return d_pos.dot(gate_velocities_[n]);
 }
 
 core::PiecewisePolynomial RacingCost::trajectory() const {

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <sstream>
 
 namespace racer::planning {
@@ -181,11 +182,293 @@ class CeresObjective final : public ceres::FirstOrderFunction {
   RacingCost* cost_;
 };
 
+/// Why the problem cannot be solved (termination and message set), or true when it can.
+bool checkProblem(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                  RacingSummary* summary) {
+  std::string why;
+  if (!quadrotor.isValid(&why)) {
+    summary->termination = RacingTermination::kInvalidProblem;
+    summary->message = "quadrotor: " + why;
+    return false;
+  }
+  if (problem.gates.empty() || !problem.start.allFinite() || !std::isfinite(problem.start_time)) {
+    summary->termination = RacingTermination::kInvalidProblem;
+    summary->message = problem.gates.empty() ? "no gates ahead" : "start state is not finite";
+    return false;
+  }
+  for (const auto& g : problem.gates) {
+    if (!g.center) {
+      summary->termination = RacingTermination::kInvalidProblem;
+      summary->message = "gate without a position function";
+      return false;
+    }
+  }
+  // Consecutive targets at one place (both static) would need a zero-length segment.
+  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
+    const core::TimeFunction& a = *problem.gates[n].center;
+    const bool a_static = dynamic_cast<const core::StaticMotion*>(&a) != nullptr;
+    const Eigen::Vector3d from = n == 0 ? Eigen::Vector3d(problem.start.col(0))
+                                        : problem.gates[n - 1].center->position(problem.start_time);
+    const bool prev_static = n == 0 || dynamic_cast<const core::StaticMotion*>(
+                                           problem.gates[n - 1].center.get()) != nullptr;
+    if (a_static && prev_static && (a.position(problem.start_time) - from).norm() < kCoincident) {
+      summary->termination = RacingTermination::kInfeasible;
+      summary->message = "target " + std::to_string(n) + " coincides with " +
+                         (n == 0 ? std::string("the start") : "target " + std::to_string(n - 1));
+      return false;
+    }
+  }
+  // A quadrotor that cannot hover cannot fly any trajectory within its limits.
+  if (quadrotor.thrust_max <= quadrotor.mass * quadrotor.gravity) {
+    summary->termination = RacingTermination::kInfeasible;
+    std::ostringstream out;
+    out << "thrust_max " << quadrotor.thrust_max << " N cannot hover " << quadrotor.mass
+        << " kg (needs " << quadrotor.mass * quadrotor.gravity << " N)";
+    summary->message = out.str();
+    return false;
+  }
+  return true;
+}
+
+/// The floor is never above where the plan has to be: it drops to floor_tolerance below the
+/// start or the lowest gate target (a prior map can put a gate lower than the floor, and a
+/// plan that must cross it would otherwise always be rejected). Returns the lowered height,
+/// or nothing when the floor can stay.
+std::optional<double> loweredFloor(const RacingProblem& problem, const RacingOptions& options) {
+  if (!std::isfinite(options.floor_height)) return std::nullopt;
+  double lowest = problem.start(2, 0);
+  for (const GateTarget& gate : problem.gates)
+    if (gate.center) lowest = std::min(lowest, gate.center->position(problem.start_time).z());
+  const double highest_floor = lowest - options.floor_tolerance;
+  if (std::isfinite(highest_floor) && options.floor_height > highest_floor) return highest_floor;
+  return std::nullopt;
+}
+
+/// The warm start if it fits the problem (else initialGuess()), slowed down until the
+/// penalties no longer dominate: cubic penalties of a far infeasible start give gradients that
+/// no line search can use.
+RacingSolution startingGuess(const RacingProblem& problem, const RacingOptions& options,
+                             const RacingSolution* warm_start, RacingCost* cost) {
+  RacingSolution guess = warm_start ? *warm_start : initialGuess(problem, options);
+  const bool guess_ok = static_cast<int>(guess.durations.size()) == cost->numSegments() &&
+                        static_cast<int>(guess.waypoints.size()) == cost->numSegments() &&
+                        guess.waypoints[0].cols() == options.pieces_per_segment - 1;
+  if (!guess_ok) guess = initialGuess(problem, options);
+  if (options.gate_constraint == GateConstraintMode::kSoft &&
+      guess.gate_points.size() != problem.gates.size())
+    guess.gate_points = initialGuess(problem, options).gate_points;
+  if (guess.gate_offsets.size() != problem.gates.size())
+    guess.gate_offsets.assign(problem.gates.size(), Eigen::Vector2d::Zero());
+  for (int k = 0; k < kMaxGuessSlowdowns; ++k) {
+    std::vector<double> probe = cost->pack(guess);
+    double probe_cost = 0.0;
+    RacingSummary breakdown;
+    const bool ok = cost->evaluate(probe.data(), &probe_cost, nullptr);
+    cost->fillBreakdown(&breakdown);
+    double penalties = 0.0;
+    for (const auto& term : breakdown.penalty_costs) penalties += term.second;
+    if (ok && penalties <= breakdown.energy + breakdown.time_cost) break;
+    for (auto& d : guess.durations) d *= kGuessSlowdown;
+    for (auto& v : guess.velocities) v /= kGuessSlowdown;
+    for (auto& a : guess.accelerations) a /= kGuessSlowdown * kGuessSlowdown;
+  }
+  return guess;
+}
+
+/// L-BFGS from x (in place). It can stall on a tiny line-search step where the penalties
+/// switch on; restarting drops the stale curvature pairs. Restarts share the iteration budget.
+ceres::GradientProblemSolver::Summary runLbfgs(const RacingOptions& options, RacingCost* cost,
+                                               std::vector<double>* x, RacingSummary* summary) {
+  auto* objective = new CeresObjective(cost);
+  ceres::GradientProblem gradient_problem(objective);  // takes ownership
+  ceres::GradientProblemSolver::Options solver_options;
+  solver_options.line_search_direction_type = ceres::LBFGS;
+  solver_options.max_num_iterations = options.max_iterations;
+  solver_options.function_tolerance = options.function_tolerance;
+  solver_options.gradient_tolerance = options.gradient_tolerance;
+  solver_options.parameter_tolerance = 1e-10;
+  solver_options.logging_type = ceres::SILENT;
+  ceres::GradientProblemSolver::Summary ceres_summary;
+  int iterations_left = options.max_iterations;
+  for (int restart = 0; restart <= kMaxRestarts && iterations_left > 0; ++restart) {
+    solver_options.max_num_iterations = iterations_left;
+    const double cost_before = ceres_summary.final_cost;
+    ceres::Solve(solver_options, gradient_problem, x->data(), &ceres_summary);
+    const int used = std::max(1, static_cast<int>(ceres_summary.iterations.size()) - 1);
+    iterations_left -= used;
+    summary->iterations += used;
+    const bool stalled = ceres_summary.termination_type == ceres::CONVERGENCE &&
+                         ceres_summary.message.find("Parameter tolerance") != std::string::npos;
+    if (!stalled || (restart > 0 && ceres_summary.final_cost >= cost_before)) break;
+  }
+  summary->evaluations = objective->evaluations;
+  return ceres_summary;
+}
+
+/// Gate errors and in-plane offsets of the solved trajectory (RacingSummary::gate_errors).
+void measureGates(const RacingProblem& problem, const RacingOptions& options,
+                  const core::PiecewisePolynomial& trajectory, RacingSummary* summary) {
+  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
+    const double tn = summary->gate_times[n];
+    const Eigen::Vector3d miss = trajectory.position(tn) - problem.gates[n].center->position(tn);
+    if (options.gate_constraint == GateConstraintMode::kOpening) {
+      // Off the gate plane plus outside the usable opening.
+      const GateOpening& o = problem.gates[n].opening;
+      const Eigen::Vector2d in_plane = o.axes().transpose() * miss;
+      const double off_plane = (miss - o.axes() * in_plane).norm();
+      summary->gate_errors.push_back(
+          std::hypot(off_plane, openingExcess(o, options.gate_margin, in_plane)));
+      summary->gate_offsets.push_back(in_plane.norm());
+    } else {
+      summary->gate_errors.push_back(miss.norm());
+      summary->gate_offsets.push_back(0.0);
+    }
+  }
+}
+
+/// Body-rate jumps at gates: the same state with the jerk of either side.
+void measureGateBodyRateJumps(const core::QuadrotorParams& quadrotor, const RacingOptions& options,
+                              const core::PiecewisePolynomial& trajectory, int num_gates,
+                              RacingSummary* summary) {
+  FlatnessMap map(quadrotor);
+  const auto& pieces = trajectory.pieces();
+  const int M = options.pieces_per_segment;
+  for (int n = 0; n + 1 < num_gates; ++n) {
+    const core::PolynomialPiece& before = pieces[(n + 1) * M - 1];
+    const core::PolynomialPiece& after = pieces[(n + 1) * M];
+    const double t = summary->gate_times[n];
+    const Eigen::Vector3d v = trajectory.velocity(t), a = trajectory.acceleration(t);
+    Eigen::Vector3d rate[2];
+    const core::PolynomialPiece* sides[2] = {&before, &after};
+    for (int k = 0; k < 2; ++k) {
+      const double tau = k == 0 ? before.duration : 0.0;
+      Eigen::Vector3d jerk = Eigen::Vector3d::Zero();
+      const auto& c = sides[k]->coeffs;
+      for (int d = 3; d < c.cols(); ++d)
+        jerk += d * (d - 1) * (d - 2) * std::pow(tau, d - 3) * c.col(d);
+      double thrust;
+      Eigen::Vector4d quat;
+      Eigen::Vector3d omega;
+      map.forward(v, a, jerk, 0.0, 0.0, &thrust, &quat, &omega);
+      rate[k] = options.yaw_free_body_rate ? map.bodyZRate() : omega;
+    }
+    summary->gate_body_rate_jumps.push_back((rate[1] - rate[0]).norm());
+    summary->max_gate_body_rate_jump =
+        std::max(summary->max_gate_body_rate_jump, summary->gate_body_rate_jumps.back());
+  }
+}
+
+/// Quality guard: a detour or a crawl is not a racing plan even when it is feasible. Returns
+/// false (and says why in `message`) for one.
+bool passesQualityGuard(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                        const RacingOptions& options, const RacingSummary& summary,
+                        std::ostringstream* message) {
+  if (!(options.max_detour_factor > 0.0)) return true;
+  // Allowance for one half turn per target at the larger of the start speed and
+  // initial_speed (a turn of radius v^2 / a: length pi v^2 / a, time pi v / a), so that a
+  // gate behind the drone or stacked gates flown in opposite directions are not "detours".
+  const double a_thrust = quadrotor.thrust_max / quadrotor.mass;
+  const double a_turn =
+      std::sqrt(std::max(1e-9, a_thrust * a_thrust - quadrotor.gravity * quadrotor.gravity));
+  const double v_ref = std::max(problem.start.col(1).norm(), options.initial_speed);
+  const double turns = static_cast<double>(problem.gates.size());
+  const double length_bound = options.max_detour_factor * summary.straight_line_length +
+                              turns * M_PI * v_ref * v_ref / a_turn;
+  const double time_bound =
+      options.max_detour_factor * straightLineTimeBound(problem, quadrotor, options) +
+      turns * M_PI * v_ref / a_turn;
+  bool ok = true;
+  if (summary.path_length > length_bound) {
+    ok = false;
+    *message << "; detour: path " << summary.path_length << " m > bound " << length_bound << " m ("
+             << options.max_detour_factor << " x straight line " << summary.straight_line_length
+             << " m + turns)";
+  }
+  if (summary.total_time > time_bound) {
+    ok = false;
+    *message << "; crawl: " << summary.total_time << " s > bound " << time_bound << " s";
+  }
+  return ok;
+}
+
+/// Dense validation of a solved result: gates, limits, obstacles, floor, quality guard. Sets
+/// usable, termination (kInfeasible when not usable) and the message.
+void validateResult(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                    const RacingOptions& options, const std::string& solver_message,
+                    RacingResult* result) {
+  RacingSummary& summary = result->summary;
+  measureGates(problem, options, result->trajectory, &summary);
+  summary.stats =
+      checkTrajectory(result->trajectory, quadrotor, options.validation_samples_per_piece,
+                      problem.obstacles, options.yaw_free_body_rate);
+  std::ostringstream message;
+  message << toString(summary.termination) << " (" << solver_message << ")";
+  bool usable = summary.termination != RacingTermination::kFailed;
+  std::string limit_reason;
+  if (!withinLimits(summary.stats, quadrotor, options.limit_tolerance, &limit_reason)) {
+    usable = false;
+    message << "; limits violated: " << limit_reason;
+  }
+  if (options.gate_constraint != GateConstraintMode::kSoft) {
+    for (double e : summary.gate_errors)
+      if (!(e <= options.gate_tolerance)) {
+        usable = false;
+        message << "; gate missed by " << e << " m";
+        break;
+      }
+  }
+  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) {
+    usable = false;
+    message << "; obstacle clearance " << summary.stats.min_obstacle_clearance << " m";
+  }
+  if (std::isfinite(options.floor_height) &&
+      !(summary.stats.min_height >= options.floor_height - options.floor_tolerance)) {
+    usable = false;
+    message << "; " << summary.stats.min_height << " m above the ground, below floor_height "
+            << options.floor_height << " - " << options.floor_tolerance;
+  }
+  measureGateBodyRateJumps(quadrotor, options, result->trajectory,
+                           static_cast<int>(problem.gates.size()), &summary);
+  summary.straight_line_length = straightLineLength(problem);
+  summary.path_length = pathLength(result->trajectory);
+  if (!passesQualityGuard(problem, quadrotor, options, summary, &message)) usable = false;
+  if (!usable && summary.termination != RacingTermination::kFailed)
+    summary.termination = RacingTermination::kInfeasible;
+  summary.usable = usable;
+  summary.message = message.str();
+}
+
 }  // namespace
 
 RacingOptimizer::RacingOptimizer(const core::QuadrotorParams& quadrotor,
                                  const RacingOptions& options)
     : quadrotor_(quadrotor), options_(options) {}
+
+RacingResult RacingOptimizer::solveMultiStart(const RacingProblem& problem) const {
+  // Multi-start over the initial time allocation: moving gates make the cost multimodal in
+  // the crossing times; keep the best usable result (else the lowest cost).
+  RacingResult best;
+  bool have = false;
+  int iterations = 0, evaluations = 0;
+  for (double factor : options_.initial_speed_factors) {
+    RacingOptions single = options_;
+    single.initial_speed = options_.initial_speed * factor;
+    single.initial_speed_factors = {1.0};
+    RacingResult r = RacingOptimizer(quadrotor_, single).solve(problem);
+    const bool better =
+        !have || (r.summary.usable && !best.summary.usable) ||
+        (r.summary.usable == best.summary.usable && r.summary.cost < best.summary.cost);
+    iterations += r.summary.iterations;
+    evaluations += r.summary.evaluations;
+    if (better) {
+      best = std::move(r);
+      have = true;
+    }
+  }
+  best.summary.iterations = iterations;
+  best.summary.evaluations = evaluations;
+  return best;
+}
 
 RacingResult RacingOptimizer::solve(const RacingProblem& problem,
                                     const RacingSolution* warm_start) const {
@@ -204,114 +487,19 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     summary.message = "options: " + why;
     return finish();
   }
-  // The floor is never above where the plan has to be: it drops to floor_tolerance below the
-  // start or the lowest gate target (a prior map can put a gate lower than the floor, and a
-  // plan that must cross it would otherwise always be rejected).
-  if (std::isfinite(options_.floor_height)) {
-    double lowest = problem.start(2, 0);
-    for (const GateTarget& gate : problem.gates)
-      if (gate.center) lowest = std::min(lowest, gate.center->position(problem.start_time).z());
-    const double highest_floor = lowest - options_.floor_tolerance;
-    if (std::isfinite(highest_floor) && options_.floor_height > highest_floor) {
-      RacingOptions lowered = options_;
-      lowered.floor_height = highest_floor;
-      return RacingOptimizer(quadrotor_, lowered).solve(problem, warm_start);
-    }
+  if (const std::optional<double> floor = loweredFloor(problem, options_)) {
+    RacingOptions lowered = options_;
+    lowered.floor_height = *floor;
+    return RacingOptimizer(quadrotor_, lowered).solve(problem, warm_start);
   }
-  if (!quadrotor_.isValid(&why)) {
-    summary.termination = RacingTermination::kInvalidProblem;
-    summary.message = "quadrotor: " + why;
-    return finish();
-  }
-  if (problem.gates.empty() || !problem.start.allFinite() || !std::isfinite(problem.start_time)) {
-    summary.termination = RacingTermination::kInvalidProblem;
-    summary.message = problem.gates.empty() ? "no gates ahead" : "start state is not finite";
-    return finish();
-  }
-  for (const auto& g : problem.gates) {
-    if (!g.center) {
-      summary.termination = RacingTermination::kInvalidProblem;
-      summary.message = "gate without a position function";
-      return finish();
-    }
-  }
-  // Consecutive targets at one place (both static) would need a zero-length segment.
-  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
-    const core::TimeFunction& a = *problem.gates[n].center;
-    const bool a_static = dynamic_cast<const core::StaticMotion*>(&a) != nullptr;
-    const Eigen::Vector3d from = n == 0 ? Eigen::Vector3d(problem.start.col(0))
-                                        : problem.gates[n - 1].center->position(problem.start_time);
-    const bool prev_static = n == 0 || dynamic_cast<const core::StaticMotion*>(
-                                           problem.gates[n - 1].center.get()) != nullptr;
-    if (a_static && prev_static && (a.position(problem.start_time) - from).norm() < kCoincident) {
-      summary.termination = RacingTermination::kInfeasible;
-      summary.message = "target " + std::to_string(n) + " coincides with " +
-                        (n == 0 ? std::string("the start") : "target " + std::to_string(n - 1));
-      return finish();
-    }
-  }
-  // A quadrotor that cannot hover cannot fly any trajectory within its limits.
-  if (quadrotor_.thrust_max <= quadrotor_.mass * quadrotor_.gravity) {
-    summary.termination = RacingTermination::kInfeasible;
-    std::ostringstream out;
-    out << "thrust_max " << quadrotor_.thrust_max << " N cannot hover " << quadrotor_.mass
-        << " kg (needs " << quadrotor_.mass * quadrotor_.gravity << " N)";
-    summary.message = out.str();
-    return finish();
-  }
-
+  if (!checkProblem(problem, quadrotor_, &summary)) return finish();
   if (!warm_start && options_.initial_speed_factors.size() > 1) {
-    // Multi-start over the initial time allocation: moving gates make the cost multimodal in
-    // the crossing times; keep the best usable result (else the lowest cost).
-    RacingResult best;
-    bool have = false;
-    for (double factor : options_.initial_speed_factors) {
-      RacingOptions single = options_;
-      single.initial_speed = options_.initial_speed * factor;
-      single.initial_speed_factors = {1.0};
-      RacingResult r = RacingOptimizer(quadrotor_, single).solve(problem);
-      const bool better =
-          !have || (r.summary.usable && !best.summary.usable) ||
-          (r.summary.usable == best.summary.usable && r.summary.cost < best.summary.cost);
-      summary.iterations += r.summary.iterations;
-      summary.evaluations += r.summary.evaluations;
-      if (better) {
-        best = std::move(r);
-        have = true;
-      }
-    }
-    best.summary.iterations = summary.iterations;
-    best.summary.evaluations = summary.evaluations;
-    result = std::move(best);
+    result = solveMultiStart(problem);
     return finish();
   }
 
   RacingCost cost(problem, quadrotor_, options_);
-  RacingSolution guess = warm_start ? *warm_start : initialGuess(problem, options_);
-  const bool guess_ok = static_cast<int>(guess.durations.size()) == cost.numSegments() &&
-                        static_cast<int>(guess.waypoints.size()) == cost.numSegments() &&
-                        guess.waypoints[0].cols() == options_.pieces_per_segment - 1;
-  if (!guess_ok) guess = initialGuess(problem, options_);
-  if (options_.gate_constraint == GateConstraintMode::kSoft &&
-      guess.gate_points.size() != problem.gates.size())
-    guess.gate_points = initialGuess(problem, options_).gate_points;
-  if (guess.gate_offsets.size() != problem.gates.size())
-    guess.gate_offsets.assign(problem.gates.size(), Eigen::Vector2d::Zero());
-  // Slow the guess down until the penalties no longer dominate: cubic penalties of a far
-  // infeasible start give gradients that no line search can use.
-  for (int k = 0; k < kMaxGuessSlowdowns; ++k) {
-    std::vector<double> probe = cost.pack(guess);
-    double probe_cost = 0.0;
-    RacingSummary breakdown;
-    const bool ok = cost.evaluate(probe.data(), &probe_cost, nullptr);
-    cost.fillBreakdown(&breakdown);
-    double penalties = 0.0;
-    for (const auto& term : breakdown.penalty_costs) penalties += term.second;
-    if (ok && penalties <= breakdown.energy + breakdown.time_cost) break;
-    for (auto& d : guess.durations) d *= kGuessSlowdown;
-    for (auto& v : guess.velocities) v /= kGuessSlowdown;
-    for (auto& a : guess.accelerations) a /= kGuessSlowdown * kGuessSlowdown;
-  }
+  RacingSolution guess = startingGuess(problem, options_, warm_start, &cost);
   std::vector<double> x = cost.pack(guess);
   double initial_cost = 0.0;
   if (!cost.evaluate(x.data(), &initial_cost, nullptr)) {
@@ -324,33 +512,9 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
       return finish();
     }
   }
+  const ceres::GradientProblemSolver::Summary ceres_summary =
+      runLbfgs(options_, &cost, &x, &summary);
 
-  auto* objective = new CeresObjective(&cost);
-  ceres::GradientProblem gradient_problem(objective);  // takes ownership
-  ceres::GradientProblemSolver::Options solver_options;
-  solver_options.line_search_direction_type = ceres::LBFGS;
-  solver_options.max_num_iterations = options_.max_iterations;
-  solver_options.function_tolerance = options_.function_tolerance;
-  solver_options.gradient_tolerance = options_.gradient_tolerance;
-  solver_options.parameter_tolerance = 1e-10;
-  solver_options.logging_type = ceres::SILENT;
-  ceres::GradientProblemSolver::Summary ceres_summary;
-  // L-BFGS can stall on a tiny line-search step where the penalties switch on; restarting
-  // drops the stale curvature pairs. Restarts share the iteration budget.
-  int iterations_left = options_.max_iterations;
-  for (int restart = 0; restart <= kMaxRestarts && iterations_left > 0; ++restart) {
-    solver_options.max_num_iterations = iterations_left;
-    const double cost_before = ceres_summary.final_cost;
-    ceres::Solve(solver_options, gradient_problem, x.data(), &ceres_summary);
-    const int used = std::max(1, static_cast<int>(ceres_summary.iterations.size()) - 1);
-    iterations_left -= used;
-    summary.iterations += used;
-    const bool stalled = ceres_summary.termination_type == ceres::CONVERGENCE &&
-                         ceres_summary.message.find("Parameter tolerance") != std::string::npos;
-    if (!stalled || (restart > 0 && ceres_summary.final_cost >= cost_before)) break;
-  }
-
-  summary.evaluations = objective->evaluations;
   double final_cost = 0.0;
   const bool finite = cost.evaluate(x.data(), &final_cost, nullptr);
   summary.cost = final_cost;
@@ -369,116 +533,7 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   cost.fillBreakdown(&summary);
   result.solution = cost.unpack(x.data());
   result.trajectory = cost.trajectory();
-
-  // Dense validation: gates, limits, finiteness. Only a validated result is usable.
-  for (std::size_t n = 0; n < problem.gates.size(); ++n) {
-    const double tn = summary.gate_times[n];
-    const Eigen::Vector3d miss =
-        result.trajectory.position(tn) - problem.gates[n].center->position(tn);
-    if (options_.gate_constraint == GateConstraintMode::kOpening) {
-      // Off the gate plane plus outside the usable opening.
-      const GateOpening& o = problem.gates[n].opening;
-      const Eigen::Vector2d in_plane = o.axes().transpose() * miss;
-      const double off_plane = (miss - o.axes() * in_plane).norm();
-      summary.gate_errors.push_back(
-          std::hypot(off_plane, openingExcess(o, options_.gate_margin, in_plane)));
-      summary.gate_offsets.push_back(in_plane.norm());
-    } else {
-      summary.gate_errors.push_back(miss.norm());
-      summary.gate_offsets.push_back(0.0);
-    }
-  }
-  summary.stats =
-      checkTrajectory(result.trajectory, quadrotor_, options_.validation_samples_per_piece,
-                      problem.obstacles, options_.yaw_free_body_rate);
-  std::ostringstream message;
-  message << toString(summary.termination) << " (" << ceres_summary.message << ")";
-  bool usable = summary.termination != RacingTermination::kFailed;
-  std::string limit_reason;
-  if (!withinLimits(summary.stats, quadrotor_, options_.limit_tolerance, &limit_reason)) {
-    usable = false;
-    message << "; limits violated: " << limit_reason;
-  }
-  if (options_.gate_constraint != GateConstraintMode::kSoft) {
-    for (double e : summary.gate_errors)
-      if (!(e <= options_.gate_tolerance)) {
-        usable = false;
-        message << "; gate missed by " << e << " m";
-        break;
-      }
-  }
-  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) {
-    usable = false;
-    message << "; obstacle clearance " << summary.stats.min_obstacle_clearance << " m";
-  }
-  if (std::isfinite(options_.floor_height) &&
-      !(summary.stats.min_height >= options_.floor_height - options_.floor_tolerance)) {
-    usable = false;
-    message << "; " << summary.stats.min_height << " m above the ground, below floor_height "
-            << options_.floor_height << " - " << options_.floor_tolerance;
-  }
-  // Body-rate jumps at gates: the same state with the jerk of either side.
-  {
-    FlatnessMap map(quadrotor_);
-    const auto& pieces = result.trajectory.pieces();
-    const int M = options_.pieces_per_segment;
-    for (std::size_t n = 0; n + 1 < problem.gates.size(); ++n) {
-      const core::PolynomialPiece& before = pieces[(n + 1) * M - 1];
-      const core::PolynomialPiece& after = pieces[(n + 1) * M];
-      const double t = summary.gate_times[n];
-      const Eigen::Vector3d v = result.trajectory.velocity(t),
-                            a = result.trajectory.acceleration(t);
-      Eigen::Vector3d rate[2];
-      const core::PolynomialPiece* sides[2] = {&before, &after};
-      for (int k = 0; k < 2; ++k) {
-        const double tau = k == 0 ? before.duration : 0.0;
-        Eigen::Vector3d jerk = Eigen::Vector3d::Zero();
-        const auto& c = sides[k]->coeffs;
-        for (int d = 3; d < c.cols(); ++d)
-          jerk += d * (d - 1) * (d - 2) * std::pow(tau, d - 3) * c.col(d);
-        double thrust;
-        Eigen::Vector4d quat;
-        Eigen::Vector3d omega;
-        map.forward(v, a, jerk, 0.0, 0.0, &thrust, &quat, &omega);
-        rate[k] = options_.yaw_free_body_rate ? map.bodyZRate() : omega;
-      }
-      summary.gate_body_rate_jumps.push_back((rate[1] - rate[0]).norm());
-      summary.max_gate_body_rate_jump =
-          std::max(summary.max_gate_body_rate_jump, summary.gate_body_rate_jumps.back());
-    }
-  }
-  // Quality guard: a detour or a crawl is not a racing plan even when it is feasible.
-  summary.straight_line_length = straightLineLength(problem);
-  summary.path_length = pathLength(result.trajectory);
-  if (options_.max_detour_factor > 0.0) {
-    // Allowance for one half turn per target at the larger of the start speed and
-    // initial_speed (a turn of radius v^2 / a: length pi v^2 / a, time pi v / a), so that a
-    // gate behind the drone or stacked gates flown in opposite directions are not "detours".
-    const double a_thrust = quadrotor_.thrust_max / quadrotor_.mass;
-    const double a_turn =
-        std::sqrt(std::max(1e-9, a_thrust * a_thrust - quadrotor_.gravity * quadrotor_.gravity));
-    const double v_ref = std::max(problem.start.col(1).norm(), options_.initial_speed);
-    const double turns = static_cast<double>(problem.gates.size());
-    const double length_bound = options_.max_detour_factor * summary.straight_line_length +
-                                turns * M_PI * v_ref * v_ref / a_turn;
-    const double time_bound =
-        options_.max_detour_factor * straightLineTimeBound(problem, quadrotor_, options_) +
-        turns * M_PI * v_ref / a_turn;
-    if (summary.path_length > length_bound) {
-      usable = false;
-      message << "; detour: path " << summary.path_length << " m > bound " << length_bound << " m ("
-              << options_.max_detour_factor << " x straight line " << summary.straight_line_length
-              << " m + turns)";
-    }
-    if (summary.total_time > time_bound) {
-      usable = false;
-      message << "; crawl: " << summary.total_time << " s > bound " << time_bound << " s";
-    }
-  }
-  if (!usable && summary.termination != RacingTermination::kFailed)
-    summary.termination = RacingTermination::kInfeasible;
-  summary.usable = usable;
-  summary.message = message.str();
+  validateResult(problem, quadrotor_, options_, ceres_summary.message, &result);
   return finish();
 }
 

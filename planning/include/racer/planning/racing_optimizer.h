@@ -181,6 +181,17 @@ class RacingCost {
   int softGateOffset() const { return junctionOffset() + 6 * num_junction_states_; }
   int openingParamOffset() const { return softGateOffset(); }  // kSoft and kOpening exclude
   double gateMargin(int n) const;
+  // Steps of evaluate(): durations and gate points; MINCO per segment with energy and time
+  // cost; sampled penalties; jerk jumps at gates; soft-gate cost; the chain rule to x.
+  bool updateGates(const double* x);
+  bool updateSegments(const double* x);
+  bool accumulatePenalties(bool want_gradient);
+  void backpropagateSample(PenaltyGradient* g);
+  void addJerkContinuity(bool want_gradient);
+  double softGateCost();
+  bool assembleGradient(double* gradient);
+  /// Writes the gradient of segment n's end-position variables; returns d cost / d t_n.
+  double gateEndGradient(int n, const Eigen::Vector3d& d_pos, double* gradient) const;
 
   const RacingProblem& problem_;
   core::QuadrotorParams quadrotor_;
@@ -226,6 +237,9 @@ class RacingOptimizer {
   const core::QuadrotorParams& quadrotor() const { return quadrotor_; }
 
  private:
+  /// One solve per initial_speed_factors entry (no warm start); the best is kept.
+  RacingResult solveMultiStart(const RacingProblem& problem) const;
+
   core::QuadrotorParams quadrotor_;
   RacingOptions options_;
 };
