@@ -21,11 +21,11 @@ speed_max: 0.0             # m/s, 0 = no speed limit
 floor_height: off          # m, lowest allowed altitude (ground clearance), or off
 floor_weight: 1.0e6        # lambda_z
 floor_tolerance: 0.2       # m, validation rejects plans dipping more below floor_height
-limit_margin: 0.93         # plan against 93% of thrust/body-rate limits
+limit_margin: 0.97         # plan against 97% of thrust/body-rate limits (flights: 0.93)
 initial_speed: 6.0         # m/s, initial time allocation
 initial_speed_factors: [1.0]  # multi-start factors on initial_speed (no warm start)
 min_segment_time: 0.05     # s, shortest segment of the initial guess
-max_iterations: 200        # L-BFGS iterations
+max_iterations: 40         # L-BFGS iterations (warm-started replans; flights: 200)
 function_tolerance: 1.0e-5   # relative cost change that ends a local replan
 gradient_tolerance: 1.0e-7
 validation_samples_per_piece: 50

@@ -4,9 +4,16 @@
 #    a prior error of up to 2 m;
 #  - floor_height 0.5 m: plans are penalised below it and rejected by validation more than
 #    floor_tolerance below it (replans dived below 0.15 m after low gates without it).
+#  - limit_margin 0.93 and max_iterations 200: the local settings the closed-loop results were
+#    measured with (planner.yaml's 0.97 / 40 are tuned for replans along a reference flown at
+#    the limits); top-level keys also reach `global:`, so it restates its own.
 # The known-gates ablation drops the speed bound (nothing has to be seen in time).
 speed_max: 9.0
 floor_height: 0.5
+limit_margin: 0.93
+max_iterations: 200
 global:
   speed_max: 9.0
   floor_height: 0.5
+  limit_margin: 0.97
+  max_iterations: 1000

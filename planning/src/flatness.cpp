@@ -47,10 +47,15 @@ void FlatnessMap::forward(const Eigen::Vector3d& vel, const Eigen::Vector3d& acc
   p_ = p_floored_ ? kInvertedFloor : one_plus_z3;
   tilt_den_ = std::sqrt(2.0 * p_);
   yaw_ = yaw;
-  cos_half_ = std::cos(0.5 * yaw);
-  sin_half_ = std::sin(0.5 * yaw);
-  cos_yaw_ = std::cos(yaw);
-  sin_yaw_ = std::sin(yaw);
+  if (yaw == 0.0) {  // the planner's case (yaw is free): skip four trig calls, same values
+    cos_half_ = cos_yaw_ = 1.0;
+    sin_half_ = sin_yaw_ = 0.0;
+  } else {
+    cos_half_ = std::cos(0.5 * yaw);
+    sin_half_ = std::sin(0.5 * yaw);
+    cos_yaw_ = std::cos(yaw);
+    sin_yaw_ = std::sin(yaw);
+  }
   if (quat != nullptr) {
     const double t0 = 0.5 * tilt_den_, t1 = -z_.y() / tilt_den_, t2 = z_.x() / tilt_den_;
     (*quat)(0) = t0 * cos_half_;

@@ -259,15 +259,27 @@ RacingSolution startingGuess(const RacingProblem& problem, const RacingOptions& 
     guess.gate_points = initialGuess(problem, options).gate_points;
   if (guess.gate_offsets.size() != problem.gates.size())
     guess.gate_offsets.assign(problem.gates.size(), Eigen::Vector2d::Zero());
-  for (int k = 0; k < kMaxGuessSlowdowns; ++k) {
+  // From a warm start, a slowdown step is kept only while it lowers the cost: from a fast
+  // start state a longer plan has to loop to use its time, which costs more jerk than the
+  // penalties it saves, and L-BFGS settles in that loop (Split-S replans: 20 of 40 rejected).
+  // Cold starts from straight lines keep every step: there the slow guess is the better start
+  // even when its cost is higher.
+  RacingSolution previous;
+  double previous_cost = std::numeric_limits<double>::infinity();
+  for (int k = 0; k <= kMaxGuessSlowdowns; ++k) {
     std::vector<double> probe = cost->pack(guess);
     double probe_cost = 0.0;
     RacingSummary breakdown;
     const bool ok = cost->evaluate(probe.data(), &probe_cost, nullptr);
+    if (warm_start && k > 0 && std::isfinite(previous_cost) && !(ok && probe_cost < previous_cost))
+      return previous;
     cost->fillBreakdown(&breakdown);
     double penalties = 0.0;
     for (const auto& term : breakdown.penalty_costs) penalties += term.second;
     if (ok && penalties <= breakdown.energy + breakdown.time_cost) break;
+    if (k == kMaxGuessSlowdowns) break;
+    previous = guess;
+    previous_cost = ok ? probe_cost : std::numeric_limits<double>::infinity();
     for (auto& d : guess.durations) d *= kGuessSlowdown;
     for (auto& v : guess.velocities) v /= kGuessSlowdown;
     for (auto& a : guess.accelerations) a /= kGuessSlowdown * kGuessSlowdown;
@@ -300,6 +312,9 @@ ceres::GradientProblemSolver::Summary runLbfgs(const RacingOptions& options, Rac
     const bool stalled = ceres_summary.termination_type == ceres::CONVERGENCE &&
                          ceres_summary.message.find("Parameter tolerance") != std::string::npos;
     if (!stalled || (restart > 0 && ceres_summary.final_cost >= cost_before)) break;
+    // A restart that gained less than the function tolerance will not gain more.
+    const double gain = ceres_summary.initial_cost - ceres_summary.final_cost;
+    if (!(gain > options.function_tolerance * std::abs(ceres_summary.initial_cost))) break;
   }
   summary->evaluations = objective->evaluations;
   return ceres_summary;

@@ -3,12 +3,17 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <thread>
 
 namespace racer::planning {
 namespace {
 
-constexpr double kMinGuessDuration = 0.05;   // s
+constexpr double kMinGuessDuration = 0.05;  // s
+// s: shortest segment taken from a reference. Just before a gate the reference's remaining
+// time is what the state can still do; stretching it to kMinGuessDuration would ask for a
+// stop in front of the gate (1e9-scale penalties that L-BFGS never recovers from).
+constexpr double kMinReferenceDuration = 1e-3;
 constexpr double kMinClearanceHeight = 0.3;  // m: "under" candidates must stay above ground
 
 double elapsedMs(std::chrono::steady_clock::time_point since) {
@@ -54,7 +59,7 @@ RacingSolution guessFromReference(const core::PiecewisePolynomial& reference,
   Eigen::Vector3d shift_begin = problem.start.col(0) - reference.position(reference_times[0]);
   for (int n = 0; n < N; ++n) {
     const double r0 = reference_times[n], r1 = reference_times[n + 1];
-    const double duration = std::max(kMinGuessDuration, r1 - r0);
+    const double duration = std::max(kMinReferenceDuration, r1 - r0);
     t_problem += duration;
     const GateTarget& gate = problem.gates[n];
     const Eigen::Vector3d centre = gate.center->position(t_problem);
@@ -149,6 +154,58 @@ void Replanner::setReference(core::PiecewisePolynomial reference, std::vector<do
   reference_gate_times_ = std::move(gate_times);
 }
 
+RacingSolution Replanner::warmStart(const RacingProblem& problem, const ReplanInput& input) const {
+  // Candidates: the last accepted plan where it covers the targets, the global reference, and
+  // straight lines. The one with the lowest cost at the current state wins: a plan that the
+  // drone did not follow (a rejected replan kept the previous one in force, or the state was
+  // reset) starts from elsewhere, and on a short first segment that mismatch costs more than
+  // the guess is worth.
+  const RacingOptions& racing = options_.racing;
+  const bool keep_offsets = racing.gate_constraint == GateConstraintMode::kOpening;
+  const int n_gates = static_cast<int>(problem.gates.size());
+  std::vector<RacingSolution> candidates{initialGuess(problem, racing)};
+  const int first = input.next_sequence_index;
+  const int shift = first - last_first_index_;
+  if (!trajectory_.empty() && last_first_index_ >= 0 && shift >= 0 &&
+      shift + n_gates <= static_cast<int>(last_gate_times_.size()) &&
+      last_gate_times_[shift] > input.time) {
+    std::vector<double> times{input.time};
+    for (int n = 0; n < n_gates; ++n) times.push_back(last_gate_times_[shift + n]);
+    candidates.push_back(
+        guessFromReference(trajectory_, problem, times, racing.pieces_per_segment, keep_offsets));
+  }
+  if (!reference_.empty() && first >= 0 &&
+      first + n_gates <= static_cast<int>(reference_gate_times_.size())) {
+    // Same time to the next gate as the reference, from wherever the drone is now.
+    const double t_next = reference_gate_times_[first];
+    const double t_prev = first > 0 ? reference_gate_times_[first - 1] : reference_.startTime();
+    const double to_next = std::max(kMinGuessDuration, candidates[0].durations[0]);
+    std::vector<double> times{std::max(t_prev, t_next - to_next)};
+    for (int n = 0; n < n_gates; ++n) times.push_back(reference_gate_times_[first + n]);
+    candidates.push_back(
+        guessFromReference(reference_, problem, times, racing.pieces_per_segment, keep_offsets));
+    // And on the reference's own clock, which fits when the drone flies on schedule.
+    if (input.time > t_prev && input.time < t_next && input.time != times[0]) {
+      times[0] = input.time;
+      candidates.push_back(
+          guessFromReference(reference_, problem, times, racing.pieces_per_segment, keep_offsets));
+    }
+  }
+  if (candidates.size() == 1) return candidates[0];
+  RacingCost cost(problem, quadrotor_, racing);
+  int best = static_cast<int>(candidates.size()) - 1;  // ties: the most informed guess
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (int c = static_cast<int>(candidates.size()) - 1; c >= 0; --c) {
+    const std::vector<double> x = cost.pack(candidates[c]);
+    double value = 0.0;
+    if (cost.evaluate(x.data(), &value, nullptr) && value < best_cost) {
+      best_cost = value;
+      best = c;
+    }
+  }
+  return candidates[best];
+}
+
 ReplanOutcome Replanner::replan(const ReplanInput& input) {
   const auto t_begin = std::chrono::steady_clock::now();
   ReplanOutcome outcome;
@@ -169,29 +226,8 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
     return outcome;
   }
   const RacingOptions& racing = options_.racing;
-  const bool keep_offsets = racing.gate_constraint == GateConstraintMode::kOpening;
-
-  // Warm start: the last accepted plan where it covers the targets, else the global reference,
-  // else straight lines.
-  RacingSolution base = initialGuess(problem, racing);
   const int first = input.next_sequence_index;
-  const int shift = first - last_first_index_;
-  if (!trajectory_.empty() && last_first_index_ >= 0 && shift >= 0 &&
-      shift + n_gates <= static_cast<int>(last_gate_times_.size()) &&
-      last_gate_times_[shift] > input.time) {
-    std::vector<double> times{input.time};
-    for (int n = 0; n < n_gates; ++n) times.push_back(last_gate_times_[shift + n]);
-    base = guessFromReference(trajectory_, problem, times, racing.pieces_per_segment, keep_offsets);
-  } else if (!reference_.empty() && first >= 0 &&
-             first + n_gates <= static_cast<int>(reference_gate_times_.size())) {
-    // Same time to the next gate as the reference, from wherever the drone is now.
-    const double t_next = reference_gate_times_[first];
-    const double t_prev = first > 0 ? reference_gate_times_[first - 1] : reference_.startTime();
-    const double to_next = std::max(kMinGuessDuration, base.durations[0]);
-    std::vector<double> times{std::max(t_prev, t_next - to_next)};
-    for (int n = 0; n < n_gates; ++n) times.push_back(reference_gate_times_[first + n]);
-    base = guessFromReference(reference_, problem, times, racing.pieces_per_segment, keep_offsets);
-  }
+  const RacingSolution base = warmStart(problem, input);
 
   std::vector<std::pair<std::string, RacingSolution>> guesses{{"direct", base}};
   if (options_.topologies && !problem.obstacles.empty()) {

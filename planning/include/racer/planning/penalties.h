@@ -136,8 +136,8 @@ class SpeedPenalty final : public PenaltyTerm {
 
 // ---------------------------------------------------------------------------------------------
 struct FloorPenaltyOptions {
-  double height = 0.3;     ///< z_floor, m: lowest allowed altitude of the trajectory
-  double weight = 1.0e6;   ///< lambda_z (G is in metres: keep it well above rho)
+  double height = 0.3;    ///< z_floor, m: lowest allowed altitude of the trajectory
+  double weight = 1.0e6;  ///< lambda_z (G is in metres: keep it well above rho)
 };
 
 /// Ground clearance: G_z = z_floor - p_z (m). Not in the paper, whose tracks have no low gates;

@@ -55,14 +55,20 @@ struct RacingOptions {
   /// soft, so a small dip is expected).
   double floor_tolerance = 0.2;
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
-  /// constraint points and for the controller); validation uses the true limits.
-  double limit_margin = 0.93;
+  /// constraint points and for the controller); validation uses the true limits (plus
+  /// limit_tolerance). 0.97, as the global plan: a replan warm-started from a plan flown at
+  /// 97 % starts feasible instead of deep in the penalties (0.93 cost 3x the iterations along
+  /// Split-S). Flights keep 0.93 (config/planner_flight.yaml).
+  double limit_margin = 0.97;
   double initial_speed = 6.0;  ///< m/s, for the initial time allocation without warm start
   /// Multi-start without warm start: one solve per factor on initial_speed, best kept
   /// (moving gates make the crossing times multimodal).
   std::vector<double> initial_speed_factors{1.0};
-  double min_segment_time = 0.05;    ///< s, lower bound of the initial guess
-  int max_iterations = 200;          ///< L-BFGS iterations
+  double min_segment_time = 0.05;  ///< s, lower bound of the initial guess
+  /// L-BFGS iterations. Local replans start from a warm start that is already feasible, and
+  /// 40 iterations reach plans within 1 % of the converged time along Split-S (bench_replan);
+  /// every result is validated, so a cap never hands on an infeasible plan.
+  int max_iterations = 40;
   double function_tolerance = 1e-5;  ///< relative cost change that stops L-BFGS
   double gradient_tolerance = 1e-7;  ///< absolute
   int validation_samples_per_piece = 50;

@@ -87,6 +87,9 @@ class Replanner {
   const ReplannerOptions& options() const { return options_; }
 
  private:
+  /// The initial guess of the direct candidate (see replanner.cpp).
+  RacingSolution warmStart(const RacingProblem& problem, const ReplanInput& input) const;
+
   core::QuadrotorParams quadrotor_;
   ReplannerOptions options_;
   core::PiecewisePolynomial reference_;
