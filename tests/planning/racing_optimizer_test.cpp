@@ -14,6 +14,9 @@ constexpr double kGradientTolerance = 1e-5;  // relative, vs central differences
 constexpr double kFdStep = 1e-6;
 constexpr double kGateTolerance = 1e-6;   // m, hard gate constraint
 constexpr double kLimitOvershoot = 0.03;  // relative, dense validation
+// Plans from rest through these tight test tracks overshoot between constraint points by more
+// than the validation tolerance at 97 % of the limits; they are planned at 93 %.
+constexpr double kColdStartLimitMargin = 0.93;
 
 core::QuadrotorParams testQuadrotor(bool drag) {
   core::QuadrotorParams q;
@@ -456,6 +459,49 @@ TEST(Replanner, KeepsLastGoodTrajectoryWhenAReplanFails) {
   EXPECT_FALSE(second.accepted);
   EXPECT_FALSE(second.reason.empty());
   EXPECT_DOUBLE_EQ(replanner.trajectory().endTime(), end_before);
+}
+
+// Replans from states along a time-optimal reference (as `racer experiment replan` does along
+// Split-S): the warm start must start from where the drone is, and must not be slowed into a
+// loop (a plan that starts fast and has to last many times longer can only circle: before, half
+// of such replans were detours or crawls). Every replan is accepted and takes about the
+// reference's own time to the same gates.
+TEST(Replanner, ReplansAlongAFastReferenceAreAcceptedAndNotSlower) {
+  constexpr int kStates = 12;
+  constexpr double kTimeSlack = 1.25;  // plan time / reference time to the same gates
+  RacingProblem global;
+  global.start.col(0) = Eigen::Vector3d(0, 0, 2);
+  const Eigen::Vector3d centres[6] = {{6, 2, 2},     {12, -2, 2.5}, {18, 2, 2},
+                                      {24, -2, 1.5}, {30, 2, 2},    {36, 0, 2}};
+  for (const auto& c : centres)
+    global.gates.push_back(
+        {staticAt(c.x(), c.y(), c.z()), Eigen::Vector3d::UnitX(), std::nullopt, {}});
+  core::QuadrotorParams quadrotor = testQuadrotor(false);
+  quadrotor.body_rate_max = 12.0;  // rad/s: thrust, not the rate, limits this track
+  RacingOptions reference_options = RacingOptions::globalDefaults();
+  reference_options.limit_margin = kColdStartLimitMargin;
+  const RacingResult reference = RacingOptimizer(quadrotor, reference_options).solve(global);
+  ASSERT_TRUE(reference.summary.usable) << reference.summary.message;
+  const std::vector<double>& gate_times = reference.summary.gate_times;
+  ReplannerOptions options;  // the shipped local settings (N = 2, M = 4)
+  options.racing.time_weight = RacingOptions::globalDefaults().time_weight;
+  Replanner replanner(quadrotor, options);
+  replanner.setReference(reference.trajectory, gate_times);
+  for (int k = 0; k < kStates; ++k) {
+    const double t = (gate_times[4] - 0.05) * k / kStates;
+    int next = 0;
+    while (gate_times[next] <= t) ++next;
+    ReplanInput input;
+    input.state << reference.trajectory.position(t), reference.trajectory.velocity(t),
+        reference.trajectory.acceleration(t);
+    input.time = t;
+    input.next_sequence_index = next;
+    input.gates.assign(global.gates.begin() + next, global.gates.end());
+    const ReplanOutcome outcome = replanner.replan(input);
+    ASSERT_TRUE(outcome.accepted) << "t " << t << ": " << outcome.reason;
+    const double reference_time = gate_times[next + 1] - t;
+    EXPECT_LE(outcome.best.summary.total_time, kTimeSlack * reference_time) << "t " << t;
+  }
 }
 
 TEST(Replanner, TopologiesAroundAnObstacleAreAllReportedAndFastestWins) {
