@@ -55,14 +55,20 @@ struct RacingOptions {
   /// soft, so a small dip is expected).
   double floor_tolerance = 0.2;
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
-  /// constraint points and for the controller); validation uses the true limits.
-  double limit_margin = 0.93;
+  /// constraint points and for the controller); validation uses the true limits (plus
+  /// limit_tolerance). 0.97, as the global plan: a replan warm-started from a plan flown at
+  /// 97 % starts feasible instead of deep in the penalties (0.93 cost 3x the iterations along
+  /// Split-S). Flights keep 0.93 (config/planner_flight.yaml).
+  double limit_margin = 0.97;
   double initial_speed = 6.0;  ///< m/s, for the initial time allocation without warm start
   /// Multi-start without warm start: one solve per factor on initial_speed, best kept
   /// (moving gates make the crossing times multimodal).
   std::vector<double> initial_speed_factors{1.0};
-  double min_segment_time = 0.05;    ///< s, lower bound of the initial guess
-  int max_iterations = 200;          ///< L-BFGS iterations
+  double min_segment_time = 0.05;  ///< s, lower bound of the initial guess
+  /// L-BFGS iterations. Local replans start from a warm start that is already feasible, and
+  /// 40 iterations reach plans within 1 % of the converged time along Split-S (bench_replan);
+  /// every result is validated, so a cap never hands on an infeasible plan.
+  int max_iterations = 40;
   double function_tolerance = 1e-5;  ///< relative cost change that stops L-BFGS
   double gradient_tolerance = 1e-7;  ///< absolute
   int validation_samples_per_piece = 50;
@@ -181,6 +187,17 @@ class RacingCost {
   int softGateOffset() const { return junctionOffset() + 6 * num_junction_states_; }
   int openingParamOffset() const { return softGateOffset(); }  // kSoft and kOpening exclude
   double gateMargin(int n) const;
+  // Steps of evaluate(): durations and gate points; MINCO per segment with energy and time
+  // cost; sampled penalties; jerk jumps at gates; soft-gate cost; the chain rule to x.
+  bool updateGates(const double* x);
+  bool updateSegments(const double* x);
+  bool accumulatePenalties(bool want_gradient);
+  void backpropagateSample(PenaltyGradient* g);
+  void addJerkContinuity(bool want_gradient);
+  double softGateCost();
+  bool assembleGradient(double* gradient);
+  /// Writes the gradient of segment n's end-position variables; returns d cost / d t_n.
+  double gateEndGradient(int n, const Eigen::Vector3d& d_pos, double* gradient) const;
 
   const RacingProblem& problem_;
   core::QuadrotorParams quadrotor_;
@@ -226,6 +243,9 @@ class RacingOptimizer {
   const core::QuadrotorParams& quadrotor() const { return quadrotor_; }
 
  private:
+  /// One solve per initial_speed_factors entry (no warm start); the best is kept.
+  RacingResult solveMultiStart(const RacingProblem& problem) const;
+
   core::QuadrotorParams quadrotor_;
   RacingOptions options_;
 };
