@@ -72,8 +72,10 @@ bool RacingOptions::isValid(std::string* why) const {
   if (max_iterations < 1) return fail(why, "max_iterations must be >= 1");
   if (!(function_tolerance >= 0.0) || !(gradient_tolerance >= 0.0))
     return fail(why, "tolerances must be >= 0");
-  if (validation_samples_per_piece < 1)
-    return fail(why, "validation_samples_per_piece must be >= 1");
+  // Upper bounds keep a replan's work bounded (validation is samples x pieces evaluations).
+  if (validation_samples_per_piece < 1 || validation_samples_per_piece > 10000)
+    return fail(why, "validation_samples_per_piece must be in 1..10000");
+  if (max_iterations > 100000) return fail(why, "max_iterations must be <= 100000");
   if (!(limit_tolerance >= 0.0)) return fail(why, "limit_tolerance must be >= 0");
   if (!(jerk_continuity_weight >= 0.0) || !std::isfinite(jerk_continuity_weight))
     return fail(why, "jerk_continuity_weight must be >= 0");

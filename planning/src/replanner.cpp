@@ -24,8 +24,8 @@ double elapsedMs(std::chrono::steady_clock::time_point since) {
 }  // namespace
 
 bool ReplannerOptions::isValid(std::string* why) const {
-  if (horizon < 1) {
-    if (why) *why = "horizon must be >= 1";
+  if (horizon < 1 || horizon > 1000) {
+    if (why) *why = "horizon must be in 1..1000";
     return false;
   }
   if (!(topology_offset >= 0.0)) {
