@@ -74,6 +74,26 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
   out->planes.clear();
   out->valid_cells = 0;
 
+  buildGrid(frame, camera, out);
+  out->cloud_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+
+  const Eigen::Vector3f up = up_camera.normalized().cast<float>();
+  removeGround(up, out);
+  removePlanes(up, camera, out);
+  removeFlying(out);
+  out->ground_ms = msSince(t0);
+  t0 = std::chrono::steady_clock::now();
+
+  connectComponents(out);
+  out->segment_ms = msSince(t0);
+}
+
+void FrameSegmenter::buildGrid(const DepthFrame& frame, const core::PinholeCamera& camera,
+                               Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  const int gw = out->grid_width, gh = out->grid_height;
+  const int s = o.stride;
   // 1. Point grid: the first valid pixel of each s x s cell (scan starts at its centre).
   const float fx = float(camera.fx), fy = float(camera.fy), cx = float(camera.cx),
               cy = float(camera.cy);
@@ -94,11 +114,12 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       }
     }
   }
-  out->cloud_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+}
 
+void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  const int gw = out->grid_width, gh = out->grid_height;
   // 2. Ground plane: RANSAC on a sparse sample, constrained to be near-horizontal and below.
-  const Eigen::Vector3f up = up_camera.normalized().cast<float>();
   const float cos_tilt = float(std::cos(o.max_ground_tilt_deg * M_PI / 180.0));
   const float ksig = float(o.noise_k);
   // Ground band: ground_distance + 3 sigma(z) |cos(ray, n)|. |n.p| / |p| = |cos| and
@@ -182,6 +203,15 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       }
     }
   }
+}
+
+void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::PinholeCamera& camera,
+                                  Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  const int gw = out->grid_width, gh = out->grid_height;
+  const int s = o.stride;
+  const float fx = float(camera.fx), fy = float(camera.fy);
+  const float ksig = float(o.noise_k);
   // 2b. Other large planes, any orientation, on the sample cells not yet removed.
   if (o.remove_planes && o.max_planes > 0 && out->valid_cells >= 30) {
     if (sample_.empty() || !o.remove_ground) {
@@ -275,7 +305,12 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       }
     }
   }
+}
 
+void FrameSegmenter::removeFlying(Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  const int gw = out->grid_width, gh = out->grid_height;
+  const float ksig = float(o.noise_k);
   // 2c. Flying pixels: a cell between a much nearer and a much farther opposite neighbour.
   if (o.remove_flying) {
     const float fj = float(o.flying_jump), fs = float(o.flying_sigmas);
@@ -301,9 +336,12 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
       }
     }
   }
-  out->ground_ms = msSince(t0);
-  t0 = std::chrono::steady_clock::now();
+}
 
+void FrameSegmenter::connectComponents(Segmentation* out) {
+  const SegmentationOptions& o = options_;
+  const int gw = out->grid_width, gh = out->grid_height;
+  const float ksig = float(o.noise_k);
   // 3. Connected components over non-ground cells with a depth-jump criterion.
   const int r = o.neighbourhood;
   int next_label = 1;  // labels >= 1 during the flood fill, re-based to cluster indices below
@@ -356,7 +394,6 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
     else if (l == -3)
       l = -1;
   }
-  out->segment_ms = msSince(t0);
 }
 
 }  // namespace racer::perception

@@ -90,6 +90,14 @@ class FrameSegmenter {
                const Eigen::Vector3d& up_camera, Segmentation* out);
 
  private:
+  // The steps of segment(), in order; each reads and writes out->labels.
+  void buildGrid(const DepthFrame& frame, const core::PinholeCamera& camera, Segmentation* out);
+  void removeGround(const Eigen::Vector3f& up, Segmentation* out);
+  void removePlanes(const Eigen::Vector3f& up, const core::PinholeCamera& camera,
+                    Segmentation* out);
+  void removeFlying(Segmentation* out);
+  void connectComponents(Segmentation* out);
+
   SegmentationOptions options_;
   std::vector<int> queue_, sample_;
   std::vector<float> sample_ratio_;

@@ -1,0 +1,157 @@
+#pragma once
+// Internal to racer_perception (not installed): the detector's per-frame state and the ring /
+// rectangle fits it runs per cluster. gate_detector.cpp drives them (GateDetector::detect),
+// ring_fit.cpp holds the ring hypothesis, rectangle_fit.cpp the rectangle hypothesis.
+
+#include <pcl/point_cloud.h>
+#include <pcl/point_types.h>
+#include <pcl/sample_consensus/sac_model_circle3d.h>
+
+#include <Eigen/Geometry>
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include "racer/perception/gate_detector.h"
+
+namespace racer::perception {
+
+/// Orthonormal basis (b1, b2) of the plane normal to unit n (Duff et al. 2017, "Building an
+/// orthonormal basis, revisited").
+inline void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d* b1, Eigen::Vector3d* b2) {
+  const double sign = std::copysign(1.0, n.z());
+  const double a = -1.0 / (sign + n.z());
+  const double b = n.x() * n.y() * a;
+  *b1 = Eigen::Vector3d(1.0 + sign * n.x() * n.x() * a, sign * b, -sign * n.x());
+  *b2 = Eigen::Vector3d(b, sign + n.y() * n.y() * a, -n.y());
+}
+
+struct Circle3 {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  double radius = 1.0;
+};
+
+/// A full-resolution point of a cluster: bias-corrected position, unit ray, depth noise sigma.
+struct RingPoint {
+  Eigen::Vector3d p;
+  Eigen::Vector3d ray;
+  double sigma;
+};
+
+inline double sq(double x) { return x * x; }
+
+constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
+// Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
+// stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
+constexpr double kTubeRadiusRelError = 0.25;
+constexpr double kMinTubeSigma = 0.003;  ///< m
+
+inline double quantile(std::vector<double>* v, double f) {
+  if (v->empty()) return 0.0;
+  const std::size_t k =
+      std::min(v->size() - 1, static_cast<std::size_t>(f * double(v->size() - 1) + 0.5));
+  std::nth_element(v->begin(), v->begin() + k, v->end());
+  return (*v)[k];
+}
+
+struct GateDetector::Impl {
+  explicit Impl(const GateDetectorOptions& o);
+
+  GateDetectorOptions options;  // per frame: noise_k from the camera's stereo model
+  FrameSegmenter segmenter;
+  ObstacleDetector obstacles;
+  Segmentation seg;
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
+  pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::Ptr circle_model;
+
+  // Per-frame context.
+  const DepthFrame* frame = nullptr;
+  const core::PinholeCamera* camera = nullptr;
+  Eigen::Vector3d up_camera = -Eigen::Vector3d::UnitY();
+  double tube_r = 0.025;  ///< m, tube radius of the current ring hypothesis (prior or estimate)
+  // Spatially correlated depth noise (stereo matching windows): share rho of the variance is
+  // shared over blobs of L x L pixels, so the mean of n dense points has variance
+  // sigma^2 ((1 - rho) + rho L^2) / n instead of sigma^2 / n (n >> L^2).
+  double noise_rho = 0.0, noise_blob_px = 1.0;
+  int gathered = 0;  ///< full-resolution points before thinning
+
+  // Reused buffers.
+  std::vector<RingPoint> ring_points;
+  std::vector<char> inlier_flags;
+  std::vector<int> remaining, kept, candidates;
+  std::vector<char> consumed, in_candidates;  // per grid cell
+  pcl::Indices ransac_indices;
+  std::vector<double> bin_sum;
+  std::vector<int> bin_count;
+  std::vector<double> scratch_a, scratch_b, scratch_e;
+  std::vector<Eigen::Vector3f> obstacle_points;
+
+  double sigma(double z) const { return options.segmentation.sigma(z); }
+
+  /// Depth-jump threshold of the segmentation, used to gather full-resolution pixels.
+  double jump(double z) const {
+    const SegmentationOptions& s = options.segmentation;
+    return s.jump_abs + s.jump_rel * z + s.jump_sigmas * M_SQRT2 * s.sigma(z);
+  }
+
+  void gatherFullResolution(const std::vector<int>& cells);
+
+  /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
+  /// thinning by t a blob of L^2 pixels holds L^2 / t of them.
+  double noiseInflation() const;
+
+  /// Per-point inlier bands (axial, radial) for a circle: tube radius + 1 cm + g sigma(z) times
+  /// the component of the ray along the axis / the radial direction (depth noise is along the
+  /// ray, so a ring seen face-on is precise radially and noisy axially).
+  bool isInlier(const RingPoint& rp, const Circle3& c, double* h, double* radial,
+                Eigen::Vector3d* w_hat) const;
+
+  /// Weighted Gauss-Newton (Levenberg-Marquardt damped) fit of a 3-D circle to the inliers:
+  /// residuals h = (p - c).n and rho - R with rho = |(p - c) - h n| (the two components of the
+  /// point-to-circle distance; cf. Eberly, "Fitting 3D data with a cylinder/circle"), each
+  /// scaled by its expected noise. Parameters: centre (3), normal (2 tangent angles), radius.
+  /// Returns the number of inliers; fills the 3x3 centre covariance.
+  int refine(Circle3* c, Eigen::Matrix3d* center_cov);
+
+  /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
+  /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance
+  /// to the centre line is x = x_plane cos(beta), with beta the angle between the ray and the
+  /// normal within the tube's cross-section plane. Pixels sample x uniformly over [-r, r]
+  /// (variance r^2 / 3), blurred by the pixel footprint z / f (variance (z / f)^2 / 12); depth
+  /// noise does not enter (only the pixel direction is used). The spread is taken from the
+  /// interquartile range (IQR = r for the uniform law) to ignore flying pixels and outliers,
+  /// after removing the pixel blur in quadrature. Returns < 0 with too few inliers.
+  double estimateTubeRadius(const Circle3& c);
+
+  /// Angular coverage of the inliers over the observable part of the circle. A bin is not
+  /// observable when its circle point projects outside the image or the range, or when the
+  /// frame shows something clearly in front of it (occlusion).
+  void coverage(const Circle3& c, double* covered, double* visible) const;
+
+  /// Roundness: RMS over angular bins of the mean radial residual of the inliers. A ring's
+  /// profile is flat; a square frame's inliers follow R (1 / cos(phi) - 1) and swing by several
+  /// centimetres between the middle of a side and the band's ends.
+  double roundnessRms(const Circle3& c);
+
+  /// Expected roundness RMS from noise alone: 2 x (median radial noise / sqrt(points per bin)).
+  double roundnessNoise(const Circle3& c) const;
+
+  /// Hole test: share of sample rays through the inside of the fitted circle (radius < 0.7 R)
+  /// that hit a surface in front of, or at, the circle's plane. Through a ring the camera sees
+  /// the background (or nothing); a sphere, disc or plate blocks these rays. Samples outside
+  /// the image are skipped; returns 1 when none is observable.
+  double holeBlockedShare(const Circle3& c) const;
+
+  /// Ring hypothesis on the given cells. On success fills `gate` and returns true.
+  bool tryRing(const std::vector<int>& cells, GateDetection* gate);
+
+  /// Distance of a grid cell's (bias-corrected) point to a circle.
+  double distanceToCircle(int idx, const Circle3& c) const;
+
+  /// Rectangle hypothesis: plane RANSAC, then a frame test in plane coordinates (horizontal u,
+  /// vertical v from the expected up direction; gates only yaw).
+  bool tryRectangle(const std::vector<int>& cells, GateDetection* gate);
+};
+
+}  // namespace racer::perception

@@ -1,0 +1,417 @@
+// Ring hypothesis of the gate detector: size and hole pre-tests, PCL SACMODEL_CIRCLE3D
+// RANSAC, completion across occluders, Gauss-Newton refit with tube-bias correction and the
+// tube radius from the data, coverage / roundness / hole tests.
+#include <pcl/sample_consensus/ransac.h>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include "gate_detector_impl.h"
+
+namespace racer::perception {
+
+void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
+  ring_points.clear();
+  const core::PinholeCamera& cam = *camera;
+  const int s = seg.stride;
+  const double shift = options.tube_bias * tube_r;
+  for (int idx : cells) {
+    const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
+    const double zc = seg.points[idx].z();
+    const double band = jump(zc);
+    for (int dv = 0; dv < s; ++dv) {
+      for (int du = 0; du < s; ++du) {
+        const int u = gi * s + du, v = gj * s + dv;
+        const double z = frame->at(u, v);
+        if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
+        if (std::abs(z - zc) > band) continue;
+        const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
+        const Eigen::Vector3d ray = p_camera.normalized();
+        // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
+        ring_points.push_back({p_camera + shift * ray, ray, sigma(z)});
+      }
+    }
+  }
+  // Even thinning to a bounded count: the refit cost is linear in the points while the
+  // estimate's noise only falls as 1 / sqrt(N).
+  const int cap = options.refit_max_points;
+  const int n = static_cast<int>(ring_points.size());
+  gathered = n;
+  if (n > cap) {
+    for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
+    ring_points.resize(cap);
+  }
+}
+
+double GateDetector::Impl::noiseInflation() const {
+  const double t = std::max(1.0, double(gathered) / std::max<std::size_t>(1, ring_points.size()));
+  return std::max(1.0, (1.0 - noise_rho) + noise_rho * noise_blob_px / t);
+}
+
+bool GateDetector::Impl::isInlier(const RingPoint& rp, const Circle3& c, double* h, double* radial,
+                                  Eigen::Vector3d* w_hat) const {
+  const Eigen::Vector3d q = rp.p - c.center;
+  *h = q.dot(c.normal);
+  const Eigen::Vector3d w = q - *h * c.normal;
+  const double rho = w.norm();
+  if (!(rho > 1e-9)) return false;
+  *w_hat = w / rho;
+  *radial = rho - c.radius;
+  const double g = options.inlier_sigmas;
+  const double base = tube_r + 0.01;
+  const double band_h = base + g * rp.sigma * std::abs(rp.ray.dot(c.normal));
+  const double band_r = base + g * rp.sigma * std::abs(rp.ray.dot(*w_hat));
+  return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
+}
+
+int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
+  const int n = static_cast<int>(ring_points.size());
+  inlier_flags.assign(n, 0);
+  int inliers = 0;
+  const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
+  Eigen::Matrix<double, 6, 6> JtJ;
+  for (int round = 0; round < options.refit_rounds; ++round) {
+    inliers = 0;
+    double h, radial;
+    Eigen::Vector3d w_hat;
+    for (int i = 0; i < n; ++i) {
+      inlier_flags[i] = isInlier(ring_points[i], *c, &h, &radial, &w_hat);
+      inliers += inlier_flags[i];
+    }
+    if (inliers < 6) return inliers;
+    double lambda = 1e-6;
+    for (int it = 0; it < 5; ++it) {
+      Eigen::Vector3d b1, b2;
+      tangentBasis(c->normal, &b1, &b2);
+      JtJ.setZero();
+      Eigen::Matrix<double, 6, 1> Jtr = Eigen::Matrix<double, 6, 1>::Zero();
+      double cost = 0.0;
+      for (int i = 0; i < n; ++i) {
+        if (!inlier_flags[i]) continue;
+        const RingPoint& rp = ring_points[i];
+        const Eigen::Vector3d q = rp.p - c->center;
+        const double hh = q.dot(c->normal);
+        const Eigen::Vector3d w = q - hh * c->normal;
+        const double rho = w.norm();
+        if (!(rho > 1e-9)) continue;
+        const Eigen::Vector3d wh = w / rho;
+        const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
+        const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
+        // d h / d(c, a1, a2, R) = (-n, q.b1, q.b2, 0); d rho / d(...) = (-w^, -h w^.b1,
+        // -h w^.b2, -1) (normal perturbed as n + a1 b1 + a2 b2).
+        Eigen::Matrix<double, 6, 1> J1, J2;
+        J1 << -c->normal, q.dot(b1), q.dot(b2), 0.0;
+        J2 << -wh, -hh * wh.dot(b1), -hh * wh.dot(b2), -1.0;
+        J1 /= sh;
+        J2 /= sr;
+        const double r1 = hh / sh, r2 = (rho - c->radius) / sr;
+        JtJ.noalias() += J1 * J1.transpose() + J2 * J2.transpose();
+        Jtr.noalias() += J1 * r1 + J2 * r2;
+        cost += r1 * r1 + r2 * r2;
+      }
+      Eigen::Matrix<double, 6, 6> A = JtJ;
+      A.diagonal() *= (1.0 + lambda);
+      const Eigen::Matrix<double, 6, 1> delta = -A.ldlt().solve(Jtr);
+      if (!delta.allFinite()) break;
+      c->center += delta.head<3>();
+      c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
+      c->radius += delta[5];
+      (void)cost;
+      if (delta.norm() < 1e-6 * c->radius) break;
+    }
+  }
+  // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
+  // chi-square (residuals are normalised by their assumed sigmas).
+  double chi2 = 0.0;
+  int used = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!inlier_flags[i]) continue;
+    const RingPoint& rp = ring_points[i];
+    const Eigen::Vector3d q = rp.p - c->center;
+    const double hh = q.dot(c->normal);
+    const double rho = (q - hh * c->normal).norm();
+    const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
+    const Eigen::Vector3d wh = (q - hh * c->normal) / std::max(rho, 1e-9);
+    const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
+    chi2 += (hh / sh) * (hh / sh) + ((rho - c->radius) / sr) * ((rho - c->radius) / sr);
+    ++used;
+  }
+  const double dof = std::max(1, 2 * used - 6);
+  Eigen::Matrix<double, 6, 6> cov = JtJ.ldlt().solve(Eigen::Matrix<double, 6, 6>::Identity());
+  *center_cov = cov.topLeftCorner<3, 3>() * std::max(1.0, chi2 / dof) * noiseInflation();
+  return inliers;
+}
+
+double GateDetector::Impl::estimateTubeRadius(const Circle3& c) {
+  scratch_a.clear();
+  double pixel2 = 0.0;
+  const double plane_d = c.normal.dot(c.center);
+  for (std::size_t i = 0; i < ring_points.size(); ++i) {
+    if (!inlier_flags[i]) continue;
+    const Eigen::Vector3d& ray = ring_points[i].ray;
+    const double rn = ray.dot(c.normal);
+    if (std::abs(rn) < 0.15) continue;  // ray almost in the ring plane
+    const Eigen::Vector3d q = (plane_d / rn) * ray - c.center;
+    const double rho = q.norm();
+    if (!(rho > 1e-9)) continue;
+    const Eigen::Vector3d w = q / rho;
+    const double rw = ray.dot(w);
+    const double cos_beta = std::abs(rn) / std::sqrt(rn * rn + rw * rw);
+    scratch_a.push_back((rho - c.radius) * cos_beta);
+    const double z = ring_points[i].p.z();
+    pixel2 += sq(z / camera->fx);
+  }
+  const int n = static_cast<int>(scratch_a.size());
+  if (n < options.min_ring_inliers) return -1.0;
+  pixel2 /= n;
+  std::vector<double> x = scratch_a;
+  const double q25 = quantile(&x, 0.25), q75 = quantile(&x, 0.75);
+  // Uniform(-r, r) convolved with a box of width p: variance r^2 / 3 + p^2 / 12; the IQR of
+  // the uniform part is r, so r^2 = IQR^2 - (IQR^2 of the box ~ p^2 / 4) to first order.
+  return std::sqrt(std::max(0.0, sq(q75 - q25) - 0.25 * pixel2));
+}
+
+void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* visible) const {
+  const int bins = options.angular_bins;
+  std::vector<char> occupied(bins, 0), observable(bins, 0);
+  Eigen::Vector3d e1, e2;
+  tangentBasis(c.normal, &e1, &e2);
+  for (std::size_t i = 0; i < ring_points.size(); ++i) {
+    if (!inlier_flags[i]) continue;
+    const Eigen::Vector3d q = ring_points[i].p - c.center;
+    double phi = std::atan2(q.dot(e2), q.dot(e1));
+    if (phi < 0) phi += 2.0 * M_PI;
+    occupied[std::min(bins - 1, int(phi / (2.0 * M_PI) * bins))] = 1;
+  }
+  const core::PinholeCamera& cam = *camera;
+  int n_obs = 0, n_cov = 0;
+  for (int b = 0; b < bins; ++b) {
+    const double phi = (b + 0.5) * 2.0 * M_PI / bins;
+    // Front surface of the tube at this angle (what the camera would see).
+    Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+    p -= tube_r * p.normalized();
+    if (p.z() < cam.min_range || p.z() > cam.max_range) continue;
+    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+    if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) continue;
+    const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
+    const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
+    if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
+    observable[b] = 1;
+    ++n_obs;
+    n_cov += occupied[b];
+  }
+  *visible = double(n_obs) / bins;
+  *covered = n_obs > 0 ? double(n_cov) / n_obs : 0.0;
+}
+
+double GateDetector::Impl::roundnessRms(const Circle3& c) {
+  const int bins = options.angular_bins;
+  bin_sum.assign(bins, 0.0);
+  bin_count.assign(bins, 0);
+  Eigen::Vector3d e1, e2;
+  tangentBasis(c.normal, &e1, &e2);
+  for (std::size_t i = 0; i < ring_points.size(); ++i) {
+    if (!inlier_flags[i]) continue;
+    const Eigen::Vector3d q = ring_points[i].p - c.center;
+    const double x = q.dot(e1), y = q.dot(e2);
+    double phi = std::atan2(y, x);
+    if (phi < 0) phi += 2.0 * M_PI;
+    const int b = std::min(bins - 1, int(phi / (2.0 * M_PI) * bins));
+    bin_sum[b] += std::sqrt(x * x + y * y) - c.radius;
+    ++bin_count[b];
+  }
+  double ss = 0.0;
+  int used = 0;
+  for (int b = 0; b < bins; ++b) {
+    if (bin_count[b] < 3) continue;
+    ss += sq(bin_sum[b] / bin_count[b]);
+    ++used;
+  }
+  return used > 0 ? std::sqrt(ss / used) : 0.0;
+}
+
+double GateDetector::Impl::roundnessNoise(const Circle3& c) const {
+  double sum = 0.0;
+  int n = 0;
+  for (std::size_t i = 0; i < ring_points.size(); ++i) {
+    if (!inlier_flags[i]) continue;
+    const Eigen::Vector3d q = ring_points[i].p - c.center;
+    const Eigen::Vector3d w = q - q.dot(c.normal) * c.normal;
+    const double sr = ring_points[i].sigma * std::abs(ring_points[i].ray.dot(w.normalized()));
+    sum += sr * sr + sq(0.5 * tube_r);
+    ++n;
+  }
+  if (n == 0) return 0.0;
+  const double per_bin = std::max(1.0, double(n) / options.angular_bins);
+  return 2.0 * std::sqrt(sum / n / per_bin * noiseInflation());
+}
+
+double GateDetector::Impl::holeBlockedShare(const Circle3& c) const {
+  Eigen::Vector3d e1, e2;
+  tangentBasis(c.normal, &e1, &e2);
+  const core::PinholeCamera& cam = *camera;
+  int observable = 0, blocked = 0;
+  for (int ir = 0; ir < 4; ++ir) {
+    const double rho = (0.1 + 0.2 * ir) * c.radius;
+    const int n_phi = 4 + 4 * ir;
+    for (int k = 0; k < n_phi; ++k) {
+      const double phi = (k + 0.5 * (ir % 2)) * 2.0 * M_PI / n_phi;
+      const Eigen::Vector3d p = c.center + rho * (std::cos(phi) * e1 + std::sin(phi) * e2);
+      if (p.z() <= cam.min_range) continue;
+      const int u = int(std::lround(cam.fx * p.x() / p.z() + cam.cx));
+      const int v = int(std::lround(cam.fy * p.y() / p.z() + cam.cy));
+      if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
+      ++observable;
+      const float z = frame->at(u, v);
+      const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
+      if (z > 0.0f && z < p.z() + margin) ++blocked;
+    }
+  }
+  return observable > 0 ? double(blocked) / observable : 1.0;
+}
+
+bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* gate) {
+  const int n_cells = static_cast<int>(cells.size());
+  tube_r = options.known_tube_radius > 0.0 ? options.known_tube_radius : options.tube_radius;
+  // Cheap size test from the principal spread: a circle of radius R has variance R^2 / 2
+  // along both in-plane axes.
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int idx : cells) mean += seg.points[idx].cast<double>();
+  mean /= n_cells;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (int idx : cells) {
+    const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
+    scatter += d * d.transpose();
+  }
+  scatter /= n_cells;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const double r_major = std::sqrt(2.0 * std::max(0.0, eig.eigenvalues()[2]));
+  const double r_minor = std::sqrt(2.0 * std::max(0.0, eig.eigenvalues()[1]));
+  if (r_major < 0.5 * options.min_radius || r_major > 1.5 * options.max_radius) return false;
+  if (r_minor < 0.1 * options.min_radius) return false;  // a line (pole), not a circle
+  // A ring leaves the middle of its principal plane empty; a sphere, disc or box does not.
+  {
+    const Eigen::Vector3d a1 = eig.eigenvectors().col(2), a2 = eig.eigenvectors().col(1);
+    const double r_in = 0.4 * std::min(r_major, r_minor);
+    int inside = 0;
+    for (int idx : cells) {
+      const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
+      if (std::hypot(d.dot(a1), d.dot(a2)) < r_in) ++inside;
+    }
+    if (inside > options.max_center_share * n_cells) return false;
+  }
+
+  // PCL RANSAC on an even subsample of the cells.
+  const int step =
+      std::max(1, (n_cells + options.ransac_max_points - 1) / options.ransac_max_points);
+  cloud->points.clear();
+  for (int i = 0; i < n_cells; i += step) {
+    const Eigen::Vector3f& p = seg.points[cells[i]];
+    cloud->points.emplace_back(p.x(), p.y(), p.z());
+  }
+  cloud->width = static_cast<std::uint32_t>(cloud->points.size());
+  cloud->height = 1;
+  cloud->is_dense = true;
+  if (cloud->points.size() < 10) return false;
+  // PCL keeps the index list of the first cloud it saw; reset it for this cluster.
+  ransac_indices.resize(cloud->points.size());
+  for (std::size_t i = 0; i < ransac_indices.size(); ++i) ransac_indices[i] = static_cast<int>(i);
+  circle_model->setInputCloud(cloud);
+  circle_model->setIndices(ransac_indices);
+  circle_model->setRadiusLimits(options.min_radius, options.max_radius);
+  const double thr = tube_r + 0.01 + options.inlier_sigmas * sigma(mean.z());
+  pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(circle_model, thr);
+  ransac.setMaxIterations(options.ransac_iterations);
+  ransac.setProbability(0.99);
+  if (!ransac.computeModel()) return false;
+  Eigen::VectorXf coeff;
+  ransac.getModelCoefficients(coeff);
+  if (coeff.size() != 7 || !coeff.allFinite()) return false;
+  Circle3 circle;
+  circle.center = coeff.head<3>().cast<double>();
+  circle.radius = coeff[3];
+  circle.normal = coeff.tail<3>().cast<double>().normalized();
+
+  // Completion: an occluder in front of the ring (a pole) cuts it into several components.
+  // Cells of other, unconsumed components that lie on the RANSAC circle join the refit.
+  candidates.assign(cells.begin(), cells.end());
+  for (int idx : cells) in_candidates[idx] = 1;
+  for (const Cluster& other : seg.clusters) {
+    for (int idx : other.cells) {
+      if (in_candidates[idx] || consumed[idx]) continue;
+      if (distanceToCircle(idx, circle) <= thr) {
+        candidates.push_back(idx);
+        in_candidates[idx] = 1;
+      }
+    }
+  }
+  for (int idx : candidates) in_candidates[idx] = 0;
+
+  // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
+  gatherFullResolution(candidates);
+  Eigen::Matrix3d cov;
+  int inliers = refine(&circle, &cov);
+  // Tube size from the data: re-fit with the measured tube radius (bias shift and bands).
+  if (options.known_tube_radius <= 0.0 && options.estimate_tube_radius &&
+      inliers >= options.min_ring_inliers && circle.center.allFinite()) {
+    const double r_est = estimateTubeRadius(circle);
+    if (r_est > 0.0) {
+      tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
+      gatherFullResolution(candidates);
+      inliers = refine(&circle, &cov);
+    }
+  }
+  if (inliers < options.min_ring_inliers || !circle.center.allFinite() ||
+      !circle.normal.allFinite())
+    return false;
+  double covered, visible;
+  coverage(circle, &covered, &visible);
+  if (circle.radius < options.min_radius || circle.radius > options.max_radius) return false;
+  if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle)) return false;
+  if (visible < options.min_visible || covered < options.min_coverage) return false;
+  if (holeBlockedShare(circle) > options.max_blocked) return false;
+
+  if (circle.normal.dot(circle.center) < 0.0) circle.normal = -circle.normal;
+  gate->shape = core::GateShape::kRing;
+  gate->center = circle.center;
+  gate->normal = circle.normal;
+  gate->radius = circle.radius;
+  gate->size.setZero();
+  gate->inliers = inliers;
+  gate->visible_fraction = visible;
+  gate->confidence = std::clamp(covered * std::sqrt(visible), 0.0, 1.0);
+  // The depth-bias correction moves every point by (pi/4) r along its ray, so an error in
+  // the tube radius shifts the centre along the line of sight: add that variance with the
+  // tube radius uncertainty (known: none; estimated: kTubeRadiusRelError r, at least 3 mm).
+  {
+    const double sigma_r = options.known_tube_radius > 0.0
+                               ? 0.0
+                               : std::max(kMinTubeSigma, kTubeRadiusRelError * tube_r);
+    const Eigen::Vector3d los = circle.center.normalized();
+    cov += sq(options.tube_bias * sigma_r) * los * los.transpose();
+  }
+  gate->center_covariance = cov;
+  gate->tube_radius = tube_r;
+  gate->arc_fraction = covered * visible;
+
+  // Cells explained by the ring (within twice the inlier band) are consumed, in this and in
+  // the completed components.
+  kept.clear();
+  for (int idx : candidates) {
+    const double band = 2.0 * (tube_r + 0.01 + options.inlier_sigmas * sigma(seg.points[idx].z()));
+    if (distanceToCircle(idx, circle) <= band) consumed[idx] = 1;
+  }
+  for (int idx : cells)
+    if (!consumed[idx]) kept.push_back(idx);
+  return true;
+}
+
+double GateDetector::Impl::distanceToCircle(int idx, const Circle3& c) const {
+  const Eigen::Vector3d p = seg.points[idx].cast<double>();
+  const Eigen::Vector3d q = p + options.tube_bias * tube_r * p.normalized() - c.center;
+  const double h = q.dot(c.normal);
+  const double radial = (q - h * c.normal).norm() - c.radius;
+  return std::sqrt(h * h + radial * radial);
+}
+
+}  // namespace racer::perception
