@@ -121,7 +121,13 @@ nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_
   }
   perception::GateDetector detector(options);
   const perception::DepthFrame frame{camera.width, camera.height, depth_m};
-  const perception::FrameDetections det = detector.detect(frame, camera, world_T_camera);
+  // The detector works in the camera frame; the pose gives its ground prior and the output frame.
+  const Eigen::Vector3d up_camera =
+      world_T_camera ? perception::upInCamera(*world_T_camera) : Eigen::Vector3d::Zero();
+  const perception::FrameDetections det_camera =
+      detector.detect(frame, camera, world_T_camera ? &up_camera : nullptr);
+  const perception::FrameDetections det =
+      world_T_camera ? perception::transformDetections(det_camera, *world_T_camera) : det_camera;
 
   // Corrupt pixel values are bad input, not "no result".
   if (det.summary.status == perception::FrameStatus::kNonFiniteDepth)

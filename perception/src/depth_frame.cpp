@@ -121,4 +121,12 @@ ObstacleDetection transformObstacle(const ObstacleDetection& obstacle,
   return o;
 }
 
+FrameDetections transformDetections(const FrameDetections& detections,
+                                    const Eigen::Isometry3d& target_T_camera) {
+  FrameDetections out = detections;
+  for (GateDetection& g : out.gates) g = transformGate(g, target_T_camera);
+  for (ObstacleDetection& o : out.obstacles) o = transformObstacle(o, target_T_camera);
+  return out;
+}
+
 }  // namespace racer::perception

@@ -75,6 +75,10 @@ GateDetector::Impl::Impl(const GateDetectorOptions& o)
   circle_model.reset(new pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>(cloud));
 }
 
+Eigen::Vector3d upInCamera(const Eigen::Isometry3d& world_T_camera) {
+  return world_T_camera.linear().transpose().col(2);
+}
+
 GateDetector::GateDetector(GateDetectorOptions options)
     : options_(options), impl_(std::make_unique<Impl>(options)) {}
 GateDetector::~GateDetector() = default;
@@ -82,7 +86,7 @@ GateDetector::GateDetector(GateDetector&&) noexcept = default;
 GateDetector& GateDetector::operator=(GateDetector&&) noexcept = default;
 
 FrameDetections GateDetector::detect(const DepthFrame& frame, const core::PinholeCamera& camera,
-                                     const Eigen::Isometry3d* world_T_camera) {
+                                     const Eigen::Vector3d* up_camera) {
   const auto t_start = Clock::now();
   FrameDetections out;
   DetectionSummary& summary = out.summary;
@@ -90,6 +94,11 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   if (!options_.isValid(&why)) {
     summary.status = FrameStatus::kInvalidOptions;
     summary.message = "options " + why;
+    return out;
+  }
+  if (up_camera && !(up_camera->allFinite() && up_camera->norm() > 1e-9)) {
+    summary.status = FrameStatus::kInvalidOptions;
+    summary.message = "up_camera: must be a finite non-zero vector";
     return out;
   }
   const FrameCheck check = checkDepthFrame(frame, camera, options_.allow_non_finite);
@@ -115,10 +124,10 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   }
   im.frame = &frame;
   im.camera = &camera;
-  // Expected world up in the camera frame: from the pose, or from the extrinsics assuming a
-  // level body (body z up).
-  im.up_camera = world_T_camera ? Eigen::Vector3d(world_T_camera->linear().transpose().col(2))
-                                : Eigen::Vector3d(camera.body_T_camera.linear().transpose().col(2));
+  // Expected world up in the camera frame: given (from the pose), or from the extrinsics
+  // assuming a level body (body z up).
+  im.up_camera = up_camera ? up_camera->normalized()
+                           : Eigen::Vector3d(camera.body_T_camera.linear().transpose().col(2));
   im.segmenter.segment(frame, camera, im.up_camera, &im.seg);
   summary.timings.cloud_ms = im.seg.cloud_ms;
   summary.timings.ground_ms = im.seg.ground_ms;
@@ -128,7 +137,7 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   summary.segments = static_cast<int>(im.seg.clusters.size());
   // Without a pose the ground plane found in the cloud is the better "up" (camera roll and
   // pitch are unknown) for the rectangle frame axes.
-  if (!world_T_camera && im.seg.ground_found) im.up_camera = im.seg.ground_plane.head<3>();
+  if (!up_camera && im.seg.ground_found) im.up_camera = im.seg.ground_plane.head<3>();
 
   const auto t_fit = Clock::now();
   im.consumed.assign(im.seg.points.size(), 0);
@@ -173,10 +182,6 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
     }
   }
   summary.timings.fit_ms = msSince(t_fit);
-  if (world_T_camera) {
-    for (GateDetection& g : out.gates) g = transformGate(g, *world_T_camera);
-    for (ObstacleDetection& o : out.obstacles) o = transformObstacle(o, *world_T_camera);
-  }
   summary.timings.total_ms = msSince(t_start);
   return out;
 }

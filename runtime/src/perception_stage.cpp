@@ -68,15 +68,18 @@ MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
   batch.t = frame.t;
   batch.world_T_body = world_T_body;
   const Eigen::Isometry3d world_T_camera = world_T_body * camera_.body_T_camera;
-  const Eigen::Isometry3d camera_T_world = world_T_camera.inverse();
   const core::Stopwatch watch;
-  // The pose gives the detector the expected up direction of the ground.
-  const perception::FrameDetections det = detector_.detect(frame, camera_, &world_T_camera);
+  // The pose gives the detector the expected up direction of the ground; the detections are
+  // in the camera frame and worldMeasurement maps them.
+  const Eigen::Vector3d up_camera = perception::upInCamera(world_T_camera);
+  const perception::FrameDetections det = detector_.detect(frame, camera_, &up_camera);
   batch.detect_ms = watch.ms();
   batch.ok = det.summary.ok();
   batch.message = det.summary.message;
-  batch.gates_world = det.gates;
-  batch.obstacles_world = det.obstacles;
+  const perception::FrameDetections det_world =
+      perception::transformDetections(det, world_T_camera);
+  batch.gates_world = det_world.gates;
+  batch.obstacles_world = det_world.obstacles;
   batch.gate_used.assign(det.gates.size(), false);
   for (std::size_t i = 0; i < det.gates.size(); ++i) {
     const perception::GateDetection& g = det.gates[i];
@@ -92,18 +95,18 @@ MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
     if (!plausible) continue;
     bool duplicate = false;  // two fits of one gate in the same frame
     for (const estimation::GateMeasurement& m : batch.gates)
-      duplicate |=
-          (m.position.position_world - g.center).norm() < options_.filter.duplicate_distance;
+      duplicate |= (m.position.position_world - batch.gates_world[i].center).norm() <
+                   options_.filter.duplicate_distance;
     if (duplicate) continue;
     batch.gate_used[i] = true;
-    batch.gates.push_back({worldMeasurement(camera_T_world * g.center, frame.t, world_T_body,
-                                            camera_, options_.detection_noise),
-                           g.shape});
+    batch.gates.push_back(
+        {worldMeasurement(g.center, frame.t, world_T_body, camera_, options_.detection_noise),
+         g.shape});
   }
   for (const perception::ObstacleDetection& ob : det.obstacles) {
     estimation::ObstacleMeasurement m;
-    m.center = worldMeasurement(camera_T_world * ob.center, frame.t, world_T_body, camera_,
-                                options_.detection_noise);
+    m.center =
+        worldMeasurement(ob.center, frame.t, world_T_body, camera_, options_.detection_noise);
     m.semi_axes = ob.extent.cwiseMax(0.05);
     batch.obstacles.push_back(m);
   }

@@ -94,8 +94,9 @@ TEST(ObstacleDetector, SphereEllipsoidFromFrontSurface) {
   const Eigen::Isometry3d world_T_camera = world_T_body * cam.body_T_camera;
   const sim::DepthImage img = sim::DepthCamera(cam).render(world, 0.0, world_T_camera);
   GateDetector detector;
-  const FrameDetections d =
-      detector.detect({img.width, img.height, img.depth.data()}, cam, &world_T_camera);
+  const Eigen::Vector3d up_camera = upInCamera(world_T_camera);
+  const FrameDetections d = transformDetections(
+      detector.detect({img.width, img.height, img.depth.data()}, cam, &up_camera), world_T_camera);
   ASSERT_TRUE(d.gates.empty());
   ASSERT_EQ(d.obstacles.size(), 1u);
   EXPECT_LT((d.obstacles[0].center - c).norm(), 0.15);
@@ -123,6 +124,31 @@ TEST(Detections, TransformToWorld) {
   const ObstacleDetection ow = transformObstacle(o, world_T_camera);
   EXPECT_TRUE(ow.center.isApprox(Eigen::Vector3d(4, -1, 1)));
   EXPECT_TRUE(ow.extent.isApprox(Eigen::Vector3d(0.3, 0.1, 0.2)));
+  FrameDetections frame_camera;
+  frame_camera.gates = {g};
+  frame_camera.obstacles = {o};
+  frame_camera.summary.segments = 4;
+  const FrameDetections frame_world = transformDetections(frame_camera, world_T_camera);
+  ASSERT_EQ(frame_world.gates.size(), 1u);
+  ASSERT_EQ(frame_world.obstacles.size(), 1u);
+  EXPECT_TRUE(frame_world.gates[0].center.isApprox(gw.center));
+  EXPECT_TRUE(frame_world.obstacles[0].extent.isApprox(ow.extent));
+  EXPECT_EQ(frame_world.summary.segments, 4);
+  // World up (+z) seen from a forward-looking camera is -y (OpenCV axes: y down).
+  EXPECT_TRUE(upInCamera(world_T_camera).isApprox(-Eigen::Vector3d::UnitY()));
+}
+
+TEST(GateDetector, RejectsInvalidUpPrior) {
+  const core::PinholeCamera cam = testCamera();
+  const std::vector<float> depth(static_cast<std::size_t>(cam.width) * cam.height, 3.0f);
+  GateDetector detector;
+  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d nan(std::nan(""), 0.0, 1.0);
+  for (const Eigen::Vector3d* up : {&zero, &nan}) {
+    const FrameDetections d = detector.detect({cam.width, cam.height, depth.data()}, cam, up);
+    EXPECT_EQ(d.summary.status, FrameStatus::kInvalidOptions);
+    EXPECT_NE(d.summary.message.find("up_camera"), std::string::npos);
+  }
 }
 
 }  // namespace

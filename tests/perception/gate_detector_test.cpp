@@ -57,8 +57,11 @@ perception::FrameDetections detectIn(const sim::World& world, const Eigen::Isome
   const Eigen::Isometry3d world_T_camera = world_T_body * camera.body_T_camera;
   const sim::DepthImage img = sim::DepthCamera(camera, r).render(world, 0.0, world_T_camera);
   perception::GateDetector detector;
-  return detector.detect({img.width, img.height, img.depth.data()}, camera,
-                         with_pose ? &world_T_camera : nullptr);
+  if (!with_pose) return detector.detect({img.width, img.height, img.depth.data()}, camera);
+  const Eigen::Vector3d up_camera = perception::upInCamera(world_T_camera);
+  return perception::transformDetections(
+      detector.detect({img.width, img.height, img.depth.data()}, camera, &up_camera),
+      world_T_camera);
 }
 
 double angleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
@@ -347,8 +350,10 @@ TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
   perception::GateDetector detector;
   for (double t : {0.0, 1.0, 3.0}) {
     const sim::DepthImage img = sim::DepthCamera(camera).render(world, t, world_T_camera);
-    const perception::FrameDetections d =
-        detector.detect({img.width, img.height, img.depth.data()}, camera, &world_T_camera);
+    const Eigen::Vector3d up_camera = perception::upInCamera(world_T_camera);
+    const perception::FrameDetections d = perception::transformDetections(
+        detector.detect({img.width, img.height, img.depth.data()}, camera, &up_camera),
+        world_T_camera);
     ASSERT_EQ(d.gates.size(), 1u) << "t=" << t;
     EXPECT_LT((d.gates[0].center - world.gateCenter(0, t)).norm(), kCenterTol) << "t=" << t;
   }

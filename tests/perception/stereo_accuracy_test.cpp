@@ -62,21 +62,19 @@ CaseResult runCase(const sim::ScenarioOptions& options, bool with_pose, std::uin
     render.seed = seed * 7919u + i;
     sim::DepthCamera(camera, render).render(sc.scene(), sc.world_T_camera, &image);
     const perception::DepthFrame frame{image.width, image.height, image.depth.data()};
+    // With the pose: its gravity prior; results stay in the camera frame either way.
+    const Eigen::Vector3d up_camera = perception::upInCamera(sc.world_T_camera);
     const perception::FrameDetections det =
-        detector.detect(frame, camera, with_pose ? &sc.world_T_camera : nullptr);
+        detector.detect(frame, camera, with_pose ? &up_camera : nullptr);
     EXPECT_TRUE(det.summary.ok()) << det.summary.message;
     r.ms.push_back(det.summary.timings.total_ms);
     ++r.truths;
     r.detections += static_cast<int>(det.gates.size());
     const double true_radius =
         sc.gate.shape == core::GateShape::kRing ? sc.gate.radius : sc.gate.openingRadius();
-    const Eigen::Isometry3d camera_T_frame =
-        with_pose ? sc.world_T_camera.inverse() : Eigen::Isometry3d::Identity();
     int best = -1;
     double best_dist = kMatchRadiusShare * true_radius;
-    std::vector<perception::GateDetection> gates;
-    for (const perception::GateDetection& g : det.gates)
-      gates.push_back(perception::transformGate(g, camera_T_frame));
+    const std::vector<perception::GateDetection>& gates = det.gates;
     for (std::size_t k = 0; k < gates.size(); ++k) {
       const double d = (gates[k].center - sc.center_camera).norm();
       if (d < best_dist) {

@@ -1,5 +1,6 @@
 #pragma once
-// Detector outputs: gates and obstacles in one frame (camera frame unless transformed).
+// Detector outputs: gates and obstacles in one frame, in the camera frame (OpenCV axes) as the
+// detector returns them, or in another frame after transformDetections.
 
 #include <Eigen/Geometry>
 #include <string>
@@ -64,6 +65,9 @@ struct FrameDetections {
 /// covariances rotate; obstacle extents become the conservative axis-aligned box |R| e.
 GateDetection transformGate(const GateDetection& gate, const Eigen::Isometry3d& target_T_camera);
 ObstacleDetection transformObstacle(const ObstacleDetection& obstacle,
+                                    const Eigen::Isometry3d& target_T_camera);
+/// Every gate and obstacle of a camera-frame result mapped by target_T_camera (summary kept).
+FrameDetections transformDetections(const FrameDetections& detections,
                                     const Eigen::Isometry3d& target_T_camera);
 
 }  // namespace racer::perception

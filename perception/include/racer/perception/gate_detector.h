@@ -71,6 +71,9 @@ struct GateDetectorOptions {
   bool isValid(std::string* why) const;
 };
 
+/// World up (+z) expressed in the camera frame: the gravity prior of GateDetector::detect.
+Eigen::Vector3d upInCamera(const Eigen::Isometry3d& world_T_camera);
+
 class GateDetector {
  public:
   explicit GateDetector(GateDetectorOptions options = {});
@@ -80,12 +83,15 @@ class GateDetector {
 
   const GateDetectorOptions& options() const { return options_; }
 
-  /// Detects gates and obstacles. Results are in the camera frame, or in the frame of
-  /// world_T_camera when it is given (which also provides the expected up direction for the
-  /// ground). Bad frames give no detections and a status + message in the summary; never
-  /// throws for bad input. Buffers are reused between calls (not thread-safe per instance).
+  /// Detects gates and obstacles; results are always in the camera frame (transformDetections
+  /// maps them elsewhere, the runtime turns them into world measurements). `up_camera`, when
+  /// known (from the pose: upInCamera(world_T_camera)), is the world-up direction in the camera
+  /// frame and the prior for the ground; without it the extrinsics of a level body give the
+  /// prior and the ground plane found in the cloud the rectangle's vertical. Bad frames give no
+  /// detections and a status + message in the summary; never throws for bad input. Buffers are
+  /// reused between calls (not thread-safe per instance).
   FrameDetections detect(const DepthFrame& frame, const core::PinholeCamera& camera,
-                         const Eigen::Isometry3d* world_T_camera = nullptr);
+                         const Eigen::Vector3d* up_camera = nullptr);
 
  private:
   struct Impl;
