@@ -41,11 +41,27 @@ struct RingPoint {
 
 inline double sq(double x) { return x * x; }
 
+// Segmentation labels (racer/perception/segmentation.h).
+constexpr int kGroundLabel = -2;
+constexpr int kPlaneLabel = -4;
+constexpr int kFlyingLabel = -5;
+
+constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
+
+constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
+constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
+
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
 // Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
 // stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
 constexpr double kTubeRadiusRelError = 0.25;
 constexpr double kMinTubeSigma = 0.003;  ///< m
+// Line-of-sight error of a ring centre that the fit's covariance misses, as a share of
+// sigma(z) at the centre: calibrated on stereo scenes of other seeds (131, 133) than the
+// accuracy test's, where the centres sit 0.1-0.3 sigma(z) too near with a fit sd << that.
+constexpr double kRingDepthModelShare = 0.2;
+constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
+constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
 inline double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
@@ -84,7 +100,7 @@ struct GateDetector::Impl {
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
-  std::vector<double> scratch_a, scratch_b, scratch_e;
+  std::vector<double> scratch_a, scratch_b, scratch_e, scratch_h;
   std::vector<Eigen::Vector3f> obstacle_points;
 
   double sigma(double z) const { return options.segmentation.sigma(z); }
@@ -145,6 +161,30 @@ struct GateDetector::Impl {
 
   /// Ring hypothesis on the given cells. On success fills `gate` and returns true.
   bool tryRing(const std::vector<int>& cells, GateDetection* gate);
+
+  /// Bar width of a rectangle hypothesis from the in-plane inlier coordinates (scratch_a / b,
+  /// extents [a0, a1] x [b0, b1]) with the bars' side faces seen at an angle removed;
+  /// t_apparent (the quantile over all edges) when too few points.
+  double barWidth(double a0, double a1, double b0, double b1, const Eigen::Vector3d& m,
+                  const Eigen::Vector3d& normal, const Eigen::Vector3d& eu,
+                  const Eigen::Vector3d& ev, double t_apparent);
+
+  /// Variance inflation of a mean over n dense grid cells for correlated noise: a blob of
+  /// L x L pixels spans L^2 / s^2 cells of the grid.
+  double rectNoiseInflation() const {
+    const double cells_per_blob = noise_blob_px / sq(double(seg.stride));
+    return std::max(1.0, (1.0 - noise_rho) + noise_rho * cells_per_blob);
+  }
+
+  /// Completion of a ring hypothesis into `candidates`: the cluster's cells, cells of other
+  /// components on the circle (an occluder in front of the ring, e.g. a pole, cuts it into
+  /// several), and cells removed as plane / ground / speckle that lie on the circle's tube.
+  void completeCandidates(const std::vector<int>& cells, const Circle3& circle, double thr);
+
+  /// True when the circle reaches below the ground plane found in the frame by more than the
+  /// tube and the noise: the completion takes ground cells, so a circle through the ground
+  /// (ground + clutter) must not pass as a gate standing on it.
+  bool belowGround(const Circle3& c) const;
 
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const;

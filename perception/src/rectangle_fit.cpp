@@ -7,6 +7,42 @@
 
 namespace racer::perception {
 
+double GateDetector::Impl::barWidth(double a0, double a1, double b0, double b1,
+                                    const Eigen::Vector3d& m, const Eigen::Vector3d& normal,
+                                    const Eigen::Vector3d& eu, const Eigen::Vector3d& ev,
+                                    double t_apparent) {
+  // Distance to the nearest outer edge, split by the bars: vertical bars (left / right
+  // edges, spread along eu) and horizontal bars (spread along ev).
+  scratch_e.clear();
+  std::vector<double>& horizontal = scratch_h;
+  horizontal.clear();
+  for (std::size_t i = 0; i < scratch_a.size(); ++i) {
+    const double x = scratch_a[i], y = scratch_b[i];
+    const double du = std::min(x - a0, a1 - x), dv = std::min(y - b0, b1 - y);
+    if (du <= dv)
+      scratch_e.push_back(std::max(0.0, du));
+    else
+      horizontal.push_back(std::max(0.0, dv));
+  }
+  // Seen at an angle, a bar of width w and depth w shows its side face too: its apparent width
+  // in the front plane is w (1 + tan(theta)), theta the incidence across the bar (ray vs
+  // normal, in the plane spanned by the normal and the bar's cross direction).
+  const Eigen::Vector3d ray = m.normalized();
+  const double rn = std::max(kMinRectRayCos, std::abs(ray.dot(normal)));
+  const double tan_u = std::abs(ray.dot(eu)) / rn, tan_v = std::abs(ray.dot(ev)) / rn;
+  double sum = 0.0;
+  int used = 0;
+  if (static_cast<int>(scratch_e.size()) >= kMinBarPoints) {
+    sum += quantile(&scratch_e, 0.95) / (1.0 + tan_u);
+    ++used;
+  }
+  if (static_cast<int>(horizontal.size()) >= kMinBarPoints) {
+    sum += quantile(&horizontal, 0.95) / (1.0 + tan_v);
+    ++used;
+  }
+  return used > 0 ? sum / used : t_apparent;
+}
+
 bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetection* gate) {
   const int n = static_cast<int>(cells.size());
   if (n < 30) return false;
@@ -64,13 +100,21 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
   if (ev.norm() < 0.5) return false;  // a near-horizontal plane is not a gate
   ev.normalize();
   const Eigen::Vector3d eu = ev.cross(normal);
+  // In-plane coordinates of the inliers from their rays' intersection with the plane, not
+  // their orthogonal projection: depth noise (along the ray, sigma(z) sin(incidence) in the
+  // plane) then does not spread the frame's edges and bars; only the pixel footprint does.
   scratch_a.clear();
   scratch_b.clear();
+  const double plane_d = normal.dot(m);
   for (int idx : cells) {
     const Eigen::Vector3d p = seg.points[idx].cast<double>();
     if (std::abs(normal.dot(p - m)) >= band) continue;
-    scratch_a.push_back((p - m).dot(eu));
-    scratch_b.push_back((p - m).dot(ev));
+    const Eigen::Vector3d ray = p.normalized();
+    const double rn = ray.dot(normal);
+    const Eigen::Vector3d q =
+        std::abs(rn) > kMinRectRayCos ? Eigen::Vector3d((plane_d / rn) * ray) : p;
+    scratch_a.push_back((q - m).dot(eu));
+    scratch_b.push_back((q - m).dot(ev));
   }
   std::vector<double> a = scratch_a, b = scratch_b;
   const double a0 = quantile(&a, 0.01), a1 = quantile(&a, 0.99);
@@ -119,17 +163,33 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     if (k < 1) return false;
   // The front faces lie t / 2 in front of the gate's mid-plane (square bars, depth = width).
   gate->shape = core::GateShape::kRectangle;
-  gate->center = m + 0.5 * (a0 + a1) * eu + 0.5 * (b0 + b1) * ev + 0.5 * t * normal;
+  const double tc = barWidth(a0, a1, b0, b1, m, normal, eu, ev, t);
+  gate->center = m + 0.5 * (a0 + a1) * eu + 0.5 * (b0 + b1) * ev + 0.5 * tc * normal;
   gate->normal = normal;
-  gate->size = Eigen::Vector2d(W - 2.0 * t, H - 2.0 * t);
+  gate->size = Eigen::Vector2d(W - 2.0 * tc, H - 2.0 * tc);
   gate->radius = 0.5 * gate->size.minCoeff();
-  gate->tube_radius = 0.5 * t;
+  gate->tube_radius = 0.5 * tc;
   gate->inliers = static_cast<int>(scratch_a.size());
   gate->visible_fraction = 1.0;
   gate->confidence = std::clamp(min_occ * double(cnt) / n, 0.0, 1.0);
-  // Approximate: depth noise and half the bar depth, averaged over the inliers.
-  const double s2 = (sigma(m.z()) * sigma(m.z()) + 0.25 * t * t) / std::max(1, cnt);
-  gate->center_covariance = s2 * Eigen::Matrix3d::Identity();
+  // Centre covariance in the plane frame (eu, ev, normal). In the plane: each edge comes from
+  // a quantile of the ray-plane intersections, good to about one grid cell's footprint
+  // (s z / f over the cosine of the incidence along the axis); the centre is the mean of two
+  // edges. Along the normal: depth noise averaged over the inliers (inflated for the stereo
+  // noise's correlation) and half the bar width's error (the bars' depth is taken as their
+  // width), the bar width coming from a quantile of the same footprint.
+  {
+    const double cos_inc = std::max(kMinRectRayCos, std::abs(m.normalized().dot(normal)));
+    const double footprint = seg.stride * m.z() / camera->fx;
+    const double s_edge_u = footprint / cos_inc, s_edge_v = footprint;
+    const double s_t = footprint / cos_inc;
+    const double n_eff = std::max(1.0, double(cnt) / rectNoiseInflation());
+    const double s_n2 = sq(sigma(m.z())) / n_eff + sq(0.5 * s_t);
+    Eigen::Matrix3d B;
+    B << eu, ev, normal;
+    const Eigen::Vector3d var(0.5 * sq(s_edge_u), 0.5 * sq(s_edge_v), s_n2);
+    gate->center_covariance = B * var.asDiagonal() * B.transpose();
+  }
   return true;
 }
 

@@ -261,9 +261,24 @@ double GateDetector::Impl::holeBlockedShare(const Circle3& c) const {
       const int u = int(std::lround(cam.fx * p.x() / p.z() + cam.cx));
       const int v = int(std::lround(cam.fy * p.y() / p.z() + cam.cy));
       if (u < 0 || v < 0 || u >= cam.width || v >= cam.height) continue;
-      ++observable;
+      // The ground (removed by the segmentation) never fills a ring: behind a ring standing on
+      // it, the rays through its lower inside meet the ground within the margin. Such samples
+      // count as open. (Wall-labelled ones do not: at range the wall band can swallow a
+      // sphere in front of the wall.)
+      const int cell = std::min(v / seg.stride, seg.grid_height - 1) * seg.grid_width +
+                       std::min(u / seg.stride, seg.grid_width - 1);
       const float z = frame->at(u, v);
       const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
+      // Only ground behind the plane (within 1 sigma): a sphere resting on the ground, whose
+      // lower part the ground band takes, bulges in front of it.
+      if (seg.labels[cell] == kGroundLabel && z >= p.z() - sigma(p.z())) {
+        ++observable;
+        continue;
+      }
+      // Much nearer than the circle plane (by more than a sphere's bulge, R): an occluder in
+      // front (a pole), not a filler; the sample is not observable.
+      if (z > 0.0f && z < p.z() - c.radius - margin) continue;
+      ++observable;
       if (z > 0.0f && z < p.z() + margin) ++blocked;
     }
   }
@@ -332,31 +347,36 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle.radius = coeff[3];
   circle.normal = coeff.tail<3>().cast<double>().normalized();
 
-  // Completion: an occluder in front of the ring (a pole) cuts it into several components.
-  // Cells of other, unconsumed components that lie on the RANSAC circle join the refit.
-  candidates.assign(cells.begin(), cells.end());
-  for (int idx : cells) in_candidates[idx] = 1;
-  for (const Cluster& other : seg.clusters) {
-    for (int idx : other.cells) {
-      if (in_candidates[idx] || consumed[idx]) continue;
-      if (distanceToCircle(idx, circle) <= thr) {
-        candidates.push_back(idx);
-        in_candidates[idx] = 1;
-      }
-    }
-  }
-  for (int idx : candidates) in_candidates[idx] = 0;
+  completeCandidates(cells, circle, thr);
 
   // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
   gatherFullResolution(candidates);
   Eigen::Matrix3d cov;
   int inliers = refine(&circle, &cov);
-  // Tube size from the data: re-fit with the measured tube radius (bias shift and bands).
-  if (options.known_tube_radius <= 0.0 && options.estimate_tube_radius &&
-      inliers >= options.min_ring_inliers && circle.center.allFinite()) {
+  // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
+  // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
+  // repeated until it stops growing by more than kTubeRadiusConverged.
+  for (int round = 0; round < kTubeRadiusRounds && options.known_tube_radius <= 0.0 &&
+                      options.estimate_tube_radius && inliers >= options.min_ring_inliers &&
+                      circle.center.allFinite();
+       ++round) {
     const double r_est = estimateTubeRadius(circle);
-    if (r_est > 0.0) {
-      tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
+    if (!(r_est > 0.0)) break;
+    // A cross-section wider than any tube: a blob (a far sphere's rim), not a ring.
+    if (r_est > options.max_tube_radius) return false;
+    const double previous = tube_r;
+    tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
+    gatherFullResolution(candidates);
+    inliers = refine(&circle, &cov);
+    if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
+  }
+  // Second completion with the refined circle: the RANSAC circle of a partial arc can miss
+  // the other pieces of a ring split by an occluder or the plane removal by more than thr.
+  if (inliers >= options.min_ring_inliers && circle.center.allFinite() &&
+      circle.normal.allFinite()) {
+    const std::size_t before = candidates.size();
+    completeCandidates(cells, circle, thr);
+    if (candidates.size() > before) {
       gatherFullResolution(candidates);
       inliers = refine(&circle, &cov);
     }
@@ -370,6 +390,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   if (roundnessRms(circle) > options.max_roundness_rms + roundnessNoise(circle)) return false;
   if (visible < options.min_visible || covered < options.min_coverage) return false;
   if (holeBlockedShare(circle) > options.max_blocked) return false;
+  if (belowGround(circle)) return false;
 
   if (circle.normal.dot(circle.center) < 0.0) circle.normal = -circle.normal;
   gate->shape = core::GateShape::kRing;
@@ -389,6 +410,9 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
                                : std::max(kMinTubeSigma, kTubeRadiusRelError * tube_r);
     const Eigen::Vector3d los = circle.center.normalized();
     cov += sq(options.tube_bias * sigma_r) * los * los.transpose();
+    // Depth error that does not average out over the ring (correlated stereo noise over the
+    // few independent matching blobs on a thin tube, edge effects): a share of sigma(z).
+    cov += sq(kRingDepthModelShare * sigma(circle.center.z())) * los * los.transpose();
   }
   gate->center_covariance = cov;
   gate->tube_radius = tube_r;
@@ -404,6 +428,81 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   for (int idx : cells)
     if (!consumed[idx]) kept.push_back(idx);
   return true;
+}
+
+void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const Circle3& circle,
+                                            double thr) {
+  candidates.assign(cells.begin(), cells.end());
+  for (int idx : cells) in_candidates[idx] = 1;
+  // Cells of other, unconsumed components on the RANSAC circle (3-D distance).
+  for (const Cluster& other : seg.clusters) {
+    for (int idx : other.cells) {
+      if (in_candidates[idx] || consumed[idx]) continue;
+      if (distanceToCircle(idx, circle) <= thr) {
+        candidates.push_back(idx);
+        in_candidates[idx] = 1;
+      }
+    }
+  }
+  // Cells the plane removal took (ground, walls: their bands grow with sigma(z), so at range
+  // they swallow the arc of a ring standing on or near them) or speckle, inside the circle's
+  // image bounding box. Their depth is too noisy to decide, so the test is lateral: the cell's
+  // ray meets the ring plane within the tube (+ the cell footprint) of the circle, and its
+  // depth is within the RANSAC band. Pixels of a wall beside the tube fail the lateral test.
+  Eigen::Vector3d e1, e2;
+  tangentBasis(circle.normal, &e1, &e2);
+  const core::PinholeCamera& cam = *camera;
+  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
+  constexpr int kOutlineSamples = 24;
+  for (int k = 0; k < kOutlineSamples; ++k) {
+    const double phi = 2.0 * M_PI * k / kOutlineSamples;
+    const Eigen::Vector3d p =
+        circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+    if (p.z() < cam.min_range) return;  // behind or at the camera: keep the cluster cells
+    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+    u_min = std::min(u_min, u);
+    u_max = std::max(u_max, u);
+    v_min = std::min(v_min, v);
+    v_max = std::max(v_max, v);
+  }
+  const int s = seg.stride, gw = seg.grid_width, gh = seg.grid_height;
+  const int margin = 2;  // cells: the tube's projected half-width and the footprint
+  const int i0 = std::max(0, int(u_min) / s - margin),
+            i1 = std::min(gw - 1, int(u_max) / s + margin);
+  const int j0 = std::max(0, int(v_min) / s - margin),
+            j1 = std::min(gh - 1, int(v_max) / s + margin);
+  const double plane_d = circle.normal.dot(circle.center);
+  constexpr double kMinRayNormalCos = 0.3;  // below: the ray grazes the ring plane
+  for (int gj = j0; gj <= j1; ++gj) {
+    for (int gi = i0; gi <= i1; ++gi) {
+      const int idx = gj * gw + gi;
+      const int label = seg.labels[idx];
+      if (label >= 0 || label == kFlyingLabel || in_candidates[idx] || consumed[idx]) continue;
+      const Eigen::Vector3d p = seg.points[idx].cast<double>();
+      if (!(p.z() > 0.0)) continue;
+      const Eigen::Vector3d ray = p.normalized();
+      const double rn = ray.dot(circle.normal);
+      if (std::abs(rn) < kMinRayNormalCos) continue;
+      const Eigen::Vector3d on_plane = (plane_d / rn) * ray;
+      const double lateral = std::abs((on_plane - circle.center).norm() - circle.radius);
+      const double footprint = s * on_plane.z() / cam.fx;
+      if (lateral > tube_r + footprint) continue;
+      if (std::abs(p.z() - on_plane.z()) > thr) continue;
+      candidates.push_back(idx);
+      in_candidates[idx] = 1;
+    }
+  }
+  for (int idx : candidates) in_candidates[idx] = 0;
+}
+
+bool GateDetector::Impl::belowGround(const Circle3& c) const {
+  if (!seg.ground_found) return false;
+  const Eigen::Vector3d up = seg.ground_plane.head<3>();
+  const double center_height = up.dot(c.center) + seg.ground_plane[3];
+  // Half-extent of the circle along up: R |up x normal|.
+  const double lowest = center_height - c.radius * up.cross(c.normal).norm();
+  const double tolerance = tube_r + kGroundSlack + options.inlier_sigmas * sigma(c.center.z());
+  return lowest < -tolerance;
 }
 
 double GateDetector::Impl::distanceToCircle(int idx, const Circle3& c) const {

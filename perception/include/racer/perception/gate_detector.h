@@ -41,10 +41,11 @@ struct GateDetectorOptions {
   /// used instead of the prior and never re-estimated.
   double known_tube_radius = 0.0;
   bool estimate_tube_radius = true;  ///< re-fit with the tube radius measured in the image
-  double max_tube_radius = 0.15;     ///< m, clamp of the estimate
-  double tube_bias = M_PI / 4.0;     ///< shift of each point along its ray, in tube radii
-  double inlier_sigmas = 3.0;        ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
-  int ransac_max_points = 200;       ///< cells handed to RANSAC (subsampled evenly)
+  /// m; a larger estimated tube (cross-section) is a blob, e.g. a far sphere's rim, not a ring
+  double max_tube_radius = 0.10;
+  double tube_bias = M_PI / 4.0;  ///< shift of each point along its ray, in tube radii
+  double inlier_sigmas = 3.0;     ///< inlier band = tube_radius + inlier_sigmas sigma(z) + 1 cm
+  int ransac_max_points = 200;    ///< cells handed to RANSAC (subsampled evenly)
   int ransac_iterations = 300;
   int refit_rounds = 2;             ///< re-gate inliers + Gauss-Newton rounds
   int refit_max_points = 800;       ///< full-resolution points used by the refit (thinned evenly)
