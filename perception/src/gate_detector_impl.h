@@ -43,8 +43,6 @@ inline double sq(double x) { return x * x; }
 
 // Segmentation labels (racer/perception/segmentation.h).
 constexpr int kGroundLabel = -2;
-constexpr int kPlaneLabel = -4;
-constexpr int kFlyingLabel = -5;
 
 constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
 
@@ -178,7 +176,7 @@ struct GateDetector::Impl {
 
   /// Completion of a ring hypothesis into `candidates`: the cluster's cells, cells of other
   /// components on the circle (an occluder in front of the ring, e.g. a pole, cuts it into
-  /// several), and cells removed as plane / ground / speckle that lie on the circle's tube.
+  /// several), and cells removed as ground that lie on the circle's tube.
   void completeCandidates(const std::vector<int>& cells, const Circle3& circle, double thr);
 
   /// True when the circle reaches below the ground plane found in the frame by more than the

@@ -444,11 +444,12 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
       }
     }
   }
-  // Cells the plane removal took (ground, walls: their bands grow with sigma(z), so at range
-  // they swallow the arc of a ring standing on or near them) or speckle, inside the circle's
-  // image bounding box. Their depth is too noisy to decide, so the test is lateral: the cell's
-  // ray meets the ring plane within the tube (+ the cell footprint) of the circle, and its
-  // depth is within the RANSAC band. Pixels of a wall beside the tube fail the lateral test.
+  // Cells the ground removal took inside the circle's image bounding box (its band grows
+  // with sigma(z), so it swallows the lower arc of a ring standing on or near the ground).
+  // Their depth is too noisy to decide, so the test is lateral: the cell's ray meets the ring
+  // plane within the tube (+ the cell footprint) of the circle, and its depth is within the
+  // RANSAC band. Wall and speckle cells are not taken: in the closed loop they pulled gate
+  // estimates (default track, seed 5: lap 21.8 s instead of 19.1 s).
   Eigen::Vector3d e1, e2;
   tangentBasis(circle.normal, &e1, &e2);
   const core::PinholeCamera& cam = *camera;
@@ -477,7 +478,7 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
     for (int gi = i0; gi <= i1; ++gi) {
       const int idx = gj * gw + gi;
       const int label = seg.labels[idx];
-      if (label >= 0 || label == kFlyingLabel || in_candidates[idx] || consumed[idx]) continue;
+      if (label != kGroundLabel || in_candidates[idx] || consumed[idx]) continue;
       const Eigen::Vector3d p = seg.points[idx].cast<double>();
       if (!(p.z() > 0.0)) continue;
       const Eigen::Vector3d ray = p.normalized();
