@@ -62,21 +62,19 @@ CaseResult runCase(const sim::ScenarioOptions& options, bool with_pose, std::uin
     render.seed = seed * 7919u + i;
     sim::DepthCamera(camera, render).render(sc.scene(), sc.world_T_camera, &image);
     const perception::DepthFrame frame{image.width, image.height, image.depth.data()};
+    // With the pose: its gravity prior; results stay in the camera frame either way.
+    const Eigen::Vector3d up_camera = perception::upInCamera(sc.world_T_camera);
     const perception::FrameDetections det =
-        detector.detect(frame, camera, with_pose ? &sc.world_T_camera : nullptr);
+        detector.detect(frame, camera, with_pose ? &up_camera : nullptr);
     EXPECT_TRUE(det.summary.ok()) << det.summary.message;
     r.ms.push_back(det.summary.timings.total_ms);
     ++r.truths;
     r.detections += static_cast<int>(det.gates.size());
     const double true_radius =
         sc.gate.shape == core::GateShape::kRing ? sc.gate.radius : sc.gate.openingRadius();
-    const Eigen::Isometry3d camera_T_frame =
-        with_pose ? sc.world_T_camera.inverse() : Eigen::Isometry3d::Identity();
     int best = -1;
     double best_dist = kMatchRadiusShare * true_radius;
-    std::vector<perception::GateDetection> gates;
-    for (const perception::GateDetection& g : det.gates)
-      gates.push_back(perception::transformGate(g, camera_T_frame));
+    const std::vector<perception::GateDetection>& gates = det.gates;
     for (std::size_t k = 0; k < gates.size(); ++k) {
       const double d = (gates[k].center - sc.center_camera).norm();
       if (d < best_dist) {
@@ -135,14 +133,14 @@ struct Tolerances {
 // Calibrated 3-dof covariance: mean NEES 3; accepted within [0.5, 2] x 3 (issue 13).
 constexpr double kMinMeanNees = 1.5;
 constexpr double kMaxMeanNees = 6.0;
-// Asserted tolerances: what the detector achieves on these scenes today, with margin for the
-// sampling of 40 scenes (one miss = 0.025 recall). The targets of issue 13 are stricter (recall
-// 0.97, centre 2 cm median / 6 cm p95): see the table printed by the test.
-// NEES is asserted for the realistic rings only: rings on the ground (mean ~7) and rectangles
-// (whose covariance is still the old isotropic approximation, mean NEES ~350) are reported.
-constexpr Tolerances kRingTolerances{0.80, 0.97, 0.025, 0.06, 2.0, true};
-constexpr Tolerances kRectangleTolerances{0.40, 0.90, 0.08, 0.20, 2.0, false};
-constexpr Tolerances kGroundTolerances{0.65, 0.97, 0.025, 0.06, 2.0, false};
+// Asserted tolerances: what the detector achieves on these scenes today (rings 0.875 recall,
+// rings on the ground 0.825-0.85, rectangles 0.55; precision 0.94-1.0), with margin for the
+// sampling of 40 scenes (one miss = 0.025 recall, one false detection ~0.03 precision). The
+// targets of the detection issue are stricter (recall 0.97, precision 0.99): see the table
+// printed by the test. NEES (mean 2.1-4.4 today) is asserted for every family.
+constexpr Tolerances kRingTolerances{0.85, 0.94, 0.025, 0.06, 2.0, true};
+constexpr Tolerances kRectangleTolerances{0.50, 0.88, 0.035, 0.08, 2.0, true};
+constexpr Tolerances kGroundTolerances{0.80, 0.92, 0.025, 0.06, 2.0, true};
 
 /// Runs one scene family with and without the pose, prints its rows of the accuracy and NEES
 /// tables, and asserts the tolerances on both runs.
