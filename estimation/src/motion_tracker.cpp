@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "racer/estimation/motion_models.h"
 #include "racer/estimation/prediction.h"
 
 namespace racer::estimation {
@@ -28,15 +29,31 @@ const char* toString(MotionModel model) {
       return "constant_velocity";
     case MotionModel::kHarmonic:
       return "harmonic";
+    case MotionModel::kStatic:
+      return "static";
+    case MotionModel::kBackAndForth:
+      return "back_and_forth";
+    case MotionModel::kSinusoid:
+      return "sinusoid";
+    case MotionModel::kCircle:
+      return "circle";
   }
   return "unknown";
+}
+
+bool MotionBounds::isValid(std::string* why) const {
+  if (!finiteNonNegative(max_speed)) return fail(why, "max_speed: must be >= 0 (0: unknown)");
+  if (!finiteNonNegative(max_excursion))
+    return fail(why, "max_excursion: must be >= 0 (0: unknown)");
+  return true;
 }
 
 bool MotionTrackerOptions::isValid(std::string* why) const {
   for (double q : cv_acceleration_psds)
     if (!finiteNonNegative(q)) return fail(why, "cv_acceleration_psds: must all be >= 0");
-  if (cv_acceleration_psds.empty() && !enable_harmonic)
-    return fail(why, "cv_acceleration_psds: empty while enable_harmonic is false (no model)");
+  if (cv_acceleration_psds.empty() && !enable_harmonic && !enable_static &&
+      !enable_back_and_forth && !enable_sinusoid && !enable_circle)
+    return fail(why, "cv_acceleration_psds: empty while every other model is disabled (no model)");
   if (!finitePositive(initial_speed_std)) return fail(why, "initial_speed_std: must be > 0");
   if (!finiteNonNegative(initial_motion_std)) return fail(why, "initial_motion_std: must be >= 0");
   if (num_harmonics < 1 || num_harmonics > 8) return fail(why, "num_harmonics: must be in 1..8");
@@ -51,13 +68,28 @@ bool MotionTrackerOptions::isValid(std::string* why) const {
   if (!finitePositive(likelihood_time_constant))
     return fail(why, "likelihood_time_constant: must be > 0");
   if (!finiteNonNegative(validation_horizon)) return fail(why, "validation_horizon: must be >= 0");
+  if (!finiteNonNegative(static_psd)) return fail(why, "static_psd: must be >= 0");
+  if (!finitePositive(window_duration)) return fail(why, "window_duration: must be > 0");
+  if (!finitePositive(min_fit_span) || min_fit_span > window_duration)
+    return fail(why, "min_fit_span: must be in (0, window_duration]");
+  if (!finitePositive(refit_interval)) return fail(why, "refit_interval: must be > 0");
+  if (num_period_grid < 4 || num_period_grid > 512)
+    return fail(why, "num_period_grid: must be in 4..512");
+  if (!finiteNonNegative(model_drift_speed)) return fail(why, "model_drift_speed: must be >= 0");
+  if (!finitePositive(robust_threshold)) return fail(why, "robust_threshold: must be > 0");
+  std::string inner;
+  if (!bounds.isValid(&inner)) {
+    if (why) *why = "bounds." + inner;
+    return false;
+  }
   return true;
 }
 
 // ---------------------------------------------------------------------------------------------
-// MotionFilter: EKF predict / Joseph-form update (Bar-Shalom et al. 2001, §5.2, eq. 5.2.3-18).
+// KalmanMotionFilter: EKF predict / Joseph-form update (Bar-Shalom et al. 2001, §5.2,
+// eq. 5.2.3-18).
 
-void MotionFilter::predictTo(double t) {
+void KalmanMotionFilter::predictTo(double t) {
   const double dt = t - t_;
   if (!(dt > 0.0)) return;
   Eigen::MatrixXd F, Q;
@@ -72,8 +104,8 @@ void MotionFilter::predictTo(double t) {
   normaliseState();
 }
 
-void MotionFilter::predictPosition(double t, Eigen::Vector3d* mean,
-                                   Eigen::Matrix3d* covariance) const {
+void KalmanMotionFilter::predictPosition(double t, Eigen::Vector3d* mean,
+                                         Eigen::Matrix3d* covariance) const {
   const Eigen::MatrixXd H = measurementMatrix();
   const double dt = t - t_;
   if (!(dt > 0.0)) {
@@ -91,7 +123,7 @@ void MotionFilter::predictPosition(double t, Eigen::Vector3d* mean,
   }
 }
 
-double MotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) {
+double KalmanMotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) {
   const Eigen::MatrixXd H = measurementMatrix();
   const Eigen::Vector3d y = z_world - H * x_;
   const Eigen::MatrixXd PHt = P_ * H.transpose();
@@ -133,8 +165,10 @@ std::unique_ptr<MotionFilter> ConstantVelocityFilter::clone() const {
   return std::make_unique<ConstantVelocityFilter>(*this);
 }
 
-core::TimeFunctionPtr ConstantVelocityFilter::prediction() const {
-  return std::make_shared<ConstantVelocityPrediction>(t_, x_.head<3>(), x_.tail<3>());
+UncertainPredictionPtr ConstantVelocityFilter::uncertainPrediction() const {
+  const Eigen::Matrix<double, 6, 6> P = P_;
+  return std::make_shared<ConstantVelocityPrediction>(t_, x_.head<3>(), x_.tail<3>(), P,
+                                                      acceleration_psd_);
 }
 
 void ConstantVelocityFilter::propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
@@ -190,14 +224,14 @@ std::unique_ptr<MotionFilter> HarmonicFilter::clone() const {
   return std::make_unique<HarmonicFilter>(*this);
 }
 
-core::TimeFunctionPtr HarmonicFilter::prediction() const {
+UncertainPredictionPtr HarmonicFilter::uncertainPrediction() const {
   std::vector<Eigen::Vector3d> d(num_harmonics_), e(num_harmonics_);
   for (int k = 0; k < num_harmonics_; ++k) {
     d[k] = x_.segment<3>(3 + 6 * k);
     e[k] = x_.segment<3>(6 + 6 * k);
   }
-  return std::make_shared<HarmonicPrediction>(t_, x_.head<3>(), omega(), std::move(d),
-                                              std::move(e));
+  return std::make_shared<HarmonicPrediction>(t_, x_.head<3>(), omega(), std::move(d), std::move(e),
+                                              P_, center_psd_, coefficient_psd_, omega_psd_);
 }
 
 Eigen::VectorXd HarmonicFilter::transition(const Eigen::VectorXd& x, double dt, int num_harmonics,
@@ -264,6 +298,9 @@ MotionTracker::MotionTracker(const Eigen::Vector3d& prior_position_world, double
   if (!(prior_std > 0.0) || !prior_position_world.allFinite())
     throw std::invalid_argument("MotionTracker: prior_std must be > 0 and the prior finite");
   const double position_std = std::hypot(prior_std, options.initial_motion_std);
+  if (options.enable_static)
+    filters_.push_back(
+        std::make_unique<StaticFilter>(t0, prior_position_world, position_std, options.static_psd));
   for (double q : options.cv_acceleration_psds)
     filters_.push_back(std::make_unique<ConstantVelocityFilter>(
         t0, prior_position_world, position_std, options.initial_speed_std, q));
@@ -281,6 +318,14 @@ MotionTracker::MotionTracker(const Eigen::Vector3d& prior_position_world, double
           omega_std, options.num_harmonics, options));
     }
   }
+  const PeriodicShape shapes[3] = {PeriodicShape::kBackAndForth, PeriodicShape::kSinusoid,
+                                   PeriodicShape::kCircle};
+  const bool enabled[3] = {options.enable_back_and_forth, options.enable_sinusoid,
+                           options.enable_circle};
+  for (int i = 0; i < 3; ++i)
+    if (enabled[i])
+      filters_.push_back(std::make_unique<PeriodicWindowFilter>(shapes[i], t0, prior_position_world,
+                                                                prior_std, options));
   scores_.assign(filters_.size(), 0.0);
   history_.resize(filters_.size());
 }
@@ -292,9 +337,7 @@ MotionTracker::MotionTracker(const MotionTracker& other)
       t_(other.t_),
       num_updates_(other.num_updates_) {
   for (const auto& f : other.filters_) filters_.push_back(f->clone());
-  history_.resize(other.history_.size());
-  for (size_t i = 0; i < other.history_.size(); ++i)
-    for (const auto& f : other.history_[i]) history_[i].push_back(f->clone());
+  history_ = other.history_;  // immutable predictions, shared
 }
 
 MotionTracker& MotionTracker::operator=(const MotionTracker& other) {
@@ -313,11 +356,10 @@ bool MotionTracker::update(const PositionMeasurement& m) {
     if (h > 0.0) {
       auto& history = history_[i];
       // Keep the newest snapshot at or before t - h at the front.
-      while (history.size() >= 2 && history[1]->time() <= m.t - h) history.pop_front();
-      if (!history.empty() && m.t - history.front()->time() >= 0.5 * h) {
-        Eigen::Vector3d mean;
-        Eigen::Matrix3d cov;
-        history.front()->predictPosition(m.t, &mean, &cov);
+      while (history.size() >= 2 && history[1]->referenceTime() <= m.t - h) history.pop_front();
+      if (!history.empty() && m.t - history.front()->referenceTime() >= 0.5 * h) {
+        const Eigen::Vector3d mean = history.front()->position(m.t);
+        const Eigen::Matrix3d cov = history.front()->positionCovariance(m.t);
         const Eigen::Matrix3d S = cov + m.covariance_world;
         const Eigen::LLT<Eigen::Matrix3d> llt(S);
         if (llt.info() == Eigen::Success) {
@@ -327,7 +369,7 @@ bool MotionTracker::update(const PositionMeasurement& m) {
               -0.5 * (y.dot(llt.solve(y)) + 2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
         }
       }
-      history.push_back(filters_[i]->clone());
+      history.push_back(filters_[i]->uncertainPrediction());
     }
     scores_[i] = decay * scores_[i] + log_likelihood;
   }
@@ -343,18 +385,36 @@ void MotionTracker::predictPosition(double t, Eigen::Vector3d* mean,
 }
 
 double MotionTracker::mahalanobisSquared(const PositionMeasurement& m) const {
-  Eigen::Vector3d mean;
-  Eigen::Matrix3d cov;
-  predictPosition(m.t, &mean, &cov);
-  const Eigen::Matrix3d S = cov + m.covariance_world;
-  const Eigen::LLT<Eigen::Matrix3d> llt(S);
-  if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
-  const Eigen::Vector3d y = m.position_world - mean;
-  return y.dot(llt.solve(y));
+  // The selected model, or a constant-velocity filter when it explains the detection better:
+  // early on a static or periodic fit can be confidently wrong about a point that starts to
+  // move, and association must not lose the track then (the CV filters are the bank's
+  // general-purpose fallback, as before the explicit models existed). Only while the track is
+  // observed: a stale track's CV covariance grows fast, and it would take other objects'
+  // detections.
+  constexpr double kFallbackAge = 0.5;  // s since the last update
+  auto distance = [&m](const MotionFilter& f) {
+    Eigen::Vector3d mean;
+    Eigen::Matrix3d cov;
+    f.predictPosition(m.t, &mean, &cov);
+    const Eigen::Matrix3d S = cov + m.covariance_world;
+    const Eigen::LLT<Eigen::Matrix3d> llt(S);
+    if (llt.info() != Eigen::Success) return std::numeric_limits<double>::infinity();
+    const Eigen::Vector3d y = m.position_world - mean;
+    return y.dot(llt.solve(y));
+  };
+  double best = distance(*filters_[selected_]);
+  if (num_updates_ == 0 || m.t - t_ > kFallbackAge) return best;
+  for (const auto& f : filters_)
+    if (f->model() == MotionModel::kConstantVelocity) best = std::min(best, distance(*f));
+  return best;
 }
 
 core::TimeFunctionPtr MotionTracker::prediction() const {
   return filters_[selected_]->prediction();
+}
+
+UncertainPredictionPtr MotionTracker::uncertainPrediction() const {
+  return filters_[selected_]->uncertainPrediction();
 }
 
 }  // namespace racer::estimation

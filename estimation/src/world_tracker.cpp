@@ -68,6 +68,16 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
   if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
   if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
     return fail(why, "spawn_min_std: must be > 0");
+  for (const MotionBounds& b : gate_bounds)
+    if (!b.isValid(&inner)) {
+      if (why) *why = "gate_bounds." + inner;
+      return false;
+    }
+  for (const MotionBounds& b : obstacle_bounds)
+    if (!b.isValid(&inner)) {
+      if (why) *why = "obstacle_bounds." + inner;
+      return false;
+    }
   return true;
 }
 
@@ -76,17 +86,28 @@ WorldTracker::WorldTracker(const core::Track& prior_map, const WorldTrackerOptio
     : prior_map_(prior_map), options_(options) {
   std::string why;
   if (!options.isValid(&why)) throw std::invalid_argument("WorldTrackerOptions." + why);
+  if (!options.gate_bounds.empty() && options.gate_bounds.size() != prior_map.gates.size())
+    throw std::invalid_argument("WorldTrackerOptions.gate_bounds: one entry per gate or none");
+  if (!options.obstacle_bounds.empty() &&
+      options.obstacle_bounds.size() != prior_map.obstacles.size())
+    throw std::invalid_argument(
+        "WorldTrackerOptions.obstacle_bounds: one entry per obstacle or none");
   gate_threshold_ = chiSquare3Quantile(options.gate_probability);
-  for (const core::Gate& gate : prior_map.gates) {
+  for (size_t i = 0; i < prior_map.gates.size(); ++i) {
+    const core::Gate& gate = prior_map.gates[i];
+    MotionTrackerOptions motion = options.gate_motion;
+    if (!options.gate_bounds.empty()) motion.bounds = options.gate_bounds[i];
     // Seeded from the map's centre (the motion centre), never from the map's motion model.
-    gate_trackers_.emplace_back(gate.center,
-                                std::max(gate.prior_uncertainty, options.min_prior_std), t0,
-                                options.gate_motion);
+    gate_trackers_.emplace_back(
+        gate.center, std::max(gate.prior_uncertainty, options.min_prior_std), t0, motion);
   }
-  for (const core::Obstacle& obstacle : prior_map.obstacles) {
-    obstacles_.push_back(ObstacleTrack{
-        MotionTracker(obstacle.center, options.min_prior_std, t0, options.obstacle_motion),
-        obstacle, true, std::numeric_limits<double>::quiet_NaN(), t0});
+  for (size_t i = 0; i < prior_map.obstacles.size(); ++i) {
+    const core::Obstacle& obstacle = prior_map.obstacles[i];
+    MotionTrackerOptions motion = options.obstacle_motion;
+    if (!options.obstacle_bounds.empty()) motion.bounds = options.obstacle_bounds[i];
+    obstacles_.push_back(
+        ObstacleTrack{MotionTracker(obstacle.center, options.min_prior_std, t0, motion), obstacle,
+                      true, std::numeric_limits<double>::quiet_NaN(), t0});
   }
 }
 
@@ -133,8 +154,8 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
     for (size_t j = 0; j < obstacles_.size(); ++j) {
       const ObstacleTrack& o = obstacles_[j];
       const bool near_prior =
-          !o.from_prior || (ptrs[i]->position_world - o.description.center).norm() <=
-                               options_.obstacle_max_offset;
+          !o.from_prior ||
+          (ptrs[i]->position_world - o.description.center).norm() <= options_.obstacle_max_offset;
       cost(i, j) = near_prior ? o.tracker.mahalanobisSquared(*ptrs[i])
                               : std::numeric_limits<double>::infinity();
     }

@@ -64,9 +64,10 @@ struct Case {
 
 const Eigen::Vector3d kCenter(6.0, -1.0, 2.0);
 
-// Tolerances: the reference harmonic filter reached 0.06 m (sinusoid) and 0.07 m
-// (back-and-forth) RMS 1.0 s ahead; these bounds must beat it. Static / linear bounds are a few
-// noise-averaged centimetres (the CV estimate of a static point averages ~100 detections).
+// Tolerances: the reference harmonic filter (the bank before the explicit models) reached 0.06 m
+// (sinusoid) and 0.07 m (back-and-forth) RMS 1.0 s ahead; these bounds must beat it. Static /
+// linear bounds are a few noise-averaged centimetres (the CV estimate of a static point averages
+// ~100 detections).
 const Case kCases[] = {
     {"static", [] { return std::make_shared<core::StaticMotion>(kCenter); }, {0.03, 0.03, 0.03}},
     {"linear",
@@ -91,7 +92,8 @@ const Case kCases[] = {
 TEST(PredictionAccuracy, BeatsReferenceAtAllHorizons) {
   const MotionTrackerOptions options;
   MotionTrackerOptions cv_only;
-  cv_only.enable_harmonic = false;
+  cv_only.enable_harmonic = cv_only.enable_static = cv_only.enable_back_and_forth =
+      cv_only.enable_sinusoid = cv_only.enable_circle = false;
   std::printf("| motion | model | RMS 0.2 s | RMS 0.5 s | RMS 1.0 s | CV-only 1.0 s |\n");
   std::printf("|---|---|---|---|---|---|\n");
   unsigned seed = 11;
@@ -122,15 +124,21 @@ TEST(PredictionAccuracy, PeriodicMotionAcrossSeeds) {
   }
 }
 
-// The harmonic model must actually be selected for periodic motion and the CV model must lose
-// to it there (otherwise the bank is doing nothing).
-TEST(PredictionAccuracy, SelectsHarmonicForOscillation) {
+// The sinusoid model must actually be selected for a sinusoid and the CV model must lose to it
+// there (otherwise the bank is doing nothing); with the harmonic EKFs on as well, a periodic
+// model still wins.
+TEST(PredictionAccuracy, SelectsPeriodicModelForOscillation) {
   const MotionTrackerOptions options;
   const core::SinusoidMotion truth(kCenter, Eigen::Vector3d::UnitX(), 0.8, 2.5, 0.0);
   const Errors e = runPrediction(truth, options, 3);
-  EXPECT_EQ(e.final_model, MotionModel::kHarmonic);
+  EXPECT_EQ(e.final_model, MotionModel::kSinusoid);
+  MotionTrackerOptions with_harmonic;
+  with_harmonic.enable_harmonic = true;
+  const MotionModel m = runPrediction(truth, with_harmonic, 3).final_model;
+  EXPECT_TRUE(m == MotionModel::kSinusoid || m == MotionModel::kHarmonic) << toString(m);
   MotionTrackerOptions cv_only;
-  cv_only.enable_harmonic = false;
+  cv_only.enable_harmonic = cv_only.enable_static = cv_only.enable_back_and_forth =
+      cv_only.enable_sinusoid = cv_only.enable_circle = false;
   const Errors cv = runPrediction(truth, cv_only, 3);
   EXPECT_GT(cv.rms[2], 5.0 * e.rms[2]);
 }

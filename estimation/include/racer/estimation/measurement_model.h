@@ -1,9 +1,9 @@
 #pragma once
 // From a detector's camera-frame point to a world-frame PositionMeasurement with a
 // range-dependent covariance: structured-light / stereo depth noise grows quadratically with
-// range (sigma_z = k z^2, e.g. Nguyen, Izadi & Lovell 2012 for the Kinect; the architecture document's
-// synthetic scenes use k = 0.0015), the lateral error linearly. Camera frame: OpenCV (x right,
-// y down, z forward).
+// range (sigma_z = k z^2, e.g. Nguyen, Izadi & Lovell 2012 for the Kinect; the architecture
+// document's synthetic scenes use k = 0.0015), the lateral error linearly. Camera frame: OpenCV (x
+// right, y down, z forward).
 
 #include <Eigen/Geometry>
 #include <string>

@@ -1,9 +1,12 @@
 #pragma once
-// Kalman tracking of one moving point (a gate or obstacle centre) with a bank of motion models:
-// a constant-velocity Kalman filter and harmonic EKFs (one per initial frequency hypothesis)
-// whose state carries the oscillation centre, Fourier coefficients and the angular frequency.
-// The model with the highest exponentially-forgotten innovation log-likelihood is selected for
-// prediction (multiple-model selection, Bar-Shalom, Li & Kirubarajan 2001, ch. 11).
+// Tracking of one moving point (a gate or obstacle centre) with a bank of motion models: a
+// static and constant-velocity Kalman filters, explicit periodic models (back-and-forth
+// triangle wave, sinusoid and circle along / in a fitted axis / plane, with period and phase
+// fitted online over a sliding window of detections, motion_models.h) and harmonic EKFs (one
+// per initial frequency hypothesis) whose state carries the oscillation centre, Fourier
+// coefficients and the angular frequency. The model with the highest exponentially-forgotten
+// predictive log-likelihood is selected for prediction (multiple-model selection, Bar-Shalom,
+// Li & Kirubarajan 2001, ch. 11). Every prediction carries its position covariance.
 
 #include <Eigen/Core>
 #include <deque>
@@ -12,6 +15,7 @@
 #include <vector>
 
 #include "racer/core/time_function.h"
+#include "racer/estimation/prediction.h"
 
 namespace racer::estimation {
 
@@ -22,8 +26,22 @@ struct PositionMeasurement {
   Eigen::Matrix3d covariance_world = Eigen::Matrix3d::Identity() * 0.0025;  ///< m^2, SPD
 };
 
-enum class MotionModel { kConstantVelocity, kHarmonic };
+enum class MotionModel {
+  kConstantVelocity,
+  kHarmonic,
+  kStatic,
+  kBackAndForth,  ///< triangle wave along an axis
+  kSinusoid,      ///< sinusoid along an axis
+  kCircle,        ///< uniform circular motion in a plane
+};
 const char* toString(MotionModel model);
+
+/// What a published map may say about a moving object (0: not known).
+struct MotionBounds {
+  double max_speed = 0.0;      ///< m/s, >= 0: bound on the object's speed
+  double max_excursion = 0.0;  ///< m, >= 0: bound on its distance from its motion centre
+  bool isValid(std::string* why) const;
+};
 
 struct MotionTrackerOptions {
   // --- constant-velocity model (white-noise acceleration, Bar-Shalom et al. 2001 §6.3.2)
@@ -36,8 +54,9 @@ struct MotionTrackerOptions {
   /// m: how far the point may be from its map centre because it moves (amplitude scale). Added
   /// in quadrature to the map's prior uncertainty for the initial position covariance.
   double initial_motion_std = 1.0;
-  // --- harmonic models
-  bool enable_harmonic = true;
+  // --- harmonic models (off by default: the explicit periodic models below predict as well at
+  // a third of the cost; see bench/bench_motion_tracker.cpp)
+  bool enable_harmonic = false;
   int num_harmonics = 5;              ///< K >= 1 Fourier terms (K = 1: the plain harmonic model)
   double min_period = 1.0;            ///< s: shortest period of the frequency bank (> 0)
   double max_period = 10.0;           ///< s: longest period of the frequency bank (> min_period)
@@ -45,6 +64,30 @@ struct MotionTrackerOptions {
   double center_psd = 1e-5;           ///< m^2/s: random walk of the oscillation centre
   double coefficient_psd = 1e-4;      ///< m^2/s: random walk of the k-th coefficient is this / k^4
   double omega_psd = 1e-5;            ///< (rad/s)^2/s: random walk of the angular frequency
+  // --- static model
+  bool enable_static = true;
+  double static_psd = 1e-6;  ///< m^2/s: random walk of a static point (drift of the map frame)
+  // --- explicit periodic models fitted over a sliding window (motion_models.h)
+  bool enable_back_and_forth = true;
+  bool enable_sinusoid = true;
+  bool enable_circle = true;
+  double window_duration = 8.0;  ///< s: detections older than this are forgotten (> 0)
+  /// s: time span of detections before a periodic model is fitted at all (> 0).
+  double min_fit_span = 0.6;
+  /// s: the period and phase are searched from scratch (period grid, then Gauss-Newton) this
+  /// often, and at every reversal detected in the data; between searches each detection
+  /// refines the previous fit (warm-started Gauss-Newton).
+  double refit_interval = 0.5;
+  int num_period_grid = 48;  ///< >= 4 candidate periods of the search, log-spaced in the range
+  /// m/s: drift of a periodic model's prediction from the unmodelled part of the motion; the
+  /// prediction covariance grows by (this * horizon)^2 on top of the fitted parameters'.
+  double model_drift_speed = 0.05;
+  /// Huber threshold of the window fits in standard deviations (> 0): detections further
+  /// from the fit are down-weighted (clutter that passed association).
+  double robust_threshold = 3.0;
+  /// Published bounds: the fitted amplitude is clamped to max_excursion, the speed implied by
+  /// amplitude and period to max_speed.
+  MotionBounds bounds;
   // --- model selection
   /// s: time constant of the exponential forgetting of each model's summed innovation
   /// log-likelihood (score <- exp(-dt/T) score + log N(innovation; 0, S)).
@@ -59,25 +102,41 @@ struct MotionTrackerOptions {
   bool isValid(std::string* why) const;
 };
 
-/// Common interface of the bank's filters (EKF with linear position measurement H x).
+/// Common interface of the bank's models.
 class MotionFilter {
  public:
   virtual ~MotionFilter() = default;
   virtual MotionModel model() const = 0;
   virtual std::unique_ptr<MotionFilter> clone() const = 0;
-  /// Closed-form prediction of the current state as a function of absolute time.
-  virtual core::TimeFunctionPtr prediction() const = 0;
+  /// Closed-form prediction of the current estimate as a function of absolute time, with the
+  /// covariance of the predicted position.
+  virtual UncertainPredictionPtr uncertainPrediction() const = 0;
+  core::TimeFunctionPtr prediction() const { return uncertainPrediction(); }
 
   double time() const { return t_; }
+  /// Propagates the estimate to absolute time t (no-op when t <= time()).
+  virtual void predictTo(double t) = 0;
+  /// Predicted position mean and covariance at t without changing the filter.
+  virtual void predictPosition(double t, Eigen::Vector3d* mean,
+                               Eigen::Matrix3d* covariance) const = 0;
+  /// Measurement update at time(); returns the predictive log-likelihood log N(z; H x, S) of
+  /// the measurement before it was used.
+  virtual double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) = 0;
+
+ protected:
+  double t_ = 0.0;
+};
+
+/// EKF with linear position measurement H x.
+class KalmanMotionFilter : public MotionFilter {
+ public:
   const Eigen::VectorXd& state() const { return x_; }
   const Eigen::MatrixXd& covariance() const { return P_; }
 
-  /// Propagates state and covariance to absolute time t (no-op when t <= time()).
-  void predictTo(double t);
-  /// Predicted position mean and covariance at t without changing the filter.
-  void predictPosition(double t, Eigen::Vector3d* mean, Eigen::Matrix3d* covariance) const;
+  void predictTo(double t) override;
+  void predictPosition(double t, Eigen::Vector3d* mean, Eigen::Matrix3d* covariance) const override;
   /// Joseph-form measurement update; returns the innovation log-likelihood log N(y; 0, S).
-  double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world);
+  double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) override;
 
   /// Discrete transition over dt: x <- f(x, dt), F = df/dx, Q = process noise.
   virtual void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
@@ -87,19 +146,18 @@ class MotionFilter {
 
  protected:
   virtual void normaliseState() {}
-  double t_ = 0.0;
   Eigen::VectorXd x_;
   Eigen::MatrixXd P_;
 };
 
 /// State (p, v), 6-dimensional.
-class ConstantVelocityFilter final : public MotionFilter {
+class ConstantVelocityFilter final : public KalmanMotionFilter {
  public:
   ConstantVelocityFilter(double t0, const Eigen::Vector3d& position_world, double position_std,
                          double speed_std, double acceleration_psd);
   MotionModel model() const override { return MotionModel::kConstantVelocity; }
   std::unique_ptr<MotionFilter> clone() const override;
-  core::TimeFunctionPtr prediction() const override;
+  UncertainPredictionPtr uncertainPrediction() const override;
   void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
                  Eigen::MatrixXd* Q) const override;
   Eigen::MatrixXd measurementMatrix() const override;
@@ -112,14 +170,14 @@ class ConstantVelocityFilter final : public MotionFilter {
 /// p = c + sum_k d_k; over dt each (d_k, e_k) rotates by the angle k omega dt:
 ///   d_k' = d_k cos(k w dt) + e_k sin(k w dt),  e_k' = -d_k sin(k w dt) + e_k cos(k w dt),
 /// so the transition is nonlinear only through omega (the EKF's Jacobian column d/d omega).
-class HarmonicFilter final : public MotionFilter {
+class HarmonicFilter final : public KalmanMotionFilter {
  public:
   HarmonicFilter(double t0, const Eigen::Vector3d& center_world, double center_std,
                  double amplitude_std, double omega, double omega_std, int num_harmonics,
                  const MotionTrackerOptions& options);
   MotionModel model() const override { return MotionModel::kHarmonic; }
   std::unique_ptr<MotionFilter> clone() const override;
-  core::TimeFunctionPtr prediction() const override;
+  UncertainPredictionPtr uncertainPrediction() const override;
   void propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
                  Eigen::MatrixXd* Q) const override;
   Eigen::MatrixXd measurementMatrix() const override;
@@ -158,8 +216,11 @@ class MotionTracker {
   /// Squared Mahalanobis distance of a measurement from the selected model's prediction
   /// (innovation covariance S = P_pos + R).
   double mahalanobisSquared(const PositionMeasurement& measurement) const;
-  /// Selected model's prediction as a function of absolute time (an immutable snapshot).
+  /// Selected model's prediction as a function of absolute time (an immutable snapshot; an
+  /// UncertainPrediction, see uncertainPrediction()).
   core::TimeFunctionPtr prediction() const;
+  /// The same prediction with its position covariance, growing with the horizon.
+  UncertainPredictionPtr uncertainPrediction() const;
 
   double time() const { return t_; }
   int numUpdates() const { return num_updates_; }
@@ -174,8 +235,8 @@ class MotionTracker {
   MotionTrackerOptions options_;
   std::vector<std::unique_ptr<MotionFilter>> filters_;
   std::vector<double> scores_;
-  // Per filter: snapshots (copies) taken after past updates, oldest first, for validation.
-  std::vector<std::deque<std::unique_ptr<MotionFilter>>> history_;
+  // Per filter: predictions taken after past updates, oldest first, for validation.
+  std::vector<std::deque<UncertainPredictionPtr>> history_;
   int selected_ = 0;
   double t_ = 0.0;
   int num_updates_ = 0;

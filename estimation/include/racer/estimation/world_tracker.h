@@ -46,6 +46,11 @@ struct WorldTrackerOptions {
   int confirm_updates = 3;     ///< associated detections after the first that confirm a track
   double drop_after = 2.0;     ///< s without detections after which spawned tracks are dropped
   double spawn_min_std = 0.1;  ///< m, floor of a spawned track's initial position std
+  /// Published motion bounds per prior-map gate / obstacle (same order as the map); empty:
+  /// gate_motion.bounds / obstacle_motion.bounds for all. A non-empty list must have one entry
+  /// per gate / obstacle.
+  std::vector<MotionBounds> gate_bounds;
+  std::vector<MotionBounds> obstacle_bounds;
 
   bool isValid(std::string* why) const;
 };
