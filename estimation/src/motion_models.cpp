@@ -30,7 +30,7 @@ constexpr int kSearchCandidates = 3;
 // Reversal detection: slopes over this much of the newest data, s, with at least this many
 // detections, and a speed threshold of this many slope standard deviations.
 constexpr double kReversalSpan = 0.3;
-constexpr int kReversalMinSamples = 6;
+constexpr int kReversalMinSamples = 4;
 constexpr double kReversalSigmas = 3.0;
 // Detections closer than this in time are thinned out of the window (the fit cost is linear
 // in its size; 20 Hz keeps the update well under a millisecond), s.
@@ -54,7 +54,10 @@ double logNormal3(const Eigen::Vector3d& y, const Eigen::Matrix3d& S) {
   const Eigen::LLT<Eigen::Matrix3d> llt(S);
   if (llt.info() != Eigen::Success) return -std::numeric_limits<double>::infinity();
   const Eigen::Matrix3d L = llt.matrixL();
-  return -0.5 * (y.dot(llt.solve(y)) + 2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
+  // Capped as in MotionTracker's scoring (motion_tracker.cpp): a 5-sigma miss at most.
+  constexpr double kMaxScoredMahalanobis = 25.0;
+  return -0.5 * (std::min(y.dot(llt.solve(y)), kMaxScoredMahalanobis) +
+                 2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
 }
 }  // namespace
 

@@ -14,6 +14,11 @@ namespace racer::estimation {
 namespace {
 constexpr double kTwoPi = 2.0 * M_PI;
 constexpr double kLog2Pi = 1.8378770664093453;  // log(2 pi)
+// Scored squared Mahalanobis distances are capped here (a 5-sigma miss): one grossly wrong
+// prediction (a fit before its period was known, a detection the association let through)
+// must not outweigh many good ones for several forgetting time constants. This is the
+// log-likelihood of a Gaussian with an outlier floor.
+constexpr double kMaxScoredMahalanobis = 25.0;
 
 bool fail(std::string* why, const char* msg) {
   if (why) *why = msg;
@@ -141,7 +146,7 @@ double KalmanMotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::M
   normaliseState();
   const Eigen::Matrix3d L = llt.matrixL();
   const double log_det = 2.0 * L.diagonal().array().log().sum();
-  const double maha = y.dot(llt.solve(y));
+  const double maha = std::min(y.dot(llt.solve(y)), kMaxScoredMahalanobis);
   return -0.5 * (maha + log_det + 3.0 * kLog2Pi);
 }
 
@@ -365,8 +370,8 @@ bool MotionTracker::update(const PositionMeasurement& m) {
         if (llt.info() == Eigen::Success) {
           const Eigen::Vector3d y = m.position_world - mean;
           const Eigen::Matrix3d L = llt.matrixL();
-          log_likelihood +=
-              -0.5 * (y.dot(llt.solve(y)) + 2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
+          log_likelihood += -0.5 * (std::min(y.dot(llt.solve(y)), kMaxScoredMahalanobis) +
+                                    2.0 * L.diagonal().array().log().sum() + 3.0 * kLog2Pi);
         }
       }
       history.push_back(filters_[i]->uncertainPrediction());
