@@ -45,6 +45,13 @@ void runTracker(benchmark::State& state, const MotionTrackerOptions& options) {
 void BM_MotionTrackerDefault(benchmark::State& state) { runTracker(state, MotionTrackerOptions()); }
 BENCHMARK(BM_MotionTrackerDefault)->Unit(benchmark::kMicrosecond);
 
+void BM_MotionTrackerAllModels(benchmark::State& state) {
+  MotionTrackerOptions options;
+  options.enable_harmonic = true;
+  runTracker(state, options);
+}
+BENCHMARK(BM_MotionTrackerAllModels)->Unit(benchmark::kMicrosecond);
+
 void BM_MotionTrackerExplicitModels(benchmark::State& state) {
   MotionTrackerOptions options;
   options.enable_harmonic = false;
@@ -53,7 +60,8 @@ void BM_MotionTrackerExplicitModels(benchmark::State& state) {
 BENCHMARK(BM_MotionTrackerExplicitModels)->Unit(benchmark::kMicrosecond);
 
 void BM_MotionTrackerHarmonicOnly(benchmark::State& state) {
-  MotionTrackerOptions options;
+  MotionTrackerOptions options;  // the bank before the explicit models: CV + harmonic EKFs
+  options.enable_harmonic = true;
   options.enable_static = options.enable_back_and_forth = options.enable_sinusoid =
       options.enable_circle = false;
   runTracker(state, options);
