@@ -1,6 +1,7 @@
 // Cost of one MotionTracker update (all models of the bank, validation snapshots, model
 // selection) plus taking its prediction, on 30 Hz detections with 5 cm noise of a gate moving
-// back and forth (triangle wave, 1.5 m, 3 s period). Variants: the default bank, the explicit
+// back and forth (triangle wave, 1.5 m, 3 s period). Variants: the default bank (explicit models
+// and harmonic EKFs), the explicit
 // models only (static, CV, back-and-forth, sinusoid, circle), and one periodic window model.
 #include <benchmark/benchmark.h>
 
@@ -45,13 +46,6 @@ void runTracker(benchmark::State& state, const MotionTrackerOptions& options) {
 void BM_MotionTrackerDefault(benchmark::State& state) { runTracker(state, MotionTrackerOptions()); }
 BENCHMARK(BM_MotionTrackerDefault)->Unit(benchmark::kMicrosecond);
 
-void BM_MotionTrackerAllModels(benchmark::State& state) {
-  MotionTrackerOptions options;
-  options.enable_harmonic = true;
-  runTracker(state, options);
-}
-BENCHMARK(BM_MotionTrackerAllModels)->Unit(benchmark::kMicrosecond);
-
 void BM_MotionTrackerExplicitModels(benchmark::State& state) {
   MotionTrackerOptions options;
   options.enable_harmonic = false;
@@ -61,7 +55,6 @@ BENCHMARK(BM_MotionTrackerExplicitModels)->Unit(benchmark::kMicrosecond);
 
 void BM_MotionTrackerHarmonicOnly(benchmark::State& state) {
   MotionTrackerOptions options;  // the bank before the explicit models: CV + harmonic EKFs
-  options.enable_harmonic = true;
   options.enable_static = options.enable_back_and_forth = options.enable_sinusoid =
       options.enable_circle = false;
   runTracker(state, options);

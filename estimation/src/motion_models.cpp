@@ -219,6 +219,13 @@ UncertainPredictionPtr PeriodicWindowFilter::uncertainPrediction() const {
                                             0.0);
 }
 
+bool PeriodicWindowFilter::selectable() const {
+  if (!fitted_ || window_.empty()) return false;
+  const double omega = parameters_.theta(parameters_.shape == PeriodicShape::kCircle ? 4 : 6);
+  const double span = window_.back().t - window_.front().t;
+  return span * omega >= kTwoPi * options_.min_selectable_cycles;
+}
+
 void PeriodicWindowFilter::predictTo(double t) { t_ = std::max(t_, t); }
 
 void PeriodicWindowFilter::predictPosition(double t, Eigen::Vector3d* mean,

@@ -81,6 +81,8 @@ bool MotionTrackerOptions::isValid(std::string* why) const {
   if (num_period_grid < 4 || num_period_grid > 512)
     return fail(why, "num_period_grid: must be in 4..512");
   if (!finiteNonNegative(model_drift_speed)) return fail(why, "model_drift_speed: must be >= 0");
+  if (!finiteNonNegative(min_selectable_cycles))
+    return fail(why, "min_selectable_cycles: must be >= 0");
   if (!finitePositive(robust_threshold)) return fail(why, "robust_threshold: must be > 0");
   std::string inner;
   if (!bounds.isValid(&inner)) {
@@ -378,7 +380,11 @@ bool MotionTracker::update(const PositionMeasurement& m) {
     }
     scores_[i] = decay * scores_[i] + log_likelihood;
   }
-  selected_ = static_cast<int>(std::max_element(scores_.begin(), scores_.end()) - scores_.begin());
+  int best = -1;
+  for (size_t i = 0; i < filters_.size(); ++i)
+    if (filters_[i]->selectable() && (best < 0 || scores_[i] > scores_[best]))
+      best = static_cast<int>(i);
+  if (best >= 0) selected_ = best;
   t_ = m.t;
   ++num_updates_;
   return true;

@@ -176,8 +176,17 @@ double percentile(std::vector<double> v, double q) {
   return v[i];
 }
 
+// The explicit models of this file only (the harmonic EKFs off): their identification and
+// prediction are what is tested here.
+MotionTrackerOptions explicitModels() {
+  MotionTrackerOptions options;
+  options.enable_harmonic = false;
+  return options;
+}
+
 Identification run(const core::TimeFunction& truth, MotionModel expected, double duration,
-                   double warmup, unsigned seed, const MotionTrackerOptions& options = {}) {
+                   double warmup, unsigned seed,
+                   const MotionTrackerOptions& options = explicitModels()) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> prior_noise(0.0, kPriorStd);
   const Eigen::Vector3d prior =
@@ -381,7 +390,7 @@ TEST(ShortObservation, UncertaintyGrowsWithHorizonAndCoversTruth) {
   int covered = 0, total = 0;
   for (int s = 0; s < 8; ++s) {
     std::mt19937 rng(70 + s);
-    MotionTracker tracker(Eigen::Vector3d(2.4, 24.0, 2.2), kPriorStd, 0.0, MotionTrackerOptions());
+    MotionTracker tracker(Eigen::Vector3d(2.4, 24.0, 2.2), kPriorStd, 0.0, explicitModels());
     const double seen_for = 5.0 / 3.0;
     for (int i = 1; i <= static_cast<int>(seen_for * kRate); ++i)
       tracker.update(noisy(truth, i / kRate, &rng));
@@ -406,7 +415,7 @@ TEST(Bounds, FitRespectsPublishedBounds) {
   constexpr double kTolerance = 1e-9;
   const core::BackAndForthMotion truth(Eigen::Vector3d(21.6, 3.6, 2.2),
                                        Eigen::Vector3d(-0.37, 0.93, 0.0), 1.5, 2.0, 0.0);
-  MotionTrackerOptions options;
+  MotionTrackerOptions options = explicitModels();
   options.bounds.max_excursion = 1.6;
   options.bounds.max_speed = 2.2;
   std::mt19937 rng(5);

@@ -128,12 +128,12 @@ TEST(PredictionAccuracy, PeriodicMotionAcrossSeeds) {
 // there (otherwise the bank is doing nothing); with the harmonic EKFs on as well, a periodic
 // model still wins.
 TEST(PredictionAccuracy, SelectsPeriodicModelForOscillation) {
-  const MotionTrackerOptions options;
+  MotionTrackerOptions options;
+  options.enable_harmonic = false;
   const core::SinusoidMotion truth(kCenter, Eigen::Vector3d::UnitX(), 0.8, 2.5, 0.0);
   const Errors e = runPrediction(truth, options, 3);
   EXPECT_EQ(e.final_model, MotionModel::kSinusoid);
-  MotionTrackerOptions with_harmonic;
-  with_harmonic.enable_harmonic = true;
+  const MotionTrackerOptions with_harmonic;  // the default bank
   const MotionModel m = runPrediction(truth, with_harmonic, 3).final_model;
   EXPECT_TRUE(m == MotionModel::kSinusoid || m == MotionModel::kHarmonic) << toString(m);
   MotionTrackerOptions cv_only;

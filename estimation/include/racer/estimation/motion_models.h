@@ -115,6 +115,8 @@ class PeriodicWindowFilter final : public MotionFilter {
   void predictPosition(double t, Eigen::Vector3d* mean, Eigen::Matrix3d* covariance) const override;
   double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) override;
 
+  /// Fitted, and the window spans min_selectable_cycles of the fitted period.
+  bool selectable() const override;
   PeriodicShape shape() const { return parameters_.shape; }
   /// True once the window spans min_fit_span and a fit was made.
   bool fitted() const { return fitted_; }

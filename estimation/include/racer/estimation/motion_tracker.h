@@ -54,9 +54,11 @@ struct MotionTrackerOptions {
   /// m: how far the point may be from its map centre because it moves (amplitude scale). Added
   /// in quadrature to the map's prior uncertainty for the initial position covariance.
   double initial_motion_std = 1.0;
-  // --- harmonic models (off by default: the explicit periodic models below predict as well at
-  // a third of the cost; see bench/bench_motion_tracker.cpp)
-  bool enable_harmonic = false;
+  // --- harmonic models (on by default: in closed loop on the default track, seeds 101-110,
+  // the explicit models alone passed the moving gates G2 precisely but missed the sinusoid
+  // gate G4, seen for a third of its period, in most runs; with the harmonic EKFs as well, 7
+  // of 10 complete. The explicit models alone predict better in the synthetic tests.)
+  bool enable_harmonic = true;
   int num_harmonics = 5;              ///< K >= 1 Fourier terms (K = 1: the plain harmonic model)
   double min_period = 1.0;            ///< s: shortest period of the frequency bank (> 0)
   double max_period = 10.0;           ///< s: longest period of the frequency bank (> min_period)
@@ -85,6 +87,11 @@ struct MotionTrackerOptions {
   /// Huber threshold of the window fits in standard deviations (> 0): detections further
   /// from the fit are down-weighted (clutter that passed association).
   double robust_threshold = 3.0;
+  /// A periodic model is only selected once its detections span this fraction of its fitted
+  /// period (>= 0): from less, period and phase are guesses, and the static / CV models
+  /// predict the next second more safely (a gate seen for a third of a period, in closed loop).
+  /// 0 (off) by default: 0.5 did not help G4 in closed loop and cost G2 runs.
+  double min_selectable_cycles = 0.0;
   /// Published bounds: the fitted amplitude is clamped to max_excursion, the speed implied by
   /// amplitude and period to max_speed.
   MotionBounds bounds;
@@ -122,6 +129,8 @@ class MotionFilter {
   /// Measurement update at time(); returns the predictive log-likelihood log N(z; H x, S) of
   /// the measurement before it was used.
   virtual double update(const Eigen::Vector3d& z_world, const Eigen::Matrix3d& R_world) = 0;
+  /// False while the model must not be selected for prediction (it is still scored).
+  virtual bool selectable() const { return true; }
 
  protected:
   double t_ = 0.0;
