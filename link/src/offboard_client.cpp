@@ -336,6 +336,35 @@ bool OffboardClient::sendBodyRateThrust(const Eigen::Vector3d& omega_body, doubl
   return true;
 }
 
+bool OffboardClient::sendAttitudeThrust(const Eigen::Quaterniond& world_q_body, double thrust_n,
+                                        double now_s) {
+  if (!autopilotKnown()) return false;
+  SetAttitudeTarget m;
+  m.time_boot_ms = bootMs(now_s);
+  m.target_system = target_system_;
+  m.target_component = options_.target_component;
+  m.type_mask = kAttitudeTargetIgnoreRates;
+  const Eigen::Quaterniond q = nedQFrdFromWorldQFlu(world_q_body);
+  m.q = {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
+         static_cast<float>(q.z())};
+  m.thrust = static_cast<float>(thrust_map_.throttleFromThrust(thrust_n));
+  if (!sendMessage(m)) return false;
+  ++stats_.setpoints_sent;
+  return true;
+}
+
+bool OffboardClient::requestLand(double now_s) {
+  (void)now_s;
+  if (!autopilotKnown()) return false;
+  CommandLong m;
+  m.command = kMavCmdNavLand;
+  m.target_system = target_system_;
+  m.target_component = options_.target_component;
+  if (!sendMessage(m)) return false;
+  ++stats_.commands_sent;
+  return true;
+}
+
 bool OffboardClient::requestArm(bool arm, double now_s) {
   if (!autopilotKnown()) return false;
   CommandLong m;

@@ -21,6 +21,7 @@ bool SimVehicleOptions::isValid(std::string* why) const {
   if (!(heartbeat_period > 0.0)) return fail("heartbeat_period: must be > 0 s");
   if (!(setpoint_timeout > 0.0)) return fail("setpoint_timeout: must be > 0 s");
   if (hover_throttle > 1.0) return fail("hover_throttle: must be <= 1 (or <= 0 to derive it)");
+  if (!(attitude_gain > 0.0)) return fail("attitude_gain: must be > 0 1/s");
   return sim.isValid(why);
 }
 
@@ -63,6 +64,13 @@ void SimVehicle::handle(const Frame& frame, double now_s) {
     command.body_rate =
         fluFromFrd(Eigen::Vector3d(m.body_roll_rate, m.body_pitch_rate, m.body_yaw_rate));
     command.thrust = thrust_map_.thrustFromThrottle(m.thrust);
+    attitude_target_.reset();
+    if ((m.type_mask & kAttitudeTargetIgnoreRates) == kAttitudeTargetIgnoreRates &&
+        !(m.type_mask & kAttitudeTargetIgnoreAttitude)) {
+      const Eigen::Quaterniond ned_q_frd(m.q[0], m.q[1], m.q[2], m.q[3]);
+      if (ned_q_frd.norm() > 0.5) attitude_target_ = worldQFluFromNedQFrd(ned_q_frd);
+      command.body_rate.setZero();
+    }
     setpoint_ = command;
     last_setpoint_time_ = now_s;
     ++stats_.setpoints_received;
@@ -91,6 +99,10 @@ void SimVehicle::handle(const Frame& frame, double now_s) {
         offboard_ = true;
         acknowledge(m.command, kMavResultAccepted, frame);
       }
+    } else if (m.command == kMavCmdNavLand) {
+      offboard_ = false;  // the ideal hold stands in for the landing
+      ++stats_.land_requests;
+      acknowledge(m.command, kMavResultAccepted, frame);
     } else {
       acknowledge(m.command, kMavResultUnsupported, frame);
     }
@@ -116,7 +128,16 @@ void SimVehicle::update(double now_s, int wait_ms) {
   if (dt > 0.0) {
     if (armed_ && offboard_ && setpoint_) {
       const int steps = static_cast<int>(std::floor(dt / sim_.options().step + 1e-9));
-      for (int i = 0; i < steps; ++i) sim_.step(*setpoint_);
+      for (int i = 0; i < steps; ++i) {
+        sim::QuadrotorCommand command = *setpoint_;
+        if (attitude_target_) {
+          // Attitude loop: rate = gain * rotation vector of the error (body frame; Eigen's
+          // angle is in [0, pi], the shorter way round).
+          const Eigen::AngleAxisd error(sim_.state().world_q_body.conjugate() * *attitude_target_);
+          command.body_rate = options_.attitude_gain * error.angle() * error.axis();
+        }
+        sim_.step(command);
+      }
     } else {
       // Ideal hold: keep pose, zero motion, thrust at hover for a smooth offboard entry.
       sim::QuadrotorState held = sim_.state();

@@ -24,6 +24,7 @@ constexpr std::uint8_t kMavModeFlagSafetyArmed = 128;
 constexpr std::uint8_t kMavModeFlagCustomModeEnabled = 1;
 constexpr std::uint8_t kMavStateStandby = 3;
 constexpr std::uint8_t kMavStateActive = 4;
+constexpr std::uint16_t kMavCmdNavLand = 21;
 constexpr std::uint16_t kMavCmdDoSetMode = 176;
 constexpr std::uint16_t kMavCmdComponentArmDisarm = 400;
 constexpr std::uint8_t kMavResultAccepted = 0;
@@ -39,6 +40,8 @@ constexpr std::uint8_t kMavFrameLocalFrd = 20;
 constexpr std::uint32_t kPx4CustomMainModeOffboard = 6;
 /// SET_ATTITUDE_TARGET type_mask bit: ignore the attitude quaternion (use body rates).
 constexpr std::uint8_t kAttitudeTargetIgnoreAttitude = 128;
+/// type_mask bits 0..2: ignore the body roll, pitch and yaw rates (fly the quaternion).
+constexpr std::uint8_t kAttitudeTargetIgnoreRates = 1 | 2 | 4;
 
 struct Heartbeat {
   static constexpr std::uint32_t kId = 0;

@@ -108,6 +108,11 @@ class OffboardClient {
   /// throttle through the ThrustMap), attitude ignored. False when nothing could be sent (no
   /// autopilot known yet, transport error).
   bool sendBodyRateThrust(const Eigen::Vector3d& omega_body, double thrust_n, double now_s);
+  /// SET_ATTITUDE_TARGET with an attitude (world_q_body, FLU -> NED/FRD) and collective thrust,
+  /// body rates ignored: the failsafe hover (level attitude, hover thrust) that needs no odometry.
+  bool sendAttitudeThrust(const Eigen::Quaterniond& world_q_body, double thrust_n, double now_s);
+  /// COMMAND_LONG MAV_CMD_NAV_LAND (21): land where the vehicle is.
+  bool requestLand(double now_s);
   /// COMMAND_LONG MAV_CMD_COMPONENT_ARM_DISARM (400), param1 = 1 arm / 0 disarm.
   bool requestArm(bool arm, double now_s);
   /// COMMAND_LONG MAV_CMD_DO_SET_MODE (176): custom mode, PX4 main mode OFFBOARD.

@@ -1,8 +1,10 @@
 #pragma once
 // A simulated MAVLink vehicle: sim::QuadrotorSim behind a Transport, answering like a PX4
 // autopilot in offboard mode. It sends HEARTBEAT (1 Hz) and ODOMETRY (default 200 Hz), accepts
-// SET_ATTITUDE_TARGET body rates + normalised thrust, MAV_CMD_COMPONENT_ARM_DISARM and
-// MAV_CMD_DO_SET_MODE (PX4 OFFBOARD) with COMMAND_ACKs. Like PX4 it only enters offboard while
+// SET_ATTITUDE_TARGET body rates + normalised thrust (or, with the rates ignored, an attitude
+// flown by a proportional attitude loop: the failsafe hover), MAV_CMD_COMPONENT_ARM_DISARM,
+// MAV_CMD_DO_SET_MODE (PX4 OFFBOARD) and MAV_CMD_NAV_LAND (leaves offboard; the ideal hold
+// stands in for the landing) with COMMAND_ACKs. Like PX4 it only enters offboard while
 // setpoints are streaming and leaves it when they stop (setpoint_timeout). Outside armed
 // offboard flight it is an ideal position hold: the state is frozen (velocity and rates zero).
 // Time is the caller's `now_s` (no clock inside), so tests run on simulated time.
@@ -28,6 +30,7 @@ struct SimVehicleOptions {
   double heartbeat_period = 1.0;  ///< s
   double setpoint_timeout = 0.5;  ///< s: offboard ends when setpoints are older (PX4 0.5 s)
   double hover_throttle = -1.0;   ///< ThrustMap of the vehicle; <= 0 derives it from params
+  double attitude_gain = 8.0;     ///< 1/s: body rate per rad of attitude error (attitude setpoints)
   sim::QuadrotorSimOptions sim;
 
   bool isValid(std::string* why) const;
@@ -40,6 +43,7 @@ struct SimVehicleStats {
   std::uint64_t odometry_sent = 0;  ///< frames that left (no UDP peer yet: not sent)
   std::uint64_t heartbeats_sent = 0;
   std::uint64_t acks_sent = 0;
+  std::uint64_t land_requests = 0;
 };
 
 class SimVehicle {
@@ -90,6 +94,7 @@ class SimVehicle {
   bool odometry_silent_ = false;
   OdometryModel odometry_model_;
   std::optional<sim::QuadrotorCommand> setpoint_;
+  std::optional<Eigen::Quaterniond> attitude_target_;  ///< world_q_body; set: rates follow it
   std::optional<double> last_setpoint_time_;
   std::optional<double> last_heartbeat_;
   std::optional<double> last_odometry_;

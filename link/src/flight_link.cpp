@@ -1,0 +1,510 @@
+#include "racer/link/flight_link.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+#include <thread>
+
+#include "racer/core/status.h"
+
+namespace racer::link {
+namespace {
+
+std::string fixed(double v, int digits = 3) {
+  char buffer[48];
+  std::snprintf(buffer, sizeof buffer, "%.*f", digits, v);
+  return buffer;
+}
+
+// A constant-position plan from t0 (the MPC holds p_world): after an odometry jump and
+// without a map. Degree-5 coefficients like the planner's pieces (constant term only).
+std::shared_ptr<const core::PiecewisePolynomial> holdPlan(const Eigen::Vector3d& p_world,
+                                                          double t0) {
+  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
+  core::PolynomialPiece piece;
+  piece.duration = kHoldDuration;
+  piece.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
+  piece.coeffs.col(0) = p_world;
+  return std::make_shared<const core::PiecewisePolynomial>(
+      t0, std::vector<core::PolynomialPiece>{piece});
+}
+
+bool accepted(const std::optional<CommandAck>& ack) {
+  return ack && ack->result == kMavResultAccepted;
+}
+
+// A device whose stream ends once `stop` is set (the frame loop ends with the session).
+class StoppableDevice final : public datasets::LiveDevice {
+ public:
+  StoppableDevice(datasets::LiveDevice& device, const std::atomic<bool>& stop)
+      : device_(device), stop_(stop) {}
+  Grab grab(double timeout_s, datasets::DepthImage* image) override {
+    if (stop_.load()) return Grab::kEnd;
+    const Grab got = device_.grab(timeout_s, image);
+    return stop_.load() ? Grab::kEnd : got;
+  }
+  const core::PinholeCamera& camera() const override { return device_.camera(); }
+  std::string name() const override { return device_.name(); }
+  std::int64_t driverDrops() const override { return device_.driverDrops(); }
+  bool scheduled() const override { return device_.scheduled(); }
+
+ private:
+  datasets::LiveDevice& device_;
+  const std::atomic<bool>& stop_;
+};
+
+}  // namespace
+
+double steadySeconds(datasets::LiveClock::time_point time) {
+  return std::chrono::duration<double>(time.time_since_epoch()).count();
+}
+
+double SteadyClock::now() const { return steadySeconds(datasets::LiveClock::now()); }
+
+std::optional<core::QuadrotorState> MavlinkOdometry::estimate(double t) {
+  const std::optional<OdometrySample>& s = client_.latestOdometry();
+  if (!s || client_.odometryAge(t) > max_age_) return std::nullopt;
+  core::QuadrotorState x;
+  x.p_world = s->p_world;
+  x.v_world = s->v_world;
+  x.world_q_body = s->world_q_body;
+  x.omega_body = s->omega_body;
+  return x;
+}
+
+void MavlinkCommandSink::send(double t, const core::ThrustRateCommand& command) {
+  if (client_.sendBodyRateThrust(command.body_rate, command.thrust, t)) {
+    ++sent_;
+    send_times_.push_back(t);
+  } else {
+    ++failed_;
+  }
+}
+
+bool FlightOptions::isValid(std::string* why) const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  constexpr double kMinSetpointRate = 50.0;  // Hz: PX4 offboard needs a steady stream (> 2 Hz)
+  if (!(std::isfinite(control_rate) && control_rate >= kMinSetpointRate))
+    return core::fail(why, "control_rate: must be >= 50 Hz");
+  if (!(std::isfinite(offboard_after) && offboard_after >= 0.0))
+    return core::fail(why, "offboard_after: must be >= 0 s");
+  if (!positive(command_retry)) return core::fail(why, "command_retry: must be > 0 s");
+  if (!positive(start_timeout)) return core::fail(why, "start_timeout: must be > 0 s");
+  if (!positive(timeout)) return core::fail(why, "timeout: must be > 0 s");
+  if (!positive(finish_radius)) return core::fail(why, "finish_radius: must be > 0 m");
+  if (!positive(history)) return core::fail(why, "history: must be > 0 s");
+  if (!positive(max_pose_gap)) return core::fail(why, "max_pose_gap: must be > 0 s");
+  std::string inner;
+  if (!link.isValid(&inner)) return core::fail(why, "link." + inner);
+  if (!controller.isValid(&inner)) return core::fail(why, "controller." + inner);
+  if (!pipeline.isValid(&inner)) return core::fail(why, "pipeline." + inner);
+  return true;
+}
+
+const char* toString(FlightPhase phase) {
+  switch (phase) {
+    case FlightPhase::kConnecting:
+      return "connecting";
+    case FlightPhase::kStarting:
+      return "starting";
+    case FlightPhase::kRacing:
+      return "racing";
+    case FlightPhase::kFinished:
+      return "finished";
+    case FlightPhase::kFailsafe:
+      return "failsafe";
+    case FlightPhase::kTimeout:
+      return "timeout";
+  }
+  return "unknown";
+}
+
+FlightSession::FlightSession(Transport& transport, const core::QuadrotorParams& quadrotor,
+                             const core::PinholeCamera& camera, std::optional<core::Track> map,
+                             FlightOptions options, const runtime::ExecutorFactory& make_executor)
+    : quadrotor_(quadrotor),
+      options_(std::move(options)),
+      client_(transport, quadrotor_, options_.link),
+      odometry_(client_, options_.link.odometry_timeout),
+      sink_(client_),
+      controller_(quadrotor_, options_.controller),
+      map_(std::move(map)) {
+  std::string why;
+  if (!options_.isValid(&why)) throw std::invalid_argument("flight options: " + why);
+  if (map_ && (map_->gates.empty() || map_->sequence.empty())) map_.reset();
+  if (map_)
+    pipeline_ = std::make_unique<runtime::Pipeline>(*map_, quadrotor_, camera, options_.pipeline,
+                                                    make_executor);
+  else
+    perception_ = std::make_unique<runtime::PerceptionStage>(camera, core::Track{},
+                                                             options_.pipeline.perception);
+}
+
+FlightSession::~FlightSession() = default;
+
+void FlightSession::setLog(std::function<void(const std::string&)> log, bool verbose) {
+  log_ = std::move(log);
+  verbose_ = verbose;
+  if (pipeline_) pipeline_->setLog(log_, verbose);
+}
+
+void FlightSession::say(const std::string& line) const {
+  if (log_) log_(line);
+}
+
+bool FlightSession::ended() const {
+  const FlightPhase p = phase_.load();
+  return p == FlightPhase::kFinished || p == FlightPhase::kFailsafe || p == FlightPhase::kTimeout;
+}
+
+void FlightSession::poll(double now, int wait_ms) {
+  client_.poll(now, wait_ms);
+  recordOdometry();
+}
+
+void FlightSession::recordOdometry() {
+  const std::optional<OdometrySample>& s = client_.latestOdometry();
+  if (!s || s->t_receive <= last_history_t_) return;
+  last_history_t_ = s->t_receive;
+  Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
+  world_T_body.linear() = s->world_q_body.normalized().toRotationMatrix();
+  world_T_body.translation() = s->p_world;
+  std::lock_guard<std::mutex> lock(mutex_);
+  history_.emplace_back(s->t_receive, world_T_body);
+  while (!history_.empty() && history_.front().first < s->t_receive - options_.history)
+    history_.pop_front();
+}
+
+std::optional<Eigen::Isometry3d> FlightSession::poseAt(double t) const {
+  // Caller holds mutex_. Linear in position, slerp in attitude between the bracketing samples.
+  if (history_.empty()) return std::nullopt;
+  const auto after = std::lower_bound(
+      history_.begin(), history_.end(), t,
+      [](const std::pair<double, Eigen::Isometry3d>& s, double value) { return s.first < value; });
+  if (after == history_.end()) {
+    const auto& last = history_.back();
+    if (t - last.first > options_.max_pose_gap) return std::nullopt;
+    return last.second;
+  }
+  if (after == history_.begin()) {
+    if (after->first - t > options_.max_pose_gap) return std::nullopt;
+    return after->second;
+  }
+  const auto before = std::prev(after);
+  const double span = after->first - before->first;
+  if (span > 2.0 * options_.max_pose_gap) return std::nullopt;
+  const double a = span > 0.0 ? (t - before->first) / span : 0.0;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = (1.0 - a) * before->second.translation() + a * after->second.translation();
+  const Eigen::Quaterniond q0(before->second.linear()), q1(after->second.linear());
+  T.linear() = q0.slerp(a, q1).toRotationMatrix();
+  return T;
+}
+
+void FlightSession::perceive(const core::DepthImageView& frame) {
+  std::lock_guard<std::mutex> perceiving(perceive_mutex_);
+  if (ended()) return;
+  if (!racing_.load() || frame.t < race_start_.load()) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    ++result_.frames_before_start;
+    return;
+  }
+  std::optional<Eigen::Isometry3d> world_T_body;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    world_T_body = poseAt(frame.t);
+    if (!world_T_body) {
+      ++result_.frames_without_pose;
+      return;
+    }
+  }
+  core::DepthImageView view = frame;
+  view.t = frame.t - race_start_.load();  // race time, the pipeline's clock
+  runtime::MeasurementBatch batch = pipeline_ ? pipeline_->perceive(view, *world_T_body)
+                                              : perception_->process(view, *world_T_body);
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++result_.frames_perceived;
+  pending_.push_back(std::move(batch));
+}
+
+FlightPhase FlightSession::tick(double now) {
+  if (ended()) return phase_.load();
+  if (!t_begin_) t_begin_ = now;
+  last_tick_ = now;
+  switch (phase_.load()) {
+    case FlightPhase::kConnecting:
+      connect(now);
+      break;
+    case FlightPhase::kStarting:
+      start(now);
+      break;
+    case FlightPhase::kRacing:
+      race(now);
+      break;
+    default:
+      break;
+  }
+  return phase_.load();
+}
+
+void FlightSession::connect(double now) {
+  const bool heard =
+      client_.autopilotKnown() && client_.heartbeatAge(now) <= options_.link.heartbeat_timeout;
+  const std::optional<core::QuadrotorState> estimate = odometry_.estimate(now);
+  if (!heard || !estimate) {
+    if (now - *t_begin_ > options_.start_timeout) {
+      FailsafeStatus status = client_.checkFailsafe(now);
+      end(now, FlightPhase::kFailsafe,
+          "not connected within " + fixed(options_.start_timeout, 1) +
+              " s: " + (status.message.empty() ? "no usable odometry" : status.message));
+    }
+    return;
+  }
+  start_p_ = estimate->p_world;
+  say("connected to system " + std::to_string(client_.targetSystem()) + " over the link, at " +
+      fixed(start_p_.x(), 2) + " " + fixed(start_p_.y(), 2) + " " + fixed(start_p_.z(), 2));
+  if (pipeline_) {
+    // The global reference before any setpoint streams (it may take a while); race time 0.
+    planning::BoundaryState start = planning::BoundaryState::Zero();
+    start.col(0) = start_p_;
+    pipeline_->planGlobal(start, 0.0);
+  }
+  phase_ = FlightPhase::kStarting;
+}
+
+void FlightSession::start(double now) {
+  const FailsafeStatus status = client_.checkFailsafe(now);
+  if (status.reason == FailsafeReason::kOdometryJump) client_.acknowledgeOdometryJump();
+  if (status.reason == FailsafeReason::kHeartbeatLost ||
+      status.reason == FailsafeReason::kOdometryStale) {
+    failsafe(now, status);
+    return;
+  }
+  const core::QuadrotorState estimate = *odometry_.estimate(now);
+  if (!t_stream_start_) t_stream_start_ = now;
+  sink_.send(now, controller_.command(0.0, estimate));  // hover until the race starts
+  const bool arm_ok = accepted(client_.lastAck(kMavCmdComponentArmDisarm));
+  const bool mode_ok = accepted(client_.lastAck(kMavCmdDoSetMode));
+  if (options_.arm && now - *t_stream_start_ >= options_.offboard_after) {
+    // Arm first, then offboard (PX4 accepts offboard only while setpoints stream).
+    if (!arm_ok) {
+      if (!t_arm_request_ || now - *t_arm_request_ >= options_.command_retry) {
+        client_.requestArm(true, now);
+        t_arm_request_ = now;
+      }
+    } else if (!mode_ok) {
+      if (!t_mode_request_ || now - *t_mode_request_ >= options_.command_retry) {
+        client_.requestOffboard(now);
+        t_mode_request_ = now;
+      }
+    }
+  }
+  const bool started =
+      options_.arm ? arm_ok && mode_ok : client_.autopilotArmed() && client_.autopilotOffboard();
+  if (started) {
+    race_start_ = now;
+    racing_ = true;
+    phase_ = FlightPhase::kRacing;
+    say("racing: armed, offboard" + std::string(options_.arm ? " (requested)" : " (by the pilot)"));
+    return;
+  }
+  if (now - *t_stream_start_ > options_.offboard_after + options_.start_timeout)
+    end(now, FlightPhase::kFailsafe,
+        "vehicle not armed in offboard within " + fixed(options_.start_timeout, 1) + " s" +
+            (options_.arm ? "" : " (arm and switch to offboard on the transmitter, or --arm)"));
+}
+
+void FlightSession::race(double now) {
+  const double t = now - race_start_.load();
+  const FailsafeStatus status = client_.checkFailsafe(now);
+  if (status.reason == FailsafeReason::kHeartbeatLost ||
+      status.reason == FailsafeReason::kOdometryStale) {
+    failsafe(now, status);
+    return;
+  }
+  const std::optional<core::QuadrotorState> maybe = odometry_.estimate(now);
+  if (!maybe) {
+    failsafe(now, {FailsafeReason::kOdometryStale, "no odometry"});
+    return;
+  }
+  const core::QuadrotorState& estimate = *maybe;
+  const double yaw = runtime::yawOf(estimate.world_q_body);
+  if (status.reason == FailsafeReason::kOdometryJump) {
+    // Hover at the new estimate; the next replan starts from it (far from the plan in flight).
+    ++result_.odometry_jumps;
+    client_.acknowledgeOdometryJump();
+    controller_.setPlan(holdPlan(estimate.p_world, t), yaw);
+    say("t=" + fixed(t) + " " + status.message + ": hover and replan");
+  }
+  if (!controller_.hasPlan() && !pipeline_) controller_.setPlan(holdPlan(start_p_, t), yaw);
+
+  std::deque<runtime::MeasurementBatch> batches;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    batches.swap(pending_);
+  }
+  for (runtime::MeasurementBatch& batch : batches) {
+    if (pipeline_) pipeline_->integrate(batch);
+    batch.gates.clear(), batch.obstacles.clear();  // kept for the outputs: raw detections
+    result_.batches.push_back(std::move(batch));
+  }
+  if (pipeline_ && pipeline_->update(t, estimate)) {
+    controller_.setPlan(pipeline_->plan(), yaw);
+    constexpr int kPlanSamples = 40;
+    const core::PiecewisePolynomial& plan = *pipeline_->plan();
+    FlightPlanRecord record;
+    record.t = t;
+    const double t0 = std::max(t, plan.startTime()), t1 = std::max(t0, plan.endTime());
+    for (int k = 0; k <= kPlanSamples; ++k)
+      record.points.push_back(plan.position(t0 + (t1 - t0) * k / kPlanSamples));
+    result_.plans.push_back(std::move(record));
+  }
+  double ms = 0.0;
+  const core::ThrustRateCommand command = controller_.command(t, estimate, &ms);
+  sink_.send(now, command);
+  result_.mpc_ms.push_back(ms);
+  const double age = client_.odometryAge(now);
+  result_.odometry_age_ms.push_back(age * 1e3);
+
+  FlightLogRow row;
+  row.t = t;
+  row.estimate = estimate;
+  row.command = command;
+  row.odometry_age = age;
+  row.p_ref_world = estimate.p_world;
+  if (pipeline_) {
+    if (pipeline_->plan()) row.p_ref_world = pipeline_->plan()->position(t);
+    row.next_gate = pipeline_->nextGate();
+    if (row.next_gate < static_cast<int>(map_->sequence.size()))
+      row.next_gate_estimate =
+          pipeline_->gatePrediction(map_->sequence[row.next_gate])->position(t);
+  }
+  result_.log.push_back(row);
+
+  if (pipeline_) {
+    if (pipeline_->done()) {
+      end(now, FlightPhase::kFinished, "past the last gate");
+      return;
+    }
+    if (pipeline_->nextGate() >= static_cast<int>(map_->sequence.size()) && map_->finish_position &&
+        (estimate.p_world - *map_->finish_position).norm() < options_.finish_radius) {
+      end(now, FlightPhase::kFinished, "finish reached");
+      return;
+    }
+  } else if (t >= options_.timeout) {
+    end(now, FlightPhase::kFinished, "held the start position for " + fixed(t, 1) + " s");
+    return;
+  }
+  if (t > options_.timeout)
+    end(now, FlightPhase::kTimeout, "timeout after " + fixed(options_.timeout, 1) + " s");
+}
+
+void FlightSession::failsafe(double now, const FailsafeStatus& status) {
+  // Hover without odometry: level attitude at the last known heading, hover thrust; then land.
+  double yaw = 0.0;
+  if (client_.latestOdometry()) yaw = runtime::yawOf(client_.latestOdometry()->world_q_body);
+  const Eigen::Quaterniond level(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()));
+  result_.failsafe_hover_sent =
+      client_.sendAttitudeThrust(level, client_.thrustMap().hoverThrust(), now);
+  if (result_.failsafe_hover_sent) result_.setpoint_times.push_back(now);
+  end(now, FlightPhase::kFailsafe, std::string(toString(status.reason)) + ": " + status.message);
+}
+
+void FlightSession::abort(double now, const std::string& reason) {
+  if (ended()) return;
+  if (phase_.load() == FlightPhase::kStarting || phase_.load() == FlightPhase::kRacing) {
+    failsafe(now, {FailsafeReason::kNone, reason});
+    return;
+  }
+  end(now, FlightPhase::kFailsafe, reason);
+}
+
+void FlightSession::end(double now, FlightPhase phase, const std::string& reason) {
+  if (options_.arm && options_.land_at_end && phase_.load() != FlightPhase::kConnecting)
+    result_.land_sent = client_.requestLand(now);
+  std::lock_guard<std::mutex> perceiving(perceive_mutex_);  // no detection in progress
+  const bool raced = racing_.load();
+  racing_ = false;
+  result_.reason = reason;
+  result_.race_start = raced ? race_start_.load() : 0.0;
+  result_.race_time = raced ? now - race_start_.load() : 0.0;
+  std::vector<double> times = sink_.sendTimes();
+  times.insert(times.end(), result_.setpoint_times.begin(), result_.setpoint_times.end());
+  result_.setpoint_times = std::move(times);
+  if (pipeline_) {
+    result_.pipeline = pipeline_->stats();
+    for (std::size_t g = 0; g < map_->gates.size(); ++g)
+      result_.final_gate_estimates.push_back(
+          pipeline_->gatePrediction(static_cast<int>(g))->position(result_.race_time));
+  }
+  say(std::string(toString(phase)) + ": " + reason);
+  std::lock_guard<std::mutex> lock(mutex_);
+  result_.phase = phase;
+  phase_ = phase;
+}
+
+FlightResult FlightSession::result() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  FlightResult r = result_;
+  r.link = client_.stats();
+  return r;
+}
+
+FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
+                    const FlightRunOptions& options, const std::atomic<bool>* stop) {
+  const SteadyClock clock;
+  FlightRun run;
+  std::atomic<bool> frames_stop{false}, frames_failed{false};
+  std::string frame_error;
+  std::thread frames;
+  if (device) {
+    frames = std::thread([&] {
+      try {
+        StoppableDevice stoppable(*device, frames_stop);
+        datasets::LiveLoopOptions loop;
+        loop.grab_timeout = options.grab_timeout;
+        run.frames = datasets::runLiveLoop(
+            stoppable,
+            [&](const datasets::LiveFrame& frame, int) {
+              const double t = options.device_stamps_steady
+                                   ? frame.image.t
+                                   : steadySeconds(frame.captured) - options.frame_latency;
+              const cv::Mat& depth = frame.image.depth_m;
+              session.perceive({depth.cols, depth.rows, depth.ptr<float>(), t});
+            },
+            loop);
+      } catch (const std::exception& e) {
+        frame_error = e.what();
+        frames_failed = true;
+      }
+    });
+  }
+  const double period = 1.0 / session.options().control_rate;
+  double next = clock.now();
+  while (!session.ended()) {
+    if (stop && stop->load()) {
+      session.abort(clock.now(), "stopped");
+      break;
+    }
+    if (frames_failed.load()) {
+      session.abort(clock.now(), "camera: " + frame_error);
+      break;
+    }
+    // Read the link until the tick is due, in 1 ms slices (odometry receive times stay
+    // within 1 ms of the arrival).
+    for (double now = clock.now(); now < next; now = clock.now())
+      session.poll(now, std::clamp(static_cast<int>(std::ceil((next - now) * 1e3)), 0, 1));
+    const double now = clock.now();
+    session.poll(now, 0);
+    session.tick(now);
+    next += period;
+    if (next < now) next = now + period;  // fell behind: no burst of catch-up ticks
+  }
+  frames_stop = true;
+  if (frames.joinable()) frames.join();
+  run.result = session.result();
+  return run;
+}
+
+}  // namespace racer::link
