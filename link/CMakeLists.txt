@@ -9,7 +9,8 @@ add_library(racer_link
   src/transport.cpp
   src/offboard_client.cpp
   src/sim_vehicle.cpp
-  src/flight_link.cpp)
+  src/flight_link.cpp
+  src/sitl.cpp)
 add_library(racer::link ALIAS racer_link)
 target_include_directories(racer_link PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)

@@ -452,7 +452,7 @@ FlightResult FlightSession::result() const {
 }
 
 FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
-                    const FlightRunOptions& options, const std::atomic<bool>* stop) {
+                    const FlightRunOptions& options, const FlightStop& stop) {
   const SteadyClock clock;
   FlightRun run;
   std::atomic<bool> frames_stop{false}, frames_failed{false};
@@ -483,7 +483,7 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
   const double period = 1.0 / session.options().control_rate;
   double next = clock.now();
   while (!session.ended()) {
-    if (stop && stop->load()) {
+    if (stop && stop(clock.now())) {
       session.abort(clock.now(), "stopped");
       break;
     }

@@ -24,6 +24,7 @@
 #include <Eigen/Geometry>
 #include <atomic>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -202,7 +203,7 @@ class FlightSession {
 
 /// The wall-clock flight: the control loop at control_rate on the calling thread, frames from
 /// `device` (may be null: no camera) through datasets::runLiveLoop on a frame thread (the newest
-/// frame wins; replaced frames are counted as dropped), until the session ends or `*stop`.
+/// frame wins; replaced frames are counted as dropped), until the session ends or `stop`.
 /// Frame capture times: the image stamp when device_stamps_steady (seconds of SteadyClock, the
 /// in-process simulator), otherwise the arrival time minus frame_latency s.
 struct FlightRunOptions {
@@ -214,7 +215,9 @@ struct FlightRun {
   FlightResult result;
   datasets::LiveStats frames;  ///< captured, processed, dropped, latencies
 };
+/// stop(now): polled every tick (now in SteadyClock s); true aborts the session ("stopped").
+using FlightStop = std::function<bool(double now)>;
 FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
-                    const FlightRunOptions& options = {}, const std::atomic<bool>* stop = nullptr);
+                    const FlightRunOptions& options = {}, const FlightStop& stop = {});
 
 }  // namespace racer::link
