@@ -8,7 +8,7 @@ target_include_directories(racer_apps PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_apps PUBLIC racer::core racer::planning yaml-cpp nlohmann_json::nlohmann_json
   CLI11::CLI11 PRIVATE racer_build_options)
-foreach(module perception estimation control sim datasets runtime harness viz io)
+foreach(module perception estimation control sim datasets runtime harness viz io link)
   if(TARGET racer::${module})
     target_link_libraries(racer_apps PUBLIC racer::${module})
   endif()

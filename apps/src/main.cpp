@@ -13,5 +13,7 @@ int main(int argc, char** argv) {
   racer::apps::registerRecordCommand(app);
   racer::apps::registerReplayCommand(app);
   racer::apps::registerLiveCommand(app);
+  racer::apps::registerFlyCommand(app);
+  racer::apps::registerSitlCommand(app);
   return racer::apps::runCli(app, argc, argv);
 }

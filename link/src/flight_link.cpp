@@ -278,7 +278,7 @@ void FlightSession::start(double now) {
   if (status.reason == FailsafeReason::kOdometryJump) client_.acknowledgeOdometryJump();
   if (status.reason == FailsafeReason::kHeartbeatLost ||
       status.reason == FailsafeReason::kOdometryStale) {
-    failsafe(now, status);
+    failsafe(now, std::string(toString(status.reason)) + ": " + status.message);
     return;
   }
   const core::QuadrotorState estimate = *odometry_.estimate(now);
@@ -320,12 +320,12 @@ void FlightSession::race(double now) {
   const FailsafeStatus status = client_.checkFailsafe(now);
   if (status.reason == FailsafeReason::kHeartbeatLost ||
       status.reason == FailsafeReason::kOdometryStale) {
-    failsafe(now, status);
+    failsafe(now, std::string(toString(status.reason)) + ": " + status.message);
     return;
   }
   const std::optional<core::QuadrotorState> maybe = odometry_.estimate(now);
   if (!maybe) {
-    failsafe(now, {FailsafeReason::kOdometryStale, "no odometry"});
+    failsafe(now, "odometry_stale: no odometry");
     return;
   }
   const core::QuadrotorState& estimate = *maybe;
@@ -400,7 +400,7 @@ void FlightSession::race(double now) {
     end(now, FlightPhase::kTimeout, "timeout after " + fixed(options_.timeout, 1) + " s");
 }
 
-void FlightSession::failsafe(double now, const FailsafeStatus& status) {
+void FlightSession::failsafe(double now, const std::string& reason) {
   // Hover without odometry: level attitude at the last known heading, hover thrust; then land.
   double yaw = 0.0;
   if (client_.latestOdometry()) yaw = runtime::yawOf(client_.latestOdometry()->world_q_body);
@@ -408,13 +408,13 @@ void FlightSession::failsafe(double now, const FailsafeStatus& status) {
   result_.failsafe_hover_sent =
       client_.sendAttitudeThrust(level, client_.thrustMap().hoverThrust(), now);
   if (result_.failsafe_hover_sent) result_.setpoint_times.push_back(now);
-  end(now, FlightPhase::kFailsafe, std::string(toString(status.reason)) + ": " + status.message);
+  end(now, FlightPhase::kFailsafe, reason);
 }
 
 void FlightSession::abort(double now, const std::string& reason) {
   if (ended()) return;
   if (phase_.load() == FlightPhase::kStarting || phase_.load() == FlightPhase::kRacing) {
-    failsafe(now, {FailsafeReason::kNone, reason});
+    failsafe(now, reason);
     return;
   }
   end(now, FlightPhase::kFailsafe, reason);

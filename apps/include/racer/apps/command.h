@@ -40,5 +40,7 @@ void registerExperimentCommand(CLI::App& app);
 void registerRecordCommand(CLI::App& app);
 void registerReplayCommand(CLI::App& app);
 void registerLiveCommand(CLI::App& app);
+void registerFlyCommand(CLI::App& app);
+void registerSitlCommand(CLI::App& app);
 
 }  // namespace racer::apps

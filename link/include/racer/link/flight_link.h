@@ -170,7 +170,7 @@ class FlightSession {
   void start(double now);
   void race(double now);
   void end(double now, FlightPhase phase, const std::string& reason);
-  void failsafe(double now, const FailsafeStatus& status);
+  void failsafe(double now, const std::string& reason);
   void recordOdometry();
   std::optional<Eigen::Isometry3d> poseAt(double t_clock) const;
   void say(const std::string& line) const;
