@@ -159,7 +159,10 @@ void SimVehicle::update(double now_s, int wait_ms) {
     hb.custom_mode = (offboard_ ? kPx4CustomMainModeOffboard : kPx4CustomMainModePosition) << 16;
     hb.system_status = armed_ ? kMavStateActive : kMavStateStandby;
     if (sendMessage(hb)) {
-      last_heartbeat_ = now_s;
+      // On a fixed 1 / heartbeat_period grid (as an autopilot's timer), unless one was missed.
+      last_heartbeat_ = last_heartbeat_ && now_s - *last_heartbeat_ < 2.0 * options_.heartbeat_period
+                            ? *last_heartbeat_ + options_.heartbeat_period
+                            : now_s;
       ++stats_.heartbeats_sent;
     }
   }
@@ -174,7 +177,12 @@ void SimVehicle::update(double now_s, int wait_ms) {
     s.omega_body = x.omega_body;
     if (odometry_model_) s = odometry_model_(s);
     if (sendMessage(messageFromOdometry(s))) {
-      last_odometry_ = now_s;
+      // On a fixed grid of 1 / odometry_rate (callers step in coarse increments), unless a
+      // whole period was missed.
+      const double period = 1.0 / options_.odometry_rate;
+      last_odometry_ = last_odometry_ && now_s - *last_odometry_ < 2.0 * period
+                           ? *last_odometry_ + period
+                           : now_s;
       ++stats_.odometry_sent;
     }
   }
