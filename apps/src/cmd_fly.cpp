@@ -35,6 +35,7 @@ struct FlyArgs {
   double duration = 10.0;  // s: without a track, how long to hold; with one, the race timeout
   double start_timeout = 5.0;
   double frame_latency = 0.0;
+  double heartbeat_timeout = 1.0 + link::kHeartbeatJitterAllowance;
   bool verbose = false;
 };
 
@@ -82,12 +83,15 @@ nlohmann::json runFly(const FlyArgs& args) {
   options.link.hover_throttle = args.hover_throttle;
   options.timeout = args.duration;
   options.start_timeout = args.start_timeout;
+  options.link.heartbeat_timeout = args.heartbeat_timeout;
   if (!options.isValid(&why)) {
     // Name the option the user gave for the fields they set.
     if (why.rfind("control_rate", 0) == 0) throw InputError("--control-rate: must be >= 50 Hz");
     if (why.rfind("timeout", 0) == 0) throw InputError("--duration: must be > 0 s");
     if (why.rfind("start_timeout", 0) == 0) throw InputError("--start-timeout: must be > 0 s");
     if (why.rfind("link.hover_throttle", 0) == 0) throw InputError("--hover-throttle: " + why);
+    if (why.rfind("link.heartbeat_timeout", 0) == 0)
+      throw InputError("--heartbeat-timeout: must be > 0 s");
     throw InputError("options: " + why);
   }
   if (!(args.frame_latency >= 0.0 && args.frame_latency < 1.0))
@@ -154,6 +158,8 @@ void registerFlyCommand(CLI::App& app) {
                   "s: race timeout; without --track, how long to hold (default 10)");
   sub->add_option("--start-timeout", args->start_timeout,
                   "s to connect, then to be armed in offboard (default 5)");
+  sub->add_option("--heartbeat-timeout", args->heartbeat_timeout,
+                  "s without an autopilot HEARTBEAT = failsafe (default 1.05: 1 s + jitter)");
   sub->add_option("--frame-latency", args->frame_latency,
                   "s from exposure to arrival of a depth frame (default 0)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (thrust map, planner)");

@@ -140,9 +140,10 @@ TEST_F(FlightOnMemoryLink, HeartbeatLossTriggersTheFailsafeWithinOneSecond) {
   ASSERT_GT(t_silent, 0.0);
   EXPECT_EQ(r.phase, FlightPhase::kFailsafe);
   EXPECT_EQ(r.reason.rfind("heartbeat_lost", 0), 0u) << r.reason;
-  // Within 1 s of the silence (the last heartbeat came at or before it), plus one tick.
+  // Within 1 s (+ the 50 ms jitter allowance) of the silence (the last heartbeat came at or
+  // before it), plus one control tick.
   EXPECT_GT(t_end, t_silent);
-  EXPECT_LE(t_end - t_silent, 1.0 + kTick + 1e-9);
+  EXPECT_LE(t_end - t_silent, 1.0 + kHeartbeatJitterAllowance + kTick + 1e-9);
   // The failsafe: a level hover setpoint at hover thrust, then land.
   EXPECT_TRUE(r.failsafe_hover_sent);
   EXPECT_TRUE(r.land_sent);

@@ -1,0 +1,71 @@
+// `racer sitl`: the simulator as a MAVLink vehicle over loopback UDP with `racer fly`'s flight
+// side against it, on the wall clock. The sample track (3 gates, a ~5.3 s lap in `racer
+// simulate --seed 1`) must complete with the link statistics reported.
+// Wall-clock test on a shared 2-core machine: bounds are generous and explained; the process
+// runs under `timeout` so that it cannot hang the suite.
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+
+namespace racer {
+namespace {
+
+constexpr int kHangGuardS = 90;  // s: the run ends by itself well before (race timeout 20 s)
+
+struct SitlRun {
+  int exit_code = -1;
+  std::string out;
+};
+
+SitlRun runSitl(const std::string& args) {
+  const std::string err_file =
+      ::testing::TempDir() + "/racer_sitl_stderr_" + std::to_string(getpid()) + ".txt";
+  const std::string cmd = "timeout " + std::to_string(kHangGuardS) + " " +
+                          std::string(RACER_BINARY) + " sitl " + args + " 2>" + err_file;
+  SitlRun run;
+  FILE* pipe = popen(cmd.c_str(), "r");
+  if (!pipe) return run;
+  std::array<char, 4096> buffer;
+  while (fgets(buffer.data(), buffer.size(), pipe)) run.out += buffer.data();
+  const int status = pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
+TEST(SitlCommand, SampleTrackCompletesOverTheMavlinkLinkWithLinkStatistics) {
+  const std::string out_dir = ::testing::TempDir() + "/racer_sitl_out_" + std::to_string(getpid());
+  const SitlRun r = runSitl(std::string(RACER_CONFIG_DIR) +
+                            "/tracks/sample.yaml --seed 1 --timeout 20 --out " + out_dir);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(j["completed"].get<bool>()) << j.value("failure", "");
+  EXPECT_EQ(j["gates_passed"].get<int>(), j["gates_total"].get<int>());
+  EXPECT_EQ(j["mode"], "sitl");
+  // `racer simulate`'s sample lap is 5.34 s (seed 1); the wall-clock loop adds real latencies
+  // and jitter. 25 % is far outside the few per cent measured, and well inside a failure
+  // (a lap that hovers, detours or stalls takes much longer or never ends).
+  constexpr double kSimulateLap = 5.34, kLapTolerance = 0.25;
+  EXPECT_NEAR(j["lap_time"].get<double>(), kSimulateLap, kSimulateLap * kLapTolerance);
+  const nlohmann::json& link = j["link"];
+  // SET_ATTITUDE_TARGET at the 100 Hz control rate; at least the 50 Hz the issue asks, even on
+  // a loaded machine.
+  EXPECT_GE(link["setpoint_rate_hz"].get<double>(), 50.0);
+  EXPECT_LE(link["setpoint_rate_hz"].get<double>(), 101.0);
+  EXPECT_EQ(link["crc_errors"].get<int>(), 0);  // loopback UDP does not corrupt
+  EXPECT_EQ(link["vehicle_crc_errors"].get<int>(), 0);
+  // Odometry at 200 Hz: the age at a control tick stays far below the 100 ms failsafe.
+  EXPECT_LT(link["odometry_age_ms"]["p95"].get<double>(), 100.0);
+  EXPECT_GT(j["depth_frames"]["perceived"].get<int>(), 0);
+  EXPECT_EQ(j["flight"]["phase"], "finished");
+  for (const char* file : {"summary.json", "log.csv", "plot.png", "view.html"})
+    EXPECT_TRUE(std::filesystem::exists(out_dir + "/" + file)) << file;
+  std::filesystem::remove_all(out_dir);
+}
+
+}  // namespace
+}  // namespace racer
