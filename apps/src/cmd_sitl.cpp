@@ -4,8 +4,8 @@
 // and the flight side is `racer fly`'s code path unchanged (link::FlightSession, runFlight,
 // `--mavlink udpout://127.0.0.1:PORT --arm`) with the same prior map, planner and controller
 // settings as `racer simulate --seed K`. Prints `racer simulate`'s summary (scored on the truth)
-// plus "link", "frames" and "flight" statistics. Odometry: the simulator's true state (no
-// odometry error model), so this is the truth-odometry configuration of `racer simulate`.
+// plus "link", "depth_frames" and "flight" statistics. ODOMETRY carries the true state through
+// the odometry error model of `racer simulate` (same seed), or the truth with --true-odometry.
 #include <filesystem>
 #include <iostream>
 #include <thread>
@@ -30,6 +30,8 @@ struct SitlArgs {
   int port = 0;  // vehicle UDP port on 127.0.0.1 (0: ephemeral)
   double timeout = -1.0;
   int threads = 2;
+  std::string motion = "learnt";  // as racer simulate
+  bool true_odometry = false;
   bool verbose = false;
 };
 
@@ -57,6 +59,11 @@ nlohmann::json runSitl(const SitlArgs& args) {
   cl.sim.seed = static_cast<std::uint32_t>(args.seed);
   cl.sim.threads = args.threads;
   if (args.timeout > 0.0) cl.sim.timeout = args.timeout;
+  // The modes of racer simulate: learnt motion and drifting odometry unless ablated.
+  if (args.motion != "learnt" && args.motion != "prior")
+    throw InputError("--motion: expected learnt or prior, got '" + args.motion + "'");
+  cl.pipeline.tracking.prior_motion = args.motion == "prior";
+  cl.sim.odometry.enabled = !args.true_odometry;
   std::string why;
   if (!cl.isValid(&why)) throw InputError("options: " + why);
 
@@ -123,8 +130,8 @@ nlohmann::json runSitl(const SitlArgs& args) {
 
   nlohmann::json j = closedLoopSummaryJson(s, args.seed);
   j["track"] = setup.track_file;
-  j["mode"] = "sitl";
-  j["odometry"] = "simulator truth (no odometry error model)";
+  j["mode"] = closedLoopModeJson(cl);
+  j["mode"]["sitl"] = true;
   nlohmann::json flight = flightJson(run, url);
   nlohmann::json& l = flight["link"];
   // Both ends' parsers: CRC errors and sequence gaps seen by the vehicle too.
@@ -166,6 +173,10 @@ void registerSitlCommand(CLI::App& app) {
   sub->add_option("--port", args->port, "vehicle UDP port on 127.0.0.1 (default: ephemeral)");
   sub->add_option("--timeout", args->timeout, "s of race time (default 60)");
   sub->add_option("--threads", args->threads, "renderer rows and replanner candidates (default 2)");
+  sub->add_option("--motion", args->motion,
+                  "learnt (default) or prior: how moving gates are predicted (as racer simulate)");
+  sub->add_flag("--true-odometry", args->true_odometry,
+                "ablation: ODOMETRY carries the true state instead of drifting odometry");
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");

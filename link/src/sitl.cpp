@@ -99,16 +99,29 @@ SitlVehicle::SitlVehicle(core::Track track, const core::QuadrotorParams& quadrot
   if (track_.gates.empty() || track_.sequence.empty())
     throw std::invalid_argument("track: needs gates and a sequence");
   checker_.setTrack(&track_);
+  if (options_.sim.odometry.enabled) {
+    // Seeded as harness::ClosedLoop's, observed on the vehicle's time (sim time).
+    odometry_error_ = std::make_unique<sim::OdometryErrorModel>(
+        options_.sim.odometry, 0x51ED270B27ull * (options_.sim.seed + 1ull), quadrotor_.mass,
+        quadrotor_.gravity);
+    vehicle_.setOdometryModel([this](const OdometrySample& truth) {
+      const double t = vehicle_.sim().time();
+      odometry_error_->observe(t, vehicle_.sim().state());
+      const core::QuadrotorState x = odometry_error_->estimate(t);
+      OdometrySample s = truth;
+      s.p_world = x.p_world;
+      s.v_world = x.v_world;
+      s.world_q_body = x.world_q_body;
+      s.omega_body = x.omega_body;
+      return s;
+    });
+  }
   harness::RunSummary& s = result_.summary;
   s.gates_total = static_cast<int>(track_.sequence.size());
   s.min_obstacle_clearance = std::numeric_limits<double>::infinity();
 }
 
 SitlVehicle::~SitlVehicle() { stop(); }
-
-void SitlVehicle::setOdometryModel(SimVehicle::OdometryModel model) {
-  vehicle_.setOdometryModel(std::move(model));
-}
 
 void SitlVehicle::start() {
   t0_steady_ = SteadyClock().now();
@@ -132,6 +145,7 @@ void SitlVehicle::vehicleLoop() {
     vehicle_.update(clock.now() - t0_steady_, options_.link_wait_ms);
     const double now = clock.now();
     const sim::QuadrotorState& state = vehicle_.sim().state();
+    if (odometry_error_) odometry_error_->observe(vehicle_.sim().time(), state);
     if (!result_.raced && vehicle_.armed() && vehicle_.offboard()) {
       result_.raced = true;
       result_.race_start = t0_steady_ + vehicle_.sim().time();
@@ -159,6 +173,11 @@ void SitlVehicle::vehicleLoop() {
       endLap(now, "timeout after " + fixed(options_.sim.timeout, 1) + " s");
   }
   result_.summary.wall_s = wall.ms() / 1000.0;
+  if (odometry_error_) {
+    result_.summary.odometry_drift = odometry_error_->positionDrift();
+    result_.summary.odometry_yaw_drift = odometry_error_->yawDrift();
+    result_.summary.distance_flown = odometry_error_->distanceFlown();
+  }
   result_.vehicle = vehicle_.stats();
 }
 

@@ -45,7 +45,8 @@ TEST(SitlCommand, SampleTrackCompletesOverTheMavlinkLinkWithLinkStatistics) {
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_TRUE(j["completed"].get<bool>()) << j.value("failure", "");
   EXPECT_EQ(j["gates_passed"].get<int>(), j["gates_total"].get<int>());
-  EXPECT_EQ(j["mode"], "sitl");
+  EXPECT_TRUE(j["mode"]["sitl"].get<bool>());
+  EXPECT_EQ(j["mode"]["odometry"], "drifting");
   // `racer simulate`'s sample lap is 5.34 s (seed 1); the wall-clock loop adds real latencies
   // and jitter. 25 % is far outside the few per cent measured, and well inside a failure
   // (a lap that hovers, detours or stalls takes much longer or never ends).

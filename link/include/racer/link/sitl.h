@@ -12,10 +12,13 @@
 // World time 0 is the moment the vehicle is armed in offboard (the race start); moving gates and
 // obstacles run on world time, as in `racer simulate` where the race starts at t = 0. Before it
 // the vehicle holds its start pose (SimVehicle's ideal hold) and no frames are rendered.
+// ODOMETRY carries the true state through sim::OdometryErrorModel (sim.odometry, seeded as in
+// harness::ClosedLoop: drift, noise, latency with IMU propagation), or the truth when disabled.
 
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <memory>
 #include <mutex>
 #include <optional>
 #include <string>
@@ -31,6 +34,7 @@
 #include "racer/link/transport.h"
 #include "racer/runtime/gate_progress.h"
 #include "racer/sim/depth_camera.h"
+#include "racer/sim/odometry_error.h"
 #include "racer/sim/world.h"
 
 namespace racer::link {
@@ -65,7 +69,8 @@ struct SitlOptions {
                             ///< log_rate, threads (renderer rows)
   harness::ScoringOptions scoring;
   SimVehicleOptions vehicle;  ///< ids, ODOMETRY rate, setpoint timeout (its `sim` is replaced)
-  int link_wait_ms = 1;       ///< ms the vehicle thread waits for setpoints per iteration
+  //  sim.odometry: the odometry error model of ODOMETRY (enabled = false: the truth).
+  int link_wait_ms = 1;  ///< ms the vehicle thread waits for setpoints per iteration
   bool isValid(std::string* why) const;
 };
 
@@ -89,8 +94,6 @@ class SitlVehicle {
               const core::PinholeCamera& camera, SitlOptions options, Transport& transport,
               FrameChannel& frames);
   ~SitlVehicle();
-  /// Sets the odometry the vehicle sends (SimVehicle::setOdometryModel); before start().
-  void setOdometryModel(SimVehicle::OdometryModel model);
   void start();
   /// Stops and joins the threads, closes the frame channel.
   void stop();
@@ -117,6 +120,7 @@ class SitlVehicle {
   sim::World world_;
   SimVehicle vehicle_;
   sim::QuadrotorSim checker_;  // collision checks of the true state on world time
+  std::unique_ptr<sim::OdometryErrorModel> odometry_error_;  // vehicle thread only
   runtime::GateProgress scoring_;
   double t0_steady_ = 0.0;
 
