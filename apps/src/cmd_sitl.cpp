@@ -95,6 +95,10 @@ nlohmann::json runSitl(const SitlArgs& args) {
   options.controller = cl.controller;
   options.arm = true;
   options.timeout = cl.sim.timeout;
+  // The lap is judged on the truth (1 m around the finish); the flight side judges its own end on
+  // drifting odometry and then lands. Ending it within half that radius lets the truth reach
+  // the finish first unless the drift exceeds 0.5 m (it is ~0.005 of the distance flown).
+  options.finish_radius = 0.5 * cl.scoring.finish_radius;
   const core::Track prior =
       harness::priorMap(setup.track, cl.sim.seed, options.pipeline.tracking.prior_motion);
   link::FlightSession session(*transport, setup.quadrotor, setup.camera, prior, options,
