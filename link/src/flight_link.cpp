@@ -65,10 +65,19 @@ double SteadyClock::now() const { return steadySeconds(datasets::LiveClock::now(
 std::optional<core::QuadrotorState> MavlinkOdometry::estimate(double t) {
   const std::optional<OdometrySample>& s = client_.latestOdometry();
   if (!s || client_.odometryAge(t) > max_age_) return std::nullopt;
+  // Propagated over its age (at 200 Hz, up to 5 ms plus receive slices and scheduling) at
+  // constant velocity and body rate, so the MPC starts from now rather than from the arrival.
+  const double age = std::clamp(client_.odometryAge(t), 0.0, max_age_);
   core::QuadrotorState x;
-  x.p_world = s->p_world;
+  x.p_world = s->p_world + s->v_world * age;
   x.v_world = s->v_world;
-  x.world_q_body = s->world_q_body;
+  const Eigen::Vector3d rotation = s->omega_body * age;
+  const double angle = rotation.norm();
+  x.world_q_body =
+      angle > 0.0
+          ? (s->world_q_body * Eigen::Quaterniond(Eigen::AngleAxisd(angle, rotation / angle)))
+                .normalized()
+          : s->world_q_body;
   x.omega_body = s->omega_body;
   return x;
 }

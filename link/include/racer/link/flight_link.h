@@ -51,8 +51,9 @@ class SteadyClock final : public runtime::Clock {
 };
 double steadySeconds(datasets::LiveClock::time_point time);
 
-/// The autopilot's odometry (latest sample) as the pipeline's estimate; nullopt when none arrived
-/// or it is older than max_age at t (s, the client's clock).
+/// The autopilot's odometry (latest sample) as the pipeline's estimate, propagated from its
+/// arrival to t at constant velocity and body rate; nullopt when none arrived or it is older
+/// than max_age at t (s, the client's clock).
 class MavlinkOdometry final : public runtime::OdometrySource {
  public:
   MavlinkOdometry(const OffboardClient& client, double max_age)
