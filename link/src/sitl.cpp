@@ -1,5 +1,9 @@
 #include "racer/link/sitl.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -262,6 +266,11 @@ bool SitlVehicle::score(double t, const sim::QuadrotorState& st) {
 }
 
 void SitlVehicle::cameraLoop() {
+  // The renderer is the one part that may fall behind (frames are then late, counted): below
+  // the vehicle and flight threads on a loaded machine, so that it does not starve the link.
+  // Linux nice values are per thread; render workers inherit it. Failure is harmless.
+  constexpr int kRendererNice = 10;
+  (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), kRendererNice);
   sim::DepthCamera depth_camera(camera_, options_.sim.render);
   sim::DepthImage image;
   long frame_index = 0;

@@ -42,6 +42,36 @@ core::PinholeCamera smallCamera() {
   return c;
 }
 
+TEST(MavlinkOdometry, PropagatesTheLatestSampleToNowAndRefusesStaleOnes) {
+  testing::MemoryLink link;
+  SimVehicleOptions options;
+  sim::QuadrotorState moving;
+  moving.p_world = Eigen::Vector3d(1, 2, 3);
+  moving.v_world = Eigen::Vector3d(4, -2, 1);
+  moving.omega_body = Eigen::Vector3d(0, 0, 2);  // rad/s yaw
+  SimVehicle vehicle(link.b, racerQuad(), options, moving);
+  OffboardClient client(link.a, racerQuad());
+  vehicle.update(0.0);  // heartbeat + odometry (the ideal hold reports zero motion) ...
+  client.poll(0.0);
+  // ... so send a moving sample by hand: the vehicle's odometry message of `moving`.
+  OdometrySample s;
+  s.p_world = moving.p_world;
+  s.v_world = moving.v_world;
+  s.omega_body = moving.omega_body;
+  std::vector<std::uint8_t> bytes;
+  encodeMessage(messageFromOdometry(s), 1, 1, 1, &bytes);
+  link.b.send(bytes.data(), bytes.size());
+  client.poll(0.0);
+  MavlinkOdometry odometry(client, 0.1);
+  constexpr double kAge = 0.02;  // s
+  const std::optional<core::QuadrotorState> x = odometry.estimate(kAge);
+  ASSERT_TRUE(x);
+  constexpr double kFloat = 1e-5;  // the message carries floats
+  EXPECT_LT((x->p_world - (moving.p_world + moving.v_world * kAge)).norm(), kFloat);
+  EXPECT_NEAR(runtime::yawOf(x->world_q_body), moving.omega_body.z() * kAge, kFloat);
+  EXPECT_FALSE(odometry.estimate(0.1 + 1e-6));  // older than max_age
+}
+
 class FlightOnMemoryLink : public ::testing::Test {
  protected:
   void make(const FlightOptions& options, const SimVehicleOptions& vehicle = {}) {
