@@ -160,9 +160,10 @@ void SimVehicle::update(double now_s, int wait_ms) {
     hb.system_status = armed_ ? kMavStateActive : kMavStateStandby;
     if (sendMessage(hb)) {
       // On a fixed 1 / heartbeat_period grid (as an autopilot's timer), unless one was missed.
-      last_heartbeat_ = last_heartbeat_ && now_s - *last_heartbeat_ < 2.0 * options_.heartbeat_period
-                            ? *last_heartbeat_ + options_.heartbeat_period
-                            : now_s;
+      last_heartbeat_ =
+          last_heartbeat_ && now_s - *last_heartbeat_ < 2.0 * options_.heartbeat_period
+              ? *last_heartbeat_ + options_.heartbeat_period
+              : now_s;
       ++stats_.heartbeats_sent;
     }
   }
