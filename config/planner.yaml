@@ -35,6 +35,10 @@ jerk_continuity_weight: 0.0  # lambda_j per (m/s^3)^2 of jerk jump at gates; 0 =
 max_detour_factor: 3.0     # not usable: path > 3x straight line or time > 3x its bound; 0 = off
 free_tail: true            # optimise the end velocity and acceleration
 yaw_free_body_rate: true   # bound the tilt rate; the heading cancels omega_z
+crossing_time_search: true # moving gates: DP over crossing times before the solve (skipped if all static)
+crossing_candidates: 24    # candidate crossing times per gate and window
+crossing_window: 1.5       # s, each gate's candidate window after its reachability bound
+crossing_seeds: 1          # searched seeds solved without warm start (best kept)
 topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
 topology_min_gain: 0.0     # fraction a path around an obstacle must beat a usable direct one by
@@ -47,4 +51,5 @@ global:
   initial_speed: 10.0
   max_iterations: 1000
   function_tolerance: 1.0e-10
+  crossing_seeds: 3
 

@@ -66,6 +66,13 @@ const std::map<std::string, Setter>& racingSetters() {
       {"limit_tolerance", [](const YamlField& f, O* o) { o->limit_tolerance = f.asDouble(); }},
       {"free_tail", [](const YamlField& f, O* o) { o->free_tail = f.asBool(); }},
       {"yaw_free_body_rate", [](const YamlField& f, O* o) { o->yaw_free_body_rate = f.asBool(); }},
+      {"crossing_time_search",
+       [](const YamlField& f, O* o) { o->crossing_search.enabled = f.asBool(); }},
+      {"crossing_candidates",
+       [](const YamlField& f, O* o) { o->crossing_search.candidates_per_gate = f.asInt(); }},
+      {"crossing_window",
+       [](const YamlField& f, O* o) { o->crossing_search.window = f.asDouble(); }},
+      {"crossing_seeds", [](const YamlField& f, O* o) { o->crossing_search.seeds = f.asInt(); }},
   };
   return setters;
 }

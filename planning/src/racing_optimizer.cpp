@@ -80,7 +80,7 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "gate_margin must be >= 0");
   if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))
     return fail(why, "max_detour_factor must be 0 (off) or >= 1");
-  return true;
+  return crossing_search.isValid(why);
 }
 
 RacingOptions RacingOptions::globalDefaults() {
@@ -94,6 +94,7 @@ RacingOptions RacingOptions::globalDefaults() {
   o.initial_speed = 10.0;
   o.max_iterations = 1000;
   o.function_tolerance = 1.0e-10;
+  o.crossing_search.seeds = 3;  // a global plan affords a few solves from searched seeds
   return o;
 }
 
@@ -259,6 +260,9 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     summary.message = out.str();
     return finish();
   }
+
+  // Moving targets: solve from the crossing-time search's seeds (crossing_time_search.h).
+  if (!warm_start && solveFromCrossingTimeSearch(*this, problem, &result)) return finish();
 
   if (!warm_start && options_.initial_speed_factors.size() > 1) {
     // Multi-start over the initial time allocation: moving gates make the cost multimodal in

@@ -193,6 +193,9 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
     base = guessFromReference(reference_, problem, times, racing.pieces_per_segment, keep_offsets);
   }
 
+  // Moving gates: a better crossing phase than the warm start's (crossing_time_search.h).
+  retimeWithCrossingTimeSearch(problem, quadrotor_, racing, &base);
+
   std::vector<std::pair<std::string, RacingSolution>> guesses{{"direct", base}};
   if (options_.topologies && !problem.obstacles.empty()) {
     auto around = topologyGuesses(problem, base, racing, options_.topology_offset);

@@ -17,6 +17,7 @@
 #include "racer/core/quadrotor.h"
 #include "racer/core/time_function.h"
 #include "racer/core/track.h"
+#include "racer/planning/crossing_time_search.h"
 #include "racer/planning/flatness.h"
 #include "racer/planning/gate_opening.h"
 #include "racer/planning/minco.h"
@@ -83,6 +84,9 @@ struct RacingOptions {
   /// one derivative time-uniform MINCO segments do not share, so the thrust direction rate
   /// jumps at gates; this drives the jump to ~0. 0 = off (the paper).
   double jerk_continuity_weight = 0.0;
+  /// Crossing-time search before the continuous solve when targets move (seeds for global
+  /// plans, a retimed warm start for local replans; crossing_time_search.h).
+  CrossingTimeSearchOptions crossing_search;
 
   bool isValid(std::string* why) const;
   /// Settings of the global plan through every gate (config/planner.yaml `global:`).
