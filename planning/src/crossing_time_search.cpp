@@ -384,16 +384,17 @@ RacingSolution seedFromCrossingTimes(const RacingProblem& problem, const Crossin
 
 namespace {
 
+constexpr double kFractionStep = 0.8;
+constexpr int kMaxFractionSteps = 12;  // 0.6 * 0.8^11 = 0.05
+
 /// The optimiser's own test of an initial guess (RacingOptimizer::solve slows a guess down
 /// while it fails it): the penalties do not outweigh energy + time.
-bool penaltiesAcceptable(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
-                         const RacingOptions& options, const RacingSolution& seed) {
-  RacingCost cost(problem, quadrotor, options);
-  std::vector<double> x = cost.pack(seed);
+bool penaltiesAcceptable(RacingCost* cost, const RacingSolution& seed) {
+  std::vector<double> x = cost->pack(seed);
   double value = 0.0;
-  if (!cost.evaluate(x.data(), &value, nullptr)) return false;
+  if (!cost->evaluate(x.data(), &value, nullptr)) return false;
   RacingSummary breakdown;
-  cost.fillBreakdown(&breakdown);
+  cost->fillBreakdown(&breakdown);
   double penalties = 0.0;
   for (const auto& term : breakdown.penalty_costs) penalties += term.second;
   return penalties <= breakdown.energy + breakdown.time_cost;
@@ -415,12 +416,13 @@ std::vector<SearchedSeed> searchSeeds(const RacingProblem& problem,
                                       const core::QuadrotorParams& quadrotor,
                                       const RacingOptions& options, int count,
                                       const std::vector<double>* reference_times,
-                                      CrossingTimeSummary* last_summary) {
-  constexpr double kFractionStep = 0.8;
-  constexpr int kMaxFractionSteps = 12;  // 0.6 * 0.8^11 = 0.05
+                                      CrossingTimeSummary* last_summary, double start_fraction) {
   std::vector<SearchedSeed> out;
+  RacingCost cost(problem, quadrotor, options);  // one for every seed test
   RacingOptions o = options;
   o.crossing_search.seeds = 1;
+  if (start_fraction > 0.0 && start_fraction < o.crossing_search.acceleration_fraction)
+    o.crossing_search.acceleration_fraction = start_fraction;
   for (int step = 0; step < kMaxFractionSteps && static_cast<int>(out.size()) < count; ++step) {
     const CrossingTimeResult search = searchCrossingTimes(problem, quadrotor, o, reference_times);
     if (last_summary) *last_summary = search.summary;
@@ -431,7 +433,7 @@ std::vector<SearchedSeed> searchSeeds(const RacingProblem& problem,
     s.acceleration_fraction = o.crossing_search.acceleration_fraction;
     o.crossing_search.acceleration_fraction *= kFractionStep;
     s.seed = seedFromCrossingTimes(problem, s.plan, options.pieces_per_segment);
-    if (out.empty() && !penaltiesAcceptable(problem, quadrotor, options, s.seed)) continue;
+    if (out.empty() && !penaltiesAcceptable(&cost, s.seed)) continue;
     bool distinct = true;
     for (const SearchedSeed& kept : out) {
       double gap = 0.0;
@@ -451,8 +453,9 @@ bool solveFromCrossingTimeSearch(const RacingOptimizer& optimizer, const RacingP
   const auto t_begin = std::chrono::steady_clock::now();
   const RacingOptions& options = optimizer.options();
   if (!options.crossing_search.enabled) return false;
-  const std::vector<SearchedSeed> seeds = searchSeeds(
-      problem, optimizer.quadrotor(), options, options.crossing_search.seeds, nullptr, nullptr);
+  const std::vector<SearchedSeed> seeds =
+      searchSeeds(problem, optimizer.quadrotor(), options, options.crossing_search.seeds, nullptr,
+                  nullptr, 0.0);
   if (seeds.empty()) return false;
   const double search_ms = elapsedMs(t_begin);
   RacingResult best;
@@ -497,16 +500,20 @@ bool solveFromCrossingTimeSearch(const RacingOptimizer& optimizer, const RacingP
 bool retimeWithCrossingTimeSearch(const RacingProblem& problem,
                                   const core::QuadrotorParams& quadrotor,
                                   const RacingOptions& options, RacingSolution* base,
-                                  CrossingTimeSummary* summary) {
+                                  CrossingTimeSummary* summary, double* fraction_hint) {
   if (!options.crossing_search.enabled || !base || base->durations.size() != problem.gates.size())
     return false;
   std::vector<double> times;
   double t = problem.start_time;
   for (double d : base->durations) times.push_back(t += d);
+  // Start one step above the fraction that passed last time (the seed test rarely changes
+  // between replans 100 ms apart), instead of descending from the top every time.
+  const double start = fraction_hint && *fraction_hint > 0.0 ? *fraction_hint / kFractionStep : 0.0;
   const std::vector<SearchedSeed> seeds =
-      searchSeeds(problem, quadrotor, options, 1, &times, summary);
+      searchSeeds(problem, quadrotor, options, 1, &times, summary, start);
   if (seeds.empty()) return false;
   const SearchedSeed& s = seeds.front();
+  if (fraction_hint) *fraction_hint = s.acceleration_fraction;
   if (summary) *summary = s.summary;
   if (!(s.plan.cost < s.summary.reference_cost - options.crossing_search.replan_hysteresis))
     return false;

@@ -194,7 +194,7 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   }
 
   // Moving gates: a better crossing phase than the warm start's (crossing_time_search.h).
-  retimeWithCrossingTimeSearch(problem, quadrotor_, racing, &base);
+  retimeWithCrossingTimeSearch(problem, quadrotor_, racing, &base, nullptr, &crossing_fraction_);
 
   std::vector<std::pair<std::string, RacingSolution>> guesses{{"direct", base}};
   if (options_.topologies && !problem.obstacles.empty()) {

@@ -118,9 +118,12 @@ bool solveFromCrossingTimeSearch(const RacingOptimizer& optimizer, const RacingP
 
 /// Local replans: `base` (a warm start) is replaced by the best searched seed when that is
 /// better by options.crossing_search.replan_hysteresis in the surrogate. True when replaced.
+/// `fraction_hint` (in/out, 0 = none): the acceleration fraction whose seed passed last time;
+/// the descent starts one step above it.
 bool retimeWithCrossingTimeSearch(const RacingProblem& problem,
                                   const core::QuadrotorParams& quadrotor,
                                   const RacingOptions& options, RacingSolution* base,
-                                  CrossingTimeSummary* summary = nullptr);
+                                  CrossingTimeSummary* summary = nullptr,
+                                  double* fraction_hint = nullptr);
 
 }  // namespace racer::planning

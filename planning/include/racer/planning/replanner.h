@@ -95,6 +95,7 @@ class Replanner {
   // Gate times of the last accepted plan and the sequence index of its first gate.
   std::vector<double> last_gate_times_;
   int last_first_index_ = -1;
+  double crossing_fraction_ = 0.0;  // crossing-time search: last passing acceleration fraction
 };
 
 }  // namespace racer::planning
