@@ -386,6 +386,9 @@ namespace {
 
 constexpr double kFractionStep = 0.8;
 constexpr int kMaxFractionSteps = 12;  // 0.6 * 0.8^11 = 0.05
+// Replans try at most this many fractions from their hint (a replan whose seed passes at none
+// keeps its warm start: the descent to the bottom costs ~30 us CPU per step).
+constexpr int kReplanFractionSteps = 3;
 
 /// The optimiser's own test of an initial guess (RacingOptimizer::solve slows a guess down
 /// while it fails it): the penalties do not outweigh energy + time.
@@ -416,14 +419,15 @@ std::vector<SearchedSeed> searchSeeds(const RacingProblem& problem,
                                       const core::QuadrotorParams& quadrotor,
                                       const RacingOptions& options, int count,
                                       const std::vector<double>* reference_times,
-                                      CrossingTimeSummary* last_summary, double start_fraction) {
+                                      CrossingTimeSummary* last_summary, double start_fraction,
+                                      int max_steps) {
   std::vector<SearchedSeed> out;
   RacingCost cost(problem, quadrotor, options);  // one for every seed test
   RacingOptions o = options;
   o.crossing_search.seeds = 1;
   if (start_fraction > 0.0 && start_fraction < o.crossing_search.acceleration_fraction)
     o.crossing_search.acceleration_fraction = start_fraction;
-  for (int step = 0; step < kMaxFractionSteps && static_cast<int>(out.size()) < count; ++step) {
+  for (int step = 0; step < max_steps && static_cast<int>(out.size()) < count; ++step) {
     const CrossingTimeResult search = searchCrossingTimes(problem, quadrotor, o, reference_times);
     if (last_summary) *last_summary = search.summary;
     if (search.plans.empty()) break;
@@ -455,7 +459,7 @@ bool solveFromCrossingTimeSearch(const RacingOptimizer& optimizer, const RacingP
   if (!options.crossing_search.enabled) return false;
   const std::vector<SearchedSeed> seeds =
       searchSeeds(problem, optimizer.quadrotor(), options, options.crossing_search.seeds, nullptr,
-                  nullptr, 0.0);
+                  nullptr, 0.0, kMaxFractionSteps);
   if (seeds.empty()) return false;
   const double search_ms = elapsedMs(t_begin);
   RacingResult best;
@@ -510,7 +514,8 @@ bool retimeWithCrossingTimeSearch(const RacingProblem& problem,
   // between replans 100 ms apart), instead of descending from the top every time.
   const double start = fraction_hint && *fraction_hint > 0.0 ? *fraction_hint / kFractionStep : 0.0;
   const std::vector<SearchedSeed> seeds =
-      searchSeeds(problem, quadrotor, options, 1, &times, summary, start);
+      searchSeeds(problem, quadrotor, options, 1, &times, summary, start,
+                  start > 0.0 ? kReplanFractionSteps : kMaxFractionSteps);
   if (seeds.empty()) return false;
   const SearchedSeed& s = seeds.front();
   if (fraction_hint) *fraction_hint = s.acceleration_fraction;
