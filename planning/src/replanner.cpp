@@ -227,7 +227,10 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   }
   const RacingOptions& racing = options_.racing;
   const int first = input.next_sequence_index;
-  const RacingSolution base = warmStart(problem, input);
+  RacingSolution base = warmStart(problem, input);
+
+  // Moving gates: a better crossing phase than the warm start's (crossing_time_search.h).
+  retimeWithCrossingTimeSearch(problem, quadrotor_, racing, &base, nullptr, &crossing_fraction_);
 
   std::vector<std::pair<std::string, RacingSolution>> guesses{{"direct", base}};
   if (options_.topologies && !problem.obstacles.empty()) {
