@@ -58,7 +58,18 @@ GateTracks::GateTracks(const core::Track& prior_map, const GateTracksOptions& op
     core::Track obstacles_only = prior_;
     obstacles_only.gates.clear();
     obstacles_only.sequence.clear();
-    obstacles_ = std::make_unique<WorldTracker>(obstacles_only, options_.tracker, 0.0);
+    WorldTrackerOptions tracker = options_.tracker;
+    if (!options_.prior_motion) {
+      tracker.obstacle_bounds.clear();
+      for (const core::Obstacle& obstacle : prior_.obstacles) {
+        MotionBounds bounds;  // zeros: not published
+        if (obstacle.motion_bound)
+          bounds.max_speed = obstacle.motion_bound->max_speed,
+          bounds.max_excursion = obstacle.motion_bound->max_excursion;
+        tracker.obstacle_bounds.push_back(bounds);
+      }
+    }
+    obstacles_ = std::make_unique<WorldTracker>(obstacles_only, tracker, 0.0);
   }
 }
 
@@ -73,14 +84,18 @@ std::unique_ptr<WorldTracker> GateTracks::makeTracker(const core::Gate& gate, do
   if (!options_.prior_motion) {
     MotionTrackerOptions& motion = tracker.gate_motion;
     if (gate.motion_bound) {
-      // The published bounds scale the motion prior: how far and how fast it may move.
+      // The published bounds scale the motion prior and bound the fitted motions.
       motion.initial_motion_std = std::max(gate.motion_bound->max_excursion, 0.05);
       motion.initial_speed_std = std::max(gate.motion_bound->max_speed, 0.05);
+      motion.bounds.max_speed = gate.motion_bound->max_speed;
+      motion.bounds.max_excursion = gate.motion_bound->max_excursion;
     } else if (!gate.isMoving()) {
-      // A gate the map says is static only appears to move by the odometry's drift.
+      // A gate the map says is static only appears to move by the odometry's drift: static
+      // and constant-velocity models only.
       motion.initial_motion_std = std::max(gate.prior_uncertainty, 0.05);
       motion.initial_speed_std = options_.static_gate_speed_std;
-      motion.enable_harmonic = false;
+      motion.enable_harmonic = motion.enable_back_and_forth = false;
+      motion.enable_sinusoid = motion.enable_circle = false;
     }
   }
   return std::make_unique<WorldTracker>(one, tracker, t0);
