@@ -118,6 +118,9 @@ nlohmann::json runLive(const LiveArgs& args) {
     throw InputError("--plan-overload: must be in 1..1000");
   runtime::ReplayOptions options;
   options.pipeline = pipelineOptions(config_dir);
+  // The planner's thread solves its candidates one after another: the frame thread keeps a
+  // core of a 2-core companion computer to itself.
+  options.pipeline.threads = 1;
   options.replan = !args.no_replan;
   runtime::ReplaySession session(camera, track, std::nullopt, quadrotor, options,
                                  runtime::threadedExecutor(args.plan_overload));

@@ -33,6 +33,7 @@ struct RecordArgs {
   double duration = 0.0;    // s of simulated flight; 0: the closed loop's timeout
   int png_compression = 1;  // see TumWriterOptions
   int threads = 2;
+  bool true_odometry = false;  // fly on the true state (the dataset's poses are the truth)
 };
 
 nlohmann::json detectionJson(const runtime::DetectionMetrics& m, const core::Track& track) {
@@ -67,6 +68,7 @@ nlohmann::json runRecord(const RecordArgs& args) {
   options.sim.seed = static_cast<std::uint32_t>(args.seed);
   options.sim.threads = args.threads;
   if (args.duration > 0.0) options.sim.timeout = args.duration;
+  options.sim.odometry.enabled = !args.true_odometry;
   std::string why;
   if (!options.isValid(&why)) throw InputError("options: " + why);
 
@@ -154,6 +156,9 @@ void registerRecordCommand(CLI::App& app) {
   sub->add_option("--png-compression", args->png_compression,
                   "zlib level 0..9 (default 1; 9: ~4 % smaller, ~5x slower)");
   sub->add_option("--threads", args->threads, "renderer / replanner threads (default 2)");
+  sub->add_flag("--true-odometry", args->true_odometry,
+                "ablation: fly on the true state, the poses the dataset records (a replay of the "
+                "dataset then sees what the flight saw)");
   sub->add_option("--config-dir", args->files.config_dir,
                   "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->files.quadrotor_file,

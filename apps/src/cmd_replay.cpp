@@ -12,6 +12,7 @@
 #include <sstream>
 
 #include "racer/apps/command.h"
+#include "racer/harness/closed_loop.h"
 #include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/tum.h"
@@ -120,10 +121,9 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   options.pipeline = pipelineOptions(config_dir);
   options.replan = !args.no_replan;
   std::optional<core::Track> prior;
-  if (in.track && args.prior_seed >= 0) {
-    prior = *in.track;
-    prior->gates = sim::World(*in.track).priorMap(static_cast<std::uint32_t>(args.prior_seed));
-  }
+  if (in.track && args.prior_seed >= 0)  // the prior map `racer simulate --seed K` flies with
+    prior = harness::priorMap(*in.track, static_cast<std::uint32_t>(args.prior_seed),
+                              options.pipeline.tracking.prior_motion);
   const core::PinholeCamera camera = in.frames->camera();
   runtime::ReplaySession session(camera, in.track, prior, quadrotor, options,
                                  runtime::simulatedExecutor(0.0));

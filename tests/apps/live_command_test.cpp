@@ -130,7 +130,8 @@ TEST_F(LiveCommand, SlowPlannerDropsNoMoreFramesThanNoPlanning) {
   ASSERT_FALSE(calibration.empty());
   ASSERT_GT(calibration["replans"].get<int>(), 0);
   const double solve_ms = std::max(0.5, calibration["replan_ms"]["median"].get<double>());
-  const int k = std::min(1000, static_cast<int>(std::ceil(kSlowPlanMs / solve_ms)));
+  // Aim at 1.5 x the target: warm-started repeats solve faster than the calibration's median.
+  const int k = std::min(1000, static_cast<int>(std::ceil(1.5 * kSlowPlanMs / solve_ms)));
   const nlohmann::json slow = live("--plan-overload " + std::to_string(k));
   const nlohmann::json none = live("--no-replan");
   ASSERT_FALSE(slow.empty());
@@ -138,7 +139,8 @@ TEST_F(LiveCommand, SlowPlannerDropsNoMoreFramesThanNoPlanning) {
   ASSERT_GT(slow["replans"].get<int>(), 0);
   EXPECT_GE(slow["replan_ms"]["median"].get<double>(), 0.5 * kSlowPlanMs) << "overload " << k;
   const int frames = slow["frames_captured"].get<int>();
-  const int slack = std::max(1, static_cast<int>(std::floor(0.01 * frames)));
+  // Two frames: repeated --no-replan runs on the shared 2-core machine differ by 1-2 drops.
+  const int slack = std::max(2, static_cast<int>(std::floor(0.01 * frames)));
   EXPECT_LE(slow["frames_dropped"].get<int>(), none["frames_dropped"].get<int>() + slack);
   EXPECT_LT(slow["latency_ms"]["median"].get<double>(), kPeriodMs);
 }

@@ -131,16 +131,18 @@ class RecordReplay : public ::testing::Test {
   fs::path dir_;
 };
 
-// The flight and the replay of its recording run the same pipeline: with every frame written
-// and the flight's prior map (--prior-seed), the replay's gate tracks end where the flight's
-// did. They differ only by the recording's quantisation (1 mm depth, 17-digit poses) and by
+// The flight and the replay of its recording run the same pipeline: with every frame written,
+// the flight's prior map (--prior-seed) and the flight on the poses the dataset records
+// (--true-odometry: a drifting flight sees its gates in its odometry frame, the dataset records
+// true poses), the replay's gate tracks end where the flight's did. They differ only by the recording's quantisation (1 mm depth, 17-digit poses) and by
 // when the detections were integrated (after the 30 ms latency in flight, at once in replay).
 constexpr double kSameTracksTolerance = 0.02;  // m
 
 TEST_F(RecordReplay, ReplayOfAFlightEndsWithTheFlightsGateTracks) {
   const fs::path data = dir_ / "data", out = dir_ / "out";
   const CommandRun rec = runRacer("record " + std::string(RACER_CONFIG_DIR) +
-                                  "/tracks/sample.yaml --out " + data.string() + " --seed 3");
+                                  "/tracks/sample.yaml --out " + data.string() +
+                                  " --seed 3 --true-odometry");
   ASSERT_EQ(rec.exit_code, 0) << rec.err;
   const nlohmann::json r = nlohmann::json::parse(rec.out);
   ASSERT_EQ(r["frames_written"], r["frames_rendered"]);
