@@ -21,6 +21,16 @@ std::string resolveRelative(const YamlField& referrer, const std::string& path) 
   return referrer.directory() + path;
 }
 
+// `motion_bound: {max_speed, max_excursion}`: what an organiser publishes about an object that
+// moves with an unknown motion.
+std::optional<core::MotionBound> parseMotionBound(const std::optional<YamlField>& field) {
+  if (!field) return std::nullopt;
+  core::MotionBound bound;
+  bound.max_speed = (*field)["max_speed"].asDoubleIn(0.0, kMaxSpeed);
+  bound.max_excursion = (*field)["max_excursion"].asDoubleIn(0.0, kMaxCoordinate);
+  return bound;
+}
+
 core::TimeFunctionPtr parseMotion(const std::optional<YamlField>& motion,
                                   const Eigen::Vector3d& center) {
   if (!motion) return std::make_shared<core::StaticMotion>(center);
@@ -100,6 +110,7 @@ core::Track parseTrack(const YamlField& root) {
     gate.center = g["center"].asVector3In(kMaxCoordinate);
     gate.yaw_deg = g.has("yaw_deg") ? g["yaw_deg"].asDoubleIn(-kMaxAngleDeg, kMaxAngleDeg) : 0.0;
     gate.motion = parseMotion(g.optional("motion"), gate.center);
+    gate.motion_bound = parseMotionBound(g.optional("motion_bound"));
     gate.prior_uncertainty =
         g.has("prior_uncertainty") ? g["prior_uncertainty"].asDoubleIn(0.0, kMaxGateSize) : 0.0;
     if (auto att = g.optional("attitude")) {
@@ -136,6 +147,7 @@ core::Track parseTrack(const YamlField& root) {
       if (!(obs.semi_axes.array() > 0.0).all()) o["semi_axes"].fail("all must be > 0");
       if (o.has("rpy_deg")) obs.rpy_deg = o["rpy_deg"].asVector3In(kMaxAngleDeg);
       obs.motion = parseMotion(o.optional("motion"), obs.center);
+      obs.motion_bound = parseMotionBound(o.optional("motion_bound"));
       track.obstacles.push_back(std::move(obs));
     }
   }
