@@ -54,20 +54,6 @@ struct SimulateArgs {
   double obstacle_margin = -1.0;   // <= 0: the pipeline's default
 };
 
-// summary.json, log.csv, plot.png and view.html of one run.
-void writeOutputs(const harness::RunSummary& s, const nlohmann::json& j, const core::Track& track,
-                  const core::QuadrotorParams& quadrotor, double speed_limit,
-                  const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  writeJsonFile(j, dir + "/summary.json");
-  writeLogCsv(s, dir + "/log.csv");
-  if (!writePlot(s, track, quadrotor, speed_limit, dir + "/plot.png"))
-    std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
-  std::string why;
-  if (!writeViewer(s, track, dir + "/view.html", &why))
-    std::cerr << "warning: " << dir << "/view.html: " << why << std::endl;
-}
-
 // "missed gate G2 (sequence 1) by 1.62 m" -> "missed gate G2 (sequence 1)": the cause without
 // the run's numbers, for the batch's table of failures.
 std::string failureCause(const std::string& failure) {
@@ -171,7 +157,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
     j["track"] = track_file;
     j["mode"] = closedLoopModeJson(options);
     if (!args.out_dir.empty())
-      writeOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
+      writeRunOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
                    args.out_dir);
     return j;
   }
@@ -198,7 +184,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
       const harness::RunSummary s = loop.run();
       nlohmann::json j = closedLoopSummaryJson(s, first + k);
       if (!args.out_dir.empty())
-        writeOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
+        writeRunOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
                      args.out_dir + "/seed_" + std::to_string(first + k));
       std::lock_guard<std::mutex> lock(mutex);
       for (const harness::PredictionErrors& e : s.prediction_errors) {

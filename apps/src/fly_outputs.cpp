@@ -121,19 +121,6 @@ harness::RunSummary flightRunSummary(const link::FlightResult& r) {
   return s;
 }
 
-void writeRunOutputs(const harness::RunSummary& s, const nlohmann::json& j,
-                     const core::Track& track, const core::QuadrotorParams& quadrotor,
-                     double speed_limit, const std::string& dir) {
-  std::filesystem::create_directories(dir);
-  writeJsonFile(j, dir + "/summary.json");
-  writeLogCsv(s, dir + "/log.csv");
-  if (!writePlot(s, track, quadrotor, speed_limit, dir + "/plot.png"))
-    std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
-  std::string why;
-  if (!writeViewer(s, track, dir + "/view.html", &why))
-    std::cerr << "warning: " << dir << "/view.html: " << why << std::endl;
-}
-
 void writeFlightDetections(const link::FlightResult& r, const std::string& dir) {
   std::ofstream jsonl = openDetectionsJsonl(dir);
   for (const runtime::MeasurementBatch& b : r.batches) {

@@ -1,12 +1,15 @@
 #include "racer/apps/run_outputs.h"
 
 #include <cmath>
+#include <filesystem>
+#include <iostream>
 #include <fstream>
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
 
 #include "racer/viz/figure.h"
+#include "racer/apps/simulate_setup.h"
 #include "racer/viz/viewer.h"
 
 namespace racer::apps {
@@ -131,6 +134,19 @@ bool writeViewer(const harness::RunSummary& s, const core::Track& track, const s
   for (const harness::DetectionRecord& det : s.detections)
     v.detections.push_back({det.t, det.center_world, det.radius});
   return viz::viewer::writeRunViewer(v, file, error);
+}
+
+void writeRunOutputs(const harness::RunSummary& s, const nlohmann::json& j,
+                     const core::Track& track, const core::QuadrotorParams& quadrotor,
+                     double speed_limit, const std::string& dir) {
+  std::filesystem::create_directories(dir);
+  writeJsonFile(j, dir + "/summary.json");
+  writeLogCsv(s, dir + "/log.csv");
+  if (!writePlot(s, track, quadrotor, speed_limit, dir + "/plot.png"))
+    std::cerr << "warning: " << dir << "/plot.png could not be written" << std::endl;
+  std::string why;
+  if (!writeViewer(s, track, dir + "/view.html", &why))
+    std::cerr << "warning: " << dir << "/view.html: " << why << std::endl;
 }
 
 }  // namespace racer::apps

@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "racer/apps/run_outputs.h"
 #include "racer/harness/closed_loop.h"
 #include "racer/link/flight_link.h"
 
@@ -21,10 +22,6 @@ harness::RunSummary flightRunSummary(const link::FlightResult& result);
 /// The flight side's fields of a run summary (replans, plans, detections, timings, gate
 /// estimates) filled from a flight; `offset` s is added to the flight's race times.
 void addFlightToSummary(const link::FlightResult& result, double offset, harness::RunSummary* s);
-/// summary.json, log.csv, plot.png and view.html of a run into dir (created).
-void writeRunOutputs(const harness::RunSummary& s, const nlohmann::json& j,
-                     const core::Track& track, const core::QuadrotorParams& quadrotor,
-                     double speed_limit, const std::string& dir);
 /// detections.jsonl of a flight into dir (created): one line per perceived frame.
 void writeFlightDetections(const link::FlightResult& result, const std::string& dir);
 

@@ -2,6 +2,7 @@
 // What `racer simulate` writes beside its JSON: the flight log as CSV, the run figure and the
 // 3-D run viewer.
 
+#include <nlohmann/json.hpp>
 #include <string>
 
 #include "racer/core/quadrotor.h"
@@ -22,6 +23,11 @@ bool writePlot(const harness::RunSummary& summary, const core::Track& track,
 /// track's clock (s), stamped 0..t_end on the view's.
 void addTrackToView(const core::Track& track, double t0, double t_end,
                     viz::viewer::RunViewData* view);
+/// summary.json (j), log.csv, plot.png and view.html of a run into dir (created); warnings on
+/// stderr when the figure or the viewer could not be written.
+void writeRunOutputs(const harness::RunSummary& s, const nlohmann::json& j,
+                     const core::Track& track, const core::QuadrotorParams& quadrotor,
+                     double speed_limit, const std::string& dir);
 /// view.html (viewer.h); false with *error set when it could not be written.
 bool writeViewer(const harness::RunSummary& summary, const core::Track& track,
                  const std::string& file, std::string* error);
