@@ -138,9 +138,9 @@ nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options) {
     ablations += (ablations.empty() ? "" : ", ") + std::string(what);
   };
   if (known) add("known gates");
-  if (prior_motion) add("motion from the prior pattern");
+  if (prior_motion && !known) add("motion from the prior pattern");
   if (truth_odometry) add("true odometry");
-  return {{"motion", prior_motion ? "prior" : "learnt"},
+  return {{"motion", known ? "known" : prior_motion ? "prior" : "learnt"},
           {"odometry", truth_odometry ? "truth" : "drifting"},
           {"known_gates", known},
           {"uses_truth", known || prior_motion || truth_odometry},
