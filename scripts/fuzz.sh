@@ -30,7 +30,11 @@ seeds_for() {
     quadrotor_yaml_fuzz) echo config/quadrotors datasets/sample/quadrotor.yaml ;;
     camera_yaml_fuzz) echo config/cameras datasets/sample/camera.yaml ;;
     planner_yaml_fuzz) echo config/planner.yaml config/planner_split_s.yaml ;;
-    problem_yaml_fuzz) echo config/problems ;;
+    # The problems that solve in well under a second in Release (the moving-gate and jerk
+    # globals take seconds there, minutes in the instrumented build, and teach the parser nothing
+    # new).
+    problem_yaml_fuzz) echo config/problems/split_s_global.yaml \
+      config/problems/split_s_global_opening.yaml config/problems/split_s_replan.yaml ;;
     traj_input_fuzz) echo fuzz/seeds/traj ;;
     tum_lists_fuzz) echo datasets/sample/depth.txt datasets/sample/groundtruth.txt ;;
     depth_image_fuzz) echo fuzz/seeds/depth_image "$(ls datasets/sample/depth/*.png | head -3)" ;;
