@@ -121,11 +121,15 @@ double Gate::openingRadius() const {
 
 double Gate::extent() const { return shape == GateShape::kRing ? radius : 0.5 * size.maxCoeff(); }
 
-bool Gate::isMoving() const {
-  if (motion_bound && (motion_bound->max_speed > 0.0 || motion_bound->max_excursion > 0.0))
-    return true;
+namespace {
+bool moves(const TimeFunctionPtr& motion, const std::optional<MotionBound>& bound) {
+  if (bound && (bound->max_speed > 0.0 || bound->max_excursion > 0.0)) return true;
   return motion && dynamic_cast<const StaticMotion*>(motion.get()) == nullptr;
 }
+}  // namespace
+
+bool Gate::isMoving() const { return moves(motion, motion_bound); }
+bool Obstacle::isMoving() const { return moves(motion, motion_bound); }
 
 MotionBound sampleMotionBound(const TimeFunction& motion, const Eigen::Vector3d& center,
                               double horizon, double step) {

@@ -116,7 +116,7 @@ core::Track priorMap(const core::Track& truth, std::uint32_t seed, bool prior_mo
   }
   for (std::size_t k = 0; k < prior.obstacles.size(); ++k) {
     core::Obstacle& obstacle = prior.obstacles[k];
-    if (!dynamic_cast<const core::StaticMotion*>(obstacle.motion.get()))
+    if (obstacle.isMoving())
       obstacle.motion_bound = core::sampleMotionBound(*obstacle.motion, obstacle.center);
     obstacle.motion = std::make_shared<core::StaticMotion>(obstacle.center);
   }
@@ -164,9 +164,9 @@ class Flight {
         scoring_(track, options.scoring.crossing_zone),
         actuators_(hoverCommand()),
         odometry_(quad_, odometryOptions(o_), 0x51ED270B27ull * (o_.seed + 1ull), quadrotor),
-        scorer_(movingObjectIds(track), options.scoring.prediction_horizons) {
+        objects_(movingObjects(track)),
+        scorer_(objectIds(track, objects_), options.scoring.prediction_horizons) {
     quad_.setTrack(&track_);
-    indexMovingObjects();
     pipeline_.setLog(progress_, verbose);
     S_.gates_total = static_cast<int>(track_.sequence.size());
     S_.min_obstacle_clearance = std::numeric_limits<double>::infinity();
@@ -304,23 +304,22 @@ class Flight {
     pending_.push_back(std::move(p));
   }
 
-  // Moving gates and obstacles of the truth, in that order: the objects whose predictions are
-  // scored.
-  static std::vector<std::string> movingObjectIds(const core::Track& track) {
-    std::vector<std::string> ids;
-    for (const core::Gate& g : track.gates)
-      if (g.isMoving()) ids.push_back(g.id);
-    for (const core::Obstacle& o : track.obstacles)
-      if (!dynamic_cast<const core::StaticMotion*>(o.motion.get())) ids.push_back(o.id);
-    return ids;
+  // Moving gates and obstacles of the truth, in that order (the objects whose predictions are
+  // scored): gate index (>= 0) or -(obstacle index + 1).
+  static std::vector<int> movingObjects(const core::Track& track) {
+    std::vector<int> objects;
+    for (std::size_t g = 0; g < track.gates.size(); ++g)
+      if (track.gates[g].isMoving()) objects.push_back(static_cast<int>(g));
+    for (std::size_t k = 0; k < track.obstacles.size(); ++k)
+      if (track.obstacles[k].isMoving()) objects.push_back(-static_cast<int>(k) - 1);
+    return objects;
   }
-  // Scorer object -> gate index (>= 0) or -(obstacle index + 1).
-  void indexMovingObjects() {
-    for (std::size_t g = 0; g < track_.gates.size(); ++g)
-      if (track_.gates[g].isMoving()) objects_.push_back(static_cast<int>(g));
-    for (std::size_t k = 0; k < track_.obstacles.size(); ++k)
-      if (!dynamic_cast<const core::StaticMotion*>(track_.obstacles[k].motion.get()))
-        objects_.push_back(-static_cast<int>(k) - 1);
+  static std::vector<std::string> objectIds(const core::Track& track,
+                                            const std::vector<int>& objects) {
+    std::vector<std::string> ids;
+    for (int index : objects)
+      ids.push_back(index >= 0 ? track.gates[index].id : track.obstacles[-index - 1].id);
+    return ids;
   }
   Eigen::Vector3d trueInOdometry(int object, double t) const {
     const int index = objects_[object];
@@ -498,8 +497,8 @@ class Flight {
   runtime::GateProgress scoring_;
   HeldCommand actuators_;
   SimulatedOdometry odometry_;
+  const std::vector<int> objects_;  // scorer object -> gate index or -(obstacle index + 1)
   PredictionScorer scorer_;
-  std::vector<int> objects_;          // scorer object -> gate index or -(obstacle index + 1)
   std::vector<int> last_assignment_;  // gate of each measurement of the last integrated batch
   runtime::SimulatedClock clock_;
   RunSummary S_;

@@ -318,39 +318,40 @@ bool OffboardClient::sendMessage(const Message& message) {
   return true;
 }
 
-bool OffboardClient::sendBodyRateThrust(const Eigen::Vector3d& omega_body, double thrust_n,
-                                        double now_s) {
+template <typename Fill>
+bool OffboardClient::sendAttitudeTarget(std::uint8_t type_mask, double thrust_n, double now_s,
+                                        Fill set) {
   if (!autopilotKnown()) return false;
   SetAttitudeTarget m;
   m.time_boot_ms = bootMs(now_s);
   m.target_system = target_system_;
   m.target_component = options_.target_component;
-  m.type_mask = kAttitudeTargetIgnoreAttitude;
-  const Eigen::Vector3d omega_frd = frdFromFlu(omega_body);
-  m.body_roll_rate = static_cast<float>(omega_frd.x());
-  m.body_pitch_rate = static_cast<float>(omega_frd.y());
-  m.body_yaw_rate = static_cast<float>(omega_frd.z());
+  m.type_mask = type_mask;
+  set(&m);
   m.thrust = static_cast<float>(thrust_map_.throttleFromThrust(thrust_n));
   if (!sendMessage(m)) return false;
   ++stats_.setpoints_sent;
   return true;
 }
 
+bool OffboardClient::sendBodyRateThrust(const Eigen::Vector3d& omega_body, double thrust_n,
+                                        double now_s) {
+  const Eigen::Vector3d omega_frd = frdFromFlu(omega_body);
+  return sendAttitudeTarget(kAttitudeTargetIgnoreAttitude, thrust_n, now_s,
+                            [&](SetAttitudeTarget* m) {
+                              m->body_roll_rate = static_cast<float>(omega_frd.x());
+                              m->body_pitch_rate = static_cast<float>(omega_frd.y());
+                              m->body_yaw_rate = static_cast<float>(omega_frd.z());
+                            });
+}
+
 bool OffboardClient::sendAttitudeThrust(const Eigen::Quaterniond& world_q_body, double thrust_n,
                                         double now_s) {
-  if (!autopilotKnown()) return false;
-  SetAttitudeTarget m;
-  m.time_boot_ms = bootMs(now_s);
-  m.target_system = target_system_;
-  m.target_component = options_.target_component;
-  m.type_mask = kAttitudeTargetIgnoreRates;
   const Eigen::Quaterniond q = nedQFrdFromWorldQFlu(world_q_body);
-  m.q = {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
-         static_cast<float>(q.z())};
-  m.thrust = static_cast<float>(thrust_map_.throttleFromThrust(thrust_n));
-  if (!sendMessage(m)) return false;
-  ++stats_.setpoints_sent;
-  return true;
+  return sendAttitudeTarget(kAttitudeTargetIgnoreRates, thrust_n, now_s, [&](SetAttitudeTarget* m) {
+    m->q = {static_cast<float>(q.w()), static_cast<float>(q.x()), static_cast<float>(q.y()),
+            static_cast<float>(q.z())};
+  });
 }
 
 bool OffboardClient::requestLand(double now_s) {

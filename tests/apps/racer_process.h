@@ -18,13 +18,16 @@ struct CommandRun {
   std::string err;  ///< stderr
 };
 
-/// Runs `racer ARGS` and captures stdout, stderr and the exit code.
-inline CommandRun runRacer(const std::string& args) {
+/// Runs `racer ARGS` and captures stdout, stderr and the exit code; with hang_guard_s > 0 the
+/// run is killed after that many seconds (`timeout`, exit code 124).
+inline CommandRun runRacer(const std::string& args, int hang_guard_s = 0) {
   // Unique per process and call: ctest runs test cases as parallel processes.
   static int calls = 0;
   const std::string err_file = ::testing::TempDir() + "/racer_cli_stderr_" +
                                std::to_string(getpid()) + "_" + std::to_string(calls++) + ".txt";
-  const std::string cmd = std::string(RACER_BINARY) + " " + args + " 2>" + err_file;
+  const std::string guard =
+      hang_guard_s > 0 ? "timeout " + std::to_string(hang_guard_s) + " " : std::string();
+  const std::string cmd = guard + std::string(RACER_BINARY) + " " + args + " 2>" + err_file;
   CommandRun run;
   FILE* pipe = popen(cmd.c_str(), "r");
   if (!pipe) return run;

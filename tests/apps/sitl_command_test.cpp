@@ -6,45 +6,29 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "racer_process.h"
+
 namespace racer {
 namespace {
 
+using racer::testing::CommandRun;
+using racer::testing::runRacer;
+
 constexpr int kHangGuardS = 90;  // s: the run ends by itself well before (race timeout 20 s)
-
-struct SitlRun {
-  int exit_code = -1;
-  std::string out;
-};
-
-SitlRun runSitl(const std::string& args) {
-  const std::string err_file =
-      ::testing::TempDir() + "/racer_sitl_stderr_" + std::to_string(getpid()) + ".txt";
-  const std::string cmd = "timeout " + std::to_string(kHangGuardS) + " " +
-                          std::string(RACER_BINARY) + " sitl " + args + " 2>" + err_file;
-  SitlRun run;
-  FILE* pipe = popen(cmd.c_str(), "r");
-  if (!pipe) return run;
-  std::array<char, 4096> buffer;
-  while (fgets(buffer.data(), buffer.size(), pipe)) run.out += buffer.data();
-  const int status = pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
 
 TEST(SitlCommand, SampleTrackCompletesOverTheMavlinkLinkWithLinkStatistics) {
   const std::string out_dir = ::testing::TempDir() + "/racer_sitl_out_" + std::to_string(getpid());
   // --motion prior: the moving gate S2 from its prior pattern. This test is about the link and
   // the flight path; learning S2's motion in the 2 s before it is reached is marginal on this
   // track in `racer simulate` too (seed-dependent misses).
-  const SitlRun r =
-      runSitl(std::string(RACER_CONFIG_DIR) +
-              "/tracks/sample.yaml --seed 1 --motion prior --timeout 20 --out " + out_dir);
+  const CommandRun r =
+      runRacer("sitl " + std::string(RACER_CONFIG_DIR) +
+                   "/tracks/sample.yaml --seed 1 --motion prior --timeout 20 --out " + out_dir,
+               kHangGuardS);
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const nlohmann::json j = nlohmann::json::parse(r.out);
   EXPECT_TRUE(j["completed"].get<bool>()) << j.value("failure", "");

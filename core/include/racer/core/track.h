@@ -63,6 +63,9 @@ struct Obstacle {
   /// Published bound of an obstacle that moves with an unknown motion (`motion` is static).
   std::optional<MotionBound> motion_bound;
 
+  /// The motion is not static, or a motion bound says it moves (as Gate::isMoving).
+  bool isMoving() const;
+
   /// Rotation of the ellipsoid's axes into the world frame (R = Rz(yaw) Ry(pitch) Rx(roll)).
   Eigen::Matrix3d worldRotation() const;
   /// Shape matrix H = R diag(1/a^2, 1/b^2, 1/c^2) R^T so that inside means (x-y)^T H (x-y) < 1.

@@ -146,6 +146,10 @@ class OffboardClient {
   bool sendFrame(const std::vector<std::uint8_t>& bytes);
   template <typename Message>
   bool sendMessage(const Message& message);
+  /// Fills the header, mask and normalised thrust of a SET_ATTITUDE_TARGET, sends it and
+  /// counts the setpoint; `set` fills the rest (rates or attitude).
+  template <typename Fill>
+  bool sendAttitudeTarget(std::uint8_t type_mask, double thrust_n, double now_s, Fill set);
   std::uint32_t bootMs(double now_s) const;
 
   Transport& transport_;
