@@ -33,7 +33,7 @@ struct LiveArgs {
   std::string config_dir;
   double duration = 0.0;  // s; 0: replay the whole dataset / kDefaultDeviceDuration
   int overload = 1;
-  int plan_overload = 1;
+  runtime::ThreadedExecutorOptions planner_thread;  // --plan-overload, --plan-min-ms
   double speed = 1.0;
   double max_pose_gap = 0.1;  // s, as racer replay
   double grab_timeout = 2.0;  // s
@@ -114,8 +114,10 @@ nlohmann::json runLive(const LiveArgs& args) {
   std::optional<core::QuadrotorParams> quadrotor;
   if (!args.no_replan && track) quadrotor = loadQuadrotor(quadrotor_file);
 
-  if (args.plan_overload < 1 || args.plan_overload > 1000)
+  if (args.planner_thread.repetitions < 1 || args.planner_thread.repetitions > 1000)
     throw InputError("--plan-overload: must be in 1..1000");
+  if (!(args.planner_thread.min_solve_ms >= 0.0 && args.planner_thread.min_solve_ms <= 10000.0))
+    throw InputError("--plan-min-ms: must be in 0..10000");
   runtime::ReplayOptions options;
   options.pipeline = pipelineOptions(config_dir);
   // The planner's thread solves its candidates one after another: the frame thread keeps a
@@ -123,7 +125,7 @@ nlohmann::json runLive(const LiveArgs& args) {
   options.pipeline.threads = 1;
   options.replan = !args.no_replan;
   runtime::ReplaySession session(camera, track, std::nullopt, quadrotor, options,
-                                 runtime::threadedExecutor(args.plan_overload));
+                                 runtime::threadedExecutor(args.planner_thread));
 
   std::ofstream jsonl;
   if (!args.out_dir.empty()) jsonl = openDetectionsJsonl(args.out_dir);
@@ -160,6 +162,10 @@ nlohmann::json runLive(const LiveArgs& args) {
          obstacles}}.dump());
   };
 
+  // The global reference is solved at the start pose before the stream starts (a race's
+  // start: the drone waits on the line), not on the first frame, which would cost frames.
+  if (const std::optional<datasets::StampedPose> at_start = odometry->start())
+    session.start(at_start->world_T_body, at_start->t);
   datasets::LiveStats stats;
   try {
     stats = datasets::runLiveLoop(*device, process, loop);
@@ -190,7 +196,8 @@ nlohmann::json runLive(const LiveArgs& args) {
   j["process_ms"] = timingJson(stats.process_ms);
   j["detect_ms"] = timingJson(s.detect_ms);
   j["replans"] = s.replans;
-  j["plan_overload"] = args.plan_overload;
+  j["plan_overload"] = args.planner_thread.repetitions;
+  j["plan_min_ms"] = args.planner_thread.min_solve_ms;
   j["replan_ms"] = timingJson(s.replan_ms);
   if (track) {
     j["detection"] = {{"recall", s.metrics.recall()},
@@ -227,8 +234,11 @@ void registerLiveCommand(CLI::App& app) {
                   "s of wall clock (default: replay the whole dataset; devices 10 s)");
   sub->add_option("--overload", args->overload,
                   "testing aid: run each frame's detection K times (default 1)");
-  sub->add_option("--plan-overload", args->plan_overload,
+  sub->add_option("--plan-overload", args->planner_thread.repetitions,
                   "testing aid: solve each replan K times (a slow planner; default 1)");
+  sub->add_option("--plan-min-ms", args->planner_thread.min_solve_ms,
+                  "testing aid: repeat each replan until it took MS ms of wall clock (a slow "
+                  "planner on any machine; default 0)");
   sub->add_option("--speed", args->speed, "replay speed factor (default 1: recorded rate)");
   sub->add_option("--grab-timeout", args->grab_timeout,
                   "s without a frame = device failure (default 2)");

@@ -5,6 +5,12 @@
 
 #include "racer/core/status.h"
 
+#ifdef __linux__
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+#endif
+
 namespace racer::runtime {
 
 ExecutorFactory simulatedExecutor(double latency, bool measured_latency) {
@@ -14,20 +20,37 @@ ExecutorFactory simulatedExecutor(double latency, bool measured_latency) {
   };
 }
 
-ExecutorFactory threadedExecutor(int repetitions) {
+bool ThreadedExecutorOptions::isValid(std::string* why) const {
+  const auto bad = [&](const char* message) {
+    if (why) *why = message;
+    return false;
+  };
+  if (repetitions < 1 || repetitions > 1000) return bad("repetitions: must be in 1..1000");
+  if (!(min_solve_ms >= 0.0 && min_solve_ms <= 10000.0))
+    return bad("min_solve_ms: must be in 0..10000");
+  if (planner_nice < 0 || planner_nice > 19) return bad("planner_nice: must be in 0..19");
+  return true;
+}
+
+ExecutorFactory threadedExecutor(ThreadedExecutorOptions threading) {
   return [=](const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options) {
-    return std::unique_ptr<PlanExecutor>(new ThreadedPlanExecutor(quadrotor, options, repetitions));
+    return std::unique_ptr<PlanExecutor>(new ThreadedPlanExecutor(quadrotor, options, threading));
   };
 }
 
-double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repetitions) {
+double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repetitions,
+                      double min_ms) {
   const core::Stopwatch watch;
-  for (int k = 0; k < std::max(1, repetitions); ++k) c->outcome = replanner.replan(c->input);
+  int solves = 0;
+  do {
+    c->outcome = replanner.replan(c->input);
+    ++solves;
+  } while (solves < repetitions || watch.ms() < min_ms);
   const double ms = watch.ms();
   c->trajectory = c->outcome.accepted
                       ? std::make_shared<core::PiecewisePolynomial>(replanner.trajectory())
                       : nullptr;
-  return repetitions <= 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
+  return solves == 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
 }
 
 SimulatedPlanExecutor::SimulatedPlanExecutor(const core::QuadrotorParams& quadrotor,
@@ -60,9 +83,10 @@ std::optional<SolvedCandidate> SimulatedPlanExecutor::poll(double now) {
 
 ThreadedPlanExecutor::ThreadedPlanExecutor(const core::QuadrotorParams& quadrotor,
                                            const planning::ReplannerOptions& options,
-                                           int repetitions)
-    : replanner_(quadrotor, options), repetitions_(repetitions) {
-  if (repetitions < 1) throw std::invalid_argument("planning repetitions: must be >= 1");
+                                           ThreadedExecutorOptions threading)
+    : replanner_(quadrotor, options), threading_(threading) {
+  std::string why;
+  if (!threading.isValid(&why)) throw std::invalid_argument("planner thread " + why);
   worker_ = std::thread([this] { work(); });
 }
 
@@ -105,6 +129,13 @@ std::optional<SolvedCandidate> ThreadedPlanExecutor::poll(double now) {
 }
 
 void ThreadedPlanExecutor::work() {
+#ifdef __linux__
+  // Per-thread nice on Linux (setpriority on the thread id); raising it needs no privilege.
+  // A failure leaves the priority as it was, which is only slower under contention.
+  if (threading_.planner_nice > 0)
+    (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
+                      getpriority(PRIO_PROCESS, 0) + threading_.planner_nice);
+#endif
   for (;;) {
     PlanCandidate candidate;
     {
@@ -117,7 +148,8 @@ void ThreadedPlanExecutor::work() {
     }
     SolvedCandidate s;
     s.candidate = std::move(candidate);
-    s.compute_ms = solveCandidate(replanner_, &s.candidate, repetitions_);
+    s.compute_ms =
+        solveCandidate(replanner_, &s.candidate, threading_.repetitions, threading_.min_solve_ms);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       done_ = std::move(s);

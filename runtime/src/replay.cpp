@@ -52,6 +52,15 @@ void ReplaySession::detectOnly(const core::DepthImageView& frame,
   spare_->process(frame, world_T_body);
 }
 
+void ReplaySession::start(const Eigen::Isometry3d& world_T_body, double t) {
+  if (started_) return;
+  started_ = true;
+  if (!pipeline_ || !replan_) return;
+  planning::BoundaryState start = planning::BoundaryState::Zero();  // at rest
+  start.col(0) = world_T_body.translation();
+  pipeline_->planGlobal(start, t);
+}
+
 ReplayFrame ReplaySession::process(const core::DepthImageView& frame,
                                    const Eigen::Isometry3d& world_T_body) {
   ReplayFrame r;
@@ -66,12 +75,7 @@ ReplayFrame ReplaySession::process(const core::DepthImageView& frame,
         (estimate.p_world - previous_position_->second) / (t - previous_position_->first);
   previous_position_ = std::make_pair(t, estimate.p_world);
 
-  if (pipeline_ && replan_ && !started_) {
-    planning::BoundaryState start = planning::BoundaryState::Zero();
-    start.col(0) = estimate.p_world;
-    pipeline_->planGlobal(start, t);
-  }
-  started_ = true;
+  start(world_T_body, t);
   r.batch = pipeline_ ? pipeline_->perceive(frame, world_T_body)
                       : perception_->process(frame, world_T_body);
   detect_ms_.push_back(r.batch.detect_ms);

@@ -126,18 +126,14 @@ TEST_F(LiveCommand, TwiceOverloadedDropsFramesInsteadOfBuildingLatency) {
 constexpr double kSlowPlanMs = 80.0;
 
 TEST_F(LiveCommand, SlowPlannerDropsNoMoreFramesThanNoPlanning) {
-  const nlohmann::json calibration = live("--plan-overload 1");
-  ASSERT_FALSE(calibration.empty());
-  ASSERT_GT(calibration["replans"].get<int>(), 0);
-  const double solve_ms = std::max(0.5, calibration["replan_ms"]["median"].get<double>());
-  // Aim at 1.5 x the target: warm-started repeats solve faster than the calibration's median.
-  const int k = std::min(1000, static_cast<int>(std::ceil(1.5 * kSlowPlanMs / solve_ms)));
-  const nlohmann::json slow = live("--plan-overload " + std::to_string(k));
+  // Every solve is padded to kSlowPlanMs of wall clock (a repeat count would depend on how
+  // fast warm-started solves are on this machine).
+  const nlohmann::json slow = live("--plan-min-ms " + std::to_string(kSlowPlanMs));
   const nlohmann::json none = live("--no-replan");
   ASSERT_FALSE(slow.empty());
   ASSERT_FALSE(none.empty());
   ASSERT_GT(slow["replans"].get<int>(), 0);
-  EXPECT_GE(slow["replan_ms"]["median"].get<double>(), 0.5 * kSlowPlanMs) << "overload " << k;
+  EXPECT_GE(slow["replan_ms"]["median"].get<double>(), kSlowPlanMs);
   const int frames = slow["frames_captured"].get<int>();
   // Two frames: repeated --no-replan runs on the shared 2-core machine differ by 1-2 drops.
   const int slack = std::max(2, static_cast<int>(std::floor(0.01 * frames)));

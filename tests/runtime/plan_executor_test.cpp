@@ -6,6 +6,8 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <cmath>
+#include <functional>
 #include <thread>
 
 #include "racer/planning/track_problem.h"
@@ -80,8 +82,29 @@ TEST(ThreadedPlanExecutor, SolvesOffTheCallingThreadWithTheSameResult) {
   EXPECT_TRUE(executor.idle());
 }
 
-TEST(ThreadedPlanExecutor, RejectsInvalidRepetitions) {
-  EXPECT_THROW(ThreadedPlanExecutor(core::QuadrotorParams{}, options(), 0), std::invalid_argument);
+TEST(ThreadedPlanExecutor, RejectsInvalidThreadOptions) {
+  for (const auto& set : std::vector<std::function<void(ThreadedExecutorOptions*)>>{
+           [](ThreadedExecutorOptions* o) { o->repetitions = 0; },
+           [](ThreadedExecutorOptions* o) { o->repetitions = 1001; },
+           [](ThreadedExecutorOptions* o) { o->min_solve_ms = -1.0; },
+           [](ThreadedExecutorOptions* o) { o->min_solve_ms = std::nan(""); },
+           [](ThreadedExecutorOptions* o) { o->planner_nice = 20; }}) {
+    ThreadedExecutorOptions threading;
+    set(&threading);
+    EXPECT_THROW(ThreadedPlanExecutor(core::QuadrotorParams{}, options(), threading),
+                 std::invalid_argument);
+  }
+}
+
+TEST(SolveCandidate, PadsTheSolveToTheMinimumWallClock) {
+  // The slow-planner aid must take at least the requested time, whatever the machine.
+  constexpr double kMinMs = 30.0;
+  planning::Replanner replanner(core::QuadrotorParams{}, options());
+  PlanCandidate candidate = twoGateCandidate();
+  const double ms = solveCandidate(replanner, &candidate, 1, kMinMs);
+  EXPECT_GE(ms, kMinMs);
+  EXPECT_TRUE(candidate.outcome.accepted) << candidate.outcome.reason;
+  EXPECT_TRUE(candidate.trajectory);
 }
 
 }  // namespace

@@ -1,8 +1,8 @@
 #pragma once
-// Live depth cameras and the real-time loop (docs/ARCHITECTURE.md "racer live"): a device (OpenNI2, V4L2 Z16
-// such as a RealSense D4xx over UVC, or a recorded dataset replayed at its recorded rate on the
-// wall clock), an odometry source, and a loop that drops frames instead of queueing latency: a
-// grabber thread keeps only the newest frame (single-slot mailbox) and the processing thread
+// Live depth cameras and the real-time loop (docs/ARCHITECTURE.md "racer live"): a device (OpenNI2,
+// V4L2 Z16 such as a RealSense D4xx over UVC, or a recorded dataset replayed at its recorded rate
+// on the wall clock), an odometry source, and a loop that drops frames instead of queueing latency:
+// a grabber thread keeps only the newest frame (single-slot mailbox) and the processing thread
 // always takes the newest; every frame replaced before it was processed is counted as dropped.
 
 #include <Eigen/Geometry>
@@ -91,6 +91,9 @@ class OdometrySource {
   virtual ~OdometrySource() = default;
   /// nullopt when no pose is known at t (the frame is then not processed).
   virtual std::optional<Eigen::Isometry3d> poseAt(double t) const = 0;
+  /// The pose at the start of the run, when known before the first frame (the global
+  /// reference is then planned before the stream starts, not on its first frame).
+  virtual std::optional<StampedPose> start() const { return std::nullopt; }
 };
 
 class ConstantOdometry : public OdometrySource {
@@ -109,6 +112,10 @@ class PoseHistoryOdometry : public OdometrySource {
   PoseHistoryOdometry(PoseHistory poses, double max_gap)
       : poses_(std::move(poses)), gap_(max_gap) {}
   std::optional<Eigen::Isometry3d> poseAt(double t) const override { return poses_.at(t, gap_); }
+  std::optional<StampedPose> start() const override {
+    if (poses_.empty()) return std::nullopt;
+    return poses_.poses().front();
+  }
 
  private:
   PoseHistory poses_;

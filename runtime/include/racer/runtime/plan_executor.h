@@ -12,6 +12,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -46,12 +47,26 @@ using ExecutorFactory = std::function<std::unique_ptr<PlanExecutor>(
     const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options)>;
 /// Simulated clock: results `latency` s after submit (or the measured compute time).
 ExecutorFactory simulatedExecutor(double latency, bool measured_latency = false);
-/// Own thread; every solve repeated `repetitions` times (testing aid: a slow planner).
-ExecutorFactory threadedExecutor(int repetitions = 1);
+/// How the threaded executor runs its solves.
+struct ThreadedExecutorOptions {
+  /// Testing aid (a slow planner): every solve is repeated this many times. 1..1000.
+  int repetitions = 1;
+  /// Testing aid (a slow planner): a solve is repeated until it has taken at least this
+  /// much wall clock, ms (0: no padding). 0..10000. Measured, so it is slow on any machine.
+  double min_solve_ms = 0.0;
+  /// Linux nice increment of the planner thread (0..19; default 10). A late plan is
+  /// tolerated (the last good one stays in force), a late frame or command is not: when the
+  /// cores are contended the frame thread wins. 0 keeps the caller's priority.
+  int planner_nice = 10;
+  bool isValid(std::string* why) const;
+};
+/// Own thread, real time.
+ExecutorFactory threadedExecutor(ThreadedExecutorOptions options = {});
 
 /// Solves one candidate with `replanner` (fills outcome, trajectory); returns compute ms.
-double solveCandidate(planning::Replanner& replanner, PlanCandidate* candidate,
-                      int repetitions = 1);
+/// The solve is repeated `repetitions` times and until `min_ms` of wall clock have passed.
+double solveCandidate(planning::Replanner& replanner, PlanCandidate* candidate, int repetitions = 1,
+                      double min_ms = 0.0);
 
 class SimulatedPlanExecutor final : public PlanExecutor {
  public:
@@ -75,9 +90,10 @@ class SimulatedPlanExecutor final : public PlanExecutor {
 
 class ThreadedPlanExecutor final : public PlanExecutor {
  public:
-  /// repetitions: testing aid, every solve runs this many times (a slow planner).
+  /// Throws std::invalid_argument naming the field when `threading` is not valid.
   ThreadedPlanExecutor(const core::QuadrotorParams& quadrotor,
-                       const planning::ReplannerOptions& options, int repetitions = 1);
+                       const planning::ReplannerOptions& options,
+                       ThreadedExecutorOptions threading = {});
   ~ThreadedPlanExecutor() override;
   void setReference(const core::PiecewisePolynomial& reference,
                     const std::vector<double>& gate_times) override;
@@ -88,7 +104,7 @@ class ThreadedPlanExecutor final : public PlanExecutor {
  private:
   void work();
   planning::Replanner replanner_;
-  int repetitions_;
+  ThreadedExecutorOptions threading_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::optional<PlanCandidate> job_;

@@ -59,6 +59,10 @@ class ReplaySession {
                 ReplayOptions options, const ExecutorFactory& make_executor);
   ~ReplaySession();
 
+  /// Plans the global reference from the start pose at time t (before the first frame; a
+  /// live loop calls it before the stream starts, so the solve costs no frame). Without it,
+  /// the first process() does it. Only the first call has an effect.
+  void start(const Eigen::Isometry3d& world_T_body, double t);
   /// One frame (times must not decrease) taken at world_T_body.
   ReplayFrame process(const core::DepthImageView& frame, const Eigen::Isometry3d& world_T_body);
   /// Detection only (no tracks, no planning): the cost of a frame, for overload tests.
