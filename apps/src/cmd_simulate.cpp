@@ -12,15 +12,12 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <limits>
-#include <map>
-#include <mutex>
 #include <numeric>
-#include <thread>
 
 #include "racer/apps/command.h"
 #include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
+#include "racer/harness/batch.h"
 #include "racer/io/loaders.h"
 #include "racer/io/planner_config.h"
 #include "racer/io/yaml_field.h"
@@ -53,17 +50,6 @@ struct SimulateArgs {
   double odometry_latency = -1.0;  // < 0: the default, s
   double obstacle_margin = -1.0;   // <= 0: the pipeline's default
 };
-
-// "missed gate G2 (sequence 1) by 1.62 m" -> "missed gate G2 (sequence 1)": the cause without
-// the run's numbers, for the batch's table of failures.
-std::string failureCause(const std::string& failure) {
-  std::string cause = failure;
-  for (const char* cut : {" by ", " at t=", " after "}) {
-    const auto at = cause.find(cut);
-    if (at != std::string::npos) cause = cause.substr(0, at);
-  }
-  return cause;
-}
 
 nlohmann::json stats(std::vector<double> v) {
   if (v.empty()) return nullptr;
@@ -158,91 +144,49 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
     j["mode"] = closedLoopModeJson(options);
     if (!args.out_dir.empty())
       writeRunOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
-                   args.out_dir);
+                      args.out_dir);
     return j;
   }
 
-  // Monte-Carlo batch: `threads` workers, one run each (each run single-threaded).
-  const int count = last - first + 1;
-  std::vector<nlohmann::json> runs(count);
-  std::mutex mutex;
-  int next = 0, done = 0, done_completed = 0;
-  std::vector<harness::PredictionErrors> pooled;  // prediction errors over the batch
-  const core::Stopwatch batch_watch;
-  auto worker = [&]() {
-    for (;;) {
-      int k;
-      {
-        std::lock_guard<std::mutex> lock(mutex);
-        if (next >= count) return;
-        k = next++;
-      }
-      harness::ClosedLoopOptions o = options;
-      o.sim.seed = static_cast<std::uint32_t>(first + k);
-      o.sim.threads = 1;
-      const harness::ClosedLoop loop(track, quadrotor, camera, o);
-      const harness::RunSummary s = loop.run();
-      nlohmann::json j = closedLoopSummaryJson(s, first + k);
-      if (!args.out_dir.empty())
-        writeRunOutputs(s, j, track, quadrotor, o.pipeline.replanner.racing.speed_max,
-                     args.out_dir + "/seed_" + std::to_string(first + k));
-      std::lock_guard<std::mutex> lock(mutex);
-      for (const harness::PredictionErrors& e : s.prediction_errors) {
-        auto same = [&](const harness::PredictionErrors& p) {
-          return p.id == e.id && p.horizon == e.horizon;
-        };
-        auto it = std::find_if(pooled.begin(), pooled.end(), same);
-        if (it == pooled.end()) it = pooled.insert(pooled.end(), {e.id, e.horizon, {}});
-        it->errors.insert(it->errors.end(), e.errors.begin(), e.errors.end());
-      }
-      ++done;
-      done_completed += s.completed ? 1 : 0;
-      const double elapsed = batch_watch.ms() / 1000.0;
-      const double left = elapsed / done * (count - done);
-      std::cerr << "[" << done << "/" << count << ", " << done_completed << " completed, "
-                << core::formatFixed(left, 0) << " s left] seed " << first + k << ": "
-                << (s.completed ? "completed" : "FAILED (" + s.failure + ")") << ", lap "
-                << core::formatFixed(s.lap_time) << " s, " << s.gates_passed << "/" << s.gates_total
-                << " gates, replan median " << core::formatFixed(s.replan_ms.median) << " ms, wall "
-                << core::formatFixed(s.wall_s, 1) << " s" << std::endl;
-      runs[k] = std::move(j);
-    }
+  // Monte-Carlo batch: per-seed JSON (and files) as each run ends, so nothing is lost.
+  harness::BatchOptions batch_options;
+  batch_options.first_seed = static_cast<std::uint32_t>(first);
+  batch_options.last_seed = static_cast<std::uint32_t>(last);
+  batch_options.threads = args.threads;
+  std::string why;
+  if (!batch_options.isValid(&why))
+    throw InputError(why.rfind("last_seed", 0) == 0 ? "--seeds: expected K <= L" : "--" + why);
+  std::vector<nlohmann::json> runs(batch_options.count());
+  const harness::RunObserver observe = [&](std::uint32_t seed, const harness::RunSummary& s,
+                                           const harness::BatchProgress& p) {
+    nlohmann::json j = closedLoopSummaryJson(s, static_cast<int>(seed));
+    if (!args.out_dir.empty())
+      writeRunOutputs(s, j, track, quadrotor, options.pipeline.replanner.racing.speed_max,
+                      args.out_dir + "/seed_" + std::to_string(seed));
+    std::cerr << "[" << p.done << "/" << p.total << ", " << p.completed << " completed, "
+              << core::formatFixed(p.seconds_left, 0) << " s left] seed " << seed << ": "
+              << (s.completed ? "completed" : "FAILED (" + s.failure + ")") << ", lap "
+              << core::formatFixed(s.lap_time) << " s, " << s.gates_passed << "/" << s.gates_total
+              << " gates, replan median " << core::formatFixed(s.replan_ms.median) << " ms, wall "
+              << core::formatFixed(s.wall_s, 1) << " s" << std::endl;
+    runs[seed - batch_options.first_seed] = std::move(j);
   };
-  std::vector<std::thread> pool;
-  for (int i = 0; i < std::min(args.threads, count); ++i) pool.emplace_back(worker);
-  for (std::thread& t : pool) t.join();
+  const harness::BatchSummary b =
+      harness::runBatch(track, quadrotor, camera, options, batch_options, observe);
 
-  std::vector<double> laps, walls, replan_medians;
-  int completed = 0, collisions = 0;
-  std::map<std::string, int> failures;
-  for (const nlohmann::json& r : runs) {
-    if (r["completed"].get<bool>()) {
-      ++completed;
-      laps.push_back(r["lap_time"].get<double>());
-    } else {
-      ++failures[failureCause(r.value("failure", std::string("incomplete")))];
-    }
-    collisions += r["collisions"].get<int>();
-    walls.push_back(r["wall_s"].get<double>());
-    if (r["replan_ms"]["count"].get<int>() > 0)
-      replan_medians.push_back(r["replan_ms"]["median"].get<double>());
-  }
   nlohmann::json j;
   j["track"] = track_file;
   j["seeds"] = {first, last};
-  j["runs"] = count;
-  j["completed"] = completed;
-  j["completion_rate"] = double(completed) / count;
-  j["failures_by_cause"] = failures;
-  std::sort(pooled.begin(), pooled.end(), [](const auto& a, const auto& b) {
-    return a.id != b.id ? a.id < b.id : a.horizon < b.horizon;
-  });
-  j["prediction_error"] = predictionErrorJson(pooled);
+  j["runs"] = b.runs;
+  j["completed"] = b.completed;
+  j["completion_rate"] = double(b.completed) / b.runs;
+  j["failures_by_cause"] = b.failures_by_cause;
+  j["prediction_error"] = predictionErrorJson(b.prediction_errors);
   j["mode"] = closedLoopModeJson(options);
-  j["collisions"] = collisions;
-  j["lap_time"] = stats(laps);
-  j["replan_ms_median"] = stats(replan_medians);
-  j["wall_s"] = stats(walls);
+  j["collisions"] = b.collisions;
+  j["lap_time"] = stats(b.lap_times);
+  j["replan_ms_median"] = stats(b.replan_medians);
+  j["wall_s"] = stats(b.wall_s);
   j["per_seed"] = runs;
   if (!args.out_dir.empty()) {
     std::filesystem::create_directories(args.out_dir);
