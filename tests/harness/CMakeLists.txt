@@ -1,2 +1,2 @@
 # Unit tests of the simulation harness (the closed loop itself is in tests/integration).
-racer_add_tests(harness racer::harness)
+racer_add_tests(harness racer::harness racer::io)
