@@ -10,6 +10,7 @@
 #include <iostream>
 
 #include "racer/apps/command.h"
+#include "racer/apps/replay_json.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/live.h"
 #include "racer/io/loaders.h"
@@ -40,8 +41,6 @@ struct LiveArgs {
   bool no_replan = false;
   std::string out_dir;
 };
-
-nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 Eigen::Isometry3d poseArgument(const std::vector<double>& p) {
   if (p.empty()) return Eigen::Isometry3d::Identity();
@@ -148,18 +147,9 @@ nlohmann::json runLive(const LiveArgs& args) {
     }
     const runtime::ReplayFrame r = session.process(depthView(frame.image), *world_T_body);
     if (!jsonl.is_open()) return;
-    nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
-    for (const perception::GateDetection& g : r.batch.gates_world)
-      gates.push_back({{"center", vec(g.center)}, {"normal", vec(g.normal)}, {"radius", g.radius}});
-    for (const perception::ObstacleDetection& ob : r.batch.obstacles_world)
-      obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-    lines.push_back(nlohmann::json{
-        {"t", r.batch.t},
-        {"frame", frame.image.origin},
-        {"sequence", frame.sequence},
-        {"gates", gates},
-        {"obstacles",
-         obstacles}}.dump());
+    nlohmann::json line = frameJson(r, frame.image.origin, track);
+    line["sequence"] = frame.sequence;
+    lines.push_back(line.dump());
   };
 
   // The global reference is solved at the start pose before the stream starts (a race's
@@ -199,12 +189,7 @@ nlohmann::json runLive(const LiveArgs& args) {
   j["plan_overload"] = args.planner_thread.repetitions;
   j["plan_min_ms"] = args.planner_thread.min_solve_ms;
   j["replan_ms"] = timingJson(s.replan_ms);
-  if (track) {
-    j["detection"] = {{"recall", s.metrics.recall()},
-                      {"precision", s.metrics.precision()},
-                      {"visible", s.metrics.visible()},
-                      {"detections", s.metrics.detections()}};
-  }
+  if (track) j["detection"] = detectionMetricsJson(s.metrics, *track);
   if (!args.out_dir.empty()) writeJsonFile(j, (fs::path(args.out_dir) / "summary.json").string());
   std::cerr << "live: " << stats.captured << " captured, " << stats.processed << " processed, "
             << stats.dropped << " dropped in " << stats.wall_s << " s" << std::endl;

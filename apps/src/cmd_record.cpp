@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 
 #include "racer/apps/command.h"
+#include "racer/apps/replay_json.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/tum.h"
 #include "racer/io/replay_input.h"
@@ -35,24 +36,6 @@ struct RecordArgs {
   int threads = 2;
   bool true_odometry = false;  // fly on the true state (the dataset's poses are the truth)
 };
-
-nlohmann::json detectionJson(const runtime::DetectionMetrics& m, const core::Track& track) {
-  nlohmann::json per_gate = nlohmann::json::array();
-  for (std::size_t g = 0; g < m.gates().size(); ++g) {
-    const runtime::DetectionMetrics::Gate& s = m.gates()[g];
-    per_gate.push_back(
-        {{"id", track.gates[g].id},
-         {"visible", s.visible},
-         {"detected", s.visible_detected},
-         {"recall", s.visible ? nlohmann::json(double(s.visible_detected) / s.visible)
-                              : nlohmann::json(nullptr)},
-         {"true_positives", s.true_positives}});
-  }
-  return {{"recall", m.recall()},         {"precision", m.precision()},
-          {"visible", m.visible()},       {"visible_detected", m.visibleDetected()},
-          {"detections", m.detections()}, {"true_positives", m.truePositives()},
-          {"per_gate", per_gate}};
-}
 
 nlohmann::json runRecord(const RecordArgs& args) {
   if (args.out_dir.empty()) throw InputError("--out: required (the dataset directory)");
@@ -127,7 +110,7 @@ nlohmann::json runRecord(const RecordArgs& args) {
   j["poses_written"] = writer.poses();  // added; groundtruth.txt has one per distinct time
   j["png_bytes"] = writer.pngBytes();
   j["depth_scale"] = setup.camera.depth_scale;
-  j["detection"] = detectionJson(metrics, setup.track);
+  j["detection"] = detectionMetricsJson(metrics, setup.track);
   j["detect_ms"] = timingJson(detect_ms);
   j["gate_tracks"] = gateTracksJson(setup.track, s.final_gate_estimates, s.final_estimate_time);
   const nlohmann::json loop_json = closedLoopSummaryJson(s, args.seed);

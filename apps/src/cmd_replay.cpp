@@ -12,10 +12,11 @@
 #include <sstream>
 
 #include "racer/apps/command.h"
-#include "racer/harness/closed_loop.h"
+#include "racer/apps/replay_json.h"
 #include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/tum.h"
+#include "racer/harness/closed_loop.h"
 #include "racer/io/loaders.h"
 #include "racer/io/planner_config.h"
 #include "racer/io/replay_input.h"
@@ -40,10 +41,6 @@ struct ReplayArgs {
   int prior_seed = -1;  // >= 0: prior map = the track shifted as the closed loop's seed K
   int progress_every = 30;
 };
-
-nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
-
-nlohmann::json statsJson(const std::vector<double>& values) { return timingJson(values); }
 
 // Top view of a replay (figure.h): the recorded path, the true gates and the detections.
 bool writeDetectionPlot(const std::optional<core::Track>& track,
@@ -70,40 +67,6 @@ nlohmann::json skipsJson(const datasets::SkipLog& log) {
   nlohmann::json reasons = nlohmann::json::object();
   for (const auto& [reason, count] : log.counts()) reasons[reason] = count;
   return {{"total", log.total()}, {"reasons", reasons}, {"examples", log.examples()}};
-}
-
-// One line of detections.jsonl: the frame's raw gates (world frame) with whether the tracks
-// used them and, with ground truth, which true gate each matched.
-nlohmann::json frameJson(const runtime::ReplayFrame& r, const std::string& origin,
-                         const std::optional<core::Track>& truth) {
-  const runtime::MeasurementBatch& b = r.batch;
-  nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
-  for (std::size_t i = 0; i < b.gates_world.size(); ++i) {
-    const perception::GateDetection& g = b.gates_world[i];
-    nlohmann::json jg = {{"center", vec(g.center)},
-                         {"normal", vec(g.normal)},
-                         {"radius", g.radius},
-                         {"shape", g.shape == core::GateShape::kRing ? "ring" : "rectangle"},
-                         {"confidence", g.confidence},
-                         {"used", bool(b.gate_used[i])}};
-    if (g.shape == core::GateShape::kRectangle) jg["size"] = {g.size.x(), g.size.y()};
-    if (truth) {
-      const int m = r.match.detection_gate[i];
-      jg["true_gate"] = m >= 0 ? nlohmann::json(truth->gates[m].id) : nullptr;
-      if (m >= 0) jg["center_error"] = r.match.detection_error[i];
-    }
-    gates.push_back(jg);
-  }
-  for (const perception::ObstacleDetection& ob : b.obstacles_world)
-    obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-  nlohmann::json line = {{"t", b.t}, {"frame", origin}, {"gates", gates}, {"obstacles", obstacles}};
-  if (!b.ok) line["error"] = b.message;
-  if (truth) {
-    nlohmann::json visible = nlohmann::json::array();
-    for (int g : r.match.visible) visible.push_back(truth->gates[g].id);
-    line["visible_gates"] = visible;
-  }
-  return line;
 }
 
 nlohmann::json runReplay(const ReplayArgs& args) {
@@ -182,36 +145,15 @@ nlohmann::json runReplay(const ReplayArgs& args) {
   j["time_span"] = {t_first, t_last};
   j["ground_truth"] = in.track ? nlohmann::json(in.track_file) : nlohmann::json(nullptr);
   if (in.track) {
-    const runtime::DetectionMetrics& m = s.metrics;
-    nlohmann::json per_gate = nlohmann::json::array();
-    for (std::size_t g = 0; g < m.gates().size(); ++g) {
-      const runtime::DetectionMetrics::Gate& pg = m.gates()[g];
-      per_gate.push_back(
-          {{"id", in.track->gates[g].id},
-           {"visible", pg.visible},
-           {"detected", pg.visible_detected},
-           {"recall", pg.visible ? nlohmann::json(double(pg.visible_detected) / pg.visible)
-                                 : nlohmann::json(nullptr)},
-           {"true_positives", pg.true_positives},
-           {"center_error", statsJson(pg.center_errors)}});
-    }
-    j["detection"] = {
-        {"recall", m.recall()},
-        {"precision", m.precision()},
-        {"visible", m.visible()},
-        {"visible_detected", m.visibleDetected()},
-        {"detections", m.detections()},
-        {"true_positives", m.truePositives()},
-        {"center_error", statsJson(m.centerErrors())},
-        {"per_gate", per_gate},
-        {"matching",
-         "true positive: nearest true gate centre of the same shape (motion at the frame "
-         "time) within " +
-             std::to_string(options.match_distance) +
-             " m, one detection per gate and frame; visible: the centre projects into the "
-             "image within range, line of sight within " +
-             std::to_string(options.max_view_angle_deg) + " deg of the gate normal"}};
-    j["tracker_prediction_error"] = statsJson(s.prediction_errors);
+    j["detection"] = detectionMetricsJson(s.metrics, *in.track);
+    j["detection"]["matching"] =
+        "true positive: nearest true gate centre of the same shape (motion at the frame time) "
+        "within " +
+        std::to_string(options.match_distance) +
+        " m, one detection per gate and frame; visible: the centre projects into the image "
+        "within range, line of sight within " +
+        std::to_string(options.max_view_angle_deg) + " deg of the gate normal";
+    j["tracker_prediction_error"] = timingJson(s.prediction_errors);
     j["tracker_prediction_error"]["horizon_s"] = options.prediction_horizon;
     j["prior_map"] = args.prior_seed >= 0
                          ? "track shifted with seed " + std::to_string(args.prior_seed)
