@@ -1,21 +1,13 @@
 // `racer detect DEPTH.png --camera CAMERA.yaml [--pose px py pz qw qx qy qz]`: one depth frame
 // through the gate / obstacle detector (docs/ARCHITECTURE.md, Interfaces). The image is decoded
 // here, at the edge (16-bit PNG in camera depth_scale units, or a 32-bit float TIFF/EXR in metres).
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <Eigen/Geometry>
-#include <chrono>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
-#include <opencv2/core.hpp>
-#include <opencv2/core/utils/logger.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "racer/apps/command.h"
 #include "racer/apps/json_commands.h"
-#include "racer/datasets/tum.h"
 #include "racer/io/loaders.h"
 #include "racer/io/yaml_field.h"
 #include "racer/perception/gate_detector.h"
@@ -35,57 +27,10 @@ struct DetectArgs {
   double gate_thickness = 0.0;  // m, ring tube diameter when known (0: estimated per ring)
 };
 
-/// Decodes the depth file into metres; throws InputError naming the file.
-std::vector<float> readDepth(const std::string& file, const core::PinholeCamera& camera,
-                             const std::string& camera_file) {
-  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);  // one-line errors
-  // Regular file, size limit, and the header's width x height checked against the camera
-  // before the decoder allocates anything (datasets::readDepthImageFile).
-  cv::Mat image;
-  std::string detail;
-  // libpng and OpenCV print decoder complaints straight to stderr; the contract is one error
-  // line, so stderr is closed while decoding (this command is single-threaded).
-  std::fflush(stderr);
-  const int saved_stderr = ::dup(STDERR_FILENO);
-  const int null_fd = ::open("/dev/null", O_WRONLY);
-  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
-  const std::string reason =
-      datasets::readDepthImageFile(file, camera.width, camera.height, &image, &detail);
-  std::fflush(stderr);
-  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(saved_stderr, STDERR_FILENO);
-  if (null_fd >= 0) ::close(null_fd);
-  if (saved_stderr >= 0) ::close(saved_stderr);
-  if (reason == datasets::skip::kWrongSize)
-    throw InputError(file + ": image is " + detail + " (" + camera_file + ")");
-  if (reason == datasets::skip::kMissingFile)
-    throw InputError(file + ": cannot read depth image (" + detail + ")");
-  if (!reason.empty())
-    throw InputError(file + ": cannot read depth image: " + reason + " (" + detail + ")");
-  if (image.channels() != 1)
-    throw InputError(file + ": expected a single-channel depth image, got " +
-                     std::to_string(image.channels()) + " channels");
-  std::vector<float> metres(static_cast<std::size_t>(image.cols) * image.rows);
-  if (image.depth() == CV_16U) {
-    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
-    image.convertTo(f, CV_32F, 1.0 / camera.depth_scale);
-  } else if (image.depth() == CV_32F) {
-    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
-    image.copyTo(f);
-  } else {
-    throw InputError(file +
-                     ": expected 16-bit unsigned (PNG) or 32-bit float (TIFF/EXR) depth, "
-                     "got OpenCV depth code " +
-                     std::to_string(image.depth()));
-  }
-  return metres;
-}
-
 }  // namespace
 
-std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>& pose,
-                                                      const core::PinholeCamera& camera,
-                                                      const std::string& option) {
-  if (pose.empty()) return std::nullopt;
+Eigen::Isometry3d bodyPoseArgument(const std::vector<double>& pose, const std::string& option) {
+  if (pose.empty()) return Eigen::Isometry3d::Identity();
   if (pose.size() != 7)
     throw InputError(option + ": expected 7 numbers px py pz qw qx qy qz, got " +
                      std::to_string(pose.size()));
@@ -104,7 +49,14 @@ std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>&
   Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
   world_T_body.linear() = q.toRotationMatrix();
   world_T_body.translation() = Eigen::Vector3d(pose[0], pose[1], pose[2]);
-  return world_T_body * camera.body_T_camera;
+  return world_T_body;
+}
+
+std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>& pose,
+                                                      const core::PinholeCamera& camera,
+                                                      const std::string& option) {
+  if (pose.empty()) return std::nullopt;
+  return bodyPoseArgument(pose, option) * camera.body_T_camera;
 }
 
 nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_m,
@@ -174,7 +126,7 @@ nlohmann::json runDetect(const DetectArgs& args) {
   const core::PinholeCamera camera = loadCamera(args.camera_file);
   const std::optional<Eigen::Isometry3d> world_T_camera =
       worldTCameraFromPose(args.pose, camera, "--pose");
-  const std::vector<float> depth = readDepth(args.depth_file, camera, args.camera_file);
+  const std::vector<float> depth = loadDepthImage(args.depth_file, camera, args.camera_file);
   return detectJson(camera, depth.data(), world_T_camera ? &*world_T_camera : nullptr,
                     args.allow_nan, args.depth_file, args.gate_thickness);
 }

@@ -10,6 +10,7 @@
 #include <iostream>
 
 #include "racer/apps/command.h"
+#include "racer/apps/json_commands.h"
 #include "racer/apps/replay_json.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/live.h"
@@ -41,21 +42,6 @@ struct LiveArgs {
   bool no_replan = false;
   std::string out_dir;
 };
-
-Eigen::Isometry3d poseArgument(const std::vector<double>& p) {
-  if (p.empty()) return Eigen::Isometry3d::Identity();
-  if (p.size() != 7)
-    throw InputError("--pose: expected 7 numbers px py pz qw qx qy qz, got " +
-                     std::to_string(p.size()));
-  for (double v : p)
-    if (!std::isfinite(v)) throw InputError("--pose: values must be finite");
-  Eigen::Quaterniond q(p[3], p[4], p[5], p[6]);
-  if (!(q.norm() > 1e-9)) throw InputError("--pose: quaternion must be non-zero");
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear() = q.normalized().toRotationMatrix();
-  T.translation() = Eigen::Vector3d(p[0], p[1], p[2]);
-  return T;
-}
 
 nlohmann::json runLive(const LiveArgs& args) {
   if (!(args.max_pose_gap > 0.0)) throw InputError("--max-pose-gap: must be > 0");
@@ -101,7 +87,8 @@ nlohmann::json runLive(const LiveArgs& args) {
         device = datasets::openOpenNI2(spec.address, camera);
       else
         device = datasets::openV4l2(spec.address, camera);
-      odometry = std::make_unique<datasets::ConstantOdometry>(poseArgument(args.pose));
+      odometry =
+          std::make_unique<datasets::ConstantOdometry>(bodyPoseArgument(args.pose, "--pose"));
       odometry_name = args.pose.empty() ? "constant identity pose" : "constant --pose";
       if (loop.duration == 0.0) loop.duration = kDefaultDeviceDuration;
     }

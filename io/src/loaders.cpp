@@ -1,8 +1,16 @@
 #include "racer/io/loaders.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cmath>
+#include <cstdio>
 #include <map>
 #include <memory>
+#include <opencv2/core.hpp>
+#include <opencv2/core/utils/logger.hpp>
+
+#include "racer/datasets/tum.h"
 
 namespace racer::io {
 namespace {
@@ -239,6 +247,50 @@ core::QuadrotorParams loadQuadrotor(const std::string& file) {
 }
 core::PinholeCamera loadCamera(const std::string& file) {
   return parseCamera(YamlField::loadFile(file));
+}
+
+std::vector<float> loadDepthImage(const std::string& file, const core::PinholeCamera& camera,
+                                  const std::string& camera_file) {
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);  // one-line errors
+  // Regular file, size limit, and the header's width x height checked against the camera
+  // before the decoder allocates anything (datasets::readDepthImageFile).
+  cv::Mat image;
+  std::string detail;
+  // libpng and OpenCV print decoder complaints straight to stderr; the contract is one error
+  // line, so stderr is closed while decoding (this command is single-threaded).
+  std::fflush(stderr);
+  const int saved_stderr = ::dup(STDERR_FILENO);
+  const int null_fd = ::open("/dev/null", O_WRONLY);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(null_fd, STDERR_FILENO);
+  const std::string reason =
+      datasets::readDepthImageFile(file, camera.width, camera.height, &image, &detail);
+  std::fflush(stderr);
+  if (saved_stderr >= 0 && null_fd >= 0) ::dup2(saved_stderr, STDERR_FILENO);
+  if (null_fd >= 0) ::close(null_fd);
+  if (saved_stderr >= 0) ::close(saved_stderr);
+  if (reason == datasets::skip::kWrongSize)
+    throw InputError(file + ": image is " + detail + " (" + camera_file + ")");
+  if (reason == datasets::skip::kMissingFile)
+    throw InputError(file + ": cannot read depth image (" + detail + ")");
+  if (!reason.empty())
+    throw InputError(file + ": cannot read depth image: " + reason + " (" + detail + ")");
+  if (image.channels() != 1)
+    throw InputError(file + ": expected a single-channel depth image, got " +
+                     std::to_string(image.channels()) + " channels");
+  std::vector<float> metres(static_cast<std::size_t>(image.cols) * image.rows);
+  if (image.depth() == CV_16U) {
+    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
+    image.convertTo(f, CV_32F, 1.0 / camera.depth_scale);
+  } else if (image.depth() == CV_32F) {
+    cv::Mat f(image.rows, image.cols, CV_32F, metres.data());
+    image.copyTo(f);
+  } else {
+    throw InputError(file +
+                     ": expected 16-bit unsigned (PNG) or 32-bit float (TIFF/EXR) depth, "
+                     "got OpenCV depth code " +
+                     std::to_string(image.depth()));
+  }
+  return metres;
 }
 
 }  // namespace racer::io

@@ -21,6 +21,9 @@ nlohmann::json planJson(const YamlField& root, const std::string& config_dir);
 /// `racer traj`: `root` holds head, tail, waypoints and durations or total_time + pieces.
 nlohmann::json trajJson(const YamlField& root);
 
+/// Body pose in the world from `px py pz qw qx qy qz` (empty: identity); InputError naming
+/// `option` when not 7 finite numbers, a position beyond 1e5 m or a zero quaternion.
+Eigen::Isometry3d bodyPoseArgument(const std::vector<double>& pose, const std::string& option);
 /// Camera pose in the world from a body pose `px py pz qw qx qy qz` (empty: none). `option`
 /// names the input in error messages ("--pose").
 std::optional<Eigen::Isometry3d> worldTCameraFromPose(const std::vector<double>& pose,
