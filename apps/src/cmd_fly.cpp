@@ -35,7 +35,7 @@ struct FlyArgs {
   double duration = 10.0;  // s: without a track, how long to hold; with one, the race timeout
   double start_timeout = 5.0;
   double frame_latency = 0.0;
-  double heartbeat_timeout = 1.0 + link::kHeartbeatJitterAllowance;
+  double heartbeat_timeout = link::kHeartbeatTimeout;
   bool verbose = false;
 };
 
@@ -159,7 +159,8 @@ void registerFlyCommand(CLI::App& app) {
   sub->add_option("--start-timeout", args->start_timeout,
                   "s to connect, then to be armed in offboard (default 5)");
   sub->add_option("--heartbeat-timeout", args->heartbeat_timeout,
-                  "s without an autopilot HEARTBEAT = failsafe (default 1.05: 1 s + jitter)");
+                  "s without an autopilot HEARTBEAT = failsafe (default 0.95: fires within 1 s; "
+                  "needs the autopilot's HEARTBEAT at >= 2 Hz)");
   sub->add_option("--frame-latency", args->frame_latency,
                   "s from exposure to arrival of a depth frame (default 0)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (thrust map, planner)");

@@ -171,6 +171,7 @@ void OffboardClient::handle(const Frame& frame, double now_s) {
       return;
     }
     autopilot_heartbeat_ = hb;
+    if (last_heartbeat_received_) heartbeat_interval_ = now_s - *last_heartbeat_received_;
     last_heartbeat_received_ = now_s;
     ++stats_.heartbeats_received;
     return;
@@ -289,6 +290,13 @@ FailsafeStatus OffboardClient::checkFailsafe(double now_s) const {
                          ? "no autopilot heartbeat received"
                          : "no autopilot heartbeat for " + formatSeconds(heartbeat_age) + " s (> " +
                                formatSeconds(options_.heartbeat_timeout) + " s)";
+    // Heartbeats that came regularly but slower than the timeout: a configuration problem.
+    constexpr double kRegularFraction = 0.9;
+    if (heartbeat_interval_ > kRegularFraction * options_.heartbeat_timeout)
+      status.message += "; the autopilot sent HEARTBEAT every " +
+                        formatSeconds(heartbeat_interval_) +
+                        " s: stream it faster (PX4: mavlink stream -s HEARTBEAT -r 4) or raise "
+                        "the heartbeat timeout";
     return status;
   }
   const double odometry_age = odometryAge(now_s);

@@ -159,10 +159,12 @@ TEST_F(FlightOnMemoryLink, WithoutArmNoCommandIsSentAndTheStartTimesOut) {
 
 TEST_F(FlightOnMemoryLink, HeartbeatLossTriggersTheFailsafeWithinOneSecond) {
   make(holdOptions(true, 30.0));
-  double t_silent = -1.0;
+  double t_silent = -1.0, t_last_heartbeat = -1.0;
   const double t_end = fly(30.0, [&](double t) {
     if (t_silent < 0.0 && session_->phase() == FlightPhase::kRacing && t > 2.2) {
       t_silent = t;
+      // The client's receive time of the last heartbeat (the memory link delivers at once).
+      t_last_heartbeat = t - session_->client().heartbeatAge(t);
       vehicle_->setSilent(true, false);  // heartbeats stop, odometry goes on
     }
   });
@@ -170,10 +172,14 @@ TEST_F(FlightOnMemoryLink, HeartbeatLossTriggersTheFailsafeWithinOneSecond) {
   ASSERT_GT(t_silent, 0.0);
   EXPECT_EQ(r.phase, FlightPhase::kFailsafe);
   EXPECT_EQ(r.reason.rfind("heartbeat_lost", 0), 0u) << r.reason;
-  // Within 1 s (+ the 50 ms jitter allowance) of the silence (the last heartbeat came at or
-  // before it), plus one control tick.
-  EXPECT_GT(t_end, t_silent);
-  EXPECT_LE(t_end - t_silent, 1.0 + kHeartbeatJitterAllowance + kTick + 1e-9);
+  // The vehicle heartbeats at 4 Hz: its last one came within a period before the silence.
+  EXPECT_LE(t_silent - t_last_heartbeat, SimVehicleOptions().heartbeat_period + 1e-9);
+  // Within 1 s of the last heartbeat, with no tolerance: the timeout (0.95 s) plus the check
+  // period (one control tick, 10 ms) is below it.
+  static_assert(kHeartbeatTimeout + kTick < 1.0, "the failsafe could fire later than 1 s");
+  EXPECT_GT(t_end - t_last_heartbeat, kHeartbeatTimeout);
+  EXPECT_LE(t_end - t_last_heartbeat, 1.0);
+  EXPECT_LE(t_end - t_last_heartbeat, kHeartbeatTimeout + kTick + 1e-9);
   // The failsafe: a level hover setpoint at hover thrust, then land.
   EXPECT_TRUE(r.failsafe_hover_sent);
   EXPECT_TRUE(r.land_sent);

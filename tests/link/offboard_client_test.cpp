@@ -131,9 +131,13 @@ TEST(OffboardClient, LearnsAutopilotTracksOdometryAgeAndFailsafes) {
   const FailsafeStatus stale = client.checkFailsafe(10.101);  // > 100 ms
   EXPECT_EQ(stale.reason, FailsafeReason::kOdometryStale);
   EXPECT_NE(stale.message.find("0.101"), std::string::npos) << stale.message;
-  const FailsafeStatus lost = client.checkFailsafe(11.001);  // > 1 s without heartbeat
+  // No heartbeat for more than kHeartbeatTimeout (0.95 s).
+  EXPECT_NE(client.checkFailsafe(10.0 + kHeartbeatTimeout - 1e-6).reason,
+            FailsafeReason::kHeartbeatLost);
+  const FailsafeStatus lost = client.checkFailsafe(10.0 + kHeartbeatTimeout + 1e-6);
   EXPECT_EQ(lost.reason, FailsafeReason::kHeartbeatLost);
   EXPECT_STREQ(toString(lost.reason), "heartbeat_lost");
+  EXPECT_EQ(lost.message.find("stream it faster"), std::string::npos) << lost.message;
 
   // Another system's odometry is ignored.
   autopilot.odometry(Eigen::Vector3d(9, 9, 9), Eigen::Vector3d::Zero(), 1100000);
@@ -143,6 +147,22 @@ TEST(OffboardClient, LearnsAutopilotTracksOdometryAgeAndFailsafes) {
   link.b.send(bytes.data(), bytes.size());
   client.poll(10.2);
   EXPECT_EQ(client.stats().foreign_frames, 1u);
+}
+
+TEST(OffboardClient, AHeartbeatSlowerThanTheTimeoutIsNamedInTheFailsafe) {
+  // PX4's default 1 Hz heartbeat against the 0.95 s timeout: the failsafe says what to change.
+  MemoryLink link;
+  OffboardClient client(link.a, racerQuad());
+  FakeAutopilot autopilot(link);
+  autopilot.heartbeat();
+  client.poll(10.0);
+  autopilot.heartbeat();
+  client.poll(11.0);
+  EXPECT_NEAR(client.heartbeatInterval(), 1.0, 1e-12);
+  const FailsafeStatus lost = client.checkFailsafe(11.0 + kHeartbeatTimeout + 0.01);
+  ASSERT_EQ(lost.reason, FailsafeReason::kHeartbeatLost);
+  EXPECT_NE(lost.message.find("every 1.000 s: stream it faster"), std::string::npos)
+      << lost.message;
 }
 
 TEST(OffboardClient, OdometryJumpIsLatchedUntilAcknowledged) {

@@ -124,7 +124,7 @@ TEST_F(LoopbackFlight, ClientArmsSwitchesToOffboardAndHovers) {
 }
 
 TEST_F(LoopbackFlight, SilentVehicleTripsOdometryThenHeartbeatFailsafe) {
-  constexpr double kSilence = 2.5;  // s; the last heartbeat before it is near t = 2
+  constexpr double kSilence = 2.5;  // s; the last heartbeat (4 Hz) before it is at t = 2.5
   int i = 0;
   for (; i * kStep < 0.5; ++i) iterate(i * kStep);
   client_->requestArm(true, i * kStep);
@@ -146,10 +146,11 @@ TEST_F(LoopbackFlight, SilentVehicleTripsOdometryThenHeartbeatFailsafe) {
   // Odometry stale 100 ms after the last sample (one loop step of detection latency).
   EXPECT_GT(*t_stale - kSilence, 0.1 - kStep);
   EXPECT_LE(*t_stale - kSilence, 0.1 + kStep + 1e-9);
-  // Heartbeat loss within 1 s of the silence (1 s after the last heartbeat at t = 2).
-  EXPECT_LE(*t_lost - kSilence, 1.0);
-  EXPECT_GT(*t_lost, t_last_heartbeat + 1.0);
-  EXPECT_LE(*t_lost, t_last_heartbeat + 1.0 + kStep + 1e-9);
+  // Heartbeat loss within 1 s of the last heartbeat: kHeartbeatTimeout after it, detected in
+  // the first loop step after that.
+  EXPECT_LE(*t_lost - t_last_heartbeat, 1.0);
+  EXPECT_GT(*t_lost - t_last_heartbeat, kHeartbeatTimeout);
+  EXPECT_LE(*t_lost, t_last_heartbeat + kHeartbeatTimeout + kStep + 1e-9);
 }
 
 TEST_F(LoopbackFlight, HeartbeatLossAloneIsDetected) {
@@ -166,9 +167,9 @@ TEST_F(LoopbackFlight, HeartbeatLossAloneIsDetected) {
       t_lost = i * kStep;
   }
   ASSERT_TRUE(t_lost.has_value());
-  // Timeout 1 s after the last heartbeat, detected in the first loop step after it.
-  EXPECT_GT(*t_lost, t_last_heartbeat + 1.0);
-  EXPECT_LE(*t_lost, t_last_heartbeat + 1.0 + kStep + 1e-9);
+  // Timeout kHeartbeatTimeout after the last heartbeat, detected in the first loop step after it.
+  EXPECT_GT(*t_lost - t_last_heartbeat, kHeartbeatTimeout);
+  EXPECT_LE(*t_lost, t_last_heartbeat + kHeartbeatTimeout + kStep + 1e-9);
 }
 
 TEST(SimVehicle, HoverOverALossyCorruptingLinkCountsEveryBadFrame) {

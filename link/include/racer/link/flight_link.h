@@ -14,8 +14,8 @@
 // before any setpoint) -> starting (hover setpoints stream; with `arm`, arm and PX4 OFFBOARD are
 // requested after offboard_after s of streaming; without it the pilot does both) -> racing
 // (race time 0 = the vehicle accepted offboard) -> finished / failsafe / timeout.
-// Failsafes while starting or racing: no autopilot HEARTBEAT for 1 s (+ kHeartbeatJitterAllowance)
-// or odometry older than
+// Failsafes while starting or racing: no autopilot HEARTBEAT for link.heartbeat_timeout
+// (kHeartbeatTimeout, 0.95 s: fired within 1 s of the last heartbeat) or odometry older than
 // 100 ms -> one level-attitude hover setpoint at hover thrust and (when we armed) MAV_CMD_NAV_LAND,
 // then the session ends with a one-line reason. An odometry jump beyond the bound -> the MPC
 // holds the new estimate's position and the next replan starts from the estimate (the plan in
@@ -81,13 +81,7 @@ class MavlinkCommandSink final : public runtime::CommandSink {
   std::vector<double> send_times_;
 };
 
-/// s added to the 1 s heartbeat timeout by default: a 1 Hz heartbeat over a link arrives up to a
-/// few ms late (sender loop, link, our receive slices), so a strict 1.000 s trips on every late
-/// one. The failsafe fires at most 1.05 s (plus one control tick) after the vehicle went silent.
-constexpr double kHeartbeatJitterAllowance = 0.05;
-
 struct FlightOptions {
-  FlightOptions() { link.heartbeat_timeout = 1.0 + kHeartbeatJitterAllowance; }
   double control_rate = 100.0;  ///< Hz, controller commands = SET_ATTITUDE_TARGET, >= 50
   bool arm = false;             ///< request arming and PX4 OFFBOARD ourselves
   double offboard_after = 0.5;  ///< s of streamed setpoints before arm / offboard requests
@@ -98,7 +92,7 @@ struct FlightOptions {
   double history = 1.0;         ///< s of odometry kept for the poses of frames
   double max_pose_gap = 0.05;   ///< s: a frame farther from every odometry sample is skipped
   bool land_at_end = true;      ///< MAV_CMD_NAV_LAND at the end and on failsafes, when we armed
-  /// ids, failsafe thresholds (odometry 100 ms, heartbeat 1 s + allowance, jump 1 m), hover
+  /// ids, failsafe thresholds (odometry 100 ms, heartbeat 0.95 s, jump 1 m), hover
   OffboardClientOptions link;
   runtime::ControllerOptions controller;
   runtime::PipelineOptions pipeline;

@@ -39,6 +39,14 @@ class ThrustMap {
   double hover_throttle_;  ///< normalised throttle that produces hover_thrust_
 };
 
+/// s: the default heartbeat timeout. The failsafe must fire within 1 s of the last autopilot
+/// HEARTBEAT; it is detected at the first control tick after the timeout (10 ms at 100 Hz, plus
+/// the 1 ms receive slice), so 0.95 s leaves 39 ms for scheduling. A timeout below 1 s needs
+/// heartbeats faster than 1 Hz: the simulated vehicle sends 4 Hz; on PX4 (1 Hz by default)
+/// stream HEARTBEAT at 4 Hz on the offboard instance, or raise the timeout (then the failsafe
+/// fires that much later).
+constexpr double kHeartbeatTimeout = 0.95;
+
 struct OffboardClientOptions {
   std::uint8_t system_id = 1;         ///< ours: a companion computer shares the vehicle's system id
   std::uint8_t component_id = 191;    ///< MAV_COMP_ID_ONBOARD_COMPUTER
@@ -46,7 +54,8 @@ struct OffboardClientOptions {
   std::uint8_t target_component = 1;  ///< MAV_COMP_ID_AUTOPILOT1
   double heartbeat_period = 1.0;      ///< s, our HEARTBEAT period (MAVLink: 1 Hz)
   double odometry_timeout = 0.1;      ///< s, odometry older than this is a failsafe
-  double heartbeat_timeout = 1.0;     ///< s, no autopilot HEARTBEAT for this long is a failsafe
+  /// s, no autopilot HEARTBEAT for this long is a failsafe (see kHeartbeatTimeout)
+  double heartbeat_timeout = kHeartbeatTimeout;
   /// m: a new odometry farther than this from the constant-velocity prediction of the previous
   /// one (or an estimator reset_counter change) is an odometry jump.
   double odometry_jump_bound = 1.0;
@@ -123,6 +132,8 @@ class OffboardClient {
   double odometryAge(double now_s) const;
   /// s since the latest autopilot HEARTBEAT; +inf when none has.
   double heartbeatAge(double now_s) const;
+  /// s between the last two autopilot HEARTBEATs; 0 before two arrived.
+  double heartbeatInterval() const { return heartbeat_interval_; }
   bool autopilotKnown() const { return target_system_ != 0; }
   std::uint8_t targetSystem() const { return target_system_; }
   const std::optional<Heartbeat>& autopilotHeartbeat() const { return autopilot_heartbeat_; }
@@ -162,6 +173,7 @@ class OffboardClient {
   std::optional<double> t_start_;
   std::optional<double> last_heartbeat_sent_;
   std::optional<double> last_heartbeat_received_;
+  double heartbeat_interval_ = 0.0;
   std::optional<Heartbeat> autopilot_heartbeat_;
   std::optional<OdometrySample> odometry_;
   bool have_odometry_message_ = false;  ///< ODOMETRY seen: ignore the LPN + attitude fallback

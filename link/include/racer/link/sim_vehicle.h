@@ -1,13 +1,13 @@
 #pragma once
 // A simulated MAVLink vehicle: sim::QuadrotorSim behind a Transport, answering like a PX4
-// autopilot in offboard mode. It sends HEARTBEAT (1 Hz) and ODOMETRY (default 200 Hz), accepts
-// SET_ATTITUDE_TARGET body rates + normalised thrust (or, with the rates ignored, an attitude
-// flown by a proportional attitude loop: the failsafe hover), MAV_CMD_COMPONENT_ARM_DISARM,
-// MAV_CMD_DO_SET_MODE (PX4 OFFBOARD) and MAV_CMD_NAV_LAND (leaves offboard; the ideal hold
-// stands in for the landing) with COMMAND_ACKs. Like PX4 it only enters offboard while
-// setpoints are streaming and leaves it when they stop (setpoint_timeout). Outside armed
-// offboard flight it is an ideal position hold: the state is frozen (velocity and rates zero).
-// Time is the caller's `now_s` (no clock inside), so tests run on simulated time.
+// autopilot in offboard mode. It sends HEARTBEAT (4 Hz, as PX4 with its stream raised) and ODOMETRY
+// (default 200 Hz), accepts SET_ATTITUDE_TARGET body rates + normalised thrust (or, with the rates
+// ignored, an attitude flown by a proportional attitude loop: the failsafe hover),
+// MAV_CMD_COMPONENT_ARM_DISARM, MAV_CMD_DO_SET_MODE (PX4 OFFBOARD) and MAV_CMD_NAV_LAND (leaves
+// offboard; the ideal hold stands in for the landing) with COMMAND_ACKs. Like PX4 it only enters
+// offboard while setpoints are streaming and leaves it when they stop (setpoint_timeout). Outside
+// armed offboard flight it is an ideal position hold: the state is frozen (velocity and rates
+// zero). Time is the caller's `now_s` (no clock inside), so tests run on simulated time.
 
 #include <cstdint>
 #include <functional>
@@ -27,7 +27,8 @@ struct SimVehicleOptions {
   std::uint8_t system_id = 1;
   std::uint8_t component_id = 1;  ///< MAV_COMP_ID_AUTOPILOT1
   double odometry_rate = 200.0;   ///< Hz, ODOMETRY stream
-  double heartbeat_period = 1.0;  ///< s
+  /// s: 4 Hz, so that one or two lost heartbeats never reach the 0.95 s kHeartbeatTimeout
+  double heartbeat_period = 0.25;
   double setpoint_timeout = 0.5;  ///< s: offboard ends when setpoints are older (PX4 0.5 s)
   double hover_throttle = -1.0;   ///< ThrustMap of the vehicle; <= 0 derives it from params
   double attitude_gain = 8.0;     ///< 1/s: body rate per rad of attitude error (attitude setpoints)
