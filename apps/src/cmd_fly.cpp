@@ -104,7 +104,7 @@ nlohmann::json runFly(const FlyArgs& args) {
   }
 
   link::FlightSession session(*transport, quadrotor, device->camera(), track, options,
-                              runtime::threadedExecutor());
+                              link::flightExecutor());
   session.setLog([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
   std::cerr << "fly " << args.device << " over " << transport->describe()
             << (track ? ", track " + std::to_string(track->gates.size()) + " gates"

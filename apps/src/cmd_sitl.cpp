@@ -102,7 +102,7 @@ nlohmann::json runSitl(const SitlArgs& args) {
   const core::Track prior =
       harness::priorMap(setup.track, cl.sim.seed, options.pipeline.tracking.prior_motion);
   link::FlightSession session(*transport, setup.quadrotor, setup.camera, prior, options,
-                              runtime::threadedExecutor());
+                              link::flightExecutor());
   session.setLog([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
   std::cerr << "sitl " << setup.track_file << " seed " << args.seed << ": vehicle on "
             << vehicle_transport->describe() << ", flight side " << url << std::endl;

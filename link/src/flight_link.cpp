@@ -1,8 +1,14 @@
 #include "racer/link/flight_link.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <stdexcept>
 #include <thread>
 
@@ -291,7 +297,14 @@ void FlightSession::start(double now) {
     return;
   }
   const core::QuadrotorState estimate = *odometry_.estimate(now);
-  if (!t_stream_start_) t_stream_start_ = now;
+  if (!t_stream_start_) {
+    t_stream_start_ = now;
+    // The first local replan from the start state at race time 0, solved while the hover
+    // setpoints stream and the vehicle arms: it is in force at the first racing tick, as in
+    // racer simulate (where it arrives after the planning latency), instead of the vehicle
+    // hovering at the start for one solve on the wall clock.
+    if (pipeline_) pipeline_->update(0.0, estimate);
+  }
   sink_.send(now, controller_.command(0.0, estimate));  // hover until the race starts
   const bool arm_ok = accepted(client_.lastAck(kMavCmdComponentArmDisarm));
   const bool mode_ok = accepted(client_.lastAck(kMavCmdDoSetMode));
@@ -312,7 +325,10 @@ void FlightSession::start(double now) {
   const bool started =
       options_.arm ? arm_ok && mode_ok : client_.autopilotArmed() && client_.autopilotOffboard();
   if (started) {
-    race_start_ = now;
+    // Race time 0: when the vehicle's acceptance of offboard arrived (it entered offboard then,
+    // less the link's latency), not this tick, which is up to one period later.
+    const std::optional<double> accepted_at = client_.lastAckTime(kMavCmdDoSetMode);
+    race_start_ = options_.arm && accepted_at ? std::min(*accepted_at, now) : now;
     racing_ = true;
     phase_ = FlightPhase::kRacing;
     say("racing: armed, offboard" + std::string(options_.arm ? " (requested)" : " (by the pilot)"));
@@ -460,6 +476,32 @@ FlightResult FlightSession::result() const {
   return r;
 }
 
+bool lowerThreadPriority(int nice) {
+  const auto tid = static_cast<id_t>(syscall(SYS_gettid));
+  errno = 0;
+  const int current = getpriority(PRIO_PROCESS, tid);
+  if (errno != 0) return false;
+  return setpriority(PRIO_PROCESS, tid, std::min(current + nice, 19)) == 0;
+}
+
+runtime::ExecutorFactory flightExecutor() {
+  return [](const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options) {
+    // Built on a short-lived thread at the lower priority: the worker inherits it.
+    std::unique_ptr<runtime::PlanExecutor> executor;
+    std::exception_ptr error;
+    std::thread([&] {
+      try {
+        (void)lowerThreadPriority(kComputeNice);  // failure: the default priority
+        executor = runtime::threadedExecutor()(quadrotor, options);
+      } catch (...) {
+        error = std::current_exception();
+      }
+    }).join();
+    if (error) std::rethrow_exception(error);
+    return executor;
+  };
+}
+
 FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
                     const FlightRunOptions& options, const FlightStop& stop) {
   const SteadyClock clock;
@@ -469,6 +511,7 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
   std::thread frames;
   if (device) {
     frames = std::thread([&] {
+      (void)lowerThreadPriority(kComputeNice);  // perception below the control loop
       try {
         StoppableDevice stoppable(*device, frames_stop);
         datasets::LiveLoopOptions loop;

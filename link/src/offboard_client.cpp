@@ -223,6 +223,7 @@ void OffboardClient::handle(const Frame& frame, double now_s) {
       CommandAck m;
       decodeMessage(frame, &m);
       acks_[m.command] = m;
+      ack_times_[m.command] = now_s;
       break;
     }
     default:
@@ -266,6 +267,12 @@ bool OffboardClient::autopilotOffboard() const {
   return autopilot_heartbeat_ &&
          (autopilot_heartbeat_->base_mode & kMavModeFlagCustomModeEnabled) &&
          ((autopilot_heartbeat_->custom_mode >> 16) & 0xFF) == kPx4CustomMainModeOffboard;
+}
+
+std::optional<double> OffboardClient::lastAckTime(std::uint16_t command) const {
+  auto it = ack_times_.find(command);
+  if (it == ack_times_.end()) return std::nullopt;
+  return it->second;
 }
 
 std::optional<CommandAck> OffboardClient::lastAck(std::uint16_t command) const {

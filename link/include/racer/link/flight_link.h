@@ -204,8 +204,20 @@ class FlightSession {
   bool verbose_ = false;
 };
 
+/// nice value added to the flight's compute threads (planner, perception): below the control
+/// loop, which must keep its 100 Hz and its odometry fresh on a busy companion computer (the
+/// failsafes fire after 100 ms without odometry). Raising nice needs no privilege.
+constexpr int kComputeNice = 5;
+/// Lowers the calling thread's priority by `nice` (Linux: per thread, inherited by the threads
+/// it creates). False when the system refused.
+bool lowerThreadPriority(int nice);
+/// The flight's planner: runtime::threadedExecutor() with its worker (and the replanner's
+/// candidate threads it spawns) at kComputeNice.
+runtime::ExecutorFactory flightExecutor();
+
 /// The wall-clock flight: the control loop at control_rate on the calling thread, frames from
-/// `device` (may be null: no camera) through datasets::runLiveLoop on a frame thread (the newest
+/// `device` (may be null: no camera) through datasets::runLiveLoop on a frame thread at
+/// kComputeNice (the newest
 /// frame wins; replaced frames are counted as dropped), until the session ends or `stop`.
 /// Frame capture times: the image stamp when device_stamps_steady (seconds of SteadyClock, the
 /// in-process simulator), otherwise the arrival time minus frame_latency s.

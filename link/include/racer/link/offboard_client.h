@@ -141,6 +141,8 @@ class OffboardClient {
   bool autopilotOffboard() const;  ///< PX4 custom main mode OFFBOARD in the heartbeat
   /// Latest COMMAND_ACK for a command id.
   std::optional<CommandAck> lastAck(std::uint16_t command) const;
+  /// s (caller clock) when the latest COMMAND_ACK for a command id arrived.
+  std::optional<double> lastAckTime(std::uint16_t command) const;
 
   /// First failing check in the order odometry jump, heartbeat lost, odometry stale.
   FailsafeStatus checkFailsafe(double now_s) const;
@@ -181,6 +183,7 @@ class OffboardClient {
   bool jump_latched_ = false;
   double jump_distance_ = 0.0;
   std::map<std::uint16_t, CommandAck> acks_;
+  std::map<std::uint16_t, double> ack_times_;
   OffboardClientStats stats_;
 };
 
