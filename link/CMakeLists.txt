@@ -10,13 +10,15 @@ add_library(racer_link
   src/offboard_client.cpp
   src/sim_vehicle.cpp
   src/flight_link.cpp
-  src/sitl.cpp)
+  src/flight_report.cpp
+  src/sitl.cpp
+  src/sitl_session.cpp)
 add_library(racer::link ALIAS racer_link)
 target_include_directories(racer_link PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 find_package(Threads REQUIRED)
 target_link_libraries(racer_link PUBLIC racer::core racer::sim racer::runtime racer::datasets
-  racer::harness PRIVATE Threads::Threads racer_build_options)
+  racer::harness nlohmann_json::nlohmann_json PRIVATE Threads::Threads racer_build_options)
 
 include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
 racer_install_module(racer_link)  # exported as racer::link

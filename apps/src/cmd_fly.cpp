@@ -1,22 +1,18 @@
-// `racer fly --device DEV --mavlink udp://ADDR:PORT|udpout://ADDR:PORT|serial:/dev/ttyX:BAUD
-// [--track T] [--arm] [--camera C] [--out DIR]`: the runtime pipeline flying a MAVLink vehicle
-// (link/flight_link.h): depth from the device as `racer live`, odometry from the autopilot,
-// SET_ATTITUDE_TARGET body rates + normalised thrust at --control-rate (default 100 Hz), our
-// HEARTBEAT at 1 Hz. Arming and PX4 OFFBOARD only with --arm (otherwise the pilot does both).
-// Without --track the vehicle holds its start position for --duration s. Exit 0 when the run
-// finished, 1 after a failsafe / timeout (one line on stderr, the JSON says which), 2 on bad
-// input.
+// `racer fly --device DEV --mavlink URL [--track T] [--arm]`: the runtime pipeline flying a MAVLink
+// vehicle (link/flight_link.h): depth from the device as `racer live`, odometry from the
+// autopilot, SET_ATTITUDE_TARGET out. Exit 0 when the run finished, 1 after a failsafe or timeout
+// (one line on stderr, the JSON says which), 2 on bad input.
 #include <atomic>
 #include <csignal>
 #include <iostream>
 
 #include "racer/apps/command.h"
-#include "racer/apps/fly_outputs.h"
+#include "racer/apps/run_outputs.h"
 #include "racer/apps/simulate_setup.h"
 #include "racer/datasets/live.h"
 #include "racer/io/loaders.h"
 #include "racer/io/replay_input.h"
-#include "racer/io/yaml_field.h"
+#include "racer/link/flight_report.h"
 #include "racer/link/transport.h"
 
 namespace racer::apps {
@@ -30,12 +26,8 @@ struct FlyArgs {
   ReplayInputOptions input_options;  // camera, track
   std::string quadrotor_file, config_dir, out_dir;
   bool arm = false;
-  double control_rate = 100.0;
-  double hover_throttle = -1.0;
-  double duration = 10.0;  // s: without a track, how long to hold; with one, the race timeout
-  double start_timeout = 5.0;
-  double frame_latency = 0.0;
-  double heartbeat_timeout = link::kHeartbeatTimeout;
+  double control_rate = 100.0, hover_throttle = -1.0, duration = 10.0, start_timeout = 5.0;
+  double frame_latency = 0.0, heartbeat_timeout = link::kHeartbeatTimeout;
   bool verbose = false;
 };
 
@@ -77,7 +69,8 @@ nlohmann::json runFly(const FlyArgs& args) {
   if (quadrotor_file.empty()) quadrotor_file = config_dir + "/quadrotors/racer.yaml";
   const core::QuadrotorParams quadrotor = loadQuadrotor(quadrotor_file);
 
-  link::FlightOptions options = flightOptions(config_dir);
+  link::FlightOptions options;
+  options.pipeline = pipelineOptions(config_dir);  // the flight planner settings, as racer live
   options.arm = args.arm;
   options.control_rate = args.control_rate;
   options.link.hover_throttle = args.hover_throttle;
@@ -86,12 +79,13 @@ nlohmann::json runFly(const FlyArgs& args) {
   options.link.heartbeat_timeout = args.heartbeat_timeout;
   if (!options.isValid(&why)) {
     // Name the option the user gave for the fields they set.
-    if (why.rfind("control_rate", 0) == 0) throw InputError("--control-rate: must be >= 50 Hz");
-    if (why.rfind("timeout", 0) == 0) throw InputError("--duration: must be > 0 s");
-    if (why.rfind("start_timeout", 0) == 0) throw InputError("--start-timeout: must be > 0 s");
-    if (why.rfind("link.hover_throttle", 0) == 0) throw InputError("--hover-throttle: " + why);
-    if (why.rfind("link.heartbeat_timeout", 0) == 0)
-      throw InputError("--heartbeat-timeout: must be > 0 s");
+    for (const auto& [field, option] : {std::pair{"control_rate", "--control-rate"},
+                                        {"timeout", "--duration"},
+                                        {"start_timeout", "--start-timeout"},
+                                        {"link.hover_throttle", "--hover-throttle"},
+                                        {"link.heartbeat_timeout", "--heartbeat-timeout"}})
+      if (why.rfind(std::string(field) + ":", 0) == 0)
+        throw InputError(option + why.substr(why.find(':')));
     throw InputError("options: " + why);
   }
   if (!(args.frame_latency >= 0.0 && args.frame_latency < 1.0))
@@ -103,29 +97,23 @@ nlohmann::json runFly(const FlyArgs& args) {
     throw InputError(std::string("--mavlink: ") + e.what());
   }
 
-  link::FlightSession session(*transport, quadrotor, device->camera(), track, options,
-                              link::flightExecutor());
-  session.setLog([](const std::string& line) { std::cerr << line << std::endl; }, args.verbose);
-  std::cerr << "fly " << args.device << " over " << transport->describe()
-            << (track ? ", track " + std::to_string(track->gates.size()) + " gates"
-                      : ", no track: hold")
-            << (args.arm ? ", --arm" : ", the pilot arms") << std::endl;
-  link::FlightRunOptions run_options;
-  run_options.frame_latency = args.frame_latency;
-  g_interrupted = false;
+  const link::FlightRunOptions run_options{false, args.frame_latency};
   const auto previous = std::signal(SIGINT, onInterrupt);
-  const link::FlightRun run = link::runFlight(session, device.get(), run_options,
-                                              [](double) { return g_interrupted.load(); });
+  const link::FlightRun run = link::fly(
+      *transport, quadrotor, *device, track, options, run_options, args.verbose,
+      [](const std::string& line) { std::cerr << line << std::endl; },
+      [](double) { return g_interrupted.load(); });
   std::signal(SIGINT, previous);
 
-  nlohmann::json j = flightJson(run, transport->describe());
+  nlohmann::json j = link::flightJson(run, transport->describe());
   j["device"] = args.device;
   j["armed_by_us"] = args.arm;
   if (!args.out_dir.empty()) {
-    const harness::RunSummary s = flightRunSummary(run.result);
-    writeRunOutputs(s, j, track.value_or(core::Track{}), quadrotor,
+    writeRunOutputs(link::flightRunSummary(run.result), j, track.value_or(core::Track{}), quadrotor,
                     options.pipeline.replanner.racing.speed_max, args.out_dir);
-    writeFlightDetections(run.result, args.out_dir);
+    std::ofstream jsonl = openDetectionsJsonl(args.out_dir);
+    for (const nlohmann::json& line : link::detectionsJson(run.result))
+      jsonl << line.dump() << '\n';
   }
   if (!run.result.ok()) {
     std::cerr << "fly: " << run.result.reason << std::endl;
@@ -159,8 +147,7 @@ void registerFlyCommand(CLI::App& app) {
   sub->add_option("--start-timeout", args->start_timeout,
                   "s to connect, then to be armed in offboard (default 5)");
   sub->add_option("--heartbeat-timeout", args->heartbeat_timeout,
-                  "s without an autopilot HEARTBEAT = failsafe (default 0.95: fires within 1 s; "
-                  "needs the autopilot's HEARTBEAT at >= 2 Hz)");
+                  "s without an autopilot HEARTBEAT = failsafe (default 0.95; needs >= 2 Hz)");
   sub->add_option("--frame-latency", args->frame_latency,
                   "s from exposure to arrival of a depth frame (default 0)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (thrust map, planner)");

@@ -185,8 +185,13 @@ void FlightSession::recordOdometry() {
   Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
   world_T_body.linear() = s->world_q_body.normalized().toRotationMatrix();
   world_T_body.translation() = s->p_world;
-  std::lock_guard<std::mutex> lock(mutex_);
-  history_.emplace_back(s->t_receive, world_T_body);
+  unrecorded_.emplace_back(s->t_receive, world_T_body);
+  // Never wait for the frame thread (it runs at a lower priority and may be preempted while
+  // holding the lock: the control loop would wait with it); the samples go in next time.
+  std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) return;
+  for (const auto& sample : unrecorded_) history_.push_back(sample);
+  unrecorded_.clear();
   while (!history_.empty() && history_.front().first < s->t_receive - options_.history)
     history_.pop_front();
 }
@@ -366,8 +371,8 @@ void FlightSession::race(double now) {
 
   std::deque<runtime::MeasurementBatch> batches;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
-    batches.swap(pending_);
+    std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);  // else next tick
+    if (lock.owns_lock()) batches.swap(pending_);
   }
   for (runtime::MeasurementBatch& batch : batches) {
     if (pipeline_) pipeline_->integrate(batch);
@@ -549,6 +554,7 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
       session.poll(now, std::clamp(static_cast<int>(std::ceil((next - now) * 1e3)), 0, 1));
     const double now = clock.now();
     session.poll(now, 0);
+    if (session.phase() == FlightPhase::kRacing) run.tick_late_ms.push_back((now - next) * 1e3);
     session.tick(now);
     next += period;
     if (next < now) next = now + period;  // fell behind: no burst of catch-up ticks

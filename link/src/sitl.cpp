@@ -145,9 +145,12 @@ void SitlVehicle::vehicleLoop() {
   const SteadyClock clock;
   const core::Stopwatch wall;
   const double log_period = options_.sim.log_rate > 0 ? 1.0 / options_.sim.log_rate : 0.0;
+  double previous = clock.now();
   while (!stop_.load()) {
     vehicle_.update(clock.now() - t0_steady_, options_.link_wait_ms);
     const double now = clock.now();
+    if (result_.raced && !finished_) result_.loop_gap_ms.push_back((now - previous) * 1e3);
+    previous = now;
     const sim::QuadrotorState& state = vehicle_.sim().state();
     if (odometry_error_) odometry_error_->observe(vehicle_.sim().time(), state);
     if (!result_.raced && vehicle_.armed() && vehicle_.offboard()) {
@@ -157,11 +160,15 @@ void SitlVehicle::vehicleLoop() {
     if (!result_.raced || finished_) continue;
     const double t_world = t0_steady_ + vehicle_.sim().time() - result_.race_start;
     {
-      std::lock_guard<std::mutex> lock(snapshot_mutex_);
-      snapshot_.racing = true;
-      snapshot_.t_world = t_world;
-      snapshot_.t_steady = result_.race_start + t_world;
-      snapshot_.state = state;
+      // Never wait for the camera thread (nice 10: preempted while holding the lock, it would
+      // stall the vehicle and its odometry); the next iteration publishes instead.
+      std::unique_lock<std::mutex> lock(snapshot_mutex_, std::try_to_lock);
+      if (lock.owns_lock()) {
+        snapshot_.racing = true;
+        snapshot_.t_world = t_world;
+        snapshot_.t_steady = result_.race_start + t_world;
+        snapshot_.state = state;
+      }
     }
     snapshot_ready_.notify_all();
     if (log_period > 0.0 && t_world >= log_index_ * log_period) {

@@ -196,8 +196,9 @@ class FlightSession {
 
   std::mutex perceive_mutex_;  // one perceive at a time; end() waits for the one in progress
   mutable std::mutex mutex_;   // guards history_, pending_, the frame counters
-  std::deque<std::pair<double, Eigen::Isometry3d>> history_;  // clock s, pose
-  std::deque<runtime::MeasurementBatch> pending_;             // perceived, not integrated
+  std::deque<std::pair<double, Eigen::Isometry3d>> history_;     // clock s, pose
+  std::deque<std::pair<double, Eigen::Isometry3d>> unrecorded_;  // control thread: not yet in it
+  std::deque<runtime::MeasurementBatch> pending_;                // perceived, not integrated
   double last_history_t_ = -1.0;
   FlightResult result_;
   std::function<void(const std::string&)> log_;
@@ -228,7 +229,8 @@ struct FlightRunOptions {
 };
 struct FlightRun {
   FlightResult result;
-  datasets::LiveStats frames;  ///< captured, processed, dropped, latencies
+  datasets::LiveStats frames;        ///< captured, processed, dropped, latencies
+  std::vector<double> tick_late_ms;  ///< per racing tick: ms after it was due (scheduling)
 };
 /// stop(now): polled every tick (now in SteadyClock s); true aborts the session ("stopped").
 using FlightStop = std::function<bool(double now)>;

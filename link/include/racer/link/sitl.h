@@ -84,6 +84,7 @@ struct SitlResult {
   std::int64_t frames_late = 0;      ///< capture instants skipped because the renderer was busy
   std::int64_t frames_replaced = 0;  ///< published but replaced before the flight side took them
   double race_start = 0.0;           ///< s (SteadyClock) when the vehicle entered offboard
+  std::vector<double> loop_gap_ms;   ///< ms between vehicle loop iterations while racing
   bool raced = false;
 };
 

@@ -1,31 +1,38 @@
-#include "racer/apps/fly_outputs.h"
+#include "racer/link/flight_report.h"
 
 #include <algorithm>
-#include <filesystem>
-#include <fstream>
-#include <iostream>
 
-#include "racer/apps/run_outputs.h"
-#include "racer/apps/simulate_setup.h"
-#include "racer/io/replay_input.h"
-
-namespace racer::apps {
+namespace racer::link {
 namespace {
 
 nlohmann::json vec(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
-}  // namespace
-
-link::FlightOptions flightOptions(const std::string& config_dir) {
-  link::FlightOptions options;
-  options.pipeline = pipelineOptions(config_dir);
-  return options;
+nlohmann::json timing(const std::vector<double>& values) {
+  const core::TimingStats s = core::TimingStats::of(values);
+  return {{"count", s.count}, {"median", s.median}, {"p95", s.p95}, {"max", s.max}};
 }
 
-nlohmann::json flightJson(const link::FlightRun& run, const std::string& endpoint) {
-  const link::FlightResult& r = run.result;
+}  // namespace
+
+FlightRun fly(Transport& transport, const core::QuadrotorParams& quadrotor,
+              datasets::LiveDevice& device, const std::optional<core::Track>& track,
+              const FlightOptions& options, const FlightRunOptions& run_options, bool verbose,
+              const std::function<void(const std::string&)>& log, const FlightStop& stop) {
+  FlightSession session(transport, quadrotor, device.camera(), track, options, flightExecutor());
+  const auto say = [&](const std::string& line) {
+    if (log) log(line);
+  };
+  session.setLog(say, verbose);
+  say("fly " + device.name() + " over " + transport.describe() +
+      (track ? ", " + std::to_string(track->gates.size()) + " gates" : ", no track: hold") +
+      (options.arm ? ", arming ourselves" : ", the pilot arms"));
+  return runFlight(session, &device, run_options, stop);
+}
+
+nlohmann::json flightJson(const FlightRun& run, const std::string& endpoint) {
+  const FlightResult& r = run.result;
   nlohmann::json j;
-  j["phase"] = link::toString(r.phase);
+  j["phase"] = toString(r.phase);
   j["reason"] = r.reason;
   j["race_time"] = r.race_time;
   j["odometry_jumps"] = r.odometry_jumps;
@@ -40,14 +47,15 @@ nlohmann::json flightJson(const link::FlightRun& run, const std::string& endpoin
   std::sort(racing.begin(), racing.end());
   for (std::size_t i = 1; i < racing.size(); ++i)
     intervals_ms.push_back((racing[i] - racing[i - 1]) * 1e3);
-  const link::OffboardClientStats& s = r.link;
+  const OffboardClientStats& s = r.link;
   nlohmann::json l;
   l["endpoint"] = endpoint;
   l["setpoints_sent"] = s.setpoints_sent;
   l["setpoint_rate_hz"] = r.race_time > 0.0 ? racing.size() / r.race_time : 0.0;
-  l["setpoint_interval_ms"] = timingJson(intervals_ms);
+  l["setpoint_interval_ms"] = timing(intervals_ms);
   l["odometry_received"] = s.odometry_received;
-  l["odometry_age_ms"] = timingJson(r.odometry_age_ms);
+  l["odometry_age_ms"] = timing(r.odometry_age_ms);
+  l["control_tick_late_ms"] = timing(run.tick_late_ms);
   l["heartbeats_sent"] = s.heartbeats_sent;
   l["heartbeats_received"] = s.heartbeats_received;
   l["commands_sent"] = s.commands_sent;
@@ -67,13 +75,13 @@ nlohmann::json flightJson(const link::FlightRun& run, const std::string& endpoin
                  {"perceived", r.frames_perceived},
                  {"without_pose", r.frames_without_pose},
                  {"before_start", r.frames_before_start},
-                 {"latency_ms", timingJson(f.latency_ms)},
-                 {"process_ms", timingJson(f.process_ms)}};
-  j["mpc_ms"] = timingJson(r.mpc_ms);
+                 {"latency_ms", timing(f.latency_ms)},
+                 {"process_ms", timing(f.process_ms)}};
+  j["mpc_ms"] = timing(r.mpc_ms);
   return j;
 }
 
-void addFlightToSummary(const link::FlightResult& r, double offset, harness::RunSummary* s) {
+void addFlightToSummary(const FlightResult& r, double offset, harness::RunSummary* s) {
   const runtime::PipelineStats& ps = r.pipeline;
   s->replan_ms = core::TimingStats::of(ps.replan_ms);
   s->detect_ms = core::TimingStats::of(ps.detect_ms);
@@ -89,21 +97,21 @@ void addFlightToSummary(const link::FlightResult& r, double offset, harness::Run
   s->global_reference = ps.global_reference;
   s->final_gate_estimates = r.final_gate_estimates;
   s->final_estimate_time = r.race_time + offset;
-  for (const link::FlightPlanRecord& p : r.plans) s->plans.push_back({p.t + offset, p.points});
+  for (const FlightPlanRecord& p : r.plans) s->plans.push_back({p.t + offset, p.points});
   for (const runtime::MeasurementBatch& b : r.batches)
     for (std::size_t i = 0; i < b.gates_world.size(); ++i)
       if (i < b.gate_used.size() && b.gate_used[i])
         s->detections.push_back({b.t + offset, b.gates_world[i].center, b.gates_world[i].radius});
 }
 
-harness::RunSummary flightRunSummary(const link::FlightResult& r) {
+harness::RunSummary flightRunSummary(const FlightResult& r) {
   harness::RunSummary s;
   s.completed = r.ok();
   if (!r.ok()) s.failure = r.reason;
   s.lap_time = r.ok() ? r.race_time : 0.0;
   s.sim_time = r.race_time;
   s.min_obstacle_clearance = 0.0;
-  for (const link::FlightLogRow& row : r.log) {
+  for (const FlightLogRow& row : r.log) {
     harness::LogRow l;
     l.t = row.t;
     l.p_world = row.estimate.p_world;
@@ -121,16 +129,17 @@ harness::RunSummary flightRunSummary(const link::FlightResult& r) {
   return s;
 }
 
-void writeFlightDetections(const link::FlightResult& r, const std::string& dir) {
-  std::ofstream jsonl = openDetectionsJsonl(dir);
+std::vector<nlohmann::json> detectionsJson(const FlightResult& r) {
+  std::vector<nlohmann::json> lines;
   for (const runtime::MeasurementBatch& b : r.batches) {
     nlohmann::json gates = nlohmann::json::array(), obstacles = nlohmann::json::array();
     for (const perception::GateDetection& g : b.gates_world)
       gates.push_back({{"center", vec(g.center)}, {"normal", vec(g.normal)}, {"radius", g.radius}});
     for (const perception::ObstacleDetection& ob : b.obstacles_world)
       obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
-    jsonl << nlohmann::json{{"t", b.t}, {"gates", gates}, {"obstacles", obstacles}}.dump() << '\n';
+    lines.push_back({{"t", b.t}, {"gates", gates}, {"obstacles", obstacles}});
   }
+  return lines;
 }
 
-}  // namespace racer::apps
+}  // namespace racer::link
