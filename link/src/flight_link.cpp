@@ -412,7 +412,7 @@ void FlightSession::race(double now) {
   }
   result_.log.push_back(row);
 
-  if (pipeline_) {
+  if (pipeline_ && options_.end_at_finish) {
     if (pipeline_->done()) {
       end(now, FlightPhase::kFinished, "past the last gate");
       return;
@@ -422,7 +422,7 @@ void FlightSession::race(double now) {
       end(now, FlightPhase::kFinished, "finish reached");
       return;
     }
-  } else if (t >= options_.timeout) {
+  } else if (!pipeline_ && t >= options_.timeout) {
     end(now, FlightPhase::kFinished, "held the start position for " + fixed(t, 1) + " s");
     return;
   }
@@ -448,6 +448,12 @@ void FlightSession::abort(double now, const std::string& reason) {
     return;
   }
   end(now, FlightPhase::kFailsafe, reason);
+}
+
+void FlightSession::finish(double now, const std::string& reason) {
+  if (ended()) return;
+  if (phase_.load() != FlightPhase::kRacing) return abort(now, reason);
+  end(now, FlightPhase::kFinished, reason);
 }
 
 void FlightSession::end(double now, FlightPhase phase, const std::string& reason) {

@@ -12,8 +12,6 @@
 namespace racer::link {
 namespace {
 
-/// s the flight side gets to end by itself after the simulator's lap ended.
-constexpr double kFlightGrace = 0.5;
 /// How long the vehicle may take to score the end after the flight side ended first.
 constexpr int kEndPolls = 100;
 constexpr auto kEndPollPeriod = std::chrono::milliseconds(5);
@@ -39,10 +37,10 @@ FlightOptions flightOptions(const harness::ClosedLoopOptions& cl) {
   options.controller = cl.controller;
   options.arm = true;
   options.timeout = cl.sim.timeout;
-  // The lap is judged on the truth (1 m around the finish); the flight side judges its own end on
-  // drifting odometry and then lands. Ending it within half that radius lets the truth reach
-  // the finish first unless the drift exceeds 0.5 m (it is ~0.005 of the distance flown).
-  options.finish_radius = 0.5 * cl.scoring.finish_radius;
+  // The lap ends when the truth reaches the finish (the vehicle's scoring, as racer simulate):
+  // the flight side judging it on drifting odometry would land short of it once the drift
+  // exceeds the radius (0.74 m measured on seed 3).
+  options.end_at_finish = false;
   return options;
 }
 
@@ -90,9 +88,10 @@ SitlReport runSitl(const core::Track& track, const core::QuadrotorParams& quadro
   FlightRunOptions run_options;
   run_options.device_stamps_steady = true;
   const FlightRun run = runFlight(session, &channel, run_options, [&](double now) {
-    return vehicle.lapEnded() && now > vehicle.lapEndedAt() + kFlightGrace;
+    if (vehicle.lapEnded()) session.finish(now, "the vehicle scored the end of the lap");
+    return false;
   });
-  // The flight may end first (its own finish on the estimate): let the vehicle score the end.
+  // The flight may end first (a failsafe, its timeout): let the vehicle score the end.
   for (int i = 0; i < kEndPolls && !vehicle.lapEnded(); ++i)
     std::this_thread::sleep_for(kEndPollPeriod);
   vehicle.stop();

@@ -89,9 +89,13 @@ struct FlightOptions {
   double start_timeout = 5.0;   ///< s for the autopilot + odometry, then for armed offboard
   double timeout = 60.0;        ///< s of race time (without a map: how long to hold)
   double finish_radius = 1.0;   ///< m: racing ends this close to the map's finish (estimate)
-  double history = 1.0;         ///< s of odometry kept for the poses of frames
-  double max_pose_gap = 0.05;   ///< s: a frame farther from every odometry sample is skipped
-  bool land_at_end = true;      ///< MAV_CMD_NAV_LAND at the end and on failsafes, when we armed
+  /// Racing ends by itself at the map's finish (or past the last gate without one) on the
+  /// estimate. false: only the caller ends it (`racer sitl`, where the vehicle judges the finish
+  /// on the truth as `racer simulate` does, so drift cannot end the lap short of it).
+  bool end_at_finish = true;
+  double history = 1.0;        ///< s of odometry kept for the poses of frames
+  double max_pose_gap = 0.05;  ///< s: a frame farther from every odometry sample is skipped
+  bool land_at_end = true;     ///< MAV_CMD_NAV_LAND at the end and on failsafes, when we armed
   /// ids, failsafe thresholds (odometry 100 ms, heartbeat 0.95 s, jump 1 m), hover
   OffboardClientOptions link;
   runtime::ControllerOptions controller;
@@ -158,6 +162,9 @@ class FlightSession {
   /// Ends the session now (device failure, operator stop): the failsafe hover and land while
   /// starting or racing.
   void abort(double now, const std::string& reason);
+  /// Ends a race that someone else judged complete (the simulated vehicle's scoring on the
+  /// truth): finished, then land when we armed. Control thread; before racing it aborts.
+  void finish(double now, const std::string& reason);
 
   FlightPhase phase() const { return phase_.load(); }
   const FlightOptions& options() const { return options_; }
