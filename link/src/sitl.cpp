@@ -1,7 +1,5 @@
 #include "racer/link/sitl.h"
 
-#include <sys/resource.h>
-#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -159,18 +157,25 @@ void SitlVehicle::vehicleLoop() {
     }
     if (!result_.raced || finished_) continue;
     const double t_world = t0_steady_ + vehicle_.sim().time() - result_.race_start;
-    {
-      // Never wait for the camera thread (nice 10: preempted while holding the lock, it would
-      // stall the vehicle and its odometry); the next iteration publishes instead.
+    latest_t_world_ = t_world;
+    const double period = 1.0 / options_.sim.camera_rate;
+    if (t_world >= next_capture_ * period - 1e-12) {
+      const long due = static_cast<long>(std::floor(t_world / period + 1e-9));
+      captures_missed_ += std::max(0L, due - next_capture_);
+      unqueued_.push_back({due, t_world, result_.race_start + t_world, state});
+      next_capture_ = due + 1;
+    }
+    if (!unqueued_.empty()) {
+      // Never wait for the camera thread (below us in priority: preempted while holding the
+      // lock it would stall the vehicle and its odometry); the next iteration queues instead.
       std::unique_lock<std::mutex> lock(snapshot_mutex_, std::try_to_lock);
       if (lock.owns_lock()) {
-        snapshot_.racing = true;
-        snapshot_.t_world = t_world;
-        snapshot_.t_steady = result_.race_start + t_world;
-        snapshot_.state = state;
+        captures_.insert(captures_.end(), unqueued_.begin(), unqueued_.end());
+        unqueued_.clear();
+        lock.unlock();
+        snapshot_ready_.notify_all();
       }
     }
-    snapshot_ready_.notify_all();
     if (log_period > 0.0 && t_world >= log_index_ * log_period) {
       logRow(t_world, state);
       log_index_ = static_cast<long>(std::floor(t_world / log_period)) + 1;
@@ -273,31 +278,31 @@ bool SitlVehicle::score(double t, const sim::QuadrotorState& st) {
 }
 
 void SitlVehicle::cameraLoop() {
-  // The renderer is the one part that may fall behind (frames are then late, counted): below
-  // the vehicle and flight threads on a loaded machine, so that it does not starve the link.
-  // Linux nice values are per thread; render workers inherit it. Failure is harmless.
-  constexpr int kRendererNice = 10;
-  (void)setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), kRendererNice);
+  // The renderer is the part that may fall behind (frames then arrive late or, past
+  // kMaxFrameLag, are dropped and counted): at the compute threads' priority, below the vehicle
+  // and flight threads, so that it does not starve the link. Render workers inherit it.
+  (void)lowerThreadPriority(kComputeNice);
   sim::DepthCamera depth_camera(camera_, options_.sim.render);
   sim::DepthImage image;
-  long frame_index = 0;
-  const double period = 1.0 / options_.sim.camera_rate;
   while (!stop_.load()) {
     Snapshot shot;
     {
-      // Wait for the next capture instant on world time (the vehicle thread's snapshots).
       std::unique_lock<std::mutex> lock(snapshot_mutex_);
-      snapshot_ready_.wait_for(lock, std::chrono::milliseconds(50), [&] {
-        return stop_.load() || (snapshot_.racing && snapshot_.t_world >= frame_index * period);
-      });
+      snapshot_ready_.wait_for(lock, std::chrono::milliseconds(50),
+                               [&] { return stop_.load() || !captures_.empty(); });
       if (stop_.load()) break;
-      if (!snapshot_.racing || snapshot_.t_world < frame_index * period) continue;
-      shot = snapshot_;
+      if (captures_.empty()) continue;
+      shot = captures_.front();
+      captures_.pop_front();
     }
     if (lap_ended_.load()) break;
+    if (latest_t_world_.load() - shot.t_world > kMaxFrameLag) {
+      ++result_.frames_late;  // a camera that cannot keep up
+      continue;
+    }
     sim::RenderOptions render = options_.sim.render;
     render.seed = (static_cast<std::uint64_t>(options_.sim.seed) << 32) ^
-                  static_cast<std::uint64_t>(frame_index);  // as harness::ClosedLoop
+                  static_cast<std::uint64_t>(shot.index);  // as harness::ClosedLoop
     render.threads = options_.sim.threads;
     depth_camera.setOptions(render);
     const core::Stopwatch watch;
@@ -308,24 +313,15 @@ void SitlVehicle::cameraLoop() {
     out.t = shot.t_steady;  // capture time on the flight side's clock
     out.depth_m = cv::Mat(image.height, image.width, CV_32FC1);
     std::memcpy(out.depth_m.ptr<float>(), image.depth.data(), image.depth.size() * sizeof(float));
-    out.origin = "sitl frame " + std::to_string(frame_index);
+    out.origin = "sitl frame " + std::to_string(shot.index);
     frames_.publish(std::move(out));
     ++result_.frames_rendered;
-    // Capture instants that passed while rendering are lost (a camera that cannot keep up).
-    const long next = static_cast<long>(std::floor(shot.t_world / period + 1e-9)) + 1;
-    double now_world = 0.0;
-    {
-      std::lock_guard<std::mutex> lock(snapshot_mutex_);
-      now_world = snapshot_.t_world;
-    }
-    const long due = static_cast<long>(std::floor(now_world / period + 1e-9));
-    if (due >= next) result_.frames_late += due - next;
-    frame_index = std::max(next, due);
   }
 }
 
 SitlResult SitlVehicle::result() const {
   SitlResult r = result_;
+  r.frames_late += captures_missed_.load();
   r.summary.render_ms = core::TimingStats::of(render_ms_);
   r.summary.frames = static_cast<int>(r.frames_rendered + r.frames_late);
   r.frames_replaced = frames_.replaced();

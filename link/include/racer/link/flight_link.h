@@ -11,10 +11,11 @@
 //   planner thread                          the executor's (runtime::threadedExecutor)
 //
 // Phases: connecting (autopilot HEARTBEAT and odometry; the global reference is planned here,
-// before any setpoint) -> starting (hover setpoints stream; with `arm`, arm and PX4 OFFBOARD are
+// before any setpoint) -> starting (hover setpoints stream while the first local replan, from the
+// start state at race time 0, is solved; with `arm`, arm and PX4 OFFBOARD are
 // requested after offboard_after s of streaming; without it the pilot does both) -> racing
-// (race time 0 = the vehicle accepted offboard) -> finished / failsafe / timeout.
-// Failsafes while starting or racing: no autopilot HEARTBEAT for link.heartbeat_timeout
+// (race time 0 = the arrival of the vehicle's offboard acceptance) -> finished / failsafe /
+// timeout. Failsafes while starting or racing: no autopilot HEARTBEAT for link.heartbeat_timeout
 // (kHeartbeatTimeout, 0.95 s: fired within 1 s of the last heartbeat) or odometry older than
 // 100 ms -> one level-attitude hover setpoint at hover thrust and (when we armed) MAV_CMD_NAV_LAND,
 // then the session ends with a one-line reason. An odometry jump beyond the bound -> the MPC

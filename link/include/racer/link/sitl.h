@@ -18,6 +18,7 @@
 #include <atomic>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <mutex>
 #include <optional>
@@ -81,12 +82,19 @@ struct SitlResult {
   harness::RunSummary summary;
   SimVehicleStats vehicle;
   std::int64_t frames_rendered = 0;
-  std::int64_t frames_late = 0;      ///< capture instants skipped because the renderer was busy
+  /// Capture instants not rendered: more than kMaxFrameLag behind when the renderer got to
+  /// them, or stepped over by a stalled vehicle loop.
+  std::int64_t frames_late = 0;
   std::int64_t frames_replaced = 0;  ///< published but replaced before the flight side took them
   double race_start = 0.0;           ///< s (SteadyClock) when the vehicle entered offboard
   std::vector<double> loop_gap_ms;   ///< ms between vehicle loop iterations while racing
   bool raced = false;
 };
+
+/// s: a capture instant the renderer reaches later than this is dropped (counted late); earlier
+/// ones are rendered at their capture pose and time and arrive late, as from a camera with a
+/// transfer delay. Bursts of slow renders on a loaded machine then cost latency, not frames.
+constexpr double kMaxFrameLag = 0.1;
 
 class SitlVehicle {
  public:
@@ -129,14 +137,19 @@ class SitlVehicle {
   std::atomic<double> lap_ended_at_{0.0};
   std::thread vehicle_thread_, camera_thread_;
 
-  // Latest true state for the camera thread.
-  std::mutex snapshot_mutex_;
-  std::condition_variable snapshot_ready_;
+  // The true state at each capture instant, for the camera thread (rendered in order).
   struct Snapshot {
-    bool racing = false;
+    long index = 0;  ///< capture instant: index / camera_rate on world time
     double t_world = 0.0, t_steady = 0.0;
     sim::QuadrotorState state;
-  } snapshot_;
+  };
+  std::mutex snapshot_mutex_;
+  std::condition_variable snapshot_ready_;
+  std::deque<Snapshot> captures_;                 // guarded by snapshot_mutex_
+  std::vector<Snapshot> unqueued_;                // vehicle thread: captured, not yet in captures_
+  long next_capture_ = 0;                         // vehicle thread
+  std::atomic<double> latest_t_world_{0.0};       // s, the vehicle's world time
+  std::atomic<std::int64_t> captures_missed_{0};  // instants the vehicle loop stepped over
 
   // Vehicle thread only (read after join).
   SitlResult result_;
