@@ -302,18 +302,18 @@ void FlightSession::start(double now) {
     return;
   }
   const core::QuadrotorState estimate = *odometry_.estimate(now);
-  if (!t_stream_start_) {
-    t_stream_start_ = now;
-    // The first local replan from the start state at race time 0, solved while the hover
-    // setpoints stream and the vehicle arms: it is in force at the first racing tick, as in
-    // racer simulate (where it arrives after the planning latency), instead of the vehicle
-    // hovering at the start for one solve on the wall clock.
-    if (pipeline_) pipeline_->update(0.0, estimate);
-  }
+  if (!t_stream_start_) t_stream_start_ = now;
+  // The first local replan, from the start state at race time 0, is solved while the hover
+  // setpoints stream, and we arm once it is back: it is in force at the first racing tick, as in
+  // racer simulate (where it arrives after the planning latency), instead of the vehicle hovering
+  // at the start for one wall-clock solve. (The pipeline submits no other before race time 0.1 s.)
+  if (pipeline_ && pipeline_->update(0.0, estimate))
+    controller_.setPlan(pipeline_->plan(), runtime::yawOf(estimate.world_q_body));
+  const bool first_plan_back = !pipeline_ || pipeline_->stats().replans > 0;
   sink_.send(now, controller_.command(0.0, estimate));  // hover until the race starts
   const bool arm_ok = accepted(client_.lastAck(kMavCmdComponentArmDisarm));
   const bool mode_ok = accepted(client_.lastAck(kMavCmdDoSetMode));
-  if (options_.arm && now - *t_stream_start_ >= options_.offboard_after) {
+  if (options_.arm && first_plan_back && now - *t_stream_start_ >= options_.offboard_after) {
     // Arm first, then offboard (PX4 accepts offboard only while setpoints stream).
     if (!arm_ok) {
       if (!t_arm_request_ || now - *t_arm_request_ >= options_.command_retry) {
