@@ -513,6 +513,11 @@ runtime::ExecutorFactory flightExecutor() {
   };
 }
 
+namespace {
+constexpr double kStalledTick = 0.05;    // s: a control tick this late means the loop stalled
+constexpr double kStallCatchUp = 0.005;  // s: receive slices for the link after a stall
+}  // namespace
+
 FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
                     const FlightRunOptions& options, const FlightStop& stop) {
   const SteadyClock clock;
@@ -558,9 +563,21 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
     // within 1 ms of the arrival).
     for (double now = clock.now(); now < next; now = clock.now())
       session.poll(now, std::clamp(static_cast<int>(std::ceil((next - now) * 1e3)), 0, 1));
-    const double now = clock.now();
+    double now = clock.now();
     session.poll(now, 0);
     if (session.phase() == FlightPhase::kRacing) run.tick_late_ms.push_back((now - next) * 1e3);
+    if (now - next > kStalledTick) {
+      // This loop did not run for a while (the machine stalled it: in racer sitl the vehicle's
+      // loop with it). An autopilot on its own hardware kept streaming, so its odometry is
+      // already here; a vehicle that stalled with us gets a few receive slices to catch up
+      // before the failsafes judge the odometry's age.
+      const double until = now + kStallCatchUp;
+      while (now < until && session.client().odometryAge(now) >
+                                session.options().link.odometry_timeout - kStallCatchUp) {
+        session.poll(now, 1);
+        now = clock.now();
+      }
+    }
     session.tick(now);
     next += period;
     if (next < now) next = now + period;  // fell behind: no burst of catch-up ticks
