@@ -306,11 +306,15 @@ void FlightSession::start(double now) {
   // The first local replan, from the start state at race time 0, is solved while the hover
   // setpoints stream, and we arm once it is back: it is in force at the first racing tick, as in
   // racer simulate (where it arrives after the planning latency), instead of the vehicle hovering
-  // at the start for one wall-clock solve. (The pipeline submits no other before race time 0.1 s.)
-  if (pipeline_ && pipeline_->update(0.0, estimate))
+  // at the start for one wall-clock solve. The pipeline's time stays within plan_ahead of 0 (a
+  // simulated executor releases the plan then; no other replan is due before 1 / replan_rate),
+  // and after half the start timeout we arm without it.
+  const double t_plan = std::min(now - *t_stream_start_, options_.pipeline.plan_ahead);
+  if (pipeline_ && pipeline_->update(t_plan, estimate))
     controller_.setPlan(pipeline_->plan(), runtime::yawOf(estimate.world_q_body));
-  const bool first_plan_back = !pipeline_ || pipeline_->stats().replans > 0;
-  sink_.send(now, controller_.command(0.0, estimate));  // hover until the race starts
+  const bool first_plan_back = !pipeline_ || pipeline_->stats().replans > 0 ||
+                               now - *t_stream_start_ >= 0.5 * options_.start_timeout;
+  sink_.send(now, controller_.command(0.0, estimate));  // hold the plan's start until the race
   const bool arm_ok = accepted(client_.lastAck(kMavCmdComponentArmDisarm));
   const bool mode_ok = accepted(client_.lastAck(kMavCmdDoSetMode));
   if (options_.arm && first_plan_back && now - *t_stream_start_ >= options_.offboard_after) {
