@@ -5,9 +5,14 @@
 #include "racer/link/flight_link.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
 
+#include <cerrno>
 #include <cmath>
 #include <random>
+#include <thread>
 
 #include "memory_transport.h"
 #include "racer/link/sim_vehicle.h"
@@ -70,6 +75,23 @@ TEST(MavlinkOdometry, PropagatesTheLatestSampleToNowAndRefusesStaleOnes) {
   EXPECT_LT((x->p_world - (moving.p_world + moving.v_world * kAge)).norm(), kFloat);
   EXPECT_NEAR(runtime::yawOf(x->world_q_body), moving.omega_body.z() * kAge, kFloat);
   EXPECT_FALSE(odometry.estimate(0.1 + 1e-6));  // older than max_age
+}
+
+TEST(ComputeThreads, RunBelowTheControlLoop) {
+  // Linux nice values are per thread: lowering one thread leaves the caller's as it was.
+  errno = 0;
+  const int caller = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+  ASSERT_EQ(errno, 0);
+  if (caller + kComputeNice > 19) GTEST_SKIP() << "already at nice " << caller;
+  int lowered = caller;
+  bool ok = false;
+  std::thread([&] {
+    ok = lowerThreadPriority(kComputeNice);
+    lowered = getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)));
+  }).join();
+  EXPECT_TRUE(ok);
+  EXPECT_EQ(lowered, caller + kComputeNice);
+  EXPECT_EQ(getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid))), caller);
 }
 
 class FlightOnMemoryLink : public ::testing::Test {

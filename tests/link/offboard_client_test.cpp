@@ -238,6 +238,10 @@ TEST(OffboardClient, SendsRateThrustArmAndOffboardOnRequest) {
   ASSERT_TRUE(client.lastAck(kMavCmdComponentArmDisarm).has_value());
   EXPECT_EQ(client.lastAck(kMavCmdComponentArmDisarm)->result, kMavResultAccepted);
   EXPECT_FALSE(client.lastAck(kMavCmdDoSetMode).has_value());
+  // Its arrival time (race time 0 of a flight is the offboard acceptance's arrival).
+  ASSERT_TRUE(client.lastAckTime(kMavCmdComponentArmDisarm).has_value());
+  EXPECT_EQ(*client.lastAckTime(kMavCmdComponentArmDisarm), 2.3);
+  EXPECT_FALSE(client.lastAckTime(kMavCmdDoSetMode).has_value());
   EXPECT_TRUE(client.autopilotArmed());
   EXPECT_TRUE(client.autopilotOffboard());
 
