@@ -1,8 +1,14 @@
 #include "racer/link/flight_link.h"
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <exception>
 #include <stdexcept>
 #include <thread>
 
@@ -179,8 +185,13 @@ void FlightSession::recordOdometry() {
   Eigen::Isometry3d world_T_body = Eigen::Isometry3d::Identity();
   world_T_body.linear() = s->world_q_body.normalized().toRotationMatrix();
   world_T_body.translation() = s->p_world;
-  std::lock_guard<std::mutex> lock(mutex_);
-  history_.emplace_back(s->t_receive, world_T_body);
+  unrecorded_.emplace_back(s->t_receive, world_T_body);
+  // Never wait for the frame thread (it runs at a lower priority and may be preempted while
+  // holding the lock: the control loop would wait with it); the samples go in next time.
+  std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);
+  if (!lock.owns_lock()) return;
+  for (const auto& sample : unrecorded_) history_.push_back(sample);
+  unrecorded_.clear();
   while (!history_.empty() && history_.front().first < s->t_receive - options_.history)
     history_.pop_front();
 }
@@ -292,10 +303,21 @@ void FlightSession::start(double now) {
   }
   const core::QuadrotorState estimate = *odometry_.estimate(now);
   if (!t_stream_start_) t_stream_start_ = now;
-  sink_.send(now, controller_.command(0.0, estimate));  // hover until the race starts
+  // The first local replan, from the start state at race time 0, is solved while the hover
+  // setpoints stream, and we arm once it is back: it is in force at the first racing tick, as in
+  // racer simulate (where it arrives after the planning latency), instead of the vehicle hovering
+  // at the start for one wall-clock solve. The pipeline's time stays within plan_ahead of 0 (a
+  // simulated executor releases the plan then; no other replan is due before 1 / replan_rate),
+  // and after half the start timeout we arm without it.
+  const double t_plan = std::min(now - *t_stream_start_, options_.pipeline.plan_ahead);
+  if (pipeline_ && pipeline_->update(t_plan, estimate))
+    controller_.setPlan(pipeline_->plan(), runtime::yawOf(estimate.world_q_body));
+  const bool first_plan_back = !pipeline_ || pipeline_->stats().replans > 0 ||
+                               now - *t_stream_start_ >= 0.5 * options_.start_timeout;
+  sink_.send(now, controller_.command(0.0, estimate));  // hold the plan's start until the race
   const bool arm_ok = accepted(client_.lastAck(kMavCmdComponentArmDisarm));
   const bool mode_ok = accepted(client_.lastAck(kMavCmdDoSetMode));
-  if (options_.arm && now - *t_stream_start_ >= options_.offboard_after) {
+  if (options_.arm && first_plan_back && now - *t_stream_start_ >= options_.offboard_after) {
     // Arm first, then offboard (PX4 accepts offboard only while setpoints stream).
     if (!arm_ok) {
       if (!t_arm_request_ || now - *t_arm_request_ >= options_.command_retry) {
@@ -312,7 +334,10 @@ void FlightSession::start(double now) {
   const bool started =
       options_.arm ? arm_ok && mode_ok : client_.autopilotArmed() && client_.autopilotOffboard();
   if (started) {
-    race_start_ = now;
+    // Race time 0: when the vehicle's acceptance of offboard arrived (it entered offboard then,
+    // less the link's latency), not this tick, which is up to one period later.
+    const std::optional<double> accepted_at = client_.lastAckTime(kMavCmdDoSetMode);
+    race_start_ = options_.arm && accepted_at ? std::min(*accepted_at, now) : now;
     racing_ = true;
     phase_ = FlightPhase::kRacing;
     say("racing: armed, offboard" + std::string(options_.arm ? " (requested)" : " (by the pilot)"));
@@ -350,8 +375,8 @@ void FlightSession::race(double now) {
 
   std::deque<runtime::MeasurementBatch> batches;
   {
-    std::lock_guard<std::mutex> lock(mutex_);
-    batches.swap(pending_);
+    std::unique_lock<std::mutex> lock(mutex_, std::try_to_lock);  // else next tick
+    if (lock.owns_lock()) batches.swap(pending_);
   }
   for (runtime::MeasurementBatch& batch : batches) {
     if (pipeline_) pipeline_->integrate(batch);
@@ -391,7 +416,7 @@ void FlightSession::race(double now) {
   }
   result_.log.push_back(row);
 
-  if (pipeline_) {
+  if (pipeline_ && options_.end_at_finish) {
     if (pipeline_->done()) {
       end(now, FlightPhase::kFinished, "past the last gate");
       return;
@@ -401,7 +426,7 @@ void FlightSession::race(double now) {
       end(now, FlightPhase::kFinished, "finish reached");
       return;
     }
-  } else if (t >= options_.timeout) {
+  } else if (!pipeline_ && t >= options_.timeout) {
     end(now, FlightPhase::kFinished, "held the start position for " + fixed(t, 1) + " s");
     return;
   }
@@ -427,6 +452,12 @@ void FlightSession::abort(double now, const std::string& reason) {
     return;
   }
   end(now, FlightPhase::kFailsafe, reason);
+}
+
+void FlightSession::finish(double now, const std::string& reason) {
+  if (ended()) return;
+  if (phase_.load() != FlightPhase::kRacing) return abort(now, reason);
+  end(now, FlightPhase::kFinished, reason);
 }
 
 void FlightSession::end(double now, FlightPhase phase, const std::string& reason) {
@@ -460,6 +491,37 @@ FlightResult FlightSession::result() const {
   return r;
 }
 
+bool lowerThreadPriority(int nice) {
+  const auto tid = static_cast<id_t>(syscall(SYS_gettid));
+  errno = 0;
+  const int current = getpriority(PRIO_PROCESS, tid);
+  if (errno != 0) return false;
+  return setpriority(PRIO_PROCESS, tid, std::min(current + nice, 19)) == 0;
+}
+
+runtime::ExecutorFactory flightExecutor() {
+  return [](const core::QuadrotorParams& quadrotor, const planning::ReplannerOptions& options) {
+    // Built on a short-lived thread at the lower priority: the worker inherits it.
+    std::unique_ptr<runtime::PlanExecutor> executor;
+    std::exception_ptr error;
+    std::thread([&] {
+      try {
+        (void)lowerThreadPriority(kComputeNice);  // failure: the default priority
+        executor = runtime::threadedExecutor()(quadrotor, options);
+      } catch (...) {
+        error = std::current_exception();
+      }
+    }).join();
+    if (error) std::rethrow_exception(error);
+    return executor;
+  };
+}
+
+namespace {
+constexpr double kStalledTick = 0.05;    // s: a control tick this late means the loop stalled
+constexpr double kStallCatchUp = 0.005;  // s: receive slices for the link after a stall
+}  // namespace
+
 FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
                     const FlightRunOptions& options, const FlightStop& stop) {
   const SteadyClock clock;
@@ -469,6 +531,7 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
   std::thread frames;
   if (device) {
     frames = std::thread([&] {
+      (void)lowerThreadPriority(kComputeNice);  // perception below the control loop
       try {
         StoppableDevice stoppable(*device, frames_stop);
         datasets::LiveLoopOptions loop;
@@ -504,8 +567,21 @@ FlightRun runFlight(FlightSession& session, datasets::LiveDevice* device,
     // within 1 ms of the arrival).
     for (double now = clock.now(); now < next; now = clock.now())
       session.poll(now, std::clamp(static_cast<int>(std::ceil((next - now) * 1e3)), 0, 1));
-    const double now = clock.now();
+    double now = clock.now();
     session.poll(now, 0);
+    if (session.phase() == FlightPhase::kRacing) run.tick_late_ms.push_back((now - next) * 1e3);
+    if (now - next > kStalledTick) {
+      // This loop did not run for a while (the machine stalled it: in racer sitl the vehicle's
+      // loop with it). An autopilot on its own hardware kept streaming, so its odometry is
+      // already here; a vehicle that stalled with us gets a few receive slices to catch up
+      // before the failsafes judge the odometry's age.
+      const double until = now + kStallCatchUp;
+      while (now < until && session.client().odometryAge(now) >
+                                session.options().link.odometry_timeout - kStallCatchUp) {
+        session.poll(now, 1);
+        now = clock.now();
+      }
+    }
     session.tick(now);
     next += period;
     if (next < now) next = now + period;  // fell behind: no burst of catch-up ticks

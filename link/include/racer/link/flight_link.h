@@ -11,11 +11,12 @@
 //   planner thread                          the executor's (runtime::threadedExecutor)
 //
 // Phases: connecting (autopilot HEARTBEAT and odometry; the global reference is planned here,
-// before any setpoint) -> starting (hover setpoints stream; with `arm`, arm and PX4 OFFBOARD are
+// before any setpoint) -> starting (hover setpoints stream while the first local replan, from the
+// start state at race time 0, is solved; with `arm`, arm and PX4 OFFBOARD are
 // requested after offboard_after s of streaming; without it the pilot does both) -> racing
-// (race time 0 = the vehicle accepted offboard) -> finished / failsafe / timeout.
-// Failsafes while starting or racing: no autopilot HEARTBEAT for 1 s (+ kHeartbeatJitterAllowance)
-// or odometry older than
+// (race time 0 = the arrival of the vehicle's offboard acceptance) -> finished / failsafe /
+// timeout. Failsafes while starting or racing: no autopilot HEARTBEAT for link.heartbeat_timeout
+// (kHeartbeatTimeout, 0.95 s: fired within 1 s of the last heartbeat) or odometry older than
 // 100 ms -> one level-attitude hover setpoint at hover thrust and (when we armed) MAV_CMD_NAV_LAND,
 // then the session ends with a one-line reason. An odometry jump beyond the bound -> the MPC
 // holds the new estimate's position and the next replan starts from the estimate (the plan in
@@ -81,13 +82,7 @@ class MavlinkCommandSink final : public runtime::CommandSink {
   std::vector<double> send_times_;
 };
 
-/// s added to the 1 s heartbeat timeout by default: a 1 Hz heartbeat over a link arrives up to a
-/// few ms late (sender loop, link, our receive slices), so a strict 1.000 s trips on every late
-/// one. The failsafe fires at most 1.05 s (plus one control tick) after the vehicle went silent.
-constexpr double kHeartbeatJitterAllowance = 0.05;
-
 struct FlightOptions {
-  FlightOptions() { link.heartbeat_timeout = 1.0 + kHeartbeatJitterAllowance; }
   double control_rate = 100.0;  ///< Hz, controller commands = SET_ATTITUDE_TARGET, >= 50
   bool arm = false;             ///< request arming and PX4 OFFBOARD ourselves
   double offboard_after = 0.5;  ///< s of streamed setpoints before arm / offboard requests
@@ -95,10 +90,14 @@ struct FlightOptions {
   double start_timeout = 5.0;   ///< s for the autopilot + odometry, then for armed offboard
   double timeout = 60.0;        ///< s of race time (without a map: how long to hold)
   double finish_radius = 1.0;   ///< m: racing ends this close to the map's finish (estimate)
-  double history = 1.0;         ///< s of odometry kept for the poses of frames
-  double max_pose_gap = 0.05;   ///< s: a frame farther from every odometry sample is skipped
-  bool land_at_end = true;      ///< MAV_CMD_NAV_LAND at the end and on failsafes, when we armed
-  /// ids, failsafe thresholds (odometry 100 ms, heartbeat 1 s + allowance, jump 1 m), hover
+  /// Racing ends by itself at the map's finish (or past the last gate without one) on the
+  /// estimate. false: only the caller ends it (`racer sitl`, where the vehicle judges the finish
+  /// on the truth as `racer simulate` does, so drift cannot end the lap short of it).
+  bool end_at_finish = true;
+  double history = 1.0;        ///< s of odometry kept for the poses of frames
+  double max_pose_gap = 0.05;  ///< s: a frame farther from every odometry sample is skipped
+  bool land_at_end = true;     ///< MAV_CMD_NAV_LAND at the end and on failsafes, when we armed
+  /// ids, failsafe thresholds (odometry 100 ms, heartbeat 0.95 s, jump 1 m), hover
   OffboardClientOptions link;
   runtime::ControllerOptions controller;
   runtime::PipelineOptions pipeline;
@@ -164,6 +163,9 @@ class FlightSession {
   /// Ends the session now (device failure, operator stop): the failsafe hover and land while
   /// starting or racing.
   void abort(double now, const std::string& reason);
+  /// Ends a race that someone else judged complete (the simulated vehicle's scoring on the
+  /// truth): finished, then land when we armed. Control thread; before racing it aborts.
+  void finish(double now, const std::string& reason);
 
   FlightPhase phase() const { return phase_.load(); }
   const FlightOptions& options() const { return options_; }
@@ -202,16 +204,29 @@ class FlightSession {
 
   std::mutex perceive_mutex_;  // one perceive at a time; end() waits for the one in progress
   mutable std::mutex mutex_;   // guards history_, pending_, the frame counters
-  std::deque<std::pair<double, Eigen::Isometry3d>> history_;  // clock s, pose
-  std::deque<runtime::MeasurementBatch> pending_;             // perceived, not integrated
+  std::deque<std::pair<double, Eigen::Isometry3d>> history_;     // clock s, pose
+  std::deque<std::pair<double, Eigen::Isometry3d>> unrecorded_;  // control thread: not yet in it
+  std::deque<runtime::MeasurementBatch> pending_;                // perceived, not integrated
   double last_history_t_ = -1.0;
   FlightResult result_;
   std::function<void(const std::string&)> log_;
   bool verbose_ = false;
 };
 
+/// nice value added to the flight's compute threads (planner, perception): below the control
+/// loop, which must keep its 100 Hz and its odometry fresh on a busy companion computer (the
+/// failsafes fire after 100 ms without odometry). Raising nice needs no privilege.
+constexpr int kComputeNice = 5;
+/// Lowers the calling thread's priority by `nice` (Linux: per thread, inherited by the threads
+/// it creates). False when the system refused.
+bool lowerThreadPriority(int nice);
+/// The flight's planner: runtime::threadedExecutor() with its worker (and the replanner's
+/// candidate threads it spawns) at kComputeNice.
+runtime::ExecutorFactory flightExecutor();
+
 /// The wall-clock flight: the control loop at control_rate on the calling thread, frames from
-/// `device` (may be null: no camera) through datasets::runLiveLoop on a frame thread (the newest
+/// `device` (may be null: no camera) through datasets::runLiveLoop on a frame thread at
+/// kComputeNice (the newest
 /// frame wins; replaced frames are counted as dropped), until the session ends or `stop`.
 /// Frame capture times: the image stamp when device_stamps_steady (seconds of SteadyClock, the
 /// in-process simulator), otherwise the arrival time minus frame_latency s.
@@ -222,7 +237,8 @@ struct FlightRunOptions {
 };
 struct FlightRun {
   FlightResult result;
-  datasets::LiveStats frames;  ///< captured, processed, dropped, latencies
+  datasets::LiveStats frames;        ///< captured, processed, dropped, latencies
+  std::vector<double> tick_late_ms;  ///< per racing tick: ms after it was due (scheduling)
 };
 /// stop(now): polled every tick (now in SteadyClock s); true aborts the session ("stopped").
 using FlightStop = std::function<bool(double now)>;
