@@ -32,9 +32,11 @@ struct Circle3 {
   double radius = 1.0;
 };
 
-/// A full-resolution point of a cluster: bias-corrected position, unit ray, depth noise sigma.
+/// A full-resolution point of a cluster: bias-corrected position, measured position, unit ray,
+/// depth noise sigma.
 struct RingPoint {
   Eigen::Vector3d p;
+  Eigen::Vector3d raw;
   Eigen::Vector3d ray;
   double sigma;
 };
@@ -58,6 +60,11 @@ constexpr double kMinTubeSigma = 0.003;  ///< m
 // sigma(z) at the centre: calibrated on stereo scenes of other seeds (131, 133) than the
 // accuracy test's, where the centres sit 0.1-0.3 sigma(z) too near with a fit sd << that.
 constexpr double kRingDepthModelShare = 0.2;
+// Refit: Gauss-Newton steps stop below this share of the radius (0.1 mm for a 1 m ring, far
+// below the centimetre noise); a radius leaving [share min_radius, max_radius / share] during
+// the steps is a planar patch fitted by an ever larger (or a collapsing) circle.
+constexpr double kRefineStepTolerance = 1e-4;
+constexpr double kRunawayRadiusShare = 0.5;
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -109,7 +116,11 @@ struct GateDetector::Impl {
     return s.jump_abs + s.jump_rel * z + s.jump_sigmas * M_SQRT2 * s.sigma(z);
   }
 
+  /// Full-resolution pixels of the cells (within the depth-jump band of their cell), thinned
+  /// evenly to refit_max_points, bias-corrected for the current tube radius.
   void gatherFullResolution(const std::vector<int>& cells);
+  /// Re-applies the tube-bias shift of tube_r to the gathered points.
+  void applyTubeShift();
 
   /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
   /// thinning by t a blob of L^2 pixels holds L^2 / t of them.

@@ -11,36 +11,57 @@
 namespace racer::perception {
 
 void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
-  ring_points.clear();
   const core::PinholeCamera& cam = *camera;
   const int s = seg.stride;
-  const double shift = options.tube_bias * tube_r;
-  for (int idx : cells) {
-    const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
-    const double zc = seg.points[idx].z();
-    const double band = jump(zc);
-    for (int dv = 0; dv < s; ++dv) {
-      for (int du = 0; du < s; ++du) {
-        const int u = gi * s + du, v = gj * s + dv;
-        const double z = frame->at(u, v);
-        if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
-        if (std::abs(z - zc) > band) continue;
-        const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
-        const Eigen::Vector3d ray = p_camera.normalized();
-        // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
-        ring_points.push_back({p_camera + shift * ray, ray, sigma(z)});
+  const float lo = float(cam.min_range), hi = float(cam.max_range);
+  // Two passes over the cells' pixels: the first counts the pixels that pass (a load and a
+  // compare each), the second back-projects only the evenly thinned selection (every
+  // (n / cap)-th passing pixel). The refit cost is linear in the points while the estimate's
+  // noise only falls as 1 / sqrt(N), so N is capped.
+  auto forEachPassing = [&](auto&& visit) {
+    for (int idx : cells) {
+      const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
+      const float zc = seg.points[idx].z();
+      const float band = float(jump(zc));
+      for (int dv = 0; dv < s; ++dv) {
+        const int v = gj * s + dv;
+        for (int du = 0; du < s; ++du) {
+          const int u = gi * s + du;
+          const float z = frame->at(u, v);
+          if (!(z >= lo && z <= hi && z > 0.0f) || std::abs(z - zc) > band) continue;
+          visit(u, v, z);
+        }
       }
     }
-  }
-  // Even thinning to a bounded count: the refit cost is linear in the points while the
-  // estimate's noise only falls as 1 / sqrt(N).
-  const int cap = options.refit_max_points;
-  const int n = static_cast<int>(ring_points.size());
+  };
+  int n = 0;
+  forEachPassing([&n](int, int, float) { ++n; });
   gathered = n;
-  if (n > cap) {
-    for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
-    ring_points.resize(cap);
-  }
+  const int cap = options.refit_max_points;
+  const int keep = std::min(n, cap);
+  ring_points.resize(keep);
+  int seen = 0, out = 0;
+  long next = 0;  // index (among the passing pixels) of the next kept one: out * n / keep
+  const double inv_fx = 1.0 / cam.fx, inv_fy = 1.0 / cam.fy;
+  forEachPassing([&](int u, int v, float zf) {
+    if (out < keep && seen == next) {
+      const double z = zf;
+      const Eigen::Vector3d p_camera(z * (u - cam.cx) * inv_fx, z * (v - cam.cy) * inv_fy, z);
+      RingPoint& rp = ring_points[out++];
+      rp.raw = p_camera;
+      rp.ray = p_camera.normalized();
+      rp.sigma = sigma(z);
+      next = static_cast<long>(out) * n / keep;
+    }
+    ++seen;
+  });
+  applyTubeShift();
+}
+
+void GateDetector::Impl::applyTubeShift() {
+  // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
+  const double shift = options.tube_bias * tube_r;
+  for (RingPoint& rp : ring_points) rp.p = rp.raw + shift * rp.ray;
 }
 
 double GateDetector::Impl::noiseInflation() const {
@@ -117,7 +138,11 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
       c->radius += delta[5];
       (void)cost;
-      if (delta.norm() < 1e-6 * c->radius) break;
+      // A circle running away (a planar patch fitted by an ever larger circle): no ring.
+      if (!(c->radius > kRunawayRadiusShare * options.min_radius &&
+            c->radius < options.max_radius / kRunawayRadiusShare))
+        return 0;
+      if (delta.norm() < kRefineStepTolerance * c->radius) break;
     }
   }
   // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
@@ -353,6 +378,16 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   gatherFullResolution(candidates);
   Eigen::Matrix3d cov;
   int inliers = refine(&circle, &cov);
+  // Early rejection (the final tests below, on the first refit): a planar patch (wall or ground
+  // piece) drifts to a huge circle, an arc mostly outside the image is not observable.
+  if (inliers < options.min_ring_inliers || circle.radius < options.min_radius ||
+      circle.radius > options.max_radius)
+    return false;
+  {
+    double covered0, visible0;
+    coverage(circle, &covered0, &visible0);
+    if (visible0 < options.min_visible) return false;
+  }
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -366,7 +401,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     if (r_est > options.max_tube_radius) return false;
     const double previous = tube_r;
     tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
-    gatherFullResolution(candidates);
+    applyTubeShift();
     inliers = refine(&circle, &cov);
     if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
   }
