@@ -50,6 +50,9 @@ constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below 
 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
+constexpr int kRectRansacPoints = 256;  ///< cells scoring a front-plane hypothesis
+constexpr int kRectRansacIterations = 60;
+constexpr double kRectMinPlaneShare = 0.6;  ///< of the cluster's cells on the front plane
 
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
 // Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
@@ -63,7 +66,7 @@ constexpr double kRingDepthModelShare = 0.2;
 // Refit: Gauss-Newton steps stop below this share of the radius (0.1 mm for a 1 m ring, far
 // below the centimetre noise); a radius leaving [share min_radius, max_radius / share] during
 // the steps is a planar patch fitted by an ever larger (or a collapsing) circle.
-constexpr double kRefineStepTolerance = 1e-4;
+constexpr double kRefineStepTolerance = 1e-3;
 constexpr double kRunawayRadiusShare = 0.5;
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds

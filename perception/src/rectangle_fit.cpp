@@ -47,8 +47,17 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
   const int n = static_cast<int>(cells.size());
   if (n < 30) return false;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (int idx : cells) mean += seg.points[idx].cast<double>();
+  Eigen::Vector3f lo = seg.points[cells[0]], hi = lo;
+  for (int idx : cells) {
+    const Eigen::Vector3f& p = seg.points[idx];
+    mean += p.cast<double>();
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
   mean /= n;
+  // Early rejection: both sides of the frame are >= min_rect_side, so its points span a box
+  // whose diagonal is >= sqrt(2) min_rect_side (a margin of 0.9 for the quantile extents).
+  if ((hi - lo).norm() < 0.9 * M_SQRT2 * options.min_rect_side) return false;
   const double band = options.rect_plane_band + options.inlier_sigmas * sigma(mean.z());
   // Deterministic RANSAC (xorshift) for the front plane of the frame.
   std::uint32_t state = 0x2545F491u;
@@ -58,10 +67,23 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     state ^= state << 5;
     return state;
   };
+  // Hypotheses are scored on an even subsample of at most kRectRansacPoints cells (the
+  // inlier share, not the count, decides); the plane is then refit on all cells.
+  const int step = std::max(1, (n + kRectRansacPoints - 1) / kRectRansacPoints);
+  scratch_a.clear();
+  scratch_b.clear();
+  scratch_e.clear();
+  for (int i = 0; i < n; i += step) {
+    const Eigen::Vector3f& p = seg.points[cells[i]];
+    scratch_a.push_back(p.x());
+    scratch_b.push_back(p.y());
+    scratch_e.push_back(p.z());
+  }
+  const int m_sub = static_cast<int>(scratch_a.size());
   int best = 0;
   Eigen::Vector3d best_n = Eigen::Vector3d::UnitZ();
   double best_d = 0.0;
-  for (int it = 0; it < 60; ++it) {
+  for (int it = 0; it < kRectRansacIterations; ++it) {
     const Eigen::Vector3d a = seg.points[cells[next() % n]].cast<double>();
     const Eigen::Vector3d b = seg.points[cells[next() % n]].cast<double>();
     const Eigen::Vector3d c = seg.points[cells[next() % n]].cast<double>();
@@ -70,15 +92,16 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     nn.normalize();
     const double d = -nn.dot(a);
     int count = 0;
-    for (int idx : cells)
-      if (std::abs(nn.dot(seg.points[idx].cast<double>()) + d) < band) ++count;
+    for (int k = 0; k < m_sub; ++k)
+      count += std::abs(nn.x() * scratch_a[k] + nn.y() * scratch_b[k] + nn.z() * scratch_e[k] + d) <
+               band;
     if (count > best) {
       best = count;
       best_n = nn;
       best_d = d;
     }
   }
-  if (best < 0.6 * n) return false;
+  if (best < kRectMinPlaneShare * m_sub) return false;
   // Total least-squares plane of the inliers.
   Eigen::Vector3d m = Eigen::Vector3d::Zero();
   Eigen::Matrix3d S = Eigen::Matrix3d::Zero();

@@ -469,8 +469,40 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
                                             double thr) {
   candidates.assign(cells.begin(), cells.end());
   for (int idx : cells) in_candidates[idx] = 1;
-  // Cells of other, unconsumed components on the RANSAC circle (3-D distance).
+  // Image bounding box of the circle (outline samples); none when part of it is behind the
+  // camera.
+  Eigen::Vector3d e1, e2;
+  tangentBasis(circle.normal, &e1, &e2);
+  const core::PinholeCamera& cam = *camera;
+  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9, z_min = 1e9;
+  bool in_front = true;
+  constexpr int kOutlineSamples = 24;
+  for (int k = 0; k < kOutlineSamples && in_front; ++k) {
+    const double phi = 2.0 * M_PI * k / kOutlineSamples;
+    const Eigen::Vector3d p =
+        circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+    if (p.z() < cam.min_range) in_front = false;
+    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+    u_min = std::min(u_min, u);
+    u_max = std::max(u_max, u);
+    v_min = std::min(v_min, v);
+    v_max = std::max(v_max, v);
+    z_min = std::min(z_min, p.z());
+  }
+  const int s = seg.stride, gw = seg.grid_width, gh = seg.grid_height;
+  // Cells of other, unconsumed components on the RANSAC circle (3-D distance). A cell within
+  // thr of the circle projects within f thr / z (x sqrt(2) for the wide field of view) of its
+  // outline, which the samples miss by at most R (1 - cos(pi / 24)) < 0.01 R: components
+  // whose grid bounding box is farther from the circle's are skipped.
+  const double z_near = std::max(cam.min_range, z_min - thr);
+  const double reach_px =
+      M_SQRT2 * std::max(cam.fx, cam.fy) * (thr + 0.01 * circle.radius) / z_near + s;
+  const double gi_lo = (u_min - reach_px) / s, gi_hi = (u_max + reach_px) / s;
+  const double gj_lo = (v_min - reach_px) / s, gj_hi = (v_max + reach_px) / s;
   for (const Cluster& other : seg.clusters) {
+    if (in_front && (other.grid_max.x() < gi_lo || other.grid_min.x() > gi_hi ||
+                     other.grid_max.y() < gj_lo || other.grid_min.y() > gj_hi))
+      continue;
     for (int idx : other.cells) {
       if (in_candidates[idx] || consumed[idx]) continue;
       if (distanceToCircle(idx, circle) <= thr) {
@@ -485,47 +517,32 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
   // plane within the tube (+ the cell footprint) of the circle, and its depth is within the
   // RANSAC band. Wall and speckle cells are not taken: in the closed loop they pulled gate
   // estimates (default track, seed 5: lap 21.8 s instead of 19.1 s).
-  Eigen::Vector3d e1, e2;
-  tangentBasis(circle.normal, &e1, &e2);
-  const core::PinholeCamera& cam = *camera;
-  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
-  constexpr int kOutlineSamples = 24;
-  for (int k = 0; k < kOutlineSamples; ++k) {
-    const double phi = 2.0 * M_PI * k / kOutlineSamples;
-    const Eigen::Vector3d p =
-        circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    if (p.z() < cam.min_range) return;  // behind or at the camera: keep the cluster cells
-    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
-    u_min = std::min(u_min, u);
-    u_max = std::max(u_max, u);
-    v_min = std::min(v_min, v);
-    v_max = std::max(v_max, v);
-  }
-  const int s = seg.stride, gw = seg.grid_width, gh = seg.grid_height;
-  const int margin = 2;  // cells: the tube's projected half-width and the footprint
-  const int i0 = std::max(0, int(u_min) / s - margin),
-            i1 = std::min(gw - 1, int(u_max) / s + margin);
-  const int j0 = std::max(0, int(v_min) / s - margin),
-            j1 = std::min(gh - 1, int(v_max) / s + margin);
-  const double plane_d = circle.normal.dot(circle.center);
-  constexpr double kMinRayNormalCos = 0.3;  // below: the ray grazes the ring plane
-  for (int gj = j0; gj <= j1; ++gj) {
-    for (int gi = i0; gi <= i1; ++gi) {
-      const int idx = gj * gw + gi;
-      const int label = seg.labels[idx];
-      if (label != kGroundLabel || in_candidates[idx] || consumed[idx]) continue;
-      const Eigen::Vector3d p = seg.points[idx].cast<double>();
-      if (!(p.z() > 0.0)) continue;
-      const Eigen::Vector3d ray = p.normalized();
-      const double rn = ray.dot(circle.normal);
-      if (std::abs(rn) < kMinRayNormalCos) continue;
-      const Eigen::Vector3d on_plane = (plane_d / rn) * ray;
-      const double lateral = std::abs((on_plane - circle.center).norm() - circle.radius);
-      const double footprint = s * on_plane.z() / cam.fx;
-      if (lateral > tube_r + footprint) continue;
-      if (std::abs(p.z() - on_plane.z()) > thr) continue;
-      candidates.push_back(idx);
-      in_candidates[idx] = 1;
+  if (in_front) {
+    const int margin = 2;  // cells: the tube's projected half-width and the footprint
+    const int i0 = std::max(0, int(u_min) / s - margin),
+              i1 = std::min(gw - 1, int(u_max) / s + margin);
+    const int j0 = std::max(0, int(v_min) / s - margin),
+              j1 = std::min(gh - 1, int(v_max) / s + margin);
+    const double plane_d = circle.normal.dot(circle.center);
+    constexpr double kMinRayNormalCos = 0.3;  // below: the ray grazes the ring plane
+    for (int gj = j0; gj <= j1; ++gj) {
+      for (int gi = i0; gi <= i1; ++gi) {
+        const int idx = gj * gw + gi;
+        const int label = seg.labels[idx];
+        if (label != kGroundLabel || in_candidates[idx] || consumed[idx]) continue;
+        const Eigen::Vector3d p = seg.points[idx].cast<double>();
+        if (!(p.z() > 0.0)) continue;
+        const Eigen::Vector3d ray = p.normalized();
+        const double rn = ray.dot(circle.normal);
+        if (std::abs(rn) < kMinRayNormalCos) continue;
+        const Eigen::Vector3d on_plane = (plane_d / rn) * ray;
+        const double lateral = std::abs((on_plane - circle.center).norm() - circle.radius);
+        const double footprint = s * on_plane.z() / cam.fx;
+        if (lateral > tube_r + footprint) continue;
+        if (std::abs(p.z() - on_plane.z()) > thr) continue;
+        candidates.push_back(idx);
+        in_candidates[idx] = 1;
+      }
     }
   }
   for (int idx : candidates) in_candidates[idx] = 0;

@@ -103,22 +103,31 @@ void FrameSegmenter::buildGrid(const DepthFrame& frame, const core::PinholeCamer
   for (int v = 0; v < frame.height; ++v) row_y_[v] = float((v - camera.cy) / camera.fy);
   const float lo = float(camera.min_range), hi = float(camera.max_range);
   const int c0 = s / 2;
+  auto valid = [lo, hi](float z) { return z >= lo && z <= hi && z > 0.0f; };
   for (int gj = 0; gj < gh; ++gj) {
+    const float* centre_row = frame.depth + static_cast<std::size_t>(gj * s + c0) * frame.width;
     for (int gi = 0; gi < gw; ++gi) {
-      for (int k = -1; k < s * s; ++k) {
-        const int du = k < 0 ? c0 : k % s, dv = k < 0 ? c0 : k / s;
-        const int u = gi * s + du, v = gj * s + dv;
-        const float z = frame.at(u, v);
-        if (z >= lo && z <= hi && z > 0.0f) {
-          const int idx = gj * gw + gi;
-          const float x = col_x_[u], y = row_y_[v];
-          out->points[idx] = Eigen::Vector3f(z * x, z * y, z);
-          out->ray_cos[idx] = 1.0f / std::sqrt(1.0f + x * x + y * y);
-          out->labels[idx] = 0;  // valid, unassigned
-          ++out->valid_cells;
-          break;
+      int u = gi * s + c0, v = gj * s + c0;
+      float z = centre_row[u];
+      if (!valid(z)) {  // the other pixels of the cell, row by row
+        z = 0.0f;
+        for (int k = 0; k < s * s; ++k) {
+          u = gi * s + k % s;
+          v = gj * s + k / s;
+          const float zk = frame.at(u, v);
+          if (valid(zk)) {
+            z = zk;
+            break;
+          }
         }
+        if (z == 0.0f) continue;
       }
+      const int idx = gj * gw + gi;
+      const float x = col_x_[u], y = row_y_[v];
+      out->points[idx] = Eigen::Vector3f(z * x, z * y, z);
+      out->ray_cos[idx] = 1.0f / std::sqrt(1.0f + x * x + y * y);
+      out->labels[idx] = 0;  // valid, unassigned
+      ++out->valid_cells;
     }
   }
 }
@@ -128,9 +137,15 @@ void FrameSegmenter::drawSample(const Segmentation& seg) {
   const int n = seg.grid_width * seg.grid_height;
   const int step = std::max(1, seg.valid_cells / options_.ground_sample);
   sample_.clear();
-  int seen = 0;
-  for (int i = 0; i < n; ++i)
-    if (seg.labels[i] == 0 && (seen++ % step) == 0) sample_.push_back(i);
+  int countdown = 0;
+  for (int i = 0; i < n; ++i) {
+    if (seg.labels[i] != 0) continue;
+    if (countdown == 0) {
+      sample_.push_back(i);
+      countdown = step;
+    }
+    --countdown;
+  }
 }
 
 void FrameSegmenter::loadSample(const Segmentation& seg, const std::vector<int>& cells) {
@@ -364,11 +379,21 @@ void FrameSegmenter::connectComponents(Segmentation* out) {
   const SegmentationOptions& o = options_;
   const int gw = out->grid_width, gh = out->grid_height;
   const float ksig = float(o.noise_k);
-  // 3. Connected components over non-ground cells with a depth-jump criterion.
+  // 3. Connected components over non-ground cells with a depth-jump criterion. The threshold
+  // of a pair is jump(min(z1, z2)) = min(jump(z1), jump(z2)) (jump grows with z), so it is
+  // computed once per cell.
+  const int n_cells = gw * gh;
+  jump_.resize(n_cells);
+  const float j_abs = float(o.jump_abs), j_rel = float(o.jump_rel),
+              j_sig = float(o.jump_sigmas * M_SQRT2) * ksig;
+  for (int i = 0; i < n_cells; ++i) {
+    const float z = out->points[i].z();
+    jump_[i] = j_abs + j_rel * z + j_sig * z * z;
+  }
   const int r = o.neighbourhood;
   int next_label = 1;  // labels >= 1 during the flood fill, re-based to cluster indices below
   std::vector<int>& q = queue_;
-  for (int start = 0; start < gw * gh; ++start) {
+  for (int start = 0; start < n_cells; ++start) {
     if (out->labels[start] != 0) continue;
     const int label = next_label++;
     q.clear();
@@ -377,20 +402,13 @@ void FrameSegmenter::connectComponents(Segmentation* out) {
     for (std::size_t head = 0; head < q.size(); ++head) {
       const int cur = q[head];
       const int ci = cur % gw, cj = cur / gw;
-      const float zc = out->points[cur].z();
-      for (int dj = -r; dj <= r; ++dj) {
-        const int nj = cj + dj;
-        if (nj < 0 || nj >= gh) continue;
-        for (int di = -r; di <= r; ++di) {
-          const int ni = ci + di;
-          if (ni < 0 || ni >= gw || (di == 0 && dj == 0)) continue;
+      const float zc = out->points[cur].z(), jc = jump_[cur];
+      const int i_lo = std::max(0, ci - r), i_hi = std::min(gw - 1, ci + r);
+      for (int nj = std::max(0, cj - r); nj <= std::min(gh - 1, cj + r); ++nj) {
+        for (int ni = i_lo; ni <= i_hi; ++ni) {
           const int nb = nj * gw + ni;
-          if (out->labels[nb] != 0) continue;
-          const float zn = out->points[nb].z();
-          const float zmin = std::min(zc, zn);
-          const float jump = float(o.jump_abs + o.jump_rel * zmin) +
-                             float(o.jump_sigmas * M_SQRT2) * ksig * zmin * zmin;
-          if (std::abs(zn - zc) > jump) continue;
+          if (out->labels[nb] != 0) continue;  // also the cell itself (labelled)
+          if (std::abs(out->points[nb].z() - zc) > std::min(jc, jump_[nb])) continue;
           out->labels[nb] = label;
           q.push_back(nb);
         }
@@ -403,7 +421,14 @@ void FrameSegmenter::connectComponents(Segmentation* out) {
     Cluster cl;
     cl.cells = q;
     Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-    for (int idx : q) sum += out->points[idx];
+    cl.grid_min = Eigen::Vector2i(gw, gh);
+    cl.grid_max = Eigen::Vector2i(-1, -1);
+    for (int idx : q) {
+      sum += out->points[idx];
+      const Eigen::Vector2i g(idx % gw, idx / gw);
+      cl.grid_min = cl.grid_min.cwiseMin(g);
+      cl.grid_max = cl.grid_max.cwiseMax(g);
+    }
     cl.centroid = sum / float(q.size());
     out->clusters.push_back(std::move(cl));
     const int index = static_cast<int>(out->clusters.size()) - 1;

@@ -62,6 +62,8 @@ struct SegmentationOptions {
 struct Cluster {
   std::vector<int> cells;                              ///< indices into the grid
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();  ///< camera frame
+  Eigen::Vector2i grid_min = Eigen::Vector2i::Zero();  ///< bounding box of the cells (grid i, j)
+  Eigen::Vector2i grid_max = Eigen::Vector2i::Zero();
 };
 
 /// Result of one frame; buffers are reused between frames by FrameSegmenter.
@@ -107,6 +109,7 @@ class FrameSegmenter {
   SegmentationOptions options_;
   std::vector<int> queue_, sample_, remaining_sample_, plane_cells_;
   std::vector<float> col_x_, row_y_;         // normalised image coordinates
+  std::vector<float> jump_;                  // depth-jump threshold per cell
   std::vector<float> sx_, sy_, sz_, sband_;  // loaded sample
 };
 
