@@ -68,6 +68,7 @@ constexpr double kRingDepthModelShare = 0.2;
 // the steps is a planar patch fitted by an ever larger (or a collapsing) circle.
 constexpr double kRefineStepTolerance = 1e-3;
 constexpr double kRunawayRadiusShare = 0.5;
+constexpr int kMinCoarseInliers = 10;          ///< grid cells on the coarse (pre-completion) circle
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -139,8 +140,9 @@ struct GateDetector::Impl {
   /// residuals h = (p - c).n and rho - R with rho = |(p - c) - h n| (the two components of the
   /// point-to-circle distance; cf. Eberly, "Fitting 3D data with a cylinder/circle"), each
   /// scaled by its expected noise. Parameters: centre (3), normal (2 tangent angles), radius.
-  /// Returns the number of inliers; fills the 3x3 centre covariance.
-  int refine(Circle3* c, Eigen::Matrix3d* center_cov);
+  /// `rounds` inlier gatings, each followed by up to 5 damped steps. Returns the number of
+  /// inliers (0 when the radius runs away); fills the 3x3 centre covariance.
+  int refine(Circle3* c, Eigen::Matrix3d* center_cov, int rounds);
 
   /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
   /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance

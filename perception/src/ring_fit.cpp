@@ -85,13 +85,13 @@ bool GateDetector::Impl::isInlier(const RingPoint& rp, const Circle3& c, double*
   return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
 }
 
-int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
+int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov, int rounds) {
   const int n = static_cast<int>(ring_points.size());
   inlier_flags.assign(n, 0);
   int inliers = 0;
   const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
   Eigen::Matrix<double, 6, 6> JtJ;
-  for (int round = 0; round < options.refit_rounds; ++round) {
+  for (int round = 0; round < rounds; ++round) {
     inliers = 0;
     double h, radial;
     Eigen::Vector3d w_hat;
@@ -372,22 +372,36 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle.radius = coeff[3];
   circle.normal = coeff.tail<3>().cast<double>().normalized();
 
-  completeCandidates(cells, circle, thr);
-
-  // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
-  gatherFullResolution(candidates);
+  // Coarse refit on the RANSAC cells (one inlier gating): early rejection before the
+  // completion and the full-resolution refit. A planar patch (wall or ground piece) drifts to a
+  // huge circle, an arc mostly outside the image is not observable (the final tests below).
   Eigen::Matrix3d cov;
-  int inliers = refine(&circle, &cov);
-  // Early rejection (the final tests below, on the first refit): a planar patch (wall or ground
-  // piece) drifts to a huge circle, an arc mostly outside the image is not observable.
-  if (inliers < options.min_ring_inliers || circle.radius < options.min_radius ||
-      circle.radius > options.max_radius)
-    return false;
   {
+    ring_points.clear();
+    const double shift = options.tube_bias * tube_r;
+    for (const pcl::PointXYZ& q : cloud->points) {
+      const Eigen::Vector3d p(q.x, q.y, q.z);
+      const Eigen::Vector3d ray = p.normalized();
+      ring_points.push_back({p + shift * ray, p, ray, sigma(p.z())});
+    }
+    gathered = static_cast<int>(ring_points.size());
+    const int coarse_inliers = refine(&circle, &cov, 1);
+    if (coarse_inliers < kMinCoarseInliers || circle.radius < options.min_radius ||
+        circle.radius > options.max_radius)
+      return false;
     double covered0, visible0;
     coverage(circle, &covered0, &visible0);
     if (visible0 < options.min_visible) return false;
   }
+
+  completeCandidates(cells, circle, thr);
+
+  // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
+  gatherFullResolution(candidates);
+  int inliers = refine(&circle, &cov, options.refit_rounds);
+  if (inliers < options.min_ring_inliers || circle.radius < options.min_radius ||
+      circle.radius > options.max_radius)
+    return false;
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -402,7 +416,8 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     const double previous = tube_r;
     tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
     applyTubeShift();
-    inliers = refine(&circle, &cov);
+    // Warm start from the converged circle: one inlier gating is enough.
+    inliers = refine(&circle, &cov, 1);
     if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
   }
   // Second completion with the refined circle: the RANSAC circle of a partial arc can miss
@@ -413,7 +428,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     completeCandidates(cells, circle, thr);
     if (candidates.size() > before) {
       gatherFullResolution(candidates);
-      inliers = refine(&circle, &cov);
+      inliers = refine(&circle, &cov, options.refit_rounds);
     }
   }
   if (inliers < options.min_ring_inliers || !circle.center.allFinite() ||
