@@ -69,6 +69,7 @@ constexpr double kRingDepthModelShare = 0.2;
 constexpr double kRefineStepTolerance = 1e-3;
 constexpr double kRunawayRadiusShare = 0.5;
 constexpr int kMinCoarseInliers = 10;          ///< grid cells on the coarse (pre-completion) circle
+constexpr double kCoarseBlockedFactor = 1.5;   ///< x max_blocked: hole test on the coarse circle
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 

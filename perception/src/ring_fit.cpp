@@ -392,6 +392,9 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     double covered0, visible0;
     coverage(circle, &covered0, &visible0);
     if (visible0 < options.min_visible) return false;
+    // The hole test is cheap (40 rays): a filled disc, sphere or wall patch is rejected here,
+    // with a looser bound for the coarse circle's error.
+    if (holeBlockedShare(circle) > kCoarseBlockedFactor * options.max_blocked) return false;
   }
 
   completeCandidates(cells, circle, thr);

@@ -25,6 +25,10 @@ struct XorShift32 {
   int below(int n) { return static_cast<int>(next() % static_cast<std::uint32_t>(n)); }
 };
 
+/// A plane whose area estimated on the RANSAC sample is below this share of min_plane_area is
+/// not measured on the whole grid (sampling error of ~1500 cells: a few per cent).
+constexpr double kSampleAreaShare = 0.5;
+
 bool fail(std::string* why, const char* m) {
   if (why) *why = m;
   return false;
@@ -111,13 +115,15 @@ void FrameSegmenter::buildGrid(const DepthFrame& frame, const core::PinholeCamer
       float z = centre_row[u];
       if (!valid(z)) {  // the other pixels of the cell, row by row
         z = 0.0f;
-        for (int k = 0; k < s * s; ++k) {
-          u = gi * s + k % s;
-          v = gj * s + k / s;
-          const float zk = frame.at(u, v);
-          if (valid(zk)) {
-            z = zk;
-            break;
+        for (int dv = 0; dv < s && z == 0.0f; ++dv) {
+          const float* row = frame.depth + static_cast<std::size_t>(gj * s + dv) * frame.width;
+          for (int du = 0; du < s; ++du) {
+            if (valid(row[gi * s + du])) {
+              u = gi * s + du;
+              v = gj * s + dv;
+              z = row[u];
+              break;
+            }
           }
         }
         if (z == 0.0f) continue;
@@ -308,6 +314,19 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
       }
     }
     if (best_count < 30) break;
+    // Area estimate from the sample (each sample cell stands for `step` grid cells): a plane
+    // far below min_plane_area stops the search without a pass over the grid.
+    {
+      const float step = float(std::max(1, out->valid_cells / o.ground_sample));
+      double sample_area = 0.0;
+      for (int k = 0; k < m; ++k) {
+        const float np = best_n.x() * sx_[k] + best_n.y() * sy_[k] + best_n.z() * sz_[k];
+        if (!(std::abs(np + best_d) < band0 + sband_[k] * std::abs(np))) continue;
+        const float cos_ray = out->ray_cos[remaining_sample_[k]] * std::abs(np) / sz_[k];
+        sample_area += step * cell_scale * sz_[k] * sz_[k] / std::max(0.2f, cos_ray);
+      }
+      if (sample_area < kSampleAreaShare * o.min_plane_area) break;
+    }
     // Total least-squares refit on the sample inliers.
     Eigen::Vector3d nd = best_n.cast<double>();
     Eigen::Vector3d point_on = -double(best_d) * nd;
