@@ -70,9 +70,10 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
   out->grid_width = gw;
   out->grid_height = gh;
   out->stride = s;
-  out->points.assign(static_cast<std::size_t>(gw) * gh, Eigen::Vector3f::Zero());
-  out->labels.assign(static_cast<std::size_t>(gw) * gh, -1);
-  out->ray_cos.assign(static_cast<std::size_t>(gw) * gh, 1.0f);
+  // Every cell is written by buildGrid (no fill pass here).
+  out->points.resize(static_cast<std::size_t>(gw) * gh);
+  out->labels.resize(static_cast<std::size_t>(gw) * gh);
+  out->ray_cos.resize(static_cast<std::size_t>(gw) * gh);
   out->clusters.clear();
   out->ground_found = false;
   out->ground_plane.setZero();
@@ -105,34 +106,57 @@ void FrameSegmenter::buildGrid(const DepthFrame& frame, const core::PinholeCamer
   row_y_.resize(frame.height);
   for (int u = 0; u < frame.width; ++u) col_x_[u] = float((u - camera.cx) / camera.fx);
   for (int v = 0; v < frame.height; ++v) row_y_[v] = float((v - camera.cy) / camera.fy);
+  // Ray cosine of each cell's centre pixel, kept while the grid and intrinsics stay the same.
+  Eigen::Matrix<double, 6, 1> intrinsics;
+  intrinsics << camera.fx, camera.fy, camera.cx, camera.cy, s, gw;
+  if (centre_cos_.size() != static_cast<std::size_t>(gw) * gh || intrinsics != centre_cos_key_) {
+    centre_cos_.resize(static_cast<std::size_t>(gw) * gh);
+    const int c = s / 2;
+    for (int gj = 0; gj < gh; ++gj)
+      for (int gi = 0; gi < gw; ++gi) {
+        const float x = col_x_[gi * s + c], y = row_y_[gj * s + c];
+        centre_cos_[gj * gw + gi] = 1.0f / std::sqrt(1.0f + x * x + y * y);
+      }
+    centre_cos_key_ = intrinsics;
+  }
   const float lo = float(camera.min_range), hi = float(camera.max_range);
   const int c0 = s / 2;
   auto valid = [lo, hi](float z) { return z >= lo && z <= hi && z > 0.0f; };
   for (int gj = 0; gj < gh; ++gj) {
     const float* centre_row = frame.depth + static_cast<std::size_t>(gj * s + c0) * frame.width;
     for (int gi = 0; gi < gw; ++gi) {
+      const int idx = gj * gw + gi;
       int u = gi * s + c0, v = gj * s + c0;
       float z = centre_row[u];
-      if (!valid(z)) {  // the other pixels of the cell, row by row
-        z = 0.0f;
-        for (int dv = 0; dv < s && z == 0.0f; ++dv) {
-          const float* row = frame.depth + static_cast<std::size_t>(gj * s + dv) * frame.width;
-          for (int du = 0; du < s; ++du) {
-            if (valid(row[gi * s + du])) {
-              u = gi * s + du;
-              v = gj * s + dv;
-              z = row[u];
-              break;
-            }
+      if (valid(z)) {
+        out->points[idx] = Eigen::Vector3f(z * col_x_[u], z * row_y_[v], z);
+        out->ray_cos[idx] = centre_cos_[idx];
+        out->labels[idx] = 0;  // valid, unassigned
+        ++out->valid_cells;
+        continue;
+      }
+      z = 0.0f;  // the other pixels of the cell, row by row
+      for (int dv = 0; dv < s && z == 0.0f; ++dv) {
+        const float* row = frame.depth + static_cast<std::size_t>(gj * s + dv) * frame.width;
+        for (int du = 0; du < s; ++du) {
+          if (valid(row[gi * s + du])) {
+            u = gi * s + du;
+            v = gj * s + dv;
+            z = row[u];
+            break;
           }
         }
-        if (z == 0.0f) continue;
       }
-      const int idx = gj * gw + gi;
+      if (z == 0.0f) {
+        out->points[idx].setZero();
+        out->ray_cos[idx] = 1.0f;
+        out->labels[idx] = -1;  // empty
+        continue;
+      }
       const float x = col_x_[u], y = row_y_[v];
       out->points[idx] = Eigen::Vector3f(z * x, z * y, z);
       out->ray_cos[idx] = 1.0f / std::sqrt(1.0f + x * x + y * y);
-      out->labels[idx] = 0;  // valid, unassigned
+      out->labels[idx] = 0;
       ++out->valid_cells;
     }
   }

@@ -108,7 +108,10 @@ class FrameSegmenter {
 
   SegmentationOptions options_;
   std::vector<int> queue_, sample_, remaining_sample_, plane_cells_;
-  std::vector<float> col_x_, row_y_;         // normalised image coordinates
+  std::vector<float> col_x_, row_y_;  // normalised image coordinates
+  std::vector<float> centre_cos_;     // ray cosine of each cell's centre pixel
+  // fx, fy, cx, cy, stride, grid width it was built for
+  Eigen::Matrix<double, 6, 1> centre_cos_key_ = Eigen::Matrix<double, 6, 1>::Zero();
   std::vector<float> jump_;                  // depth-jump threshold per cell
   std::vector<float> sx_, sy_, sz_, sband_;  // loaded sample
 };
