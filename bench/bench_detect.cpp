@@ -4,7 +4,8 @@
 // <= 60 deg, roll, walls, a pole in front, border cuts) with the stereo camera model of
 // config/cameras/d435_stereo_640x480.yaml; counters median_ms / p95_ms are per-frame CPU times
 // of the calling thread (the detector is single-threaded), so they hold on a shared machine.
-// Run: build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+// Run: taskset -c 1 build/bin/bench_detect --benchmark_filter=Stereo (one core; the Stereo cases
+// run a fixed 3 passes over 32 frames and report check / cloud / ground / segment / fit ms).
 #include <benchmark/benchmark.h>
 #include <time.h>
 
