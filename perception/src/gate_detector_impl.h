@@ -52,6 +52,9 @@ constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep th
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
 constexpr int kRectRansacPoints = 256;  ///< cells scoring a front-plane hypothesis
 constexpr int kRectRansacIterations = 60;
+constexpr int kMinRectPieceCells = 60;      ///< a rectangle piece completed across occluders
+constexpr double kMinRectPieceSpan = 0.3;   ///< x min_rect_side: 2nd principal sd of a piece
+constexpr double kMinRectPieceShare = 0.5;  ///< of a component's cells on the plane to join
 constexpr double kRectMinPlaneShare = 0.6;  ///< of the cluster's cells on the front plane
 
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
@@ -207,6 +210,11 @@ struct GateDetector::Impl {
   /// Rectangle hypothesis: plane RANSAC, then a frame test in plane coordinates (horizontal u,
   /// vertical v from the expected up direction; gates only yaw).
   bool tryRectangle(const std::vector<int>& cells, GateDetection* gate);
+
+  /// Completion of a rectangle piece into `candidates`: the cells, and cells of other
+  /// unconsumed components on the piece's plane within max_rect_side. False when the piece does
+  /// not fix a plane or nothing joins it.
+  bool completeRectangle(const std::vector<int>& cells);
 };
 
 }  // namespace racer::perception

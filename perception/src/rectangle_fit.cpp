@@ -216,4 +216,54 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
   return true;
 }
 
+bool GateDetector::Impl::completeRectangle(const std::vector<int>& cells) {
+  // A frame cut by an occluder in front (a pole) falls into pieces; the larger ones ("[" or
+  // "L" shapes) still fix the front plane. Cells of other unconsumed components on that plane
+  // (within its band) and within max_rect_side of the piece join it.
+  const int n = static_cast<int>(cells.size());
+  if (n < kMinRectPieceCells) return false;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (int idx : cells) mean += seg.points[idx].cast<double>();
+  mean /= n;
+  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
+  for (int idx : cells) {
+    const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
+    scatter += d * d.transpose();
+  }
+  scatter /= n;
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
+  const double band = options.rect_plane_band + options.inlier_sigmas * sigma(mean.z());
+  // The piece must span the plane (not a single bar, whose cross-section the noise swamps).
+  if (std::sqrt(std::max(0.0, eig.eigenvalues()[1])) < kMinRectPieceSpan * options.min_rect_side)
+    return false;
+  if (std::sqrt(std::max(0.0, eig.eigenvalues()[0])) > band) return false;
+  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
+  candidates.assign(cells.begin(), cells.end());
+  for (int idx : cells) in_candidates[idx] = 1;
+  const std::size_t before = candidates.size();
+  const double reach2 = sq(options.max_rect_side);
+  for (const Cluster& other : seg.clusters) {
+    if ((other.centroid.cast<double>() - mean).squaredNorm() > 4.0 * reach2) continue;
+    // Only components lying on the plane join (the other pieces of the frame); a pole or sphere
+    // crossing it contributes a thin slice and is left out.
+    const std::size_t start = candidates.size();
+    int free_cells = 0;
+    for (int idx : other.cells) {
+      if (in_candidates[idx] || consumed[idx]) continue;
+      ++free_cells;
+      const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
+      if (std::abs(d.dot(normal)) > band || d.squaredNorm() > reach2) continue;
+      candidates.push_back(idx);
+      in_candidates[idx] = 1;
+    }
+    const int joined = static_cast<int>(candidates.size() - start);
+    if (joined < kMinRectPieceShare * free_cells) {
+      for (std::size_t k = start; k < candidates.size(); ++k) in_candidates[candidates[k]] = 0;
+      candidates.resize(start);
+    }
+  }
+  for (int idx : candidates) in_candidates[idx] = 0;
+  return candidates.size() > before;
+}
+
 }  // namespace racer::perception
