@@ -27,6 +27,12 @@ constexpr int kSearchIterations = 15;
 constexpr int kWarmIterations = 2;
 // Candidates of the period grid refined by Gauss-Newton (the best local minima).
 constexpr int kSearchCandidates = 3;
+// Phases of the back-and-forth grid at the bounds' period (a turning point to 1/48 of a
+// period: 0.06 s, 0.12 m on the default track's G2).
+constexpr int kPhaseGrid = 48;
+// Squared Mahalanobis distance of a detection from the current fit above which the period and
+// phase are searched again at once (chi-square, 3 dof, p = 0.99).
+constexpr double kSurpriseMahalanobis2 = 11.34;
 // Reversal detection: slopes over this much of the newest data, s, with at least this many
 // detections, and a speed threshold of this many slope standard deviations.
 constexpr double kReversalSpan = 0.3;
@@ -155,6 +161,41 @@ Eigen::Vector3d periodicPosition(const PeriodicParameters& p, double t, Periodic
   if (velocity) *velocity = r * omega * R * dv;
   if (acceleration) *acceleration = -r * omega * omega * R * v;
   return c + r * R * v;
+}
+
+Eigen::Vector2d boundSaturationResiduals(const PeriodicParameters& p, const MotionBounds& bounds,
+                                         double relative_std,
+                                         Eigen::Matrix<double, 2, kPeriodicParameters>* jacobian) {
+  const PeriodicVector& th = p.theta;
+  const bool circle = p.shape == PeriodicShape::kCircle;
+  const int io = circle ? 4 : 6;
+  const double k = p.shape == PeriodicShape::kBackAndForth ? kTriangleSpeedFactor : 1.0;
+  PeriodicVector grad_amplitude = PeriodicVector::Zero();
+  double amplitude;
+  if (circle) {
+    amplitude = th(3);
+    grad_amplitude(3) = 1.0;
+  } else {
+    amplitude = th.segment<3>(3).norm();
+    if (amplitude > 1e-12) grad_amplitude.segment<3>(3) = th.segment<3>(3) / amplitude;
+  }
+  Eigen::Vector2d r = Eigen::Vector2d::Zero();
+  if (jacobian) jacobian->setZero();
+  if (!(relative_std > 0.0)) return r;
+  if (bounds.max_excursion > 0.0) {
+    const double sigma = relative_std * bounds.max_excursion;
+    r(0) = (amplitude - bounds.max_excursion) / sigma;
+    if (jacobian) jacobian->row(0) = grad_amplitude.transpose() / sigma;
+  }
+  if (bounds.max_speed > 0.0) {
+    const double sigma = relative_std * bounds.max_speed, omega = th(io);
+    r(1) = (k * amplitude * omega - bounds.max_speed) / sigma;
+    if (jacobian) {
+      jacobian->row(1) = k * omega * grad_amplitude.transpose() / sigma;
+      (*jacobian)(1, io) += k * amplitude / sigma;
+    }
+  }
+  return r;
 }
 
 core::KinematicState PeriodicPrediction::evaluate(double t) const {
@@ -297,7 +338,12 @@ double PeriodicWindowFilter::cost(const PeriodicParameters& p, PeriodicMatrix* n
   information.setConstant(kWeakInformation);
   mean.head<3>() = prior_center_;
   information.head<3>().setConstant(1.0 / (prior_std_ * prior_std_));
-  const double amplitude_information = 1.0 / std::max(amplitude_std * amplitude_std, 1e-6);
+  // With the bound-saturation prior (below) the amplitude has no prior towards 0.
+  const bool saturate = options_.bound_saturation_std > 0.0 &&
+                        (options_.bounds.max_excursion > 0.0 || options_.bounds.max_speed > 0.0);
+  const double amplitude_information = saturate && options_.bounds.max_excursion > 0.0
+                                           ? kWeakInformation
+                                           : 1.0 / std::max(amplitude_std * amplitude_std, 1e-6);
   if (p.shape == PeriodicShape::kCircle) {
     information(3) = amplitude_information;
     mean(4) = omega0;
@@ -315,6 +361,16 @@ double PeriodicWindowFilter::cost(const PeriodicParameters& p, PeriodicMatrix* n
   if (normal) {
     normal->diagonal() += information;
     *gradient -= information.cwiseProduct(r);
+  }
+  if (saturate) {  // Gauss-Newton terms of the bound-saturation residuals
+    Eigen::Matrix<double, 2, kPeriodicParameters> G;
+    const Eigen::Vector2d rb =
+        boundSaturationResiduals(p, options_.bounds, options_.bound_saturation_std, &G);
+    total += rb.squaredNorm();
+    if (normal) {
+      normal->noalias() += G.transpose() * G;
+      gradient->noalias() -= G.transpose() * rb;
+    }
   }
   return total;
 }
@@ -439,8 +495,8 @@ bool PeriodicWindowFilter::search(PeriodicParameters* best) const {
   const double ratio = std::pow(omega_max_ / omega_min_, 1.0 / (n - 1));
   std::vector<double> residual(n, std::numeric_limits<double>::infinity());
   std::vector<Eigen::Matrix3d> coefficients(n);  // columns c, a, b
-  double omega = omega_min_;
-  for (int i = 0; i < n; ++i, omega *= ratio) {
+  // First harmonic at omega by linear least squares; false when singular.
+  auto harmonic = [&](double omega, double* res, Eigen::Matrix3d* coefficient) {
     Eigen::Matrix3d N = Eigen::Matrix3d::Zero(), B = Eigen::Matrix3d::Zero();
     double zz = 0.0;
     for (const Sample& s : window_) {
@@ -453,11 +509,14 @@ bool PeriodicWindowFilter::search(PeriodicParameters* best) const {
     }
     N.diagonal().array() += 1e-9 * N.trace();
     const Eigen::LDLT<Eigen::Matrix3d> ldlt(N);
-    if (ldlt.info() != Eigen::Success) continue;
+    if (ldlt.info() != Eigen::Success) return false;
     const Eigen::Matrix3d X = ldlt.solve(B);  // rows: c^T, a^T, b^T
-    residual[i] = zz - (B.transpose() * X).trace();
-    coefficients[i] = X.transpose();
-  }
+    *res = zz - (B.transpose() * X).trace();
+    *coefficient = X.transpose();
+    return true;
+  };
+  double omega = omega_min_;
+  for (int i = 0; i < n; ++i, omega *= ratio) harmonic(omega, &residual[i], &coefficients[i]);
   // The best local minima of the residual over the grid.
   std::vector<std::pair<double, int>> minima;
   for (int i = 0; i < n; ++i) {
@@ -480,6 +539,68 @@ bool PeriodicWindowFilter::search(PeriodicParameters* best) const {
       *best = candidate;
     }
   }
+  // The period the published bounds imply (bound_saturation_std): seeded as well, since a
+  // look shorter than the period leaves the grid's residual nearly flat in omega.
+  const MotionBounds& bounds = options_.bounds;
+  if (options_.bound_saturation_std > 0.0 && bounds.max_excursion > 0.0 && bounds.max_speed > 0.0) {
+    const double k = best->shape == PeriodicShape::kBackAndForth ? kTriangleSpeedFactor : 1.0;
+    const double omega_bound = bounds.max_speed / (k * bounds.max_excursion);
+    double res;
+    Eigen::Matrix3d coefficient;
+    if (harmonic(omega_bound, &res, &coefficient)) {
+      candidate.t_ref = best->t_ref;
+      candidate.frame = best->frame;
+      initialiseFromHarmonic(omega_bound, coefficient.col(0), coefficient.col(1),
+                             coefficient.col(2), &candidate);
+      const double c = refine(&candidate, kSearchIterations);
+      if (c < best_cost) {
+        best_cost = c;
+        *best = candidate;
+      }
+    }
+    // The triangle's fundamental places its turning points poorly when the look holds one:
+    // for a fixed omega and phase p = c + d tri(s) is linear in (c, d), so the phase is
+    // searched on a grid (scalar weights as above) and the best phases refined.
+    if (best->shape == PeriodicShape::kBackAndForth) {
+      std::vector<std::pair<double, int>> phases;
+      std::vector<Eigen::Matrix<double, 3, 2>> solutions(kPhaseGrid);
+      for (int k = 0; k < kPhaseGrid; ++k) {
+        const double phi = kTwoPi * k / kPhaseGrid;
+        Eigen::Matrix2d N = Eigen::Matrix2d::Zero();
+        Eigen::Matrix<double, 2, 3> B = Eigen::Matrix<double, 2, 3>::Zero();
+        double zz = 0.0;
+        for (const Sample& s : window_) {
+          const double w = s.information.trace() / 3.0;
+          const Eigen::Vector2d f(1.0, triangleWave(omega_bound * (s.t - best->t_ref) + phi));
+          N.noalias() += w * f * f.transpose();
+          B.noalias() += w * f * s.z.transpose();
+          zz += w * s.z.squaredNorm();
+        }
+        N.diagonal().array() += 1e-9 * N.trace();
+        const Eigen::LDLT<Eigen::Matrix2d> ldlt(N);
+        if (ldlt.info() != Eigen::Success) continue;
+        const Eigen::Matrix<double, 2, 3> X = ldlt.solve(B);  // rows: c^T, d^T
+        solutions[k] = X.transpose();
+        phases.emplace_back(zz - (B.transpose() * X).trace(), k);
+      }
+      std::sort(phases.begin(), phases.end());
+      for (int m = 0; m < std::min<int>(kSearchCandidates, phases.size()); ++m) {
+        const int k = phases[m].second;
+        candidate.t_ref = best->t_ref;
+        candidate.theta.setZero();
+        candidate.theta.head<3>() = solutions[k].col(0);
+        candidate.theta.segment<3>(3) = solutions[k].col(1);
+        candidate.theta(6) = omega_bound;
+        candidate.theta(7) = kTwoPi * k / kPhaseGrid;
+        applyBounds(&candidate);
+        const double c = refine(&candidate, kSearchIterations);
+        if (c < best_cost) {
+          best_cost = c;
+          *best = candidate;
+        }
+      }
+    }
+  }
   return std::isfinite(best_cost);
 }
 
@@ -492,6 +613,7 @@ void PeriodicWindowFilter::updateCovariance() {
   // covariance by the residual chi-square per degree of freedom (>= 1).
   const double dof = 3.0 * window_.size() - kPeriodicParameters;
   data_scale_ = dof > 0.0 ? std::max(1.0, data_cost / dof) : 1.0;
+  chi_square_per_dof_ = dof > 0.0 ? data_cost / dof : std::numeric_limits<double>::infinity();
   const Eigen::LDLT<PeriodicMatrix> ldlt(normal);
   covariance_ = data_scale_ * ldlt.solve(PeriodicMatrix::Identity());
   covariance_ = 0.5 * (covariance_ + covariance_.transpose());
@@ -562,7 +684,14 @@ double PeriodicWindowFilter::update(const Eigen::Vector3d& z_world,
   if (window_.back().t - window_.front().t < options_.min_fit_span) return log_likelihood;
 
   const bool reversal = reversalDetected();
-  if (!fitted_ || reversal || t_ - last_search_ >= options_.refit_interval) {
+  // A detection far from the fit (its turning point is not where the fit has it, or the
+  // motion changed): search at once instead of waiting for the slope test or the interval.
+  bool surprised = false;
+  if (fitted_) {
+    const Eigen::Vector3d e = z_world - periodicPosition(parameters_, t_);
+    surprised = e.dot(window_.back().information * e) > kSurpriseMahalanobis2;
+  }
+  if (!fitted_ || reversal || surprised || t_ - last_search_ >= options_.refit_interval) {
     PeriodicParameters candidate = parameters_;
     const bool found = search(&candidate);
     ++num_searches_;

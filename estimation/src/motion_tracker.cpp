@@ -84,6 +84,10 @@ bool MotionTrackerOptions::isValid(std::string* why) const {
   if (!finiteNonNegative(min_selectable_cycles))
     return fail(why, "min_selectable_cycles: must be >= 0");
   if (!finitePositive(robust_threshold)) return fail(why, "robust_threshold: must be > 0");
+  if (!finitePositive(max_consistent_chi_square))
+    return fail(why, "max_consistent_chi_square: must be > 0");
+  if (!finiteNonNegative(bound_saturation_std))
+    return fail(why, "bound_saturation_std: must be >= 0");
   std::string inner;
   if (!bounds.isValid(&inner)) {
     if (why) *why = "bounds." + inner;
@@ -335,11 +339,13 @@ MotionTracker::MotionTracker(const Eigen::Vector3d& prior_position_world, double
                                                                 prior_std, options));
   scores_.assign(filters_.size(), 0.0);
   history_.resize(filters_.size());
+  for (const auto& f : filters_) was_selectable_.push_back(f->selectable());
 }
 
 MotionTracker::MotionTracker(const MotionTracker& other)
     : options_(other.options_),
       scores_(other.scores_),
+      was_selectable_(other.was_selectable_),
       selected_(other.selected_),
       t_(other.t_),
       num_updates_(other.num_updates_) {
@@ -384,6 +390,42 @@ bool MotionTracker::update(const PositionMeasurement& m) {
   for (size_t i = 0; i < filters_.size(); ++i)
     if (filters_[i]->selectable() && (best < 0 || scores_[i] > scores_[best]))
       best = static_cast<int>(i);
+  // A model that was not selectable yet (a periodic fit waiting for its window) predicted
+  // with its wide prior until now; that says nothing against the fit it now has. It enters
+  // with the score of the best model that was selectable before it (equal prior odds).
+  if (best >= 0)
+    for (size_t i = 0; i < filters_.size(); ++i) {
+      const bool now = filters_[i]->selectable();
+      if (now && !was_selectable_[i] && static_cast<int>(i) != best) {
+        double reference = -std::numeric_limits<double>::infinity();
+        for (size_t j = 0; j < filters_.size(); ++j)
+          if (was_selectable_[j]) reference = std::max(reference, scores_[j]);
+        if (std::isfinite(reference)) scores_[i] = std::max(scores_[i], reference);
+      }
+    }
+  for (size_t i = 0; i < filters_.size(); ++i) was_selectable_[i] = filters_[i]->selectable();
+  best = -1;
+  for (size_t i = 0; i < filters_.size(); ++i)
+    if (filters_[i]->selectable() && (best < 0 || scores_[i] > scores_[best]))
+      best = static_cast<int>(i);
+  // Published bounds fix the periodic fits' amplitude and period (bound_saturation_std): a
+  // fit that explains its window to the detection noise extrapolates the motion, while the
+  // one-step scores above favour the CV filters, which follow only the current slope (on the
+  // default track's short looks the CV filters were selected 70-100 % of the time against
+  // 0.5 s errors 2-5 x the right periodic fit's). The best-fitting consistent periodic model
+  // is selected then.
+  const MotionBounds& bounds = options_.bounds;
+  if (options_.bound_saturation_std > 0.0 && bounds.max_excursion > 0.0 && bounds.max_speed > 0.0) {
+    int periodic = -1;
+    double best_chi2 = options_.max_consistent_chi_square;
+    for (size_t i = 0; i < filters_.size(); ++i) {
+      const auto* f = dynamic_cast<const PeriodicWindowFilter*>(filters_[i].get());
+      if (!f || !f->selectable()) continue;
+      const double chi2 = f->windowChiSquarePerDof();
+      if (chi2 <= best_chi2) best_chi2 = chi2, periodic = static_cast<int>(i);
+    }
+    if (periodic >= 0) best = periodic;
+  }
   if (best >= 0) selected_ = best;
   t_ = m.t;
   ++num_updates_;

@@ -15,6 +15,7 @@
 
 #include <Eigen/Core>
 #include <deque>
+#include <limits>
 #include <memory>
 
 #include "racer/estimation/motion_tracker.h"
@@ -68,6 +69,17 @@ Eigen::Vector3d periodicPosition(const PeriodicParameters& parameters, double t,
                                  PeriodicJacobian* jacobian = nullptr,
                                  Eigen::Vector3d* velocity = nullptr,
                                  Eigen::Vector3d* acceleration = nullptr);
+
+/// Residuals of the prior that a periodic motion reaches its published bounds
+/// (MotionTrackerOptions::bound_saturation_std = relative_std):
+///   r_0 = (A - max_excursion) / (relative_std max_excursion),
+///   r_1 = (k A omega - max_speed) / (relative_std max_speed),
+/// with A = |d| (back-and-forth, sinusoid) or r (circle) and the peak speed factor k = 2 / pi
+/// (triangle) or 1. A residual whose bound is 0 (unknown) is 0 with a zero Jacobian row.
+/// jacobian (when non-null): d r / d theta (2 x 8).
+Eigen::Vector2d boundSaturationResiduals(const PeriodicParameters& parameters,
+                                         const MotionBounds& bounds, double relative_std,
+                                         Eigen::Matrix<double, 2, kPeriodicParameters>* jacobian);
 
 /// A periodic model's prediction: the fitted parameters with their covariance (8 x 8); the
 /// position covariance is J(t) Sigma J(t)^T + (drift_speed (t - t_last))^2 I.
@@ -127,6 +139,9 @@ class PeriodicWindowFilter final : public MotionFilter {
   int numReversals() const { return num_reversals_; }
   int numSearches() const { return num_searches_; }
   int windowSize() const { return static_cast<int>(window_.size()); }
+  /// Robust (Huber) chi-square of the window's detections about the fit per degree of
+  /// freedom (about 1 when the fit explains the window to the detection noise; +inf before).
+  double windowChiSquarePerDof() const { return chi_square_per_dof_; }
 
  private:
   struct Sample {
@@ -155,7 +170,10 @@ class PeriodicWindowFilter final : public MotionFilter {
   std::deque<Sample> window_;
   PeriodicParameters parameters_;
   PeriodicMatrix covariance_ = PeriodicMatrix::Identity();
-  double data_scale_ = 1.0;  // residual chi-square per dof (>= 1) inflating the covariance
+  double data_scale_ = 1.0;
+  double chi_square_per_dof_ =
+      std::numeric_limits<double>::infinity();  // residual chi-square per dof (>= 1) inflating the
+                                                // covariance
   bool fitted_ = false;
   double last_search_ = -1e300;
   double last_reversal_ = -1e300;

@@ -95,6 +95,19 @@ struct MotionTrackerOptions {
   /// Published bounds: the fitted amplitude is clamped to max_excursion, the speed implied by
   /// amplitude and period to max_speed.
   MotionBounds bounds;
+  /// Relative std (>= 0) of the periodic fits' prior that the motion reaches its published
+  /// bounds: amplitude = max_excursion and peak speed = max_speed (an organiser publishes the
+  /// range a gate moves over and its speed). With both bounds this fixes the period of every
+  /// shape (triangle 4 A / v, sinusoid and circle 2 pi A / v), which a look of a third of a
+  /// period cannot identify: on the default track's G2 (1.3 s looks, 3 s period) the 0.5 s
+  /// error fell from median 0.57 / p95 1.72 m to the values in short_window_test. A motion
+  /// that stays inside looser bounds overrides the prior once the window spans its turning
+  /// points. 0 disables (amplitude ~ N(0, max_excursion^2) then).
+  double bound_saturation_std = 0.05;
+  /// With both bounds published and bound_saturation_std > 0: a periodic fit whose window
+  /// chi-square per degree of freedom is at most this (> 0) is consistent, and the best such
+  /// fit is selected over the scores (see MotionTracker::update).
+  double max_consistent_chi_square = 2.0;
   // --- model selection
   /// s: time constant of the exponential forgetting of each model's summed innovation
   /// log-likelihood (score <- exp(-dt/T) score + log N(innovation; 0, S)).
@@ -244,6 +257,7 @@ class MotionTracker {
   MotionTrackerOptions options_;
   std::vector<std::unique_ptr<MotionFilter>> filters_;
   std::vector<double> scores_;
+  std::vector<bool> was_selectable_;  // per filter, after the previous update
   // Per filter: predictions taken after past updates, oldest first, for validation.
   std::vector<std::deque<UncertainPredictionPtr>> history_;
   int selected_ = 0;
