@@ -123,6 +123,55 @@ TEST(PeriodicModels, JacobianMatchesFiniteDifferences) {
   }
 }
 
+// Residuals of the bound-saturation prior: values at a known point and the analytic Jacobian
+// against central differences (the residuals are smooth away from A = 0).
+TEST(PeriodicModels, BoundSaturationJacobianMatchesFiniteDifferences) {
+  MotionBounds bounds;
+  bounds.max_excursion = 1.5;
+  bounds.max_speed = 2.0;
+  constexpr double kRelativeStd = 0.05;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (PeriodicShape shape :
+       {PeriodicShape::kBackAndForth, PeriodicShape::kSinusoid, PeriodicShape::kCircle}) {
+    const bool circle = shape == PeriodicShape::kCircle;
+    for (int trial = 0; trial < 20; ++trial) {
+      PeriodicParameters p;
+      p.shape = shape;
+      for (int i = 0; i < kPeriodicParameters; ++i) p.theta(i) = u(rng);
+      p.theta(circle ? 4 : 6) = 1.0 + std::abs(u(rng)) * 3.0;
+      if (circle) p.theta(3) = 0.5 + std::abs(u(rng));
+      Eigen::Matrix<double, 2, kPeriodicParameters> G;
+      const Eigen::Vector2d r = boundSaturationResiduals(p, bounds, kRelativeStd, &G);
+      for (int j = 0; j < kPeriodicParameters; ++j) {
+        PeriodicParameters plus = p, minus = p;
+        plus.theta(j) += kFdStep;
+        minus.theta(j) -= kFdStep;
+        const Eigen::Vector2d column =
+            (boundSaturationResiduals(plus, bounds, kRelativeStd, nullptr) -
+             boundSaturationResiduals(minus, bounds, kRelativeStd, nullptr)) /
+            (2.0 * kFdStep);
+        // Residuals are O(1 / relative_std) = O(20): the tolerance scales with them.
+        EXPECT_LT((column - G.col(j)).norm(), 20.0 * kFdTolerance)
+            << "shape " << static_cast<int>(shape) << " column " << j;
+      }
+      const double amplitude = circle ? p.theta(3) : p.theta.segment<3>(3).norm();
+      const double k = shape == PeriodicShape::kBackAndForth ? 2.0 / M_PI : 1.0;
+      const double omega = p.theta(circle ? 4 : 6);
+      EXPECT_NEAR(r(0), (amplitude - 1.5) / (kRelativeStd * 1.5), 1e-12);
+      EXPECT_NEAR(r(1), (k * amplitude * omega - 2.0) / (kRelativeStd * 2.0), 1e-12);
+    }
+  }
+  // An unknown bound contributes nothing.
+  PeriodicParameters p;
+  p.theta(3) = 1.0;
+  p.theta(6) = 1.0;
+  Eigen::Matrix<double, 2, kPeriodicParameters> G;
+  const Eigen::Vector2d r = boundSaturationResiduals(p, MotionBounds{}, kRelativeStd, &G);
+  EXPECT_EQ(r.norm(), 0.0);
+  EXPECT_EQ(G.norm(), 0.0);
+}
+
 // The closed-form covariances of the EKF predictions equal the filters' own propagation.
 TEST(Predictions, CovarianceMatchesFilterPropagation) {
   constexpr double kTolerance = 1e-10;  // m^2, round-off of two equivalent formulas
