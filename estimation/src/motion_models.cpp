@@ -267,6 +267,19 @@ bool PeriodicWindowFilter::selectable() const {
   return span * omega >= kTwoPi * options_.min_selectable_cycles;
 }
 
+bool PeriodicWindowFilter::turningPointObserved() const {
+  if (!fitted_ || window_.size() < 2) return false;
+  // s, of the detections after the turning point: the fit's turning point is seen in the data.
+  constexpr double kTurningMargin = 0.1;
+  const PeriodicVector& th = parameters_.theta;
+  if (parameters_.shape == PeriodicShape::kCircle)
+    return th(4) * (window_.back().t - window_.front().t) >= 0.5 * M_PI;
+  auto turn = [&](double t) {
+    return std::floor((th(6) * (t - parameters_.t_ref) + th(7) - 0.5 * M_PI) / M_PI);
+  };
+  return turn(window_.back().t - kTurningMargin) > turn(window_.front().t);
+}
+
 void PeriodicWindowFilter::predictTo(double t) { t_ = std::max(t_, t); }
 
 void PeriodicWindowFilter::predictPosition(double t, Eigen::Vector3d* mean,

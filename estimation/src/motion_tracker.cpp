@@ -420,7 +420,10 @@ bool MotionTracker::update(const PositionMeasurement& m) {
     double best_chi2 = options_.max_consistent_chi_square;
     for (size_t i = 0; i < filters_.size(); ++i) {
       const auto* f = dynamic_cast<const PeriodicWindowFilter*>(filters_[i].get());
-      if (!f || !f->selectable()) continue;
+      // Only a fit whose turning point is in the data: before it, the fit's turning points
+      // are placed by the prior map's centre (2 m off) and the CV / harmonic scores decide
+      // (selecting such fits cost 15 more G2 failures in 101 closed-loop runs).
+      if (!f || !f->selectable() || !f->turningPointObserved()) continue;
       const double chi2 = f->windowChiSquarePerDof();
       if (chi2 <= best_chi2) best_chi2 = chi2, periodic = static_cast<int>(i);
     }

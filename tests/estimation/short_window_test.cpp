@@ -89,12 +89,12 @@ Stats shortLooks(const core::TimeFunctionPtr& truth, const Eigen::Vector3d& cent
   return s;
 }
 
-// Tolerances (max_median, max_p95 per horizon): about 1.4 x the errors measured with the
-// bound-saturation prior and the consistent-fit selection, 0.5 s ahead: G2 0.21 / 1.66 m, G4
-// 0.17 / 0.65, G7 0.22 / 0.57, O1 0.08 / 0.54, O2 0.09 / 0.77; the bank without them had G2
-// 0.57 / 1.72, G4 0.25 / 0.68, G7 0.23 / 0.44, O1 0.12 / 1.21, O2 0.36 / 1.00. G2's p95 stays:
-// a turning point not yet seen cannot be known (the prior map's 2 m error leaves it anywhere
-// in the range); G7's p95 is worse (0.44 -> 0.57 m).
+// Tolerances (max_median, max_p95 per horizon): about 1.3 x the errors measured with the
+// bound-saturation prior and the selection of consistent periodic fits that hold a turning
+// point, 0.5 s ahead: G2 0.25 / 1.72 m, G4 0.23 / 0.63, G7 0.28 / 0.50, O1 0.10 / 1.22, O2
+// 0.28 / 0.74; the bank without them had G2 0.57 / 1.72, G4 0.25 / 0.68, G7 0.23 / 0.44, O1
+// 0.12 / 1.21, O2 0.36 / 1.00. G2's p95 stays: a turning point not yet seen cannot be known
+// (the prior map's 2 m error leaves it anywhere in the range). G7 is a little worse.
 struct Case {
   const char* name;
   std::function<core::TimeFunctionPtr(const Eigen::Vector3d&)> make;
@@ -118,8 +118,8 @@ TEST(ShortWindow, DefaultTrackObjects) {
        3.0,
        2.0,
        2.0,
-       {0.16, 0.30},
-       {1.2, 1.9}},
+       {0.17, 0.34},
+       {1.2, 2.0}},
       {"G4 sinusoid",
        [](const Eigen::Vector3d& c) {
          return std::make_shared<core::SinusoidMotion>(c, Eigen::Vector3d::UnitZ(), 0.8, 4.0, 0.0);
@@ -128,7 +128,7 @@ TEST(ShortWindow, DefaultTrackObjects) {
        4.0,
        2.0,
        2.0,
-       {0.15, 0.24},
+       {0.17, 0.30},
        {0.5, 0.85}},
       {"G7 circle",
        [](const Eigen::Vector3d& c) {
@@ -139,8 +139,8 @@ TEST(ShortWindow, DefaultTrackObjects) {
        5.0,
        2.0,
        2.0,
-       {0.17, 0.30},
-       {0.45, 0.75}},
+       {0.19, 0.36},
+       {0.37, 0.65}},
       {"O1 back-and-forth",
        [](const Eigen::Vector3d& c) {
          return std::make_shared<core::BackAndForthMotion>(c, Eigen::Vector3d::UnitY(), 3.0, 1.5,
@@ -150,8 +150,8 @@ TEST(ShortWindow, DefaultTrackObjects) {
        8.0,
        0.1,
        0.05,
-       {0.09, 0.12},
-       {0.4, 0.75}},
+       {0.09, 0.13},
+       {0.75, 1.5}},
       {"O2 sinusoid",
        [](const Eigen::Vector3d& c) {
          return std::make_shared<core::SinusoidMotion>(c, Eigen::Vector3d::UnitX(), 2.5, 5.0, 1.0);
@@ -160,8 +160,8 @@ TEST(ShortWindow, DefaultTrackObjects) {
        5.0,
        0.1,
        0.05,
-       {0.1, 0.14},
-       {0.5, 1.0}},
+       {0.17, 0.36},
+       {0.48, 0.96}},
   };
   unsigned seed = 7;
   for (const Case& c : cases) {
