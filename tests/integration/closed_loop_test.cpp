@@ -134,15 +134,9 @@ TEST(ClosedLoop, SplitSWithKnownGatesCompletesWithin20s) {
 }
 
 // Faults on the default track (issue: 30 % of frames dropped, or 100 ms detection latency).
-// Ablation (uses truth: prior-pattern motion). With learnt motion the default track completes
-// 7 of seeds 1-10 with 30 % of frames dropped, nearly every failure at the back-and-forth
-// gate G2 (the learnt-motion issue); since the faster detector this seed is one of them (it
-// hits G2's frame at 4.1 s), so the claim this test makes, that the fault path keeps the loop
-// flying, is checked where G2's motion is not in question.
-TEST(ClosedLoop, DefaultTrackWithThirtyPercentDroppedFramesCompletesWithPriorPatternAblation) {
+TEST(ClosedLoop, DefaultTrackWithThirtyPercentDroppedFramesCompletes) {
   ClosedLoopOptions o = defaultOptions(2);
   o.sim.drop_frames = 0.3;
-  o.pipeline.tracking.prior_motion = true;
   const ClosedLoop loop(loadTrack(kConfig + "/tracks/default.yaml"),
                         loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
