@@ -100,10 +100,10 @@ nlohmann::json runLive(const LiveArgs& args) {
   std::optional<core::QuadrotorParams> quadrotor;
   if (!args.no_replan && track) quadrotor = loadQuadrotor(quadrotor_file);
 
-  if (args.planner_thread.repetitions < 1 || args.planner_thread.repetitions > 1000)
-    throw InputError("--plan-overload: must be in 1..1000");
-  if (!(args.planner_thread.min_solve_ms >= 0.0 && args.planner_thread.min_solve_ms <= 10000.0))
-    throw InputError("--plan-min-ms: must be in 0..10000");
+  if (!args.planner_thread.isValid(&why))  // "repetitions: ..." -> "--plan-overload: ..."
+    throw InputError(
+        std::string(why.rfind("repetitions", 0) == 0 ? "--plan-overload" : "--plan-min-ms") +
+        why.substr(why.find(':')));
   runtime::ReplayOptions options;
   options.pipeline = pipelineOptions(config_dir);
   // The planner's thread solves its candidates one after another: the frame thread keeps a
