@@ -37,7 +37,7 @@ Pipeline::Pipeline(core::Track prior_map, core::QuadrotorParams quadrotor,
     : prior_(std::move(prior_map)),
       quadrotor_(std::move(quadrotor)),
       options_(std::move(options)),
-      arbiter_(static_cast<int>(prior_.sequence.size()), options_.arbiter),
+      arbiter_(static_cast<int>(prior_.sequence.size()), options_.arbiter, options_.crossing_zone),
       progress_(prior_, options_.crossing_zone) {
   std::string why;
   if (!options_.isValid(&why)) throw std::invalid_argument("pipeline options: " + why);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "racer/core/status.h"
+#include "racer/runtime/gate_progress.h"
 
 namespace racer::runtime {
 namespace {
@@ -43,13 +44,37 @@ bool PlanArbiterOptions::isValid(std::string* why) const {
   return true;
 }
 
-PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options)
+double crossingOutsideOpening(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
+                              double t0, double t1, double crossing_zone) {
+  constexpr double kStep = 0.01;  // s; at 20 m/s a 0.2 m step, well inside a gate's extent
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  t0 = std::max(t0, trajectory.startTime());
+  t1 = std::min(t1, trajectory.endTime());
+  if (!(t1 > t0) || !gate.motion) return nan;
+  core::Track one_gate;
+  one_gate.gates = {gate};
+  one_gate.sequence = {0};
+  GateProgress progress(one_gate, crossing_zone);
+  const int steps = static_cast<int>(std::ceil((t1 - t0) / kStep));
+  for (int k = 0; k <= steps; ++k) {
+    const double t = std::min(t0 + k * kStep, t1);
+    const std::optional<GateCrossingEvent> event =
+        progress.update(t, trajectory.position(t), gate.motion->position(t));
+    if (event) return insideOpening(gate, event->offset) ? nan : event->t;
+  }
+  return nan;
+}
+
+PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options, double crossing_zone)
     : num_sequence_(num_sequence),
       options_(options),
+      crossing_zone_(crossing_zone),
       planned_time_(num_sequence + 1, std::numeric_limits<double>::quiet_NaN()) {
   std::string why;
   if (!options_.isValid(&why)) throw std::invalid_argument("arbiter options: " + why);
   if (num_sequence < 0) throw std::invalid_argument("arbiter: num_sequence must be >= 0");
+  if (!(std::isfinite(crossing_zone) && crossing_zone > 0.0))
+    throw std::invalid_argument("arbiter: crossing_zone must be > 0");
 }
 
 double PlanArbiter::plannedTime(int sequence_index) const {
@@ -90,6 +115,8 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
     const core::Gate& gate = c.estimate.gates[c.estimate.sequence[g.sequence_index]];
     if ((gate.motion->position(g.time) - active.position(g.time)).norm() > options_.keep_gate_error)
       return false;
+    if (std::isfinite(crossingOutsideOpening(active, gate, ts, g.time, crossing_zone_)))
+      return false;
   }
   return true;
 }
@@ -101,6 +128,19 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
             outcome.reason.empty() ? outcome.best.summary.message : outcome.reason};
   const int next_gate = c.input.next_sequence_index;
   const std::vector<double>& new_times = outcome.best.summary.gate_times;
+  double window_start = c.input.time;
+  for (std::size_t j = 0; j < new_times.size() && j < c.input.gates.size(); ++j) {
+    const int seq = next_gate + static_cast<int>(j);
+    if (seq >= num_sequence_ || seq >= static_cast<int>(c.estimate.sequence.size())) break;
+    const core::Gate& gate = c.estimate.sequenceGate(seq);
+    const double t_miss =
+        crossingOutsideOpening(*c.trajectory, gate, window_start, new_times[j], crossing_zone_);
+    if (std::isfinite(t_miss))
+      return {Verdict::kRejected,
+              "crosses the plane of gate " + gate.id + " outside its opening at t=" + fmt(t_miss) +
+                  " s, before its planned crossing at " + fmt(new_times[j]) + " s"};
+    window_start = new_times[j];
+  }
   const bool in_flight_still_good = active && stillGood(c, *active);
   // Periodic replans arriving later than the plan in flight at the farthest gate both cover are
   // not flown (the optimiser can fall into a slower local minimum); triggered ones always are.
@@ -117,8 +157,12 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
     }
   }
   // A plan much later at the next gate than flying straight is a detour (a loop found around a
-  // moving target).
-  if (in_flight_still_good && options_.max_detour_ratio > 0.0 && !new_times.empty()) {
+  // moving target); kept out only when the plan in flight gets there sooner.
+  const double in_flight_next = next_gate <= num_sequence_
+                                    ? planned_time_[next_gate]
+                                    : std::numeric_limits<double>::quiet_NaN();
+  if (in_flight_still_good && options_.max_detour_ratio > 0.0 && !new_times.empty() &&
+      std::isfinite(in_flight_next) && in_flight_next <= new_times[0]) {
     const Eigen::Vector3d p0 = c.input.state.col(0);
     const double distance = (c.input.gates[0].center->position(new_times[0]) - p0).norm();
     const double speed = std::max(c.input.state.col(1).norm(), options_.detour_min_speed);

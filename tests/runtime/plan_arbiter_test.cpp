@@ -118,6 +118,94 @@ TEST(PlanArbiter, DetourIsNotFlownWhileThePlanInFlightIsGood) {
   EXPECT_EQ(fresh.decide(detour, nullptr).verdict, Verdict::kFly);
 }
 
+TEST(PlanArbiter, DetourFliesWhenThePlanInFlightIsSlowerStill) {
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  // The plan in flight is itself slow: G0 at 8 s (1.25 m/s).
+  const PlanCandidate slow = candidate(1.25, false, map);
+  ASSERT_EQ(arbiter.decide(slow, nullptr).verdict, Verdict::kFly);
+  PlanCandidate detour = candidate(5.0, true, map);
+  detour.outcome.best.summary.gate_times = {6.5, 9.0};  // a detour, but sooner than 8 s
+  EXPECT_EQ(arbiter.decide(detour, slow.trajectory.get()).verdict, Verdict::kFly);
+  EXPECT_NEAR(arbiter.plannedTime(0), 6.5, kTimeTolerance);
+}
+
+// A straight line along x at 5 m/s, `dz` above the gates' centres: it reaches G0's plane at
+// t = 2 s exactly.
+PlanCandidate offsetLine(double dz, const core::Track& map) {
+  PlanCandidate c = candidate(5.0, false, map);
+  c.input.state.col(0) = Eigen::Vector3d(0, 0, 2 + dz);
+  c.trajectory = line(0.0, c.input.state.col(0), Eigen::Vector3d(5, 0, 0), 4.0);
+  return c;
+}
+
+TEST(CrossingOutsideOpening, FindsThePassageBesideTheGateOnly) {
+  const core::Track map = twoGates();
+  const core::Gate& g0 = map.gates[0];
+  constexpr double kZone = 3.0;  // gate extents, the pipeline's default
+  // Through the centre: a passage, not a miss.
+  EXPECT_TRUE(
+      std::isnan(crossingOutsideOpening(*offsetLine(0.0, map).trajectory, g0, 0, 4, kZone)));
+  // 1.5 m above the centre of a 1 m ring: inside the passage zone, outside the opening.
+  EXPECT_NEAR(crossingOutsideOpening(*offsetLine(1.5, map).trajectory, g0, 0, 4, kZone), 2.0, 1e-9);
+  // 4 m above: beyond the zone (3 x 1 m), not counted as reaching this gate at all.
+  EXPECT_TRUE(
+      std::isnan(crossingOutsideOpening(*offsetLine(4.0, map).trajectory, g0, 0, 4, kZone)));
+  // A window that ends before the plane is reached.
+  EXPECT_TRUE(
+      std::isnan(crossingOutsideOpening(*offsetLine(1.5, map).trajectory, g0, 0, 1.9, kZone)));
+}
+
+TEST(PlanArbiter, CandidatePassingBesideItsGateBeforeThePlannedCrossingIsRejected) {
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  // It passes 1.5 m above G0 at 2 s while it claims to cross G0 at 3 s (coming back later).
+  PlanCandidate early = offsetLine(1.5, map);
+  early.outcome.best.summary.gate_times = {3.0, 4.0};
+  const Decision d = arbiter.decide(early, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_NE(d.reason.find("outside its opening at t=2"), std::string::npos) << d.reason;
+  EXPECT_TRUE(std::isnan(arbiter.plannedTime(0)));
+  // The same line planned through the centre flies.
+  EXPECT_EQ(arbiter.decide(offsetLine(0.0, map), nullptr).verdict, Verdict::kFly);
+}
+
+TEST(PlanArbiter, PlanInFlightPassingBesideTheGateIsNotKept) {
+  // A plan in flight that passes 1.5 m above G0 at 2 s, turns back and crosses its centre at
+  // 4.2 s: at its planned crossing it meets the gate, so only the plane check finds the miss.
+  auto piece = [](const Eigen::Vector3d& p0, const Eigen::Vector3d& v, double duration) {
+    core::PolynomialPiece k;
+    k.duration = duration;
+    k.coeffs = Eigen::Matrix<double, 3, 2>();
+    k.coeffs.col(0) = p0;
+    k.coeffs.col(1) = v;
+    return k;
+  };
+  auto loop = std::make_shared<core::PiecewisePolynomial>(
+      0.0, std::vector<core::PolynomialPiece>{
+               piece({0, 0, 3.5}, {5, 0, 0}, 2.2), piece({11, 0, 3.5}, {-6, 0, -1.5}, 1.0),
+               piece({5, 0, 2}, {5, 0, 0}, 1.0), piece({10, 0, 2}, {5, 0, 0}, 2.0)});
+  // Flown while G0 was thought to be a 2 m ring (its opening held the pass above).
+  core::Track wide = twoGates();
+  wide.gates[0].radius = 2.0;
+  PlanCandidate flown = candidate(5.0, false, wide);
+  flown.trajectory = loop;
+  flown.outcome.best.summary.gate_times = {4.2, 6.2};
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  ASSERT_EQ(arbiter.decide(flown, nullptr).verdict, Verdict::kFly);
+  // Now G0 is a 1 m ring: a detour candidate (G0 at 6.5 s, later than 4.2 s) flies, because
+  // the plan in flight would be scored as missing G0 at 2 s.
+  PlanCandidate detour = candidate(5.0, true, twoGates());
+  detour.outcome.best.summary.gate_times = {6.5, 9.0};
+  EXPECT_EQ(arbiter.decide(detour, loop.get()).verdict, Verdict::kFly);
+  // While G0 is still the 2 m ring, the same detour is kept out.
+  PlanArbiter keeps(2, PlanArbiterOptions{});
+  ASSERT_EQ(keeps.decide(flown, nullptr).verdict, Verdict::kFly);
+  PlanCandidate detour_wide = candidate(5.0, true, wide);
+  detour_wide.outcome.best.summary.gate_times = {6.5, 9.0};
+  EXPECT_EQ(keeps.decide(detour_wide, loop.get()).verdict, Verdict::kKeptDetour);
+}
+
 TEST(PlanArbiter, FreezesShortlyBeforeThePlannedGate) {
   PlanArbiter arbiter(2, PlanArbiterOptions{});
   ASSERT_EQ(arbiter.decide(candidate(5.0, false, twoGates()), nullptr).verdict, Verdict::kFly);
@@ -148,6 +236,7 @@ TEST(PlanArbiter, InvalidOptionsAreRejected) {
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("detour_min_speed"), std::string::npos);
   EXPECT_THROW(PlanArbiter(2, o), std::invalid_argument);
+  EXPECT_THROW(PlanArbiter(2, PlanArbiterOptions{}, 0.0), std::invalid_argument);
 }
 
 }  // namespace

@@ -10,11 +10,16 @@
 //  - keep a better plan: a periodic (untriggered) candidate that reaches the farthest gate it
 //    shares with the plan in flight more than keep_better_plan later is not flown;
 //  - no detours: a candidate that reaches the next gate later than
-//    max(max_detour_ratio x, 1 s +) the straight-line time at max(speed, detour_min_speed) is
-//    not flown;
+//    max(max_detour_ratio x, 1 s +) the straight-line time at max(speed, detour_min_speed),
+//    and later than the plan in flight, is not flown;
 //  - the two keep rules hold only while the plan in flight is still good on the current
-//    estimates: keep_clearance outside every predicted obstacle until it ends and within
-//    keep_gate_error of the next gate's prediction at its planned crossing.
+//    estimates: keep_clearance outside every predicted obstacle until it ends, within
+//    keep_gate_error of the next gate's prediction at its planned crossing, and not crossing
+//    the next gate's plane outside its opening before then;
+//  - no early misses: a candidate that crosses the plane of one of its gates outside the
+//    opening before its planned crossing (within the passage zone of GateProgress, so the
+//    drone would be scored as missing the gate there) is rejected. With moving gates the
+//    optimiser can pass under or beside a gate and plan to come back to it later.
 
 #include <Eigen/Core>
 #include <functional>
@@ -62,11 +67,18 @@ struct PlannedGate {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< prediction at that time
 };
 
+/// First time in [t0, t1] at which `trajectory` passes the plane of `gate` (as GateProgress
+/// counts a passage: - to + side, within crossing_zone extents of the centre) outside its
+/// opening; NaN when it does not.
+double crossingOutsideOpening(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
+                              double t0, double t1, double crossing_zone);
+
 class PlanArbiter {
  public:
-  /// num_sequence: gates in the sequence (the finish, if any, is target num_sequence).
-  /// Throws std::invalid_argument on invalid options.
-  PlanArbiter(int num_sequence, const PlanArbiterOptions& options);
+  /// num_sequence: gates in the sequence (the finish, if any, is target num_sequence);
+  /// crossing_zone: gate extents within which a plane crossing counts as a passage (as
+  /// GateProgress). Throws std::invalid_argument on invalid options.
+  PlanArbiter(int num_sequence, const PlanArbiterOptions& options, double crossing_zone = 3.0);
 
   /// True when no replan should start at t (see freeze above).
   bool frozen(double t, bool plan_in_flight, int next_gate) const;
@@ -86,6 +98,7 @@ class PlanArbiter {
 
   int num_sequence_;
   PlanArbiterOptions options_;
+  double crossing_zone_;
   std::vector<double> planned_time_;  // per sequence target (+ finish)
   std::vector<PlannedGate> planned_gates_;
 };
