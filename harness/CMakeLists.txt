@@ -1,6 +1,6 @@
 # racer::harness: closed-loop simulation around the runtime pipeline (simulated clock, camera,
 # quadrotor) and its scoring on the truth.
-add_library(racer_harness src/batch.cpp src/closed_loop.cpp src/planner_experiments.cpp
+add_library(racer_harness src/batch.cpp src/closed_loop.cpp src/faults.cpp src/planner_experiments.cpp
   src/prediction_error.cpp)
 add_library(racer::harness ALIAS racer_harness)
 target_include_directories(racer_harness PUBLIC

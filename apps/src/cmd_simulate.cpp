@@ -49,6 +49,7 @@ struct SimulateArgs {
   double odometry_drift = -1.0;    // < 0: the default (fraction of distance)
   double odometry_latency = -1.0;  // < 0: the default, s
   double obstacle_margin = -1.0;   // <= 0: the pipeline's default
+  std::string faults = "none";     // none | mix
 };
 
 nlohmann::json stats(std::vector<double> v) {
@@ -81,6 +82,13 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
   if (args.horizon < 0) throw InputError("--horizon: must be >= 1");
   harness::SimOptions& sim = options.sim;
+  if (args.faults != "none" && args.faults != "mix")
+    throw InputError("--faults: expected none or mix, got '" + args.faults + "'");
+  sim.fault_mix = args.faults == "mix";
+  if (sim.fault_mix && (args.drop_frames != 0.0 || args.detection_latency >= 0.0))
+    throw InputError(
+        "--faults: mix draws the dropped frames and latency itself (drop "
+        "--drop-frames / --detection-latency)");
   sim.known_gates = args.known_gates;
   sim.measured_latency = args.measured_latency;
   sim.drop_frames = args.drop_frames;
@@ -184,6 +192,7 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   j["prediction_error"] = predictionErrorJson(b.prediction_errors);
   j["mode"] = closedLoopModeJson(options);
   j["collisions"] = b.collisions;
+  j["safe_stops"] = b.safe_stops;
   j["lap_time"] = stats(b.lap_times);
   j["replan_ms_median"] = stats(b.replan_medians);
   j["wall_s"] = stats(b.wall_s);
@@ -210,6 +219,10 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_flag("--measured-latency", args->measured_latency,
                 "apply the measured detection / planning compute time on the simulated clock");
   sub->add_option("--drop-frames", args->drop_frames, "fraction of depth frames lost, [0, 1)");
+  sub->add_option("--faults", args->faults,
+                  "none (default) or mix: each seed draws a fault profile (frames dropped up to "
+                  "40 %, detection latency up to 150 ms, false gate detections, an odometry "
+                  "jump in 1 of 4 runs, up to 20 % of replans failing); the JSON gives it");
   sub->add_option("--detection-latency", args->detection_latency,
                   "fixed detection latency on the simulated clock, s (default 0.03)");
   sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");

@@ -83,6 +83,16 @@ nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   j["seed"] = seed;
   j["completed"] = s.completed;
   if (!s.failure.empty()) j["failure"] = s.failure;
+  j["safe_stop"] = s.safe_stop;
+  if (s.faults.any())
+    j["faults"] = {
+        {"drop_frames", s.faults.drop_frames},
+        {"extra_detection_latency_s", s.faults.extra_detection_latency},
+        {"false_gate_rate", s.faults.false_gate_rate},
+        {"planner_failure_rate", s.faults.planner_failure_rate},
+        {"odometry_jump_s",
+         s.faults.jump_time >= 0.0 ? nlohmann::json(s.faults.jump_time) : nlohmann::json(nullptr)},
+        {"odometry_jump_m", s.faults.jump_offset.norm()}};
   j["lap_time"] = s.lap_time;
   j["gates_passed"] = s.gates_passed;
   j["gates_total"] = s.gates_total;
@@ -140,7 +150,9 @@ nlohmann::json closedLoopModeJson(const harness::ClosedLoopOptions& options) {
   if (known) add("known gates");
   if (prior_motion && !known) add("motion from the prior pattern");
   if (truth_odometry) add("true odometry");
-  return {{"motion", known ? "known" : prior_motion ? "prior" : "learnt"},
+  return {{"motion", known          ? "known"
+                     : prior_motion ? "prior"
+                                    : "learnt"},
           {"odometry", truth_odometry ? "truth" : "drifting"},
           {"known_gates", known},
           {"uses_truth", known || prior_motion || truth_odometry},

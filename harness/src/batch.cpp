@@ -92,6 +92,7 @@ BatchSummary runBatch(const core::Track& track, const core::QuadrotorParams& qua
     else
       ++out.failures_by_cause[failureCause(s.failure)];
     out.collisions += static_cast<int>(s.collisions.size());
+    out.safe_stops += s.safe_stop ? 1 : 0;
     out.wall_s.push_back(s.wall_s);
     if (s.replan_ms.count > 0) out.replan_medians.push_back(s.replan_ms.median);
   }

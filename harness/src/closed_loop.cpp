@@ -149,14 +149,17 @@ class Flight {
       : track_(track),
         quadrotor_(quadrotor),
         camera_(camera),
-        o_(options.sim),
+        faults_(options.sim.fault_mix ? drawFaultMix(options.sim.seed) : FaultProfile{}),
+        o_(withFaults(options.sim, faults_)),
         options_(options),
         observer_(observer),
         progress_(progress),
         world_(track),
         prior_(priorMap(track, o_.seed, options.pipeline.tracking.prior_motion)),
         pipeline_(o_.known_gates ? track : prior_, quadrotor, camera, pipelineOptions(),
-                  runtime::simulatedExecutor(o_.planning_latency, o_.measured_latency)),
+                  withPlannerFailures(
+                      runtime::simulatedExecutor(o_.planning_latency, o_.measured_latency),
+                      faults_.planner_failure_rate, faults_.stream_seed)),
         quad_(quadrotor, quadrotorOptions(), initialState(), 0.0),
         controller_(quadrotor, options.controller),
         depth_camera_(camera, o_.render),
@@ -165,10 +168,12 @@ class Flight {
         actuators_(hoverCommand()),
         odometry_(quad_, odometryOptions(o_), 0x51ED270B27ull * (o_.seed + 1ull), quadrotor),
         objects_(movingObjects(track)),
-        scorer_(objectIds(track, objects_), options.scoring.prediction_horizons) {
+        scorer_(objectIds(track, objects_), options.scoring.prediction_horizons),
+        fault_rng_(faults_.stream_seed ^ 0xC1A7E5ull) {
     quad_.setTrack(&track_);
     pipeline_.setLog(progress_, verbose);
     S_.gates_total = static_cast<int>(track_.sequence.size());
+    S_.faults = faults_;
     S_.min_obstacle_clearance = std::numeric_limits<double>::infinity();
     for (const core::Gate& g : prior_.gates) S_.prior_gate_centers.push_back(g.center);
   }
@@ -205,6 +210,14 @@ class Flight {
   }
 
  private:
+  static SimOptions withFaults(SimOptions sim, const FaultProfile& f) {
+    if (!sim.fault_mix) return sim;
+    sim.drop_frames = f.drop_frames;
+    sim.extra_detection_latency = f.extra_detection_latency;
+    sim.odometry.jump_time = f.jump_time;
+    sim.odometry.jump_offset = f.jump_offset;
+    return sim;
+  }
   runtime::PipelineOptions pipelineOptions() const {
     runtime::PipelineOptions p = options_.pipeline;
     p.threads = o_.threads;
@@ -295,6 +308,9 @@ class Flight {
     const Eigen::Isometry3d world_T_body = odometry_.estimate(t)->worldTBody();
     PendingBatch p;
     p.batch = pipeline_.perceive({image.width, image.height, image.depth.data(), t}, world_T_body);
+    if (faults_.false_gate_rate > 0.0 && unit_(fault_rng_) < faults_.false_gate_rate)
+      p.batch.gates.push_back(falseGateDetection(fault_rng_, t, world_T_body, camera_,
+                                                 options_.pipeline.perception.detection_noise));
     if (observer_) observer_(image, t, world_T_truth, p.batch);
     const double latency =
         (o_.measured_latency ? p.batch.detect_ms / 1000.0 : o_.detection_latency) +
@@ -414,6 +430,17 @@ class Flight {
       say(S_.failure);
       return false;
     }
+    if (!pipeline_.safeStop().empty()) {
+      // Stopping: the run ends once the drone is at rest (or after kStopTimeout) without a
+      // collision.
+      constexpr double kRestSpeed = 0.3, kStopTimeout = 5.0;  // m/s, s
+      if (safe_stop_t_ < 0.0) safe_stop_t_ = t1;
+      if (st.v_world.norm() < kRestSpeed || t1 - safe_stop_t_ > kStopTimeout) {
+        S_.failure = pipeline_.safeStop();
+        S_.safe_stop = true;
+        return false;
+      }
+    }
     if (scoring_.sequenceDone()) {
       if (track_.finish_position &&
           (p - *track_.finish_position).norm() < options_.scoring.finish_radius) {
@@ -482,7 +509,8 @@ class Flight {
   const core::Track& track_;
   const core::QuadrotorParams& quadrotor_;
   const core::PinholeCamera& camera_;
-  const SimOptions& o_;
+  const FaultProfile faults_;
+  const SimOptions o_;  // options.sim with the faults applied
   const ClosedLoopOptions& options_;
   const ClosedLoop::FrameObserver& observer_;
   const std::function<void(const std::string&)>& progress_;
@@ -507,6 +535,8 @@ class Flight {
   double last_available_ = 0.0, last_capture_ = -1.0;
   long frame_index_ = 0;
   bool finished_ = false;
+  std::mt19937_64 fault_rng_;  // false detections
+  double safe_stop_t_ = -1.0;
 };
 
 }  // namespace

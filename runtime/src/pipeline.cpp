@@ -27,6 +27,10 @@ bool PipelineOptions::isValid(std::string* why) const {
   if (!positive(replan_from_state_distance))
     return core::fail(why, "replan_from_state_distance: must be > 0");
   if (!positive(crossing_zone)) return core::fail(why, "crossing_zone: must be > 0");
+  if (!(std::isfinite(odometry_jump_bound) && odometry_jump_bound >= 0.0))
+    return core::fail(why, "odometry_jump_bound: must be >= 0");
+  if (!positive(safe_stop_deceleration))
+    return core::fail(why, "safe_stop_deceleration: must be > 0");
   if (threads < 1) return core::fail(why, "threads: must be >= 1");
   return true;
 }
@@ -121,7 +125,57 @@ planning::BoundaryState Pipeline::planState(double tau) const {
   return x;
 }
 
+std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vector3d& p0,
+                                                              const Eigen::Vector3d& v0, double t0,
+                                                              double deceleration) {
+  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
+  constexpr int kCoefficients = 6;       // degree 5, as the planner's pieces
+  std::vector<core::PolynomialPiece> pieces;
+  const double speed = v0.norm();
+  Eigen::Vector3d p_rest = p0;
+  if (speed > 0.0) {
+    const double duration = speed / deceleration;
+    core::PolynomialPiece brake;
+    brake.duration = duration;
+    brake.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kCoefficients);
+    brake.coeffs.col(0) = p0;
+    brake.coeffs.col(1) = v0;
+    brake.coeffs.col(2) = -0.5 * deceleration * v0 / speed;
+    pieces.push_back(brake);
+    p_rest = p0 + 0.5 * duration * v0;
+  }
+  core::PolynomialPiece hold;
+  hold.duration = kHoldDuration;
+  hold.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kCoefficients);
+  hold.coeffs.col(0) = p_rest;
+  pieces.push_back(hold);
+  return std::make_shared<const core::PiecewisePolynomial>(t0, std::move(pieces));
+}
+
+bool Pipeline::checkOdometryJump(double t, const core::QuadrotorState& estimate) {
+  const bool had = have_last_estimate_;
+  const double gap = t - last_estimate_t_;
+  const Eigen::Vector3d predicted = last_p_ + last_v_ * gap;
+  have_last_estimate_ = true;
+  last_estimate_t_ = t;
+  last_p_ = estimate.p_world;
+  last_v_ = estimate.v_world;
+  // Across a gap in the estimates (a stalled recording) the propagation says nothing.
+  constexpr double kMaxGap = 0.2;  // s
+  if (!had || options_.odometry_jump_bound <= 0.0 || gap > kMaxGap) return false;
+  const double jump = (estimate.p_world - predicted).norm();
+  if (!(jump > options_.odometry_jump_bound)) return false;
+  safe_stop_ = "safe stop (odometry jump) at t=" + formatFixed(t) + ": the estimate jumped " +
+               formatFixed(jump, 2) + " m (bound " + formatFixed(options_.odometry_jump_bound, 2) +
+               " m); braking to a hover";
+  active_ = brakeToHover(estimate.p_world, estimate.v_world, t, options_.safe_stop_deceleration);
+  say(safe_stop_);
+  return true;
+}
+
 bool Pipeline::update(double t, const core::QuadrotorState& estimate) {
+  if (!safe_stop_.empty()) return false;
+  if (checkOdometryJump(t, estimate)) return true;
   // Gate progress on the pipeline's own estimates: odometry against the tracked gate.
   if (!progress_.sequenceDone()) {
     const int gate = prior_.sequence[progress_.next()];

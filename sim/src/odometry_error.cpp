@@ -31,6 +31,10 @@ bool OdometryErrorOptions::isValid(std::string* why) const {
     return core::fail(why, "latency: must be in [0, 1] s");
   if (!(std::isfinite(history) && history >= latency && history <= 10.0))
     return core::fail(why, "history: must be in [latency, 10] s");
+  constexpr double kMaxJump = 100.0;  // m; beyond any track
+  if (!std::isfinite(jump_time)) return core::fail(why, "jump_time: must be finite");
+  if (!(jump_offset.allFinite() && jump_offset.norm() <= kMaxJump))
+    return core::fail(why, "jump_offset: must be finite and at most 100 m");
   return true;
 }
 
@@ -85,6 +89,10 @@ void OdometryErrorModel::observe(double t, const core::QuadrotorState& truth) {
           (drift_direction_ + tangent * std::sqrt(ds / options_.correlation_length)).normalized();
     }
     p_true_ = truth.p_world;
+    if (!jumped_ && options_.jump_time >= 0.0 && t >= options_.jump_time) {
+      p_odom_ += options_.jump_offset;
+      jumped_ = true;
+    }
   } else {
     distance_ += (truth.p_world - p_true_).norm();
     p_true_ = p_odom_ = truth.p_world;

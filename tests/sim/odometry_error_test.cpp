@@ -141,6 +141,35 @@ TEST(OdometryError, EstimateIsAPureFunctionOfTime) {
   EXPECT_EQ(model.estimate(0.5).p_world, model.estimate(0.5).p_world);
 }
 
+// The jump fault: the estimate is offset by exactly jump_offset from jump_time on (noiseless,
+// no drift, no latency), and unchanged before it.
+TEST(OdometryError, JumpOffsetsTheEstimateFromItsTimeOn) {
+  constexpr double kJumpTime = 1.0, kTolerance = 1e-9;
+  OdometryErrorOptions o = noiseless();
+  o.drift_per_distance = o.yaw_drift_per_distance = 0.0;
+  o.latency = 0.0;
+  o.jump_time = kJumpTime;
+  o.jump_offset = Eigen::Vector3d(0.6, -0.3, 0.1);
+  OdometryErrorModel model(o, 4, kMass, kGravity);
+  for (int k = 0; k <= 2000; ++k) {
+    const double t = k * kStep;
+    const core::QuadrotorState truth = straightFlight(t, 8.0);
+    model.observe(t, truth);
+    const Eigen::Vector3d error = model.estimate(t).p_world - truth.p_world;
+    const Eigen::Vector3d expected =
+        t < kJumpTime - 0.5 * kStep ? Eigen::Vector3d::Zero() : o.jump_offset;
+    ASSERT_LT((error - expected).norm(), kTolerance) << "t " << t;
+  }
+  // The odometry frame moved with it: a world point is seen offset too.
+  EXPECT_LT(
+      (model.toOdometryFrame(Eigen::Vector3d(5, 5, 2)) - Eigen::Vector3d(5.6, 4.7, 2.1)).norm(),
+      kTolerance);
+  o.jump_offset = Eigen::Vector3d(std::nan(""), 0, 0);
+  std::string why;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("jump_offset"), std::string::npos) << why;
+}
+
 TEST(OdometryError, OptionsNameTheBadField) {
   std::string why;
   OdometryErrorOptions o;

@@ -31,6 +31,7 @@ struct BatchProgress {
 struct BatchSummary {
   int runs = 0, completed = 0;
   int collisions = 0;  ///< over all runs
+  int safe_stops = 0;  ///< runs the pipeline ended with a safe stop (RunSummary::safe_stop)
   /// Failed runs by cause (RunSummary::failureCause), sorted by cause.
   std::map<std::string, int> failures_by_cause;
   std::vector<double> lap_times;       ///< s, completed runs only

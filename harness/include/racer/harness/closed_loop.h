@@ -22,6 +22,7 @@
 #include "racer/core/quadrotor.h"
 #include "racer/core/status.h"
 #include "racer/core/track.h"
+#include "racer/harness/faults.h"
 #include "racer/harness/prediction_error.h"
 #include "racer/runtime/controller.h"
 #include "racer/runtime/pipeline.h"
@@ -43,6 +44,9 @@ struct SimOptions {
   /// latencies (breaks determinism).
   bool measured_latency = false;
   double drop_frames = 0.0;  ///< fault: fraction in [0, 1) of depth frames lost (seeded)
+  /// Soak: the run draws its FaultProfile from its seed (drawFaultMix) and suffers it; the
+  /// profile replaces drop_frames, extra_detection_latency and the odometry jump.
+  bool fault_mix = false;
   /// Ablation: the planner gets the true gate and obstacle motions (no camera, no tracks), and
   /// flies on the true state (odometry is ignored: nothing seen could correct its drift).
   bool known_gates = false;
@@ -114,7 +118,11 @@ struct DetectionRecord {
 
 struct RunSummary {
   bool completed = false;
-  std::string failure;    ///< empty when completed
+  std::string failure;  ///< empty when completed
+  /// The pipeline stopped racing on its own (failure says why) and the drone came to rest
+  /// without a collision.
+  bool safe_stop = false;
+  FaultProfile faults;    ///< what the run suffered (SimOptions::fault_mix)
   double lap_time = 0.0;  ///< s (time of the finish, or of the last gate without a finish)
   int gates_passed = 0;   ///< sequence gates crossed inside their opening, in order
   int gates_total = 0;

@@ -52,6 +52,12 @@ struct PipelineOptions {
   double replan_from_state_distance = 0.5;
   /// A crossing of the next gate's plane counts within this many gate extents of its centre.
   double crossing_zone = 3.0;
+  /// m: an estimate this far from the previous one carried on at its velocity is a jump (an
+  /// estimator reset or relocalisation): the map and the plan no longer hold in the odometry
+  /// frame, so the pipeline stops safely (brakes to a hover) and says why. 0 disables.
+  double odometry_jump_bound = 1.0;
+  /// m/s^2: deceleration of that stop (well inside a racing quadrotor's authority).
+  double safe_stop_deceleration = 6.0;
   int threads = 2;  ///< replanner candidates
   bool isValid(std::string* why) const;
 };
@@ -69,6 +75,12 @@ struct PipelineStats {
   core::PiecewisePolynomial global_reference;
   std::vector<GateCrossingEvent> crossings;  ///< estimated passages (the pipeline's own)
 };
+
+/// A plan from (p0, v0) at t0 that decelerates at `deceleration` along -v0 to rest, then holds
+/// that point (degree-5 pieces like the planner's).
+std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vector3d& p0,
+                                                              const Eigen::Vector3d& v0, double t0,
+                                                              double deceleration);
 
 class Pipeline {
  public:
@@ -91,6 +103,9 @@ class Pipeline {
   bool update(double t, const core::QuadrotorState& estimate);
 
   std::shared_ptr<const core::PiecewisePolynomial> plan() const { return active_; }
+  /// Why the pipeline stopped racing (empty while it races). Once set, the plan in force is
+  /// the stop and no more replans are made.
+  const std::string& safeStop() const { return safe_stop_; }
   int nextGate() const { return progress_.next(); }
   bool done() const;  ///< past the last gate, and no finish to fly to
   core::TimeFunctionPtr gatePrediction(int gate) const;
@@ -107,6 +122,7 @@ class Pipeline {
 
  private:
   bool collect(double t);
+  bool checkOdometryJump(double t, const core::QuadrotorState& estimate);
   void submitReplan(double t, const core::QuadrotorState& estimate, bool triggered);
   planning::BoundaryState planState(double tau) const;
   void say(const std::string& line) const {
@@ -125,6 +141,10 @@ class Pipeline {
   PipelineStats stats_;
   double next_replan_ = 0.0;
   bool replan_triggered_ = true;
+  std::string safe_stop_;
+  bool have_last_estimate_ = false;
+  double last_estimate_t_ = 0.0;
+  Eigen::Vector3d last_p_ = Eigen::Vector3d::Zero(), last_v_ = Eigen::Vector3d::Zero();
   std::function<void(const std::string&)> log_;
   bool verbose_ = false;
 };

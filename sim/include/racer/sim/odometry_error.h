@@ -42,6 +42,10 @@ struct OdometryErrorOptions {
   double latency = 0.010;                  ///< s, capture -> estimate available (5-20 ms)
   bool propagate_latency = true;           ///< propagate the delayed estimate to now (IMU)
   double history = 0.1;                    ///< s of samples kept (>= latency)
+  /// Fault: at jump_time (s; < 0 never) the estimate jumps by jump_offset (m, odometry frame)
+  /// and stays offset, as after an estimator reset or a relocalisation. Needs `enabled`.
+  double jump_time = -1.0;
+  Eigen::Vector3d jump_offset = Eigen::Vector3d::Zero();
   bool isValid(std::string* why) const;
 };
 
@@ -83,6 +87,7 @@ class OdometryErrorModel {
   Eigen::Vector3d drift_direction_ = Eigen::Vector3d::UnitX();
   double yaw_bias_ = 0.0, yaw_error_ = 0.0, distance_ = 0.0;
   bool started_ = false;
+  bool jumped_ = false;
 };
 
 }  // namespace racer::sim
