@@ -152,6 +152,57 @@ std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vecto
   return std::make_shared<const core::PiecewisePolynomial>(t0, std::move(pieces));
 }
 
+std::shared_ptr<const core::PiecewisePolynomial> brakeAlongPlan(
+    const core::PiecewisePolynomial& plan, const Eigen::Vector3d& shift, double t0,
+    double brake_time) {
+  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
+  const double T = brake_time;
+  const double u_end = t0 + 0.5 * T;
+  // Warp time s (since t0) of plan time u, s in [0, T].
+  const auto warp_inverse = [&](double u) {
+    const double r = std::max(0.0, 1.0 - 2.0 * (u - t0) / T);
+    return T * (1.0 - std::sqrt(r));
+  };
+  std::vector<core::PolynomialPiece> pieces;
+  double piece_start = plan.startTime();
+  for (int k = 0; k < plan.numPieces(); ++k) {
+    const core::PolynomialPiece& source = plan.piece(k);
+    const bool last = k + 1 == plan.numPieces();
+    const double a = piece_start, b = last ? std::max(u_end, a) : a + source.duration;
+    piece_start += source.duration;
+    const double ua = std::max(a, t0), ub = std::min(b, u_end);
+    if (!(ub > ua)) continue;
+    const double sa = warp_inverse(ua), sb = last ? T : warp_inverse(ub);
+    if (!(sb > sa)) continue;
+    // u - a = alpha + beta tau + gamma tau^2 over the new piece (tau = s - sa).
+    const double alpha = (t0 - a) + sa - sa * sa / (2.0 * T);
+    const double beta = 1.0 - sa / T, gamma = -1.0 / (2.0 * T);
+    const int degree = static_cast<int>(source.coeffs.cols()) - 1;
+    Eigen::Matrix<double, 3, Eigen::Dynamic> coeffs =
+        Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 2 * degree + 1);
+    Eigen::VectorXd power = Eigen::VectorXd::Zero(2 * degree + 1);  // (alpha + ...)^i
+    power(0) = 1.0;
+    for (int i = 0; i <= degree; ++i) {
+      coeffs += source.coeffs.col(i) * power.transpose();
+      Eigen::VectorXd next = Eigen::VectorXd::Zero(power.size());
+      for (int j = 0; j + 2 < power.size(); ++j) {
+        next(j) += alpha * power(j);
+        next(j + 1) += beta * power(j);
+        next(j + 2) += gamma * power(j);
+      }
+      power = next;
+    }
+    coeffs.col(0) += shift;
+    pieces.push_back({sb - sa, coeffs});
+  }
+  core::PolynomialPiece hold;
+  hold.duration = kHoldDuration;
+  hold.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
+  hold.coeffs.col(0) = plan.position(u_end) + shift;
+  pieces.push_back(hold);
+  return std::make_shared<const core::PiecewisePolynomial>(t0, std::move(pieces));
+}
+
 bool Pipeline::checkOdometryJump(double t, const core::QuadrotorState& estimate) {
   const bool had = have_last_estimate_;
   const double gap = t - last_estimate_t_;
@@ -167,8 +218,19 @@ bool Pipeline::checkOdometryJump(double t, const core::QuadrotorState& estimate)
   if (!(jump > options_.odometry_jump_bound)) return false;
   safe_stop_ = "safe stop (odometry jump) at t=" + formatFixed(t) + ": the estimate jumped " +
                formatFixed(jump, 2) + " m (bound " + formatFixed(options_.odometry_jump_bound, 2) +
-               " m); braking to a hover";
-  active_ = brakeToHover(estimate.p_world, estimate.v_world, t, options_.safe_stop_deceleration);
+               " m); braking to a hover along the planned path";
+  // The world did not move, the odometry frame did: the planned path moved by the jump is still
+  // the physical path through the next gates, so the drone stops along it.
+  const Eigen::Vector3d shift = estimate.p_world - predicted;
+  if (active_ && t >= active_->startTime()) {
+    const double speed = active_->velocity(t).norm();
+    active_ =
+        speed > 0.0
+            ? brakeAlongPlan(*active_, shift, t, speed / options_.safe_stop_deceleration)
+            : brakeToHover(estimate.p_world, estimate.v_world, t, options_.safe_stop_deceleration);
+  } else {
+    active_ = brakeToHover(estimate.p_world, estimate.v_world, t, options_.safe_stop_deceleration);
+  }
   say(safe_stop_);
   return true;
 }

@@ -5,9 +5,9 @@
 
 #include <string>
 
+#include "racer/apps/simulate_setup.h"
 #include "racer/io/loaders.h"
 #include "racer/io/planner_config.h"
-#include "racer/apps/simulate_setup.h"
 #include "racer/io/yaml_field.h"
 
 namespace racer::apps {
@@ -156,6 +156,42 @@ TEST(ClosedLoop, DefaultTrackWith100msDetectionLatencyCompletesWithPriorPatternA
                         loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
                         loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
   expectCleanLap(loop.run());
+}
+
+// An estimator reset mid-lap (the estimate jumps 1.5 m, beyond the 1 m bound): the pipeline
+// brakes to a hover and the run ends as a safe stop with its reason, without a collision.
+TEST(ClosedLoop, OdometryJumpEndsInASafeStopWithItsReason) {
+  constexpr double kJumpTime = 4.0;  // s, on the G1 -> G2 leg
+  ClosedLoopOptions o = defaultOptions(1);
+  o.sim.odometry.jump_time = kJumpTime;
+  o.sim.odometry.jump_offset = Eigen::Vector3d(0.0, 1.5, 0.0);
+  const ClosedLoop loop(loadTrack(kConfig + "/tracks/default.yaml"),
+                        loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
+                        loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
+  const ClosedLoopSummary s = loop.run();
+  EXPECT_FALSE(s.completed);
+  EXPECT_TRUE(s.safe_stop) << s.failure;
+  EXPECT_NE(s.failure.find("odometry jump"), std::string::npos) << s.failure;
+  EXPECT_TRUE(s.collisions.empty());
+  // Braking at 6 m/s^2 from about 10 m/s takes under 2 s; the run ends at rest.
+  EXPECT_GT(s.sim_time, kJumpTime);
+  EXPECT_LT(s.sim_time, kJumpTime + 3.0);
+}
+
+// The soak's fault mix is drawn per seed and reported with the run.
+TEST(ClosedLoop, FaultMixRunReportsItsProfile) {
+  ClosedLoopOptions o = defaultOptions(4);
+  o.sim.fault_mix = true;
+  o.sim.timeout = 3.0;  // a short run: only the plumbing is under test
+  const ClosedLoop loop(loadTrack(kConfig + "/tracks/default.yaml"),
+                        loadQuadrotor(kConfig + "/quadrotors/racer.yaml"),
+                        loadCamera(kConfig + "/cameras/d435_640x480.yaml"), o);
+  const ClosedLoopSummary s = loop.run();
+  const harness::FaultProfile expected = harness::drawFaultMix(4);
+  EXPECT_EQ(s.faults.drop_frames, expected.drop_frames);
+  EXPECT_EQ(s.faults.planner_failure_rate, expected.planner_failure_rate);
+  ASSERT_GT(s.frames, 50);
+  EXPECT_NEAR(static_cast<double>(s.frames_dropped) / s.frames, expected.drop_frames, 0.12);
 }
 
 TEST(ClosedLoop, InvalidOptionsAreRejected) {

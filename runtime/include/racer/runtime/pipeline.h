@@ -82,6 +82,15 @@ std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vecto
                                                               const Eigen::Vector3d& v0, double t0,
                                                               double deceleration);
 
+/// The plan in flight, moved by `shift` (m), flown from t0 with its clock slowed down linearly
+/// to a stop over `brake_time` s: the drone stays on the planned path (through the gates it
+/// would have crossed) and comes to rest at plan(t0 + brake_time / 2) + shift, then holds there.
+/// Exact: each piece is the plan's polynomial composed with the quadratic time warp
+/// u(s) = t0 + s - s^2 / (2 brake_time).
+std::shared_ptr<const core::PiecewisePolynomial> brakeAlongPlan(
+    const core::PiecewisePolynomial& plan, const Eigen::Vector3d& shift, double t0,
+    double brake_time);
+
 class Pipeline {
  public:
   /// prior_map: the map the drone is given (positions with uncertainty, shapes, sizes).

@@ -1,0 +1,84 @@
+// runtime::Pipeline pieces that need no camera or map: the safe stop's braking plan.
+#include "racer/runtime/pipeline.h"
+
+#include <gtest/gtest.h>
+
+namespace racer::runtime {
+namespace {
+
+constexpr double kTolerance = 1e-9;
+
+TEST(BrakeToHover, DeceleratesAlongTheVelocityToRestThenHolds) {
+  const Eigen::Vector3d p0(1, 2, 3), v0(6, -8, 0);  // 10 m/s
+  constexpr double kT0 = 5.0, kDeceleration = 5.0;
+  const auto plan = brakeToHover(p0, v0, kT0, kDeceleration);
+  const double stop = kT0 + v0.norm() / kDeceleration;  // 2 s of braking
+  EXPECT_LT((plan->position(kT0) - p0).norm(), kTolerance);
+  EXPECT_LT((plan->velocity(kT0) - v0).norm(), kTolerance);
+  EXPECT_LT((plan->acceleration(kT0 + 0.5) + kDeceleration * v0.normalized()).norm(), kTolerance);
+  // At rest after v^2 / (2 a) = 10 m, and it stays there.
+  const Eigen::Vector3d rest = p0 + 10.0 * v0.normalized();
+  for (double t : {stop, stop + 1.0, stop + 100.0}) {
+    EXPECT_LT((plan->position(t) - rest).norm(), 1e-6) << t;
+    EXPECT_LT(plan->velocity(t).norm(), 1e-6) << t;
+  }
+  // At rest already: a hold only.
+  const auto hold = brakeToHover(p0, Eigen::Vector3d::Zero(), kT0, kDeceleration);
+  EXPECT_EQ(hold->numPieces(), 1);
+  EXPECT_LT((hold->position(kT0 + 3.0) - p0).norm(), kTolerance);
+}
+
+// A two-piece curved plan (quintic pieces, continuous to acceleration at the joint).
+core::PiecewisePolynomial curvedPlan() {
+  core::PolynomialPiece first, second;
+  first.duration = 1.0;
+  first.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
+  first.coeffs.col(0) = Eigen::Vector3d(0, 0, 2);
+  first.coeffs.col(1) = Eigen::Vector3d(8, 0, 0);
+  first.coeffs.col(2) = Eigen::Vector3d(0, 2, 0);  // a = (0, 4, 0)
+  first.coeffs.col(3) = Eigen::Vector3d(0.5, 0, 0.1);
+  second.duration = 2.0;
+  second.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
+  second.coeffs.col(0) = first.coeffs.rowwise().sum();
+  second.coeffs.col(1) = Eigen::Vector3d(8 + 1.5, 4, 0.3);
+  second.coeffs.col(2) = Eigen::Vector3d(1.5, 2, 0.3);
+  return core::PiecewisePolynomial(10.0, {first, second});
+}
+
+TEST(BrakeAlongPlan, FollowsThePlannedPathOnASlowedClockToRest) {
+  const core::PiecewisePolynomial plan = curvedPlan();
+  const Eigen::Vector3d shift(0.4, -1.0, 0.2);
+  constexpr double kT0 = 10.6, kBrake = 1.5;
+  const auto stop = brakeAlongPlan(plan, shift, kT0, kBrake);
+  // Where it starts: the plan's state, moved.
+  EXPECT_LT((stop->position(kT0) - plan.position(kT0) - shift).norm(), kTolerance);
+  EXPECT_LT((stop->velocity(kT0) - plan.velocity(kT0)).norm(), kTolerance);
+  // Anywhere on the way: the plan at the warped time u(s) = t0 + s - s^2 / (2 T), its speed
+  // scaled by du/ds = 1 - s / T (across the plan's piece joint at 11.0: u(0.5) = 11.02).
+  for (double s : {0.1, 0.45, 0.5, 0.9, 1.2, 1.49}) {
+    const double u = kT0 + s - s * s / (2.0 * kBrake);
+    EXPECT_LT((stop->position(kT0 + s) - plan.position(u) - shift).norm(), 1e-9) << s;
+    EXPECT_LT((stop->velocity(kT0 + s) - (1.0 - s / kBrake) * plan.velocity(u)).norm(), 1e-9) << s;
+  }
+  // At rest at plan(t0 + T / 2) + shift from t0 + T on.
+  const Eigen::Vector3d rest = plan.position(kT0 + 0.5 * kBrake) + shift;
+  for (double t : {kT0 + kBrake, kT0 + kBrake + 5.0}) {
+    EXPECT_LT((stop->position(t) - rest).norm(), 1e-9) << t;
+    EXPECT_LT(stop->velocity(t).norm(), 1e-9) << t;
+  }
+}
+
+TEST(PipelineOptions, JumpBoundAndStopDecelerationAreChecked) {
+  PipelineOptions o;
+  std::string why;
+  o.odometry_jump_bound = -1.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("odometry_jump_bound"), std::string::npos) << why;
+  o = PipelineOptions{};
+  o.safe_stop_deceleration = 0.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("safe_stop_deceleration"), std::string::npos) << why;
+}
+
+}  // namespace
+}  // namespace racer::runtime
