@@ -11,11 +11,15 @@ FlatReference::FlatReference(const core::QuadrotorParams& params, double speed_e
 ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::Vector3d& v,
                                         const Eigen::Vector3d& a, const Eigen::Vector3d& j,
                                         double yaw, double yaw_rate) const {
+  // Published drag map (Wang et al. 2022): w = (1 + cp |v|_e) v, z_u = a + (dh/m) w + g e3.
   const core::DragParams& d = params_.drag;
   const double speed = std::sqrt(v.squaredNorm() + speed_epsilon_);
-  const double gain = d.dh + d.cp * speed;
-  const Eigen::Vector3d z_u = a + params_.gravity * Eigen::Vector3d::UnitZ() + gain * v;
-  const Eigen::Vector3d z_u_dot = j + gain * a + d.cp * (v.dot(a) / speed) * v;
+  const double speed_factor = 1.0 + d.cp * speed;
+  const double dh_over_m = d.dh / params_.mass;
+  const Eigen::Vector3d w = speed_factor * v;
+  const Eigen::Vector3d z_u = a + params_.gravity * Eigen::Vector3d::UnitZ() + dh_over_m * w;
+  const Eigen::Vector3d z_u_dot =
+      j + dh_over_m * (speed_factor * a + d.cp * (v.dot(a) / speed) * v);
   ReferenceSample r;
   r.state.p_world = p;
   r.state.v_world = v;
@@ -29,7 +33,7 @@ ReferenceSample FlatReference::evaluate(const Eigen::Vector3d& p, const Eigen::V
   }
   const Eigen::Vector3d z = z_u / n;
   const Eigen::Vector3d z_dot = (z_u_dot - z * z.dot(z_u_dot)) / n;
-  r.input.thrust = params_.mass * (n + (d.dv - d.dh) * z.dot(v));
+  r.input.thrust = params_.mass * n + (d.dv - d.dh) * z.dot(w);  // z . (m (a + g e3) + dv w)
   const double one_plus_z3 = std::max(1.0 + z.z(), 1e-9);
   const double norm = std::sqrt(2.0 * one_plus_z3);
   const Eigen::Quaterniond q_tilt(one_plus_z3 / norm, -z.y() / norm, z.x() / norm, 0.0);

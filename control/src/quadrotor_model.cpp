@@ -72,10 +72,12 @@ QuadrotorModel::QuadrotorModel(const core::QuadrotorParams& params, double speed
 
 Eigen::Vector3d QuadrotorModel::acceleration(const Eigen::Vector3d& v, const Eigen::Vector3d& z,
                                              double thrust) const {
+  // Published rotor-drag force -(dh I + (dv - dh) z z^T) (1 + cp |v|_e) v (Wang et al. 2022).
   const core::DragParams& d = params_.drag;
   const double speed = std::sqrt(v.squaredNorm() + speed_epsilon_);
+  const Eigen::Vector3d w = (1.0 + d.cp * speed) * v;
   return thrust / params_.mass * z - params_.gravity * Eigen::Vector3d::UnitZ() -
-         (d.dh + d.cp * speed) * v - (d.dv - d.dh) * z.dot(v) * z;
+         (d.dh * w + (d.dv - d.dh) * z.dot(w) * z) / params_.mass;
 }
 
 ModelState QuadrotorModel::step(const ModelState& x, const ModelInput& u, double dt,
@@ -101,10 +103,14 @@ ModelState QuadrotorModel::step(const ModelState& x, const ModelInput& u, double
 
   const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
   const double speed = std::sqrt(v.squaredNorm() + speed_epsilon_);
+  const double speed_factor = 1.0 + d.cp * speed;
+  const Eigen::Vector3d w = speed_factor * v;
   const Eigen::Matrix3d da_dz =
-      (u.thrust / m) * I - (d.dv - d.dh) * (z_world.dot(v) * I + z_world * v.transpose());
-  const Eigen::Matrix3d da_dv = -(d.dh * I + (d.dv - d.dh) * z_world * z_world.transpose()) -
-                                d.cp * (speed * I + v * v.transpose() / speed);
+      (u.thrust / m) * I - ((d.dv - d.dh) / m) * (z_world.dot(w) * I + z_world * w.transpose());
+  // dw/dv = (1 + cp |v|_e) I + cp v v^T / |v|_e.
+  const Eigen::Matrix3d dw_dv = speed_factor * I + (d.cp / speed) * v * v.transpose();
+  const Eigen::Matrix3d da_dv =
+      -((d.dh * I + (d.dv - d.dh) * z_world * z_world.transpose()) * dw_dv) / m;
   if (A) {
     // z = R Exp(dtheta) R_half e3 ~ z - R [R_half e3]x dtheta.
     const Eigen::Matrix3d dz_dtheta = -world_R_body * skew(body_R_mid.col(2));

@@ -15,14 +15,17 @@ void FlatnessMap::reset(const core::QuadrotorParams& params, double speed_smooth
 void FlatnessMap::forward(const Eigen::Vector3d& vel, const Eigen::Vector3d& acc,
                           const Eigen::Vector3d& jerk, double yaw, double yaw_rate, double* thrust,
                           Eigen::Vector4d* quat, Eigen::Vector3d* omega) {
-  const double dh = drag_.dh, dv = drag_.dv, cp = drag_.cp;
+  const double dh = drag_.dh, cp = drag_.cp;
   v_ = vel;
   a_ = acc;
 
-  // Thrust direction z_u = a + g e3 + (dh + cp |v|_e) v (orthogonal part of the dynamics).
+  // Published drag map (Wang et al. 2022, rotor drag with a (1 + cp |v|) speed factor):
+  // w = (1 + cp |v|_e) v, thrust direction z_u = a + (dh / m) w + g e3.
   speed_ = std::sqrt(vel.squaredNorm() + eps_);
-  drag_gain_ = dh + cp * speed_;
-  zu_ = acc + drag_gain_ * vel;
+  speed_factor_ = 1.0 + cp * speed_;
+  w_ = speed_factor_ * vel;
+  dh_over_m_ = dh / mass_;
+  zu_ = acc + dh_over_m_ * w_;
   zu_.z() += gravity_;
   zu_norm_ = zu_.norm();
   zu_floored_ = zu_norm_ < kFreeFallFloor;
@@ -33,13 +36,14 @@ void FlatnessMap::forward(const Eigen::Vector3d& vel, const Eigen::Vector3d& acc
     z_ = Eigen::Vector3d::UnitZ();
   }
 
-  // z_u' = j + (dh + cp |v|_e) a + cp (v.a / |v|_e) v;  z_b' = (I - z z^T) z_u' / |z_u|.
+  // w' = (1 + cp |v|_e) a + cp (v.a / |v|_e) v;  z_u' = j + (dh / m) w';
+  // z_b' = (I - z z^T) z_u' / |z_u|.
   dgain_ = cp * vel.dot(acc) / speed_;
-  dzu_ = jerk + drag_gain_ * acc + dgain_ * vel;
+  dzu_ = jerk + dh_over_m_ * (speed_factor_ * acc + dgain_ * vel);
   dz_ = (dzu_ - z_ * z_.dot(dzu_)) / zu_norm_eff_;
 
-  // Collective thrust: the component of the dynamics along z_b.
-  if (thrust != nullptr) *thrust = mass_ * (zu_norm_ + (dv - dh) * z_.dot(vel));
+  // Collective thrust f = z . (m (a + g e3) + dv w) = m |z_u| + (dv - dh) z . w.
+  if (thrust != nullptr) *thrust = mass_ * zu_norm_ + (drag_.dv - dh) * z_.dot(w_);
 
   // Hopf tilt, then yaw about body z.
   const double one_plus_z3 = 1.0 + z_.z();
@@ -120,10 +124,10 @@ void FlatnessMap::backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
   if (grad_yaw != nullptr) *grad_yaw = g_yaw;
   g_z.z() = p_floored_ ? 0.0 : g_p;  // p = 1 + z3 unless floored
 
-  // --- thrust f = m (|z_u| + (dv - dh) z . v)
+  // --- thrust f = m |z_u| + (dv - dh) z . w
   const double g_n = mass_ * grad_thrust;
-  g_z += (mass_ * (dv - dh) * grad_thrust) * v_;
-  Eigen::Vector3d g_v = (mass_ * (dv - dh) * grad_thrust) * z_;
+  g_z += ((dv - dh) * grad_thrust) * w_;
+  Eigen::Vector3d g_w = ((dv - dh) * grad_thrust) * z_;
 
   // --- z' = (dz_u - z (z . dz_u)) / n_eff
   const Eigen::Vector3d g_dzu = (g_dz - z_ * z_.dot(g_dz)) / zu_norm_eff_;
@@ -137,16 +141,19 @@ void FlatnessMap::backward(double grad_thrust, const Eigen::Vector4d& grad_quat,
     g_zu += z_ * g_n_eff;
   }
 
-  // --- z_u' = j + k a + h v,  k = dh + cp |v|_e,  h = cp (v.a) / |v|_e
+  // --- z_u' = j + (dh/m) (W a + h v),  z_u = a + (dh/m) W v + g e3,
+  //     W = 1 + cp |v|_e,  h = cp (v.a) / |v|_e
   if (grad_jerk != nullptr) *grad_jerk = g_dzu;
-  Eigen::Vector3d g_a = g_zu + drag_gain_ * g_dzu;
-  const double g_k = g_dzu.dot(a_) + g_zu.dot(v_);
-  const double g_h = g_dzu.dot(v_);
-  g_v += drag_gain_ * g_zu + dgain_ * g_dzu;
+  const Eigen::Vector3d g_dw = dh_over_m_ * g_dzu;
+  g_w += dh_over_m_ * g_zu;
+  Eigen::Vector3d g_a = g_zu + speed_factor_ * g_dw;
+  const double g_factor = g_dw.dot(a_) + g_w.dot(v_);
+  const double g_h = g_dw.dot(v_);
+  Eigen::Vector3d g_v = speed_factor_ * g_w + dgain_ * g_dw;
   const double cp_over_speed = cp / speed_;
   g_v += (cp_over_speed * g_h) * a_;
   g_a += (cp_over_speed * g_h) * v_;
-  const double g_speed = cp * g_k - dgain_ / speed_ * g_h;
+  const double g_speed = cp * g_factor - dgain_ / speed_ * g_h;
   g_v += (g_speed / speed_) * v_;
 
   if (grad_vel != nullptr) *grad_vel = g_v;

@@ -133,11 +133,12 @@ Eigen::Vector3d QuadrotorSim::dragAcceleration(const QuadrotorState& state,
                                                const Eigen::Vector3d& wind_world) const {
   const Eigen::Matrix3d world_R_body = state.world_q_body.normalized().toRotationMatrix();
   const Eigen::Vector3d v_air_world = state.v_world - wind_world;
-  const Eigen::Vector3d v_air_body = world_R_body.transpose() * v_air_world;
-  const Eigen::Vector3d rotor_body(params_.drag.dh * v_air_body.x(),
-                                   params_.drag.dh * v_air_body.y(),
-                                   params_.drag.dv * v_air_body.z());
-  return -world_R_body * rotor_body - params_.drag.cp * v_air_world.norm() * v_air_world;
+  // Published rotor drag (Wang et al. 2022): force -R diag(dh, dh, dv) R^T (1 + cp |v_air|) v_air.
+  const Eigen::Vector3d w_body =
+      (1.0 + params_.drag.cp * v_air_world.norm()) * (world_R_body.transpose() * v_air_world);
+  const Eigen::Vector3d force_body(params_.drag.dh * w_body.x(), params_.drag.dh * w_body.y(),
+                                   params_.drag.dv * w_body.z());
+  return -(world_R_body * force_body) / params_.mass;
 }
 
 QuadrotorSim::Derivative QuadrotorSim::derivative(const QuadrotorState& s,

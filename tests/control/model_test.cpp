@@ -59,6 +59,48 @@ TEST(QuadrotorModel, JacobiansMatchFiniteDifferences) {
   }
 }
 
+// The published drag force -(dh I + (dv - dh) z z^T) (1 + cp |v|) v by hand (the simulator's
+// test checks the same force): dh = 0.35 kg/s, dv = 0.2 kg/s, cp = 0.03 s/m, v = (6, -3, 2)
+// (|v| = 7, w = 1.21 v), z = (0, 0.6, 0.8) (z . w = -0.242): force (-2.541, 1.24872, -0.87604) N.
+TEST(QuadrotorModel, AccelerationMatchesHandComputedDragForce) {
+  constexpr double kHandValueTolerance = 1e-12;  // m/s^2, exact decimal inputs
+  core::QuadrotorParams p;
+  p.mass = 0.85;
+  p.drag = {0.35, 0.2, 0.03};
+  const QuadrotorModel model(p, /*speed_epsilon=*/0.0);
+  const Eigen::Vector3d v(6, -3, 2), z(0, 0.6, 0.8);
+  const Eigen::Vector3d force(-2.541, 1.24872, -0.87604);
+  const double thrust = 12.0;
+  const Eigen::Vector3d expected =
+      thrust / p.mass * z - p.gravity * Eigen::Vector3d::UnitZ() + force / p.mass;
+  EXPECT_LT((model.acceleration(v, z, thrust) - expected).norm(), kHandValueTolerance);
+  // Without drag the model is f/m z - g e3 exactly.
+  core::QuadrotorParams plain = p;
+  plain.drag = core::DragParams();
+  EXPECT_EQ(QuadrotorModel(plain).acceleration(v, z, thrust),
+            (thrust / p.mass * z - p.gravity * Eigen::Vector3d::UnitZ()).eval());
+}
+
+// The flat reference's thrust and tilt by hand (the planner's flatness test uses the same
+// numbers): m = 0.9 kg, dh = 0.35, dv = 0.2 kg/s, cp = 0.03 s/m, eps = 1e-4 m^2/s^2, level
+// cruise v = 8 e1: |v|_e = 8.00000625, z_u = (3.857778361, 0, 9.81),
+// f = z . (m g e3 + dv w) = 8.942589155833 N, z = (0.365968732883, 0, 0.930627146903).
+TEST(FlatReference, PublishedDragMapHandComputedValues) {
+  constexpr double kHandValueTolerance = 1e-9;  // values written to 12 digits
+  core::QuadrotorParams p;
+  p.mass = 0.9;
+  p.drag = {0.35, 0.2, 0.03};
+  const FlatReference flat(p, 1e-4);
+  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
+  const ReferenceSample r = flat.evaluate(zero, Eigen::Vector3d(8, 0, 0), zero, zero);
+  EXPECT_NEAR(r.input.thrust, 8.942589155833, kHandValueTolerance);
+  const Eigen::Vector3d z = r.state.world_q_body * Eigen::Vector3d::UnitZ();
+  EXPECT_NEAR(z.x(), 0.365968732883, kHandValueTolerance);
+  EXPECT_NEAR(z.y(), 0.0, kHandValueTolerance);
+  EXPECT_NEAR(z.z(), 0.930627146903, kHandValueTolerance);
+  EXPECT_NEAR(r.input.body_rate.norm(), 0.0, kHandValueTolerance);  // steady: no rates
+}
+
 TEST(Lie, ExpLogAndRightJacobian) {
   std::mt19937 rng(2);
   std::uniform_real_distribution<double> u(-1.0, 1.0);

@@ -14,6 +14,7 @@ namespace {
 constexpr double kClosedFormTolerance = 1e-12;      // absolute, closed forms (O(1) quantities)
 constexpr double kResidualTolerance = 1e-10;        // relative, dynamics residual with drag
 constexpr double kRateConsistencyTolerance = 1e-6;  // relative, omega vs d/dt of attitude
+constexpr double kHandValueTolerance = 1e-9;        // absolute, values written to 12 digits
 constexpr double kGradientTolerance = 1e-5;         // relative, backward() vs finite differences
 constexpr double kGradientFloor = 1e-3;             // relative-error denominator floor (x max|g|)
 constexpr double kFdStep = 1e-3;                    // 4-point central-difference step
@@ -94,7 +95,7 @@ TEST(FlatnessMap, BankedTurnClosedForm) {
               kClosedFormTolerance);
 }
 
-// Model: v' = -g e3 + (f/m) R e3 - R diag(dh,dh,dv) R^T v - cp |v|_e v.
+// Model (published form): m v' = -m g e3 + f R e3 - R diag(dh,dh,dv) R^T (1 + cp |v|_e) v.
 TEST(FlatnessMap, OutputsSatisfyTheDragDynamics) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uv(-12, 12), ua(-8, 8), uj(-40, 40), uyaw(-3, 3);
@@ -108,13 +109,39 @@ TEST(FlatnessMap, OutputsSatisfyTheDragDynamics) {
       EXPECT_NEAR(o.quat.norm(), 1.0, kResidualTolerance);
       const Eigen::Vector3d d(p.drag.dh, p.drag.dh, p.drag.dv);
       const double speed = std::sqrt(v.squaredNorm() + map.speedSmoothing());
+      const Eigen::Vector3d w = (1.0 + p.drag.cp * speed) * v;
       const Eigen::Vector3d model = -p.gravity * Eigen::Vector3d::UnitZ() +
                                     o.thrust / p.mass * R.col(2) -
-                                    R * d.asDiagonal() * R.transpose() * v - p.drag.cp * speed * v;
+                                    R * d.asDiagonal() * R.transpose() * w / p.mass;
       EXPECT_LT((model - a).norm(), kResidualTolerance * (1.0 + a.norm() + v.squaredNorm()));
       EXPECT_GT(o.thrust, 0.0);
     }
   }
+}
+
+// Hand-computed values (m = 0.9 kg, g = 9.81, dh = 0.35 kg/s, dv = 0.2 kg/s, cp = 0.03 s/m,
+// eps = 1e-4 m^2/s^2), evaluated with a calculator from
+//   |v|_e = sqrt(|v|^2 + eps), w = (1 + cp |v|_e) v, z_u = a + (dh/m) w + g e3,
+//   z = z_u / |z_u|, f = z . (m (a + g e3) + dv w).
+TEST(FlatnessMap, PublishedDragMapHandComputedValues) {
+  FlatnessMap map(someDrag());
+  const Eigen::Vector3d zero = Eigen::Vector3d::Zero();
+  // Level cruise at 8 m/s: |v|_e = 8.00000625, w = 9.9200015 e1, z_u = (3.857778361, 0, 9.81).
+  const Outputs cruise = run(&map, Eigen::Vector3d(8, 0, 0), zero, zero, 0, 0);
+  const Eigen::Matrix3d cruise_R = rotation(cruise.quat);
+  EXPECT_NEAR(cruise.thrust, 8.942589155833, kHandValueTolerance);
+  EXPECT_NEAR(cruise_R(0, 2), 0.365968732883, kHandValueTolerance);
+  EXPECT_NEAR(cruise_R(1, 2), 0.0, kHandValueTolerance);
+  EXPECT_NEAR(cruise_R(2, 2), 0.930627146903, kHandValueTolerance);
+  // v = (6, -3, 2), a = (1, 2, -1): |v|_e = 7.000007143, z_u = (3.823333833, 0.588333083,
+  // 9.751111278).
+  const Outputs general =
+      run(&map, Eigen::Vector3d(6, -3, 2), Eigen::Vector3d(1, 2, -1), zero, 0, 0);
+  const Eigen::Matrix3d general_R = rotation(general.quat);
+  EXPECT_NEAR(general.thrust, 8.737567515317, kHandValueTolerance);
+  EXPECT_NEAR(general_R(0, 2), 0.364460755267, kHandValueTolerance);
+  EXPECT_NEAR(general_R(1, 2), 0.056083075464, kHandValueTolerance);
+  EXPECT_NEAR(general_R(2, 2), 0.929528400059, kHandValueTolerance);
 }
 
 // omega must equal vee(R^T dR/dt) along a smooth trajectory (checks the jerk path and the
@@ -159,32 +186,42 @@ TEST(FlatnessMap, DragEffectSigns) {
   FlatnessMap plain(noDrag());
   // Horizontal rotor drag: cruising forward at constant speed needs the thrust tilted forward.
   // The drag acts in the rotor plane only, so it also carries part of the weight: with
-  // z_u = g e3 + dh v the thrust is m g^2 / |z_u| = m g cos(tilt) < m g.
+  // z_u = g e3 + (dh / m) v the thrust is m g^2 / |z_u| = m g cos(tilt) < m g.
   FlatnessMap horizontal(params(0.4, 0.0, 0.0));
   const Eigen::Vector3d forward(6, 0, 0);
+  const double dh_v_over_m = 0.4 * 6 / 0.9;
   const Outputs level = run(&plain, forward, zero, zero, 0, 0);
   const Outputs cruise = run(&horizontal, forward, zero, zero, 0, 0);
   EXPECT_NEAR(level.thrust, 0.9 * 9.81, kClosedFormTolerance);
-  EXPECT_NEAR(rotation(cruise.quat)(0, 2), 0.4 * 6 / std::hypot(9.81, 0.4 * 6),
+  EXPECT_NEAR(rotation(cruise.quat)(0, 2), dh_v_over_m / std::hypot(9.81, dh_v_over_m),
               kClosedFormTolerance);  // body z leans towards +x
-  EXPECT_NEAR(cruise.thrust, 0.9 * 9.81 * 9.81 / std::hypot(9.81, 0.4 * 6), kClosedFormTolerance);
-  // Isotropic linear drag (dh = dv) is a plain force -m d v: thrust m |g e3 + d v| > m g.
+  EXPECT_NEAR(cruise.thrust, 0.9 * 9.81 * 9.81 / std::hypot(9.81, dh_v_over_m),
+              kClosedFormTolerance);
+  // Isotropic linear drag (dh = dv) is a plain force -d v: thrust |m g e3 + d v| > m g.
   FlatnessMap isotropic(params(0.4, 0.4, 0.0));
   const Outputs iso = run(&isotropic, forward, zero, zero, 0, 0);
-  EXPECT_NEAR(iso.thrust, 0.9 * std::hypot(9.81, 0.4 * 6), kClosedFormTolerance);
-  // Vertical drag: climbing needs more thrust, descending less.
+  EXPECT_NEAR(iso.thrust, std::hypot(0.9 * 9.81, 0.4 * 6), kClosedFormTolerance);
+  // Vertical drag: climbing needs more thrust, descending less (force dv v, in N).
   FlatnessMap vertical(params(0.0, 0.3, 0.0));
   const Outputs climb = run(&vertical, Eigen::Vector3d(0, 0, 2), zero, zero, 0, 0);
   const Outputs sink = run(&vertical, Eigen::Vector3d(0, 0, -2), zero, zero, 0, 0);
-  EXPECT_NEAR(climb.thrust, 0.9 * (9.81 + 0.3 * 2), kClosedFormTolerance);
-  EXPECT_NEAR(sink.thrust, 0.9 * (9.81 - 0.3 * 2), kClosedFormTolerance);
-  // Parasitic drag grows with speed squared (isotropic).
-  FlatnessMap parasitic(params(0.0, 0.0, 0.05));
-  const Outputs slow = run(&parasitic, Eigen::Vector3d(0, 0, 2), zero, zero, 0, 0);
-  const Outputs fast = run(&parasitic, Eigen::Vector3d(0, 0, 4), zero, zero, 0, 0);
-  const double eps = parasitic.speedSmoothing();
-  EXPECT_NEAR(slow.thrust - 0.9 * 9.81, 0.9 * 0.05 * std::sqrt(4 + eps) * 2, 1e-12);
-  EXPECT_NEAR(fast.thrust - 0.9 * 9.81, 0.9 * 0.05 * std::sqrt(16 + eps) * 4, 1e-12);
+  EXPECT_NEAR(climb.thrust, 0.9 * 9.81 + 0.3 * 2, kClosedFormTolerance);
+  EXPECT_NEAR(sink.thrust, 0.9 * 9.81 - 0.3 * 2, kClosedFormTolerance);
+  // cp scales the rotor drag by (1 + cp |v|_e): quadratic growth with speed on top of linear.
+  FlatnessMap quadratic(params(0.0, 0.3, 0.05));
+  const Outputs slow = run(&quadratic, Eigen::Vector3d(0, 0, 2), zero, zero, 0, 0);
+  const Outputs fast = run(&quadratic, Eigen::Vector3d(0, 0, 4), zero, zero, 0, 0);
+  const double eps = quadratic.speedSmoothing();
+  EXPECT_NEAR(slow.thrust - 0.9 * 9.81, 0.3 * (1 + 0.05 * std::sqrt(4 + eps)) * 2, 1e-12);
+  EXPECT_NEAR(fast.thrust - 0.9 * 9.81, 0.3 * (1 + 0.05 * std::sqrt(16 + eps)) * 4, 1e-12);
+  // Without rotor drag, cp alone has no effect (it only scales dh and dv).
+  FlatnessMap cp_only(params(0.0, 0.0, 0.05));
+  const Outputs cp_fast = run(&cp_only, Eigen::Vector3d(3, 0, 4), Eigen::Vector3d(1, 0, 0),
+                              Eigen::Vector3d(0, 2, 0), 0, 0);
+  const Outputs plain_fast = run(&plain, Eigen::Vector3d(3, 0, 4), Eigen::Vector3d(1, 0, 0),
+                                 Eigen::Vector3d(0, 2, 0), 0, 0);
+  EXPECT_EQ(cp_fast.thrust, plain_fast.thrust);
+  EXPECT_EQ(cp_fast.omega, plain_fast.omega);
   // Decelerating flight against drag needs less tilt than braking without drag.
   const Outputs brake_plain = run(&plain, forward, Eigen::Vector3d(-3, 0, 0), zero, 0, 0);
   const Outputs brake_drag = run(&horizontal, forward, Eigen::Vector3d(-3, 0, 0), zero, 0, 0);

@@ -106,20 +106,51 @@ TEST(QuadrotorSim, DragTerminalVelocity) {
   s.p_world = Eigen::Vector3d(0, 0, 1000);
   QuadrotorSim sim(p, {}, s);
   sim.advance({0.0, Eigen::Vector3d::Zero()}, 60.0);
-  // Level body, vertical fall: g = dv v + cp v^2.
-  const double dv = p.drag.dv, cp = p.drag.cp;
-  const double v_terminal = (-dv + std::sqrt(dv * dv + 4.0 * cp * p.gravity)) / (2.0 * cp);
+  // Level body, vertical fall: m g = dv (1 + cp v) v (published drag model, force in N).
+  const double dv = p.drag.dv, cp = p.drag.cp, weight = p.mass * p.gravity;
+  const double v_terminal = (-dv + std::sqrt(dv * dv + 4.0 * dv * cp * weight)) / (2.0 * dv * cp);
   EXPECT_NEAR(sim.state().v_world.z(), -v_terminal, 1e-6);
 
-  // Horizontal linear drag at hover thrust, cp = 0: v_x(t) = v0 exp(-dh t) (vertical unaffected).
+  // Horizontal linear drag at hover thrust, cp = 0: v_x(t) = v0 exp(-(dh/m) t) (vertical
+  // unaffected).
   p.drag = {0.4, 0.3, 0.0};
+  const double rate = 0.4 / p.mass;  // 1/s
   QuadrotorState h = hoverState(p, {0, 0, 10});
   h.v_world = Eigen::Vector3d(5.0, 0, 0);
   QuadrotorSim coast(p, {}, h);
   coast.advance({p.mass * p.gravity, Eigen::Vector3d::Zero()}, 2.0);
-  EXPECT_NEAR(coast.state().v_world.x(), 5.0 * std::exp(-0.4 * 2.0), kClosedFormTolerance);
-  EXPECT_NEAR(coast.state().p_world.x(), 5.0 / 0.4 * (1.0 - std::exp(-0.8)), kClosedFormTolerance);
+  EXPECT_NEAR(coast.state().v_world.x(), 5.0 * std::exp(-rate * 2.0), kClosedFormTolerance);
+  EXPECT_NEAR(coast.state().p_world.x(), 5.0 / rate * (1.0 - std::exp(-rate * 2.0)),
+              kClosedFormTolerance);
   EXPECT_NEAR(coast.state().p_world.z(), 10.0, kClosedFormTolerance);
+}
+
+// The published drag force -R diag(dh, dh, dv) R^T (1 + cp |v|) v, by hand for dh = 0.35 kg/s,
+// dv = 0.2 kg/s, cp = 0.03 s/m, v = (6, -3, 2) m/s (|v| = 7, w = 1.21 v = (7.26, -3.63, 2.42))
+// and body z = (0, 0.6, 0.8) (z . w = -0.242): force = -(0.35 w + (-0.15)(-0.242) z)
+// = (-2.541, 1.24872, -0.87604) N; the acceleration is force / m. The MPC model
+// (tests/control/model_test.cpp) checks the same force.
+TEST(QuadrotorSim, DragForceMatchesHandComputedValue) {
+  constexpr double kHandValueTolerance = 1e-12;  // m/s^2, exact decimal inputs
+  core::QuadrotorParams p = testParams();
+  p.drag = {0.35, 0.2, 0.03};
+  QuadrotorState s;
+  s.v_world = Eigen::Vector3d(6, -3, 2);
+  // Rx(theta) e3 = (0, -sin theta, cos theta) = (0, 0.6, 0.8).
+  s.world_q_body = Eigen::AngleAxisd(-std::asin(0.6), Eigen::Vector3d::UnitX());
+  const QuadrotorSim sim(p, {}, s);
+  const Eigen::Vector3d expected_force(-2.541, 1.24872, -0.87604);
+  EXPECT_LT((sim.dragAcceleration(s, Eigen::Vector3d::Zero()) - expected_force / p.mass).norm(),
+            kHandValueTolerance);
+  // Wind: only the air-relative velocity counts.
+  const Eigen::Vector3d wind(1.5, -0.5, 0.25);
+  QuadrotorState moving = s;
+  moving.v_world += wind;
+  EXPECT_LT((sim.dragAcceleration(moving, wind) - expected_force / p.mass).norm(),
+            kHandValueTolerance);
+  // Zero drag: no force at all.
+  const QuadrotorSim no_drag(testParams(), {}, s);
+  EXPECT_EQ(no_drag.dragAcceleration(s, Eigen::Vector3d::Zero()).norm(), 0.0);
 }
 
 // Constant roll rate w with constant thrust f, no drag: R(t) = Rx(w t), so

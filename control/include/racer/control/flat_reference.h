@@ -2,8 +2,9 @@
 // Feed-forward reference from a flat-output trajectory: position, velocity, attitude, thrust and
 // body rates with zero yaw, through the drag-aware differential-flatness map (the model of
 // quadrotor_model.h; cf. Faessler, Franchi & Scaramuzza 2018 and Wang et al. 2022):
-//   z_u = a + g e3 + (dh + cp |v|_e) v,   z = z_u / |z_u|,   f = m (|z_u| + (dv - dh) z . v)
-//   z_u' = j + (dh + cp |v|_e) a + cp (v . a / |v|_e) v,   z' = (I - z z^T) z_u' / |z_u|
+//   w = (1 + cp |v|_e) v,   z_u = a + (dh / m) w + g e3,   z = z_u / |z_u|,
+//   f = z . (m (a + g e3) + dv w) = m |z_u| + (dv - dh) z . w
+//   z_u' = j + (dh / m) ((1 + cp |v|_e) a + cp (v . a / |v|_e) v),   z' = (I - z z^T) z_u' / |z_u|
 // Attitude by the Hopf fibration (Watterson & Kumar 2020), tilt then yaw psi about body z:
 //   q = q_tilt (x) (cos psi/2, 0, 0, sin psi/2),  q_tilt = (1 + z3, -z2, z1, 0) / sqrt(2 (1 + z3))
 //   omega_x = z1' s - z2' c - (z1 s - z2 c) z3' / (1 + z3)

@@ -3,8 +3,10 @@
 //
 // State x = (p_world, v_world, world_q_body); input u = (collective thrust f [N], body rates
 // omega_body [rad/s]). Continuous model (same drag as planning/flatness.h and sim/quadrotor):
-//   p' = v,  v' = (f/m) z - g e3 - (dh I + (dv - dh) z z^T) v - cp |v|_e v,  q' = 1/2 q (x) omega
-// with z = R e3 and |v|_e = sqrt(|v|^2 + eps). Discretised over dt with the input held:
+//   p' = v,  v' = (f/m) z - g e3 - (dh I + (dv - dh) z z^T) w / m,  q' = 1/2 q (x) omega
+// with z = R e3, w = (1 + cp |v|_e) v and |v|_e = sqrt(|v|^2 + eps) (the published rotor-drag
+// model of Wang et al. 2022; dh, dv in kg/s, cp in s/m, see core/quadrotor.h). Discretised over dt
+// with the input held:
 //   q+ = q Exp(omega dt)                       (exact for constant rates)
 //   a  = v'(v, R_mid, f),   R_mid = R Exp(omega dt / 2)   (thrust direction at the midpoint)
 //   v+ = v + a dt,   p+ = p + v dt + a dt^2 / 2.

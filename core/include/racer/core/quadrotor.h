@@ -8,9 +8,11 @@ namespace racer::core {
 
 constexpr double kGravity = 9.81;  ///< m/s^2, default gravity magnitude
 
-/// Rotor-drag coefficients of the flatness map of Wang et al. 2022 ("drag model used with
-/// MINCO"): dh horizontal and dv vertical linear drag (per unit mass, 1/s), cp the parasitic
-/// quadratic drag (per unit mass, 1/m). Zero disables drag.
+/// Rotor-drag coefficients of the published flatness map of Wang et al. 2022 (the drag model
+/// used with MINCO, as GCOPTER ships it): drag force (N) -R diag(dh, dh, dv) R^T (1 + cp |v|) v,
+/// i.e. dh the linear drag in the rotor plane and dv along the body z-axis (kg/s, not per unit
+/// mass), both scaled with speed by (1 + cp |v|) (cp in s/m). Planner, MPC and simulator use
+/// this same form. Zero dh and dv disable drag (cp alone has no effect).
 struct DragParams {
   double dh = 0.0;
   double dv = 0.0;

@@ -4,18 +4,22 @@
 // and in the racing paper, Eq. (flatness): f, omega, R = F(p', p'', p''')), forward and
 // reverse mode.
 //
-// Model (per unit mass, coefficients as documented in core/quadrotor.h):
-//   v' = -g e3 + (f/m) z_b - R diag(dh, dh, dv) R^T v - cp |v|_e v,   |v|_e = sqrt(|v|^2 + eps)
-// i.e. linear rotor drag dh across and dv along the body z-axis z_b = R e3, plus an isotropic
-// parasitic drag quadratic in speed (eps is the speed smoothing factor, which keeps the map
+// Model (Wang et al. 2022, Eqs. (17)-(21) as cited by the racing paper; the map GCOPTER
+// ships), coefficients as documented in
+// core/quadrotor.h (dh, dv in kg/s, cp in s/m):
+//   m v' = -m g e3 + f z_b - R diag(dh, dh, dv) R^T w,   w = (1 + cp |v|_e) v,
+//   |v|_e = sqrt(|v|^2 + eps)
+// i.e. linear rotor drag dh across and dv along the body z-axis z_b = R e3, each growing with
+// speed by the factor (1 + cp |v|) (eps is the speed smoothing factor, which keeps the map
 // twice differentiable at v = 0). Since R diag(dh,dh,dv) R^T = dh I + (dv - dh) z_b z_b^T, the
 // part of the dynamics orthogonal to z_b gives the thrust direction
-//   z_u = a + g e3 + (dh + cp |v|_e) v,     z_b = z_u / |z_u|,
+//   z_u = a + (dh / m) w + g e3,     z_b = z_u / |z_u|,
 // and the part along z_b the collective thrust
-//   f = m (|z_u| + (dv - dh) z_b . v).
+//   f = z_b . (m (a + g e3) + dv w) = m |z_u| + (dv - dh) z_b . w.
 // Its time derivative z_b' = (I - z_b z_b^T) z_u' / |z_u|, with
-//   z_u' = j + (dh + cp |v|_e) a + cp (v . a / |v|_e) v,
-// gives the body rates. With dh = dv = cp = 0 this is the classic map f = m |a + g e3|.
+//   z_u' = j + (dh / m) w',   w' = (1 + cp |v|_e) a + cp (v . a / |v|_e) v,
+// gives the body rates. With dh = dv = 0 this is the classic map f = m |a + g e3| (cp only
+// scales the rotor drag, so it has no effect then).
 //
 // Attitude: Hopf-fibration parametrisation (tilt, then yaw about the body z-axis):
 //   R = R_tilt(z_b) Rz(yaw),  q_tilt = (1 + z3, -z2, z1, 0) / sqrt(2 (1 + z3)),
@@ -98,11 +102,13 @@ class FlatnessMap {
   Eigen::Vector3d z_ = Eigen::Vector3d::UnitZ();   // body z-axis
   Eigen::Vector3d dz_ = Eigen::Vector3d::Zero();   // its time derivative
   Eigen::Vector3d omega_ = Eigen::Vector3d::Zero();
-  double speed_ = 0.0;        // |v|_e
-  double drag_gain_ = 0.0;    // dh + cp |v|_e
-  double dgain_ = 0.0;        // cp (v . a) / |v|_e
-  double zu_norm_ = 0.0;      // |z_u|
-  double zu_norm_eff_ = 1.0;  // max(|z_u|, kFreeFallFloor)
+  double speed_ = 0.0;                           // |v|_e
+  Eigen::Vector3d w_ = Eigen::Vector3d::Zero();  // (1 + cp |v|_e) v
+  double speed_factor_ = 1.0;                    // 1 + cp |v|_e
+  double dh_over_m_ = 0.0;                       // dh / m
+  double dgain_ = 0.0;                           // cp (v . a) / |v|_e
+  double zu_norm_ = 0.0;                         // |z_u|
+  double zu_norm_eff_ = 1.0;                     // max(|z_u|, kFreeFallFloor)
   bool zu_floored_ = false;
   double p_ = 1.0;  // max(1 + z3, kInvertedFloor)
   bool p_floored_ = false;

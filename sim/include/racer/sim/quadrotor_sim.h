@@ -6,13 +6,14 @@
 //
 // Dynamics (world frame z up, body frame x forward, y left, z up; R = world_R_body):
 //   p' = v
-//   v' = (f / m) R e3 - g e3 - R diag(dh, dh, dv) R^T v_air - cp |v_air| v_air,  v_air = v - wind
+//   v' = (f / m) R e3 - g e3 - R diag(dh, dh, dv) R^T (1 + cp |v_air|) v_air / m,
+//   v_air = v - wind
 //   q' = 1/2 q (x) (0, omega)                       (Hamilton quaternion, q = world_q_body)
 //   omega' = J^-1 (tau - omega x J omega),  tau = sat(J k_rate (omega_cmd - omega) + omega x J
 //   omega) f' = (f_cmd - f) / tau_motor                     (f = f_cmd when tau_motor = 0)
-// The drag term is the rotor-drag model of the MINCO flatness map (Wang et al. 2022, as in
-// planning/flatness.h, without its speed smoothing eps): dh, dv in 1/s and cp in 1/m, all per
-// unit mass.
+// The drag term is the published rotor-drag model of the MINCO flatness map (Wang et al. 2022,
+// as in planning/flatness.h and control/quadrotor_model.h, without their speed smoothing eps):
+// dh, dv in kg/s and cp in s/m (core/quadrotor.h).
 
 #include <Eigen/Geometry>
 #include <random>
@@ -101,7 +102,8 @@ class QuadrotorSim {
   };
   Derivative derivative(const QuadrotorState& state, const QuadrotorCommand& saturated,
                         const Eigen::Vector3d& wind_world) const;
-  /// Drag acceleration (m/s^2) for a state and wind: -R diag(dh,dh,dv) R^T v_air - cp|v_air|v_air.
+  /// Drag acceleration (m/s^2) for a state and wind: -R diag(dh,dh,dv) R^T (1 + cp|v_air|) v_air /
+  /// m.
   Eigen::Vector3d dragAcceleration(const QuadrotorState& state,
                                    const Eigen::Vector3d& wind_world) const;
 
