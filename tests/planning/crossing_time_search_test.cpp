@@ -24,7 +24,7 @@ core::QuadrotorParams racerQuadrotor() {  // config/quadrotors/racer.yaml
   q.thrust_min = 0.5;
   q.thrust_max = 29.0;
   q.body_rate_max = 10.0;
-  q.drag = {0.2, 0.1, 0.01};
+  q.drag = {0.2, 0.14, 0.05};  // kg/s, kg/s, s/m
   return q;
 }
 

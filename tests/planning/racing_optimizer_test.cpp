@@ -24,7 +24,8 @@ core::QuadrotorParams testQuadrotor(bool drag) {
   q.thrust_min = 1.0;
   q.thrust_max = 25.0;
   q.body_rate_max = 8.0;
-  if (drag) q.drag = {0.3, 0.1, 0.01};
+  // Published drag form (kg/s, kg/s, s/m): the rotor-plane drag 0.3 (1 + |v| / 30) |v| N.
+  if (drag) q.drag = {0.3, 0.16, 1.0 / 30.0};
   return q;
 }
 
