@@ -36,6 +36,12 @@ TEST(PlanCommand, LocalReplanThroughTwoGatesMeetsThemExactly) {
   EXPECT_GT(json["gate_times"][0].get<double>(), 2.0);
   EXPECT_DOUBLE_EQ(json["trajectory"]["start_time"].get<double>(), 2.0);
   EXPECT_FALSE(json["topologies"].empty());
+  // Usable means within the quadrotor's limits (config/quadrotors/split_s_quadrotor.yaml).
+  constexpr double kThrustMax = 27.516, kBodyRateMax = 15.0;  // N, rad/s
+  EXPECT_LE(json["max_thrust"].get<double>(), kThrustMax);
+  EXPECT_GE(json["min_thrust"].get<double>(), 0.0);
+  EXPECT_LE(json["max_body_rate"].get<double>(), kBodyRateMax);
+  EXPECT_FALSE(json["trajectory"]["pieces"].empty());
 }
 
 struct BadCase {
@@ -91,6 +97,63 @@ TEST(PlanCommand, QuadrotorThatCannotHoverIsBadInputNamingFileAndField) {
   EXPECT_NE(run.err.find("hover"), std::string::npos) << run.err;
   EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
 }
+
+// Non-positive limits and a quadrotor exactly at the hover boundary are bad input: exit 2, one
+// "error: " line naming the quadrotor file and the field.
+struct QuadrotorCase {
+  std::string name, quadrotor, field;
+};
+void PrintTo(const QuadrotorCase& c, std::ostream* os) { *os << c.name; }
+class PlanBadQuadrotorTest : public ::testing::TestWithParam<QuadrotorCase> {};
+
+TEST_P(PlanBadQuadrotorTest, ExitsTwoNamingFileAndField) {
+  const QuadrotorCase& c = GetParam();
+  const std::string prefix = ::testing::TempDir() + "/" + std::to_string(getpid()) + "_";
+  const std::string quad = prefix + "quad_" + c.name + ".yaml";
+  std::ofstream(quad) << c.quadrotor;
+  const std::string path = prefix + "plan_quad_" + c.name + ".yaml";
+  std::ofstream(path) << "track: " << RACER_CONFIG_DIR
+                      << "/tracks/split_s.yaml\nquadrotor: " << quad
+                      << "\nplanner: {horizon: 2}\nstart: {time: 0}\n";
+  const auto run = runRacer("plan " + path);
+  EXPECT_EQ(run.exit_code, kBadInputExit) << run.out;
+  EXPECT_EQ(run.err.rfind("error: ", 0), 0u) << run.err;
+  EXPECT_NE(run.err.find(quad), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find(c.field), std::string::npos) << run.err;
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, PlanBadQuadrotorTest,
+    ::testing::Values(
+        QuadrotorCase{"zero_rate", "mass: 1\nthrust_min: 0\nthrust_max: 30\nbody_rate_max: 0\n",
+                      "body_rate_max"},
+        QuadrotorCase{"negative_rate",
+                      "mass: 1\nthrust_min: 0\nthrust_max: 30\nbody_rate_max: -3\n",
+                      "body_rate_max"},
+        QuadrotorCase{"zero_mass", "mass: 0\nthrust_min: 0\nthrust_max: 30\nbody_rate_max: 10\n",
+                      "mass"},
+        QuadrotorCase{"negative_mass",
+                      "mass: -1\nthrust_min: 0\nthrust_max: 30\nbody_rate_max: 10\n", "mass"},
+        QuadrotorCase{"zero_thrust", "mass: 1\nthrust_min: 0\nthrust_max: 0\nbody_rate_max: 10\n",
+                      "thrust_max"},
+        QuadrotorCase{"negative_thrust",
+                      "mass: 1\nthrust_min: 0\nthrust_max: -5\nbody_rate_max: 10\n", "thrust_max"},
+        QuadrotorCase{"negative_thrust_min",
+                      "mass: 1\nthrust_min: -1\nthrust_max: 30\nbody_rate_max: 10\n", "thrust_min"},
+        QuadrotorCase{"zero_gravity",
+                      "mass: 1\nthrust_min: 0\ngravity: 0\nthrust_max: 30\nbody_rate_max: 10\n",
+                      "gravity"},
+        // thrust_max = m g exactly: hovering needs all of it, nothing is left to manoeuvre.
+        QuadrotorCase{
+            "hover_boundary",
+            "mass: 1\nthrust_min: 0\ngravity: 9.81\nthrust_max: 9.81\nbody_rate_max: 10\n",
+            "cannot hover"},
+        QuadrotorCase{
+            "negative_drag",
+            "mass: 1\nthrust_min: 0\nthrust_max: 30\nbody_rate_max: 10\ndrag: {dh: -0.1}\n",
+            "drag.dh"}),
+    [](const auto& info) { return info.param.name; });
 
 TEST(PlanCommand, ValidInputWithoutAUsablePlanExitsOneAndSaysWhy) {
   // Hard gates are met to ~1e-13 m in floating point, never to 1e-30 m: no plan is usable.
