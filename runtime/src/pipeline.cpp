@@ -286,7 +286,6 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
   candidate.input.gates = problem.gates;
   candidate.input.obstacles = problem.obstacles;
   candidate.input.next_sequence_index = progress_.next();
-  candidate.fallback = !active_ || !arbiter_.stillGood(candidate, *active_);
   executor_->submit(std::move(candidate), t);
 }
 
@@ -321,7 +320,6 @@ bool Pipeline::collect(double t) {
     say(when + " plan (" + c.outcome.reason + ", " + formatFixed(solved->compute_ms, 1) +
         " ms): v0 " + formatFixed(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
   }
-  if (c.outcome.reason.rfind("fallback", 0) == 0) ++stats_.replans_fallback;
   active_ = c.trajectory;
   return true;
 }

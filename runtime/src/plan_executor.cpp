@@ -38,38 +38,17 @@ ExecutorFactory threadedExecutor(ThreadedExecutorOptions threading) {
   };
 }
 
-planning::ReplannerOptions fallbackOptions(const planning::ReplannerOptions& options) {
-  planning::ReplannerOptions o = options;
-  o.racing.limit_margin = std::min(o.racing.limit_margin, kFallbackLimitMargin);
-  o.racing.time_weight /= kFallbackTimeWeightDivisor;
-  return o;
-}
-
 double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repetitions,
-                      double min_ms, planning::Replanner* fallback) {
+                      double min_ms) {
   const core::Stopwatch watch;
   int solves = 0;
-  planning::Replanner* used = &replanner;
   do {
     c->outcome = replanner.replan(c->input);
-    used = &replanner;
-    if (!c->outcome.accepted && fallback && c->fallback) {
-      const std::string first = c->outcome.reason;
-      planning::ReplanOutcome slower = fallback->replan(c->input);
-      if (slower.accepted) {
-        slower.reason = "fallback (slower) after: " + first;
-        slower.compute_ms += c->outcome.compute_ms;
-        c->outcome = std::move(slower);
-        used = fallback;
-      } else {
-        c->outcome.compute_ms += slower.compute_ms;
-      }
-    }
     ++solves;
   } while (solves < repetitions || watch.ms() < min_ms);
   const double ms = watch.ms();
   c->trajectory = c->outcome.accepted
-                      ? std::make_shared<core::PiecewisePolynomial>(used->trajectory())
+                      ? std::make_shared<core::PiecewisePolynomial>(replanner.trajectory())
                       : nullptr;
   return solves == 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
 }
@@ -77,10 +56,7 @@ double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repe
 SimulatedPlanExecutor::SimulatedPlanExecutor(const core::QuadrotorParams& quadrotor,
                                              const planning::ReplannerOptions& options,
                                              double latency, bool measured_latency)
-    : replanner_(quadrotor, options),
-      fallback_(quadrotor, fallbackOptions(options)),
-      latency_(latency),
-      measured_latency_(measured_latency) {
+    : replanner_(quadrotor, options), latency_(latency), measured_latency_(measured_latency) {
   if (!(latency >= 0.0 && std::isfinite(latency)))
     throw std::invalid_argument("planning latency: must be >= 0");
 }
@@ -88,13 +64,12 @@ SimulatedPlanExecutor::SimulatedPlanExecutor(const core::QuadrotorParams& quadro
 void SimulatedPlanExecutor::setReference(const core::PiecewisePolynomial& reference,
                                          const std::vector<double>& gate_times) {
   replanner_.setReference(reference, gate_times);
-  fallback_.setReference(reference, gate_times);
 }
 
 void SimulatedPlanExecutor::submit(PlanCandidate candidate, double now) {
   SolvedCandidate s;
   s.candidate = std::move(candidate);
-  s.compute_ms = solveCandidate(replanner_, &s.candidate, 1, 0.0, &fallback_);
+  s.compute_ms = solveCandidate(replanner_, &s.candidate);
   s.available = now + (measured_latency_ ? s.compute_ms / 1000.0 : latency_);
   pending_ = std::move(s);
 }
@@ -109,9 +84,7 @@ std::optional<SolvedCandidate> SimulatedPlanExecutor::poll(double now) {
 ThreadedPlanExecutor::ThreadedPlanExecutor(const core::QuadrotorParams& quadrotor,
                                            const planning::ReplannerOptions& options,
                                            ThreadedExecutorOptions threading)
-    : replanner_(quadrotor, options),
-      fallback_(quadrotor, fallbackOptions(options)),
-      threading_(threading) {
+    : replanner_(quadrotor, options), threading_(threading) {
   std::string why;
   if (!threading.isValid(&why)) throw std::invalid_argument("planner thread " + why);
   worker_ = std::thread([this] { work(); });
@@ -131,7 +104,6 @@ void ThreadedPlanExecutor::setReference(const core::PiecewisePolynomial& referen
   std::unique_lock<std::mutex> lock(mutex_);
   wake_.wait(lock, [this] { return !busy_ && !job_; });  // never while the worker solves
   replanner_.setReference(reference, gate_times);
-  fallback_.setReference(reference, gate_times);
 }
 
 bool ThreadedPlanExecutor::idle() const {
@@ -176,8 +148,8 @@ void ThreadedPlanExecutor::work() {
     }
     SolvedCandidate s;
     s.candidate = std::move(candidate);
-    s.compute_ms = solveCandidate(replanner_, &s.candidate, threading_.repetitions,
-                                  threading_.min_solve_ms, &fallback_);
+    s.compute_ms =
+        solveCandidate(replanner_, &s.candidate, threading_.repetitions, threading_.min_solve_ms);
     {
       std::lock_guard<std::mutex> lock(mutex_);
       done_ = std::move(s);

@@ -107,43 +107,5 @@ TEST(SolveCandidate, PadsTheSolveToTheMinimumWallClock) {
   EXPECT_TRUE(candidate.trajectory);
 }
 
-TEST(SolveCandidate, RejectedReplanIsSolvedAgainWithTheFallback) {
-  // A primary whose plans never pass validation: hard gates must be met to 1e-30 m (the
-  // optimiser meets them to ~1e-13 m).
-  planning::ReplannerOptions strict = options();
-  strict.racing.gate_tolerance = 1e-30;
-  planning::Replanner primary(core::QuadrotorParams{}, strict);
-  planning::Replanner fallback(core::QuadrotorParams{}, options());
-  PlanCandidate alone = twoGateCandidate();
-  solveCandidate(primary, &alone);
-  ASSERT_FALSE(alone.outcome.accepted);
-  EXPECT_FALSE(alone.trajectory);
-  PlanCandidate unmarked = twoGateCandidate();  // the plan in flight still holds
-  solveCandidate(primary, &unmarked, 1, 0.0, &fallback);
-  EXPECT_FALSE(unmarked.outcome.accepted);
-  PlanCandidate rescued = twoGateCandidate();
-  rescued.fallback = true;
-  solveCandidate(primary, &rescued, 1, 0.0, &fallback);
-  ASSERT_TRUE(rescued.outcome.accepted);
-  ASSERT_TRUE(rescued.trajectory);
-  EXPECT_EQ(rescued.outcome.reason.rfind("fallback (slower) after: ", 0), 0u)
-      << rescued.outcome.reason;
-  // The trajectory is the fallback's plan.
-  EXPECT_NEAR(rescued.trajectory->endTime(), fallback.trajectory().endTime(), kSameResult);
-}
-
-TEST(FallbackOptions, PlanFartherFromTheLimitsAndWeighTimeLess) {
-  planning::ReplannerOptions o = options();
-  o.racing.limit_margin = 0.93;
-  const planning::ReplannerOptions f = fallbackOptions(o);
-  EXPECT_EQ(f.racing.limit_margin, kFallbackLimitMargin);
-  EXPECT_EQ(f.racing.time_weight, o.racing.time_weight / kFallbackTimeWeightDivisor);
-  EXPECT_EQ(f.horizon, o.horizon);
-  o.racing.limit_margin = 0.8;  // already below: kept
-  EXPECT_EQ(fallbackOptions(o).racing.limit_margin, 0.8);
-  std::string why;
-  EXPECT_TRUE(f.isValid(&why)) << why;
-}
-
 }  // namespace
 }  // namespace racer::runtime

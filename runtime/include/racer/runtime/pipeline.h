@@ -65,7 +65,6 @@ struct PipelineOptions {
 struct PipelineStats {
   int frames = 0;  ///< batches integrated
   int replans = 0, replans_rejected = 0, replans_kept_previous = 0;
-  int replans_fallback = 0;  ///< flown plans that came from the slower fallback solve
   int topologies_tried = 0;
   std::vector<double> replan_ms, detect_ms;
   std::vector<std::string> reject_reasons;  ///< "t=..: reason", at most kMaxReasons

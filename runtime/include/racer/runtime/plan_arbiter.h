@@ -50,9 +50,6 @@ struct PlanCandidate {
   planning::ReplanOutcome outcome;
   std::shared_ptr<const core::PiecewisePolynomial> trajectory;  ///< when outcome.accepted
   core::Track estimate;  ///< the map the candidate was planned on
-  /// Solve again with the slower fallback settings when rejected (fallbackOptions): set when
-  /// the plan in flight no longer holds on the current estimates (PlanArbiter::stillGood).
-  bool fallback = false;
 };
 
 enum class Verdict { kFly, kRejected, kKeptSlower, kKeptDetour };
@@ -95,12 +92,10 @@ class PlanArbiter {
   double plannedTime(int sequence_index) const;
   const std::vector<PlannedGate>& plannedGates() const { return planned_gates_; }
   const PlanArbiterOptions& options() const { return options_; }
-  /// True while the plan in flight holds on the estimates of `c` from c.input.time: clear of
-  /// every predicted obstacle, within keep_gate_error of the next gate at its planned
-  /// crossing, and not crossing that gate's plane outside the opening before then.
-  bool stillGood(const PlanCandidate& c, const core::PiecewisePolynomial& in_flight) const;
 
  private:
+  bool stillGood(const PlanCandidate& c, const core::PiecewisePolynomial& in_flight) const;
+
   int num_sequence_;
   PlanArbiterOptions options_;
   double crossing_zone_;

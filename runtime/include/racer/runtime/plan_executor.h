@@ -66,18 +66,7 @@ ExecutorFactory threadedExecutor(ThreadedExecutorOptions options = {});
 /// Solves one candidate with `replanner` (fills outcome, trajectory); returns compute ms.
 /// The solve is repeated `repetitions` times and until `min_ms` of wall clock have passed.
 double solveCandidate(planning::Replanner& replanner, PlanCandidate* candidate, int repetitions = 1,
-                      double min_ms = 0.0, planning::Replanner* fallback = nullptr);
-
-/// With `fallback`, a candidate marked `fallback` that `replanner` rejects is solved again with
-/// it (its outcome's reason then starts with "fallback").
-/// The slower settings a rejected replan is solved again with: the limits planned against at
-/// kFallbackLimitMargin of their value (instead of the configured margin) and the time weight
-/// divided by kFallbackTimeWeightDivisor, so that the optimiser trades lap time for margin.
-/// A plan in flight that no longer meets a gate re-detected late is otherwise kept until the
-/// drone misses that gate.
-planning::ReplannerOptions fallbackOptions(const planning::ReplannerOptions& options);
-inline constexpr double kFallbackLimitMargin = 0.85;
-inline constexpr double kFallbackTimeWeightDivisor = 4.0;
+                      double min_ms = 0.0);
 
 class SimulatedPlanExecutor final : public PlanExecutor {
  public:
@@ -93,7 +82,7 @@ class SimulatedPlanExecutor final : public PlanExecutor {
   std::optional<SolvedCandidate> poll(double now) override;
 
  private:
-  planning::Replanner replanner_, fallback_;
+  planning::Replanner replanner_;
   double latency_;
   bool measured_latency_;
   std::optional<SolvedCandidate> pending_;
@@ -114,7 +103,7 @@ class ThreadedPlanExecutor final : public PlanExecutor {
 
  private:
   void work();
-  planning::Replanner replanner_, fallback_;
+  planning::Replanner replanner_;
   ThreadedExecutorOptions threading_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
