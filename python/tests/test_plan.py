@@ -84,7 +84,8 @@ def test_dict_problem_equals_file_problem(split_s_plan, repo, monkeypatch):
     problem = {
         "track": "config/tracks/split_s.yaml",
         "quadrotor": "config/quadrotors/split_s_quadrotor.yaml",
-        "planner": {"horizon": "all", "floor_height": 0.3},
+        "planner": {"horizon": "all", "floor_height": 0.3, "floor_weight": 1.0e8,
+                    "time_weight": 1.0e7, "limit_margin": 0.975},
         "start": {"time": 0.0, "next_gate": 0},
     }
     result = racer.plan(problem, sample_dt=0.05)
