@@ -11,14 +11,21 @@ namespace {
 constexpr double kTimeTolerance = 1e-12;  // s, exact arithmetic on straight lines
 
 // p(t) = p0 + v (t - t0) for t in [t0, t0 + duration].
-std::shared_ptr<core::PiecewisePolynomial> line(double t0, const Eigen::Vector3d& p0,
-                                                const Eigen::Vector3d& v, double duration) {
+// p(tau) = p0 + v tau for tau in [0, duration].
+core::PolynomialPiece linearPiece(const Eigen::Vector3d& p0, const Eigen::Vector3d& v,
+                                  double duration) {
   core::PolynomialPiece piece;
   piece.duration = duration;
   piece.coeffs = Eigen::Matrix<double, 3, 2>();
   piece.coeffs.col(0) = p0;
   piece.coeffs.col(1) = v;
-  return std::make_shared<core::PiecewisePolynomial>(t0, std::vector<core::PolynomialPiece>{piece});
+  return piece;
+}
+
+std::shared_ptr<core::PiecewisePolynomial> line(double t0, const Eigen::Vector3d& p0,
+                                                const Eigen::Vector3d& v, double duration) {
+  return std::make_shared<core::PiecewisePolynomial>(
+      t0, std::vector<core::PolynomialPiece>{linearPiece(p0, v, duration)});
 }
 
 // A map of two static gates at x = 10 and x = 20, and optionally an obstacle.
@@ -50,6 +57,14 @@ PlanCandidate candidate(double speed, bool triggered, const core::Track& map) {
   c.outcome.accepted = true;
   c.outcome.best.summary.gate_times = {10.0 / speed, 20.0 / speed};
   c.trajectory = line(0.0, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(speed, 0, 0), 20.0 / speed);
+  return c;
+}
+
+// A triggered candidate at 5 m/s that claims to reach the gates at 6.5 s and 9 s: a detour
+// (straight-line time to the first gate 2 s).
+PlanCandidate detourCandidate(const core::Track& map) {
+  PlanCandidate c = candidate(5.0, true, map);
+  c.outcome.best.summary.gate_times = {6.5, 9.0};
   return c;
 }
 
@@ -108,8 +123,7 @@ TEST(PlanArbiter, DetourIsNotFlownWhileThePlanInFlightIsGood) {
   ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
   // Straight-line time to the first gate at 5 m/s: 2 s; a plan arriving after 6 s is a detour
   // (> max(2 x 2 s, 2 s + 1 s)), even when triggered.
-  PlanCandidate detour = candidate(5.0, true, map);
-  detour.outcome.best.summary.gate_times = {6.5, 9.0};
+  const PlanCandidate detour = detourCandidate(map);
   const Decision d = arbiter.decide(detour, fast.trajectory.get());
   EXPECT_EQ(d.verdict, Verdict::kKeptDetour);
   EXPECT_NE(d.reason.find("detour"), std::string::npos);
@@ -124,9 +138,8 @@ TEST(PlanArbiter, DetourFliesWhenThePlanInFlightIsSlowerStill) {
   // The plan in flight is itself slow: G0 at 8 s (1.25 m/s).
   const PlanCandidate slow = candidate(1.25, false, map);
   ASSERT_EQ(arbiter.decide(slow, nullptr).verdict, Verdict::kFly);
-  PlanCandidate detour = candidate(5.0, true, map);
-  detour.outcome.best.summary.gate_times = {6.5, 9.0};  // a detour, but sooner than 8 s
-  EXPECT_EQ(arbiter.decide(detour, slow.trajectory.get()).verdict, Verdict::kFly);
+  // A detour, but sooner than 8 s.
+  EXPECT_EQ(arbiter.decide(detourCandidate(map), slow.trajectory.get()).verdict, Verdict::kFly);
   EXPECT_NEAR(arbiter.plannedTime(0), 6.5, kTimeTolerance);
 }
 
@@ -173,18 +186,11 @@ TEST(PlanArbiter, CandidatePassingBesideItsGateBeforeThePlannedCrossingIsRejecte
 TEST(PlanArbiter, PlanInFlightPassingBesideTheGateIsNotKept) {
   // A plan in flight that passes 1.5 m above G0 at 2 s, turns back and crosses its centre at
   // 4.2 s: at its planned crossing it meets the gate, so only the plane check finds the miss.
-  auto piece = [](const Eigen::Vector3d& p0, const Eigen::Vector3d& v, double duration) {
-    core::PolynomialPiece k;
-    k.duration = duration;
-    k.coeffs = Eigen::Matrix<double, 3, 2>();
-    k.coeffs.col(0) = p0;
-    k.coeffs.col(1) = v;
-    return k;
-  };
   auto loop = std::make_shared<core::PiecewisePolynomial>(
-      0.0, std::vector<core::PolynomialPiece>{
-               piece({0, 0, 3.5}, {5, 0, 0}, 2.2), piece({11, 0, 3.5}, {-6, 0, -1.5}, 1.0),
-               piece({5, 0, 2}, {5, 0, 0}, 1.0), piece({10, 0, 2}, {5, 0, 0}, 2.0)});
+      0.0, std::vector<core::PolynomialPiece>{linearPiece({0, 0, 3.5}, {5, 0, 0}, 2.2),
+                                              linearPiece({11, 0, 3.5}, {-6, 0, -1.5}, 1.0),
+                                              linearPiece({5, 0, 2}, {5, 0, 0}, 1.0),
+                                              linearPiece({10, 0, 2}, {5, 0, 0}, 2.0)});
   // Flown while G0 was thought to be a 2 m ring (its opening held the pass above).
   core::Track wide = twoGates();
   wide.gates[0].radius = 2.0;
@@ -195,15 +201,11 @@ TEST(PlanArbiter, PlanInFlightPassingBesideTheGateIsNotKept) {
   ASSERT_EQ(arbiter.decide(flown, nullptr).verdict, Verdict::kFly);
   // Now G0 is a 1 m ring: a detour candidate (G0 at 6.5 s, later than 4.2 s) flies, because
   // the plan in flight would be scored as missing G0 at 2 s.
-  PlanCandidate detour = candidate(5.0, true, twoGates());
-  detour.outcome.best.summary.gate_times = {6.5, 9.0};
-  EXPECT_EQ(arbiter.decide(detour, loop.get()).verdict, Verdict::kFly);
+  EXPECT_EQ(arbiter.decide(detourCandidate(twoGates()), loop.get()).verdict, Verdict::kFly);
   // While G0 is still the 2 m ring, the same detour is kept out.
   PlanArbiter keeps(2, PlanArbiterOptions{});
   ASSERT_EQ(keeps.decide(flown, nullptr).verdict, Verdict::kFly);
-  PlanCandidate detour_wide = candidate(5.0, true, wide);
-  detour_wide.outcome.best.summary.gate_times = {6.5, 9.0};
-  EXPECT_EQ(keeps.decide(detour_wide, loop.get()).verdict, Verdict::kKeptDetour);
+  EXPECT_EQ(keeps.decide(detourCandidate(wide), loop.get()).verdict, Verdict::kKeptDetour);
 }
 
 TEST(PlanArbiter, FreezesShortlyBeforeThePlannedGate) {
