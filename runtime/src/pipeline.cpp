@@ -10,6 +10,18 @@
 namespace racer::runtime {
 namespace {
 using core::formatFixed;
+
+constexpr int kStopCoefficients = 6;  // degree 5, as the planner's pieces
+
+// Rest at p_world for longer than any flight: the end of both stop plans.
+core::PolynomialPiece holdPiece(const Eigen::Vector3d& p_world) {
+  constexpr double kHoldDuration = 1e4;  // s
+  core::PolynomialPiece hold;
+  hold.duration = kHoldDuration;
+  hold.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kStopCoefficients);
+  hold.coeffs.col(0) = p_world;
+  return hold;
+}
 }  // namespace
 
 bool PipelineOptions::isValid(std::string* why) const {
@@ -128,8 +140,6 @@ planning::BoundaryState Pipeline::planState(double tau) const {
 std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vector3d& p0,
                                                               const Eigen::Vector3d& v0, double t0,
                                                               double deceleration) {
-  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
-  constexpr int kCoefficients = 6;       // degree 5, as the planner's pieces
   std::vector<core::PolynomialPiece> pieces;
   const double speed = v0.norm();
   Eigen::Vector3d p_rest = p0;
@@ -137,25 +147,20 @@ std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vecto
     const double duration = speed / deceleration;
     core::PolynomialPiece brake;
     brake.duration = duration;
-    brake.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kCoefficients);
+    brake.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kStopCoefficients);
     brake.coeffs.col(0) = p0;
     brake.coeffs.col(1) = v0;
     brake.coeffs.col(2) = -0.5 * deceleration * v0 / speed;
     pieces.push_back(brake);
     p_rest = p0 + 0.5 * duration * v0;
   }
-  core::PolynomialPiece hold;
-  hold.duration = kHoldDuration;
-  hold.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, kCoefficients);
-  hold.coeffs.col(0) = p_rest;
-  pieces.push_back(hold);
+  pieces.push_back(holdPiece(p_rest));
   return std::make_shared<const core::PiecewisePolynomial>(t0, std::move(pieces));
 }
 
 std::shared_ptr<const core::PiecewisePolynomial> brakeAlongPlan(
     const core::PiecewisePolynomial& plan, const Eigen::Vector3d& shift, double t0,
     double brake_time) {
-  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
   const double T = brake_time;
   const double u_end = t0 + 0.5 * T;
   // Warp time s (since t0) of plan time u, s in [0, T].
@@ -195,11 +200,7 @@ std::shared_ptr<const core::PiecewisePolynomial> brakeAlongPlan(
     coeffs.col(0) += shift;
     pieces.push_back({sb - sa, coeffs});
   }
-  core::PolynomialPiece hold;
-  hold.duration = kHoldDuration;
-  hold.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
-  hold.coeffs.col(0) = plan.position(u_end) + shift;
-  pieces.push_back(hold);
+  pieces.push_back(holdPiece(plan.position(u_end) + shift));
   return std::make_shared<const core::PiecewisePolynomial>(t0, std::move(pieces));
 }
 
