@@ -32,6 +32,7 @@ validation_samples_per_piece: 50
 limit_tolerance: 0.03      # validated overshoot allowed
 gate_tolerance: 1.0e-6     # m, hard gates / openings must be met to this
 jerk_continuity_weight: 0.0  # lambda_j per (m/s^3)^2 of jerk jump at gates; 0 = off (paper)
+earliest_crossing_weight: 1.0e7  # lambda_e per s^3 before a gate's earliest crossing (unidentified moving gates)
 max_detour_factor: 3.0     # not usable: path > 3x straight line or time > 3x its bound; 0 = off
 free_tail: true            # optimise the end velocity and acceleration
 yaw_free_body_rate: true   # bound the tilt rate; the heading cancels omega_z

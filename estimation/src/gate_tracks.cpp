@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "racer/core/status.h"
+#include "racer/estimation/motion_models.h"
 
 namespace racer::estimation {
 namespace {
@@ -23,6 +24,8 @@ bool GateTracksOptions::isValid(std::string* why) const {
   if (!tracker.isValid(&inner)) return core::fail(why, "tracker." + inner);
   if (reset_after < 0) return core::fail(why, "reset_after: must be >= 0");
   if (!positive(reset_std)) return core::fail(why, "reset_std: must be > 0");
+  if (!(velocity_decay_min_speed >= 0.0))  // +inf: off
+    return core::fail(why, "velocity_decay_min_speed: must be >= 0 (+inf: off)");
   if (!positive(static_gate_speed_std))
     return core::fail(why, "static_gate_speed_std: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
@@ -48,6 +51,8 @@ GateTracks::GateTracks(const core::Track& prior_map, const GateTracksOptions& op
   }
   rejected_.assign(gates_.size(), 0);
   recent_.resize(gates_.size());
+  first_detection_.assign(gates_.size(), std::numeric_limits<double>::quiet_NaN());
+  history_.resize(gates_.size());
   const double obstacle_var = options_.obstacle_prior_std * options_.obstacle_prior_std;
   for (const core::Obstacle& obstacle : prior_.obstacles)
     obstacle_offset_.push_back({options_.prior_motion && isPatterned(obstacle.motion),
@@ -89,6 +94,12 @@ std::unique_ptr<WorldTracker> GateTracks::makeTracker(const core::Gate& gate, do
       motion.initial_speed_std = std::max(gate.motion_bound->max_speed, 0.05);
       motion.bounds.max_speed = gate.motion_bound->max_speed;
       motion.bounds.max_excursion = gate.motion_bound->max_excursion;
+      // A fast bounded mover cannot keep its velocity: the time from its centre to a turning
+      // point (GateTracksOptions::velocity_decay_min_speed).
+      if (gate.motion_bound->max_speed > 0.0 &&
+          gate.motion_bound->max_speed >= options_.velocity_decay_min_speed)
+        motion.cv_velocity_time_constant =
+            gate.motion_bound->max_excursion / gate.motion_bound->max_speed;
     } else if (!gate.isMoving()) {
       // A gate the map says is static only appears to move by the odometry's drift: static
       // and constant-velocity models only.
@@ -123,6 +134,7 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
     if (best[g] < 0) continue;
     assignment[best[g]] = static_cast<int>(g);
     const PositionMeasurement& m = detections[best[g]].position;
+    if (std::isnan(first_detection_[g])) first_detection_[g] = m.t;
     std::deque<PositionMeasurement>& recent = recent_[g];
     recent.push_back(m);
     while (recent.size() > static_cast<std::size_t>(std::max(options_.reset_after, 1)) + 2)
@@ -131,19 +143,35 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
       updateOffset(prior_.gates[g].motion, m, &offset_[g], &rejected_[g]);
       continue;
     }
+    const bool keep_history = learntMovingGate(static_cast<int>(g));
+    std::deque<PositionMeasurement>& history = history_[g];
+    const double window = options_.tracker.gate_motion.window_duration;
+    while (!history.empty() && history.front().t < m.t - window) history.pop_front();
     if (gates_[g]->updateGates({m}).front() >= 0) {
       rejected_[g] = 0;
+      if (keep_history) history.push_back(m);
       continue;
     }
     if (options_.reset_after > 0 && ++rejected_[g] >= options_.reset_after) {
-      core::Gate seed = prior_.gates[g];
-      seed.center = m.position_world;
-      seed.motion = std::make_shared<core::StaticMotion>(m.position_world);
-      seed.prior_uncertainty = options_.reset_std;
-      // Replay only the detections the lost track rejected (older ones are where it was).
+      // Replay the detections the lost track rejected (older ones are where it was), after
+      // the accepted history of a moving gate (see the header).
       const std::size_t first = recent.size() - std::min<std::size_t>(recent.size(), rejected_[g]);
-      gates_[g] = makeTracker(seed, recent[first].t);
-      for (std::size_t r = first; r < recent.size(); ++r) gates_[g]->updateGates({recent[r]});
+      std::deque<PositionMeasurement> replay(recent.begin() + first, recent.end());
+      if (keep_history) {
+        history.insert(history.end(), replay.begin(), replay.end());
+        replay = history;
+      }
+      core::Gate seed = prior_.gates[g];
+      seed.center = replay.front().position_world;
+      seed.motion = std::make_shared<core::StaticMotion>(seed.center);
+      seed.prior_uncertainty = options_.reset_std;
+      gates_[g] = makeTracker(seed, replay.front().t);
+      for (const PositionMeasurement& r : replay) {
+        if (keep_history)
+          gates_[g]->updateGateUngated(0, r);
+        else
+          gates_[g]->updateGates({r});
+      }
       rejected_[g] = 0;
       ++resets_;
     }
@@ -204,6 +232,33 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   if (offset_[gate].enabled)
     return std::make_shared<core::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
   return gates_[gate]->gatePrediction(0);
+}
+
+bool GateTracks::learntMovingGate(int gate) const {
+  const core::Gate& prior = prior_.gates[gate];
+  return !options_.prior_motion && prior.motion_bound && prior.motion_bound->max_speed > 0.0 &&
+         prior.motion_bound->max_excursion > 0.0;
+}
+
+GateMotionStatus GateTracks::gateMotionStatus(int gate) const {
+  GateMotionStatus status;
+  status.first_detection = first_detection_.at(gate);
+  status.moving = learntMovingGate(gate);
+  if (!status.moving) return status;
+  const core::MotionBound& bound = *prior_.gates[gate].motion_bound;
+  status.travel_time = 2.0 * bound.max_excursion / bound.max_speed;
+  status.max_speed = bound.max_speed;
+  const MotionTracker& tracker = gates_[gate]->gateTracker(0);
+  const double max_chi_square = tracker.options().max_consistent_chi_square;
+  for (int i = 0; i < tracker.numFilters(); ++i) {
+    const auto* periodic = dynamic_cast<const PeriodicWindowFilter*>(&tracker.filter(i));
+    if (periodic && periodic->turningPointObserved() &&
+        periodic->windowChiSquarePerDof() <= max_chi_square) {
+      status.identified = true;
+      break;
+    }
+  }
+  return status;
 }
 
 core::Track GateTracks::predictedTrack(double t) const {

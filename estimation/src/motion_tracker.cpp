@@ -59,6 +59,8 @@ bool MotionTrackerOptions::isValid(std::string* why) const {
   if (cv_acceleration_psds.empty() && !enable_harmonic && !enable_static &&
       !enable_back_and_forth && !enable_sinusoid && !enable_circle)
     return fail(why, "cv_acceleration_psds: empty while every other model is disabled (no model)");
+  if (!finiteNonNegative(cv_velocity_time_constant))
+    return fail(why, "cv_velocity_time_constant: must be >= 0");
   if (!finitePositive(initial_speed_std)) return fail(why, "initial_speed_std: must be > 0");
   if (!finiteNonNegative(initial_motion_std)) return fail(why, "initial_motion_std: must be >= 0");
   if (num_harmonics < 1 || num_harmonics > 8) return fail(why, "num_harmonics: must be in 1..8");
@@ -162,8 +164,11 @@ double KalmanMotionFilter::update(const Eigen::Vector3d& z_world, const Eigen::M
 
 ConstantVelocityFilter::ConstantVelocityFilter(double t0, const Eigen::Vector3d& position_world,
                                                double position_std, double speed_std,
-                                               double acceleration_psd)
-    : acceleration_psd_(acceleration_psd) {
+                                               double acceleration_psd,
+                                               double velocity_time_constant)
+    : acceleration_psd_(acceleration_psd),
+      velocity_time_constant_(velocity_time_constant > 0.0 ? velocity_time_constant
+                                                           : ConstantVelocityPrediction::kNoDecay) {
   t_ = t0;
   x_ = Eigen::VectorXd::Zero(6);
   x_.head<3>() = position_world;
@@ -179,7 +184,7 @@ std::unique_ptr<MotionFilter> ConstantVelocityFilter::clone() const {
 UncertainPredictionPtr ConstantVelocityFilter::uncertainPrediction() const {
   const Eigen::Matrix<double, 6, 6> P = P_;
   return std::make_shared<ConstantVelocityPrediction>(t_, x_.head<3>(), x_.tail<3>(), P,
-                                                      acceleration_psd_);
+                                                      acceleration_psd_, velocity_time_constant_);
 }
 
 void ConstantVelocityFilter::propagate(double dt, Eigen::VectorXd* x, Eigen::MatrixXd* F,
@@ -314,7 +319,8 @@ MotionTracker::MotionTracker(const Eigen::Vector3d& prior_position_world, double
         std::make_unique<StaticFilter>(t0, prior_position_world, position_std, options.static_psd));
   for (double q : options.cv_acceleration_psds)
     filters_.push_back(std::make_unique<ConstantVelocityFilter>(
-        t0, prior_position_world, position_std, options.initial_speed_std, q));
+        t0, prior_position_world, position_std, options.initial_speed_std, q,
+        options.cv_velocity_time_constant));
   if (options.enable_harmonic) {
     const int m = options.num_frequency_hypotheses;
     const double ratio =

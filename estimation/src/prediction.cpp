@@ -21,18 +21,27 @@ Eigen::Matrix3d StaticPrediction::positionCovariance(double t) const {
   return covariance_ + Eigen::Matrix3d::Identity() * psd_ * std::max(t - t0_, 0.0);
 }
 
+double ConstantVelocityPrediction::velocityGain(double tau) const {
+  if (!std::isfinite(velocity_time_constant_) || tau <= 0.0) return tau;
+  return velocity_time_constant_ * -std::expm1(-tau / velocity_time_constant_);
+}
+
 core::KinematicState ConstantVelocityPrediction::evaluate(double t) const {
+  const double tau = t - t0_;
   core::KinematicState s;
-  s.position = position_world_ + velocity_world_ * (t - t0_);
-  s.velocity = velocity_world_;
+  s.position = position_world_ + velocity_world_ * velocityGain(tau);
+  s.velocity = std::isfinite(velocity_time_constant_) && tau > 0.0
+                   ? Eigen::Vector3d(velocity_world_ * std::exp(-tau / velocity_time_constant_))
+                   : velocity_world_;
   return s;
 }
 
 Eigen::Matrix3d ConstantVelocityPrediction::positionCovariance(double t) const {
   const double tau = t - t0_;
+  const double g = velocityGain(tau);
   const Eigen::Matrix3d P_pv = covariance_.topRightCorner<3, 3>();
-  Eigen::Matrix3d P = covariance_.topLeftCorner<3, 3>() + tau * (P_pv + P_pv.transpose()) +
-                      tau * tau * covariance_.bottomRightCorner<3, 3>();
+  Eigen::Matrix3d P = covariance_.topLeftCorner<3, 3>() + g * (P_pv + P_pv.transpose()) +
+                      g * g * covariance_.bottomRightCorner<3, 3>();
   const double tau_plus = std::max(tau, 0.0);
   P.diagonal().array() += psd_ * tau_plus * tau_plus * tau_plus / 3.0;
   return P;

@@ -132,6 +132,10 @@ std::vector<int> WorldTracker::updateGates(const std::vector<PositionMeasurement
   return assignment;
 }
 
+void WorldTracker::updateGateUngated(int i, const PositionMeasurement& detection) {
+  gate_trackers_.at(i).update(detection);
+}
+
 std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasurement>& detections) {
   // Drop spawned tracks that have not been seen for drop_after.
   double t_now = -std::numeric_limits<double>::infinity();

@@ -32,6 +32,8 @@ const std::map<std::string, Setter>& racingSetters() {
       {"max_detour_factor", [](const YamlField& f, O* o) { o->max_detour_factor = f.asDouble(); }},
       {"jerk_continuity_weight",
        [](const YamlField& f, O* o) { o->jerk_continuity_weight = f.asDouble(); }},
+      {"earliest_crossing_weight",
+       [](const YamlField& f, O* o) { o->earliest_crossing_weight = f.asDouble(); }},
       {"min_segment_time", [](const YamlField& f, O* o) { o->min_segment_time = f.asDouble(); }},
       {"gate_tolerance", [](const YamlField& f, O* o) { o->gate_tolerance = f.asDouble(); }},
       {"soft_gate_weight", [](const YamlField& f, O* o) { o->soft_gate_weight = f.asDouble(); }},

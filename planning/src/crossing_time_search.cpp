@@ -164,7 +164,8 @@ double crossingTimeCost(const RacingProblem& problem, const core::QuadrotorParam
   double cost = 0.0;
   for (int n = 0; n < N; ++n) {
     durations[n] = times[n] - t_prev;
-    if (!(durations[n] >= model.min_duration)) return kInf;
+    if (!(durations[n] >= model.min_duration) || times[n] < problem.gates[n].earliest_crossing)
+      return kInf;
     points[n] = problem.gates[n].center->position(times[n]);
     chords[n] = (points[n] - p_prev) / durations[n];
     cost += model.segment(chords[n], durations[n]);
@@ -246,7 +247,10 @@ CrossingTimeResult searchCrossingTimes(const RacingProblem& problem,
     const int n_prev = static_cast<int>(prev.times.size());
     const int prev_count = n == 0 ? 1 : static_cast<int>(n == 1 ? 1 : stages[n - 2].times.size());
     const core::TimeFunction& motion = *problem.gates[n].center;
-    double lo = windowStart(prev, prev_count, motion, acc_bound, model.min_duration);
+    // Never before the gate's earliest crossing (a motion not yet identified).
+    const double earliest = problem.gates[n].earliest_crossing;
+    double lo =
+        std::max(windowStart(prev, prev_count, motion, acc_bound, model.min_duration), earliest);
     if (!std::isfinite(lo)) {
       summary.message = "gate " + std::to_string(n) + " cannot be reached";
       return finish();
@@ -267,7 +271,7 @@ CrossingTimeResult searchCrossingTimes(const RacingProblem& problem,
       for (int j = 0; j < n_prev; ++j) {
         for (int k = 0; k < n_this; ++k) {
           const double duration = stage.times[k] - prev.times[j];
-          if (!(duration >= model.min_duration)) continue;
+          if (!(duration >= model.min_duration) || stage.times[k] < earliest) continue;
           const Eigen::Vector3d u = (stage.positions[k] - prev.positions[j]) / duration;
           const int jk = j * n_this + k;
           stage.chord[jk] = u;

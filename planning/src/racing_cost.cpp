@@ -135,6 +135,7 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
   gate_times_.assign(num_segments_, 0.0);
   partial_durations_.assign(num_segments_, 0.0);
   time_shift_grad_.assign(num_segments_, 0.0);
+  earliest_slopes_.assign(num_segments_, 0.0);
   gate_points_.assign(num_segments_, Eigen::Vector3d::Zero());
   gate_velocities_.assign(num_segments_, Eigen::Vector3d::Zero());
   duration_slopes_.assign(num_segments_, 0.0);
@@ -207,7 +208,7 @@ bool RacingCost::evaluate(const double* x, double* cost, double* gradient) {
   if (!updateSegments(x)) return false;
   if (!accumulatePenalties(want_gradient)) return false;
   addJerkContinuity(want_gradient);
-  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_;
+  double total = energy_ + time_cost_ + accumulator_.total() + jerk_cost_ + earliest_cost_;
   if (options_.gate_constraint == GateConstraintMode::kSoft) total += softGateCost();
   if (!std::isfinite(total)) return false;
   *cost = total;
@@ -219,11 +220,17 @@ bool RacingCost::updateGates(const double* x) {
   const bool soft = options_.gate_constraint == GateConstraintMode::kSoft;
   const bool opening = options_.gate_constraint == GateConstraintMode::kOpening;
   double t = problem_.start_time;
+  earliest_cost_ = 0.0;
   for (int n = 0; n < num_segments_; ++n) {
     durations_[n] = durationFromParameter(x[durationOffset() + n], &duration_slopes_[n]);
     if (!std::isfinite(durations_[n]) || !(durations_[n] > 0.0)) return false;
     t += durations_[n];
     gate_times_[n] = t;
+    // Earliest crossing: lambda_e max(0, t_e - t_n)^3, a function of t_n only.
+    double slope = 0.0;
+    const double early = problem_.gates[n].earliest_crossing - t;
+    earliest_cost_ += options_.earliest_crossing_weight * cubicPenalty(early, &slope);
+    earliest_slopes_[n] = -options_.earliest_crossing_weight * slope;
     const core::KinematicState g = problem_.gates[n].center->evaluate(t);
     gate_velocities_[n] = g.velocity;
     gate_points_[n] =
@@ -397,7 +404,7 @@ bool RacingCost::assembleGradient(double* gradient) {
         gradient[junctionOffset() + 6 * n + 3 + k] = d_acc[k] * kAccelerationScale;
       }
     }
-    const double d_gate_time = gateEndGradient(n, d_pos, gradient);
+    const double d_gate_time = gateEndGradient(n, d_pos, gradient) + earliest_slopes_[n];
     for (int k = 0; k <= n; ++k) dT[k] += d_gate_time;
   }
   for (int n = 0; n < N; ++n) gradient[durationOffset() + n] = dT[n] * duration_slopes_[n];
@@ -436,6 +443,7 @@ void RacingCost::fillBreakdown(RacingSummary* summary) const {
   summary->time_cost = time_cost_;
   summary->soft_gate_cost = soft_gate_cost_;
   summary->jerk_continuity_cost = jerk_cost_;
+  summary->earliest_crossing_cost = earliest_cost_;
   summary->penalty_costs.clear();
   for (std::size_t i = 0; i < accumulator_.terms().size(); ++i)
     summary->penalty_costs.emplace_back(accumulator_.terms()[i]->name(), accumulator_.costs()[i]);

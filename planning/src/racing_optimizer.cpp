@@ -79,6 +79,8 @@ bool RacingOptions::isValid(std::string* why) const {
   if (!(limit_tolerance >= 0.0)) return fail(why, "limit_tolerance must be >= 0");
   if (!(jerk_continuity_weight >= 0.0) || !std::isfinite(jerk_continuity_weight))
     return fail(why, "jerk_continuity_weight must be >= 0");
+  if (!(earliest_crossing_weight >= 0.0) || !std::isfinite(earliest_crossing_weight))
+    return fail(why, "earliest_crossing_weight must be >= 0");
   if (!(gate_margin >= 0.0) || !std::isfinite(gate_margin))
     return fail(why, "gate_margin must be >= 0");
   if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))
@@ -203,6 +205,12 @@ bool checkProblem(const RacingProblem& problem, const core::QuadrotorParams& qua
     if (!g.center) {
       summary->termination = RacingTermination::kInvalidProblem;
       summary->message = "gate without a position function";
+      return false;
+    }
+    if (std::isnan(g.earliest_crossing) ||
+        g.earliest_crossing == std::numeric_limits<double>::infinity()) {
+      summary->termination = RacingTermination::kInvalidProblem;
+      summary->message = "gate earliest_crossing must be a time or -inf";
       return false;
     }
   }

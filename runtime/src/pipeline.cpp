@@ -43,6 +43,11 @@ bool PipelineOptions::isValid(std::string* why) const {
     return core::fail(why, "odometry_jump_bound: must be >= 0");
   if (!positive(safe_stop_deceleration))
     return core::fail(why, "safe_stop_deceleration: must be > 0");
+  if (!(std::isfinite(identification_reaction) && identification_reaction >= 0.0))
+    return core::fail(why, "identification_reaction: must be >= 0");
+  if (!(std::isfinite(identification_min_speed) && identification_min_speed >= 0.0))
+    return core::fail(why, "identification_min_speed: must be >= 0");
+  if (!positive(max_wait_ratio)) return core::fail(why, "max_wait_ratio: must be > 0");
   if (threads < 1) return core::fail(why, "threads: must be >= 1");
   return true;
 }
@@ -279,15 +284,36 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
   PlanCandidate candidate;
   candidate.triggered = triggered;
   candidate.estimate = estimatedTrack(t);
-  const planning::RacingProblem problem = planning::trackProblem(
+  planning::RacingProblem problem = planning::trackProblem(
       candidate.estimate, x0, ts, progress_.next(), options_.replanner.horizon, true);
   if (problem.gates.empty()) return;
+  setEarliestCrossings(t, &problem);
   candidate.input.state = x0;
   candidate.input.time = ts;
   candidate.input.gates = problem.gates;
   candidate.input.obstacles = problem.obstacles;
   candidate.input.next_sequence_index = progress_.next();
   executor_->submit(std::move(candidate), t);
+}
+
+void Pipeline::setEarliestCrossings(double t, planning::RacingProblem* problem) const {
+  if (!tracks_ || !options_.wait_for_identification) return;
+  const int num_sequence = static_cast<int>(prior_.sequence.size());
+  for (std::size_t j = 0; j < problem->gates.size(); ++j) {
+    const int seq = progress_.next() + static_cast<int>(j);
+    if (seq >= num_sequence) break;  // the finish
+    const estimation::GateMotionStatus status = tracks_->gateMotionStatus(prior_.sequence[seq]);
+    if (!status.moving || status.identified || status.max_speed < options_.identification_min_speed)
+      continue;
+    const double seen = std::isnan(status.first_detection) ? t : status.first_detection;
+    const double earliest = seen + status.travel_time + options_.identification_reaction;
+    // Not when it needs hard braking: the drone pitches up and the camera loses the gate.
+    const double planned = arbiter_.plannedTime(seq);
+    if (std::isfinite(planned) && planned > t &&
+        earliest - planned > options_.max_wait_ratio * (planned - t))
+      continue;
+    problem->gates[j].earliest_crossing = earliest;
+  }
 }
 
 bool Pipeline::collect(double t) {
@@ -318,6 +344,9 @@ bool Pipeline::collect(double t) {
   if (verbose_) {
     std::string times;
     for (double g : c.outcome.best.summary.gate_times) times += " " + formatFixed(g);
+    for (const planning::GateTarget& g : c.input.gates)
+      if (std::isfinite(g.earliest_crossing))
+        times += " (not before " + formatFixed(g.earliest_crossing) + ")";
     say(when + " plan (" + c.outcome.reason + ", " + formatFixed(solved->compute_ms, 1) +
         " ms): v0 " + formatFixed(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
   }

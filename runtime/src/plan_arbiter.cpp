@@ -41,6 +41,8 @@ bool PlanArbiterOptions::isValid(std::string* why) const {
   if (!positive(detour_min_speed)) return core::fail(why, "detour_min_speed: must be > 0");
   if (!non_negative(keep_clearance)) return core::fail(why, "keep_clearance: must be >= 0");
   if (!positive(keep_gate_error)) return core::fail(why, "keep_gate_error: must be > 0");
+  if (!non_negative(keep_early_crossing))
+    return core::fail(why, "keep_early_crossing: must be >= 0");
   return true;
 }
 
@@ -111,6 +113,11 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
   }
   const int next_gate = c.input.next_sequence_index;
   for (const PlannedGate& g : planned_gates_) {
+    // Crossing a gate before its motion can be known (GateTarget::earliest_crossing).
+    const int j = g.sequence_index - next_gate;
+    if (j >= 0 && j < static_cast<int>(c.input.gates.size()) &&
+        g.time < c.input.gates[j].earliest_crossing - options_.keep_early_crossing)
+      return false;
     if (g.sequence_index != next_gate) continue;
     const core::Gate& gate = c.estimate.gates[c.estimate.sequence[g.sequence_index]];
     if ((gate.motion->position(g.time) - active.position(g.time)).norm() > options_.keep_gate_error)

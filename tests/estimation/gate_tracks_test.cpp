@@ -1,9 +1,13 @@
+
+
 // GateTracks: association to the nearest same-shape gate, one detection per gate and frame,
 // track resets after lost lock, the prior-pattern offset filter, grown learnt obstacles.
 #include "racer/estimation/gate_tracks.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 namespace racer::estimation {
@@ -83,6 +87,71 @@ TEST(GateTracks, LostTrackRestartsAtTheDetections) {
     tracks.updateGates({detection(moved, k * kFrameDt)});
   EXPECT_EQ(tracks.resets(), 1);
   EXPECT_LT((tracks.gatePrediction(0)->position(k * kFrameDt) - moved).norm(), 3 * kMeasurementStd);
+}
+
+// A ring the map says moves (2 m/s, 1.5 m: a 3 s back-and-forth at its bounds), detected from
+// t = 0, 0.6 s before its first reversal (about the closed loop's look at G2 before one);
+// 30 Hz detections with 5 cm noise (seeded). With straight looks of 0.7 s and more the
+// bound-saturated triangle fit already places a turning point at the window's start and
+// reports identified before the reversal (a limit of PeriodicWindowFilter::turningPointObserved,
+// which checks a margin on the newest side only).
+class MovingGateIdentification : public ::testing::Test {
+ protected:
+  static constexpr double kReversal = 0.6;  // s
+  void SetUp() override {
+    core::Gate g = ring("M", {10, 0, 2}, 2.0);
+    g.motion_bound = core::MotionBound{2.0, 1.5};
+    map_.gates = {g};
+    map_.sequence = {0};
+    // At its centre at t = -0.15 moving -y; the turning point (-1.5 m) at t = 0.6.
+    truth_ = std::make_shared<core::BackAndForthMotion>(Eigen::Vector3d(10, 1.5, 2),
+                                                        -Eigen::Vector3d::UnitY(), 1.5, 2.0, 0.15);
+  }
+  Eigen::Vector3d truth(double t) const { return truth_->position(t); }
+  core::Track map_;
+  std::shared_ptr<core::TimeFunction> truth_;
+};
+
+TEST_F(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
+  GateTracks tracks(map_, GateTracksOptions{});
+  GateMotionStatus status = tracks.gateMotionStatus(0);
+  EXPECT_TRUE(status.moving);
+  EXPECT_FALSE(status.identified);
+  EXPECT_TRUE(std::isnan(status.first_detection));
+  EXPECT_DOUBLE_EQ(status.travel_time, 1.5);  // 2 x 1.5 m / 2 m/s
+  EXPECT_DOUBLE_EQ(status.max_speed, 2.0);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, kMeasurementStd);
+  double identified_at = std::numeric_limits<double>::quiet_NaN();
+  for (int k = 0; k <= 60; ++k) {  // 2 s
+    const double t = k * kFrameDt;
+    tracks.updateGates(
+        {detection(truth(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
+    status = tracks.gateMotionStatus(0);
+    if (t < kReversal) EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
+    if (status.identified && std::isnan(identified_at)) identified_at = t;
+  }
+  EXPECT_DOUBLE_EQ(status.first_detection, 0.0);
+  // The reversal is seen (the constant-velocity track is lost and restarts with the history,
+  // then a periodic fit holds the turning point) within 0.4 s. Restarted without the history
+  // (as before), the prediction below is 1.6 m off.
+  ASSERT_FALSE(std::isnan(identified_at)) << "never identified";
+  EXPECT_LT(identified_at, kReversal + 0.4);
+  // Identified, the prediction 0.5 s ahead follows the wave.
+  const double t_end = 60 * kFrameDt;
+  EXPECT_LT((tracks.gatePrediction(0)->position(t_end + 0.5) - truth(t_end + 0.5)).norm(), 0.3);
+}
+
+TEST_F(MovingGateIdentification, StaticGatesAndPriorMotionNeverWait) {
+  core::Track map = twoRings();  // no motion bounds: static
+  GateTracks static_tracks(map, GateTracksOptions{});
+  EXPECT_FALSE(static_tracks.gateMotionStatus(0).moving);
+  GateTracksOptions prior;
+  prior.prior_motion = true;
+  core::Track patterned = map_;
+  patterned.gates[0].motion = truth_;
+  GateTracks prior_tracks(patterned, prior);
+  EXPECT_FALSE(prior_tracks.gateMotionStatus(0).moving);
 }
 
 TEST(GateTracks, PriorPatternPlusOffsetConverges) {

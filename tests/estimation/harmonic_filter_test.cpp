@@ -95,6 +95,10 @@ TEST(MotionTrackerOptions, RejectsInvalid) {
   o.cv_acceleration_psds = {-1.0};
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_THROW(MotionTracker(Eigen::Vector3d::Zero(), 0.1, 0.0, o), std::invalid_argument);
+  o = MotionTrackerOptions();
+  o.cv_velocity_time_constant = -0.5;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("cv_velocity_time_constant"), std::string::npos);
 }
 
 TEST(MotionTracker, RejectsStaleMeasurement) {

@@ -146,6 +146,24 @@ TEST(CrossingTimeSearch, BestIsNoWorseThanAnyReferenceSchedule) {
   }
 }
 
+TEST(CrossingTimeSearch, NoCandidateIsBeforeAnEarliestCrossing) {
+  // Bound the moving gates 0.5 s after the unbounded optimum: every searched time respects it,
+  // and a schedule that does not costs +inf in the surrogate.
+  RacingProblem problem = movingGates(false);
+  const RacingOptions options;
+  const CrossingTimeResult free = searchCrossingTimes(problem, racerQuadrotor(), options);
+  ASSERT_FALSE(free.plans.empty());
+  const std::vector<double> free_times = free.plans.front().times;
+  for (std::size_t n = 0; n < problem.gates.size(); ++n)
+    problem.gates[n].earliest_crossing = free_times[n] + 0.5;
+  const CrossingTimeResult held = searchCrossingTimes(problem, racerQuadrotor(), options);
+  ASSERT_FALSE(held.plans.empty()) << held.summary.message;
+  for (std::size_t n = 0; n < problem.gates.size(); ++n)
+    EXPECT_GE(held.plans.front().times[n], problem.gates[n].earliest_crossing) << n;
+  EXPECT_EQ(crossingTimeCost(problem, racerQuadrotor(), options, free_times),
+            std::numeric_limits<double>::infinity());
+}
+
 TEST(CrossingTimeSearch, FindsTheBruteForceOptimumPhase) {
   // One gate 12 m ahead sliding +-3 m along the flight direction (period 4 s), then a static
   // gate: the DP's schedule against an exhaustive search of the same surrogate on a 10 ms grid.

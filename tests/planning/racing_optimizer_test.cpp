@@ -77,6 +77,7 @@ struct GradientCase {
   bool drag;
   bool yaw_free;
   double jerk_weight = 0.0;  ///< lambda_j
+  bool earliest = false;     ///< earliest crossings beyond the guess (that term active)
 };
 
 class RacingCostGradientTest : public ::testing::TestWithParam<GradientCase> {};
@@ -94,7 +95,11 @@ RacingProblem fullProblemWithOpenings() {
 TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
   const GradientCase& c = GetParam();
   const bool opening = c.mode == GateConstraintMode::kOpening;
-  const RacingProblem problem = opening ? fullProblemWithOpenings() : fullProblem();
+  RacingProblem problem = opening ? fullProblemWithOpenings() : fullProblem();
+  if (c.earliest) {  // the guess crosses gates 1 and 2 about 1.3 and 2 s after the start
+    problem.gates[1].earliest_crossing = problem.start_time + 2.0;
+    problem.gates[2].earliest_crossing = problem.start_time + 3.0;
+  }
   RacingOptions options;
   options.gate_constraint = c.mode;
   options.yaw_free_body_rate = c.yaw_free;
@@ -120,6 +125,7 @@ TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
   int active_terms = 0;
   for (const auto& term : breakdown.penalty_costs) active_terms += term.second > 0.0;
   EXPECT_GE(active_terms, 3) << "the test point should exercise most penalties";
+  if (c.earliest) EXPECT_GT(breakdown.earliest_crossing_cost, 0.0);
   double err = 0.0, scale = 0.0;
   for (std::size_t a = 0; a < x.size(); ++a) {
     const double h = kFdStep * std::max(1.0, std::abs(x[a]));
@@ -139,13 +145,16 @@ TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
 
 INSTANTIATE_TEST_SUITE_P(
     Variants, RacingCostGradientTest,
-    ::testing::Values(GradientCase{"hard", GateConstraintMode::kHard, false, true},
-                      GradientCase{"hard_drag", GateConstraintMode::kHard, true, true},
-                      GradientCase{"soft_drag", GateConstraintMode::kSoft, true, true},
-                      GradientCase{"hard_zero_yaw_rates", GateConstraintMode::kHard, true, false},
-                      GradientCase{"opening_drag", GateConstraintMode::kOpening, true, true},
-                      GradientCase{"hard_jerk_continuity", GateConstraintMode::kHard, true, true,
-                                   10.0}),
+    ::testing::Values(
+        GradientCase{"hard", GateConstraintMode::kHard, false, true},
+        GradientCase{"hard_drag", GateConstraintMode::kHard, true, true},
+        GradientCase{"soft_drag", GateConstraintMode::kSoft, true, true},
+        GradientCase{"hard_zero_yaw_rates", GateConstraintMode::kHard, true, false},
+        GradientCase{"opening_drag", GateConstraintMode::kOpening, true, true},
+        GradientCase{"hard_jerk_continuity", GateConstraintMode::kHard, true, true, 10.0},
+        GradientCase{"hard_earliest_crossing", GateConstraintMode::kHard, true, true, 0.0, true},
+        GradientCase{"opening_earliest_crossing", GateConstraintMode::kOpening, true, true, 0.0,
+                     true}),
     [](const auto& info) { return info.param.name; });
 
 TEST(RacingCost, DurationMapIsPositiveAndInvertible) {
@@ -188,6 +197,30 @@ TEST_P(RacingOptimizerTest, HardGatesAreMetExactlyAndLimitsHold) {
 
 INSTANTIATE_TEST_SUITE_P(StaticAndMoving, RacingOptimizerTest, ::testing::Bool(),
                          [](const auto& info) { return info.param ? "moving" : "static"; });
+
+TEST(RacingOptimizer, EarliestCrossingDelaysTheMovingGate) {
+  // The moving gate of fullProblem() without the bound, then with it 0.6 s later: the plan
+  // crosses no earlier than the bound allows (sqrt(rho / (3 lambda_e)) ~ 0.02 s early at the
+  // equilibrium of the cubic penalty and the time cost), with the gate met exactly, and no
+  // later than the bound plus what the slower approach costs the optimum (0.15 s).
+  constexpr double kEarlyTolerance = 0.05;  // s
+  constexpr double kLateTolerance = 0.15;   // s
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  RacingOptions options = convergedOptions();
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult free = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(free.summary.usable) << free.summary.message;
+  EXPECT_EQ(free.summary.earliest_crossing_cost, 0.0);
+  const double bound = free.summary.gate_times[1] + 0.6;
+  problem.gates[1].earliest_crossing = bound;
+  const RacingResult held = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(held.summary.usable) << held.summary.message;
+  EXPECT_GE(held.summary.gate_times[1], bound - kEarlyTolerance);
+  EXPECT_LE(held.summary.gate_times[1], bound + kLateTolerance);
+  for (double e : held.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
+}
 
 TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
   const RacingProblem problem = fullProblem();
@@ -358,6 +391,17 @@ TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
                                  << r.summary.stats.max_body_rate;
   EXPECT_FALSE(r.summary.message.empty());
   if (!r.trajectory.empty()) EXPECT_TRUE(r.trajectory.position(r.trajectory.endTime()).allFinite());
+}
+
+TEST(RacingOptimizer, EarliestCrossingThatIsNotATimeIsInvalid) {
+  RacingProblem problem = fullProblem();
+  for (double bad :
+       {std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    problem.gates[0].earliest_crossing = bad;
+    const RacingResult r = RacingOptimizer(testQuadrotor(false), RacingOptions{}).solve(problem);
+    EXPECT_EQ(r.summary.termination, RacingTermination::kInvalidProblem);
+    EXPECT_NE(r.summary.message.find("earliest_crossing"), std::string::npos) << r.summary.message;
+  }
 }
 
 TEST(RacingOptimizer, InvalidInputIsRejectedWithReason) {

@@ -1,7 +1,11 @@
-// runtime::Pipeline pieces that need no camera or map: the safe stop's braking plan.
+// runtime::Pipeline: the safe stop's braking plan, the options, and the earliest crossings it
+// gives the replanner for moving gates whose motion is not identified yet.
 #include "racer/runtime/pipeline.h"
 
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
 
 namespace racer::runtime {
 namespace {
@@ -78,6 +82,96 @@ TEST(PipelineOptions, JumpBoundAndStopDecelerationAreChecked) {
   o.safe_stop_deceleration = 0.0;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("safe_stop_deceleration"), std::string::npos) << why;
+}
+
+// Keeps the candidates the pipeline submits and never returns a plan.
+class CapturingExecutor final : public PlanExecutor {
+ public:
+  explicit CapturingExecutor(std::vector<PlanCandidate>* submitted) : submitted_(submitted) {}
+  void setReference(const core::PiecewisePolynomial&, const std::vector<double>&) override {}
+  bool idle() const override { return true; }
+  void submit(PlanCandidate candidate, double) override {
+    submitted_->push_back(std::move(candidate));
+  }
+  std::optional<SolvedCandidate> poll(double) override { return std::nullopt; }
+
+ private:
+  std::vector<PlanCandidate>* submitted_;
+};
+
+// A static ring A 10 m ahead, then a ring B 10 m further that the map says moves at up to
+// `max_speed` within 1.5 m of its centre (only the bounds are published).
+core::Track staticThenMoving(double max_speed) {
+  core::Track map;
+  for (int i = 0; i < 2; ++i) {
+    core::Gate g;
+    g.id = i == 0 ? "A" : "B";
+    g.center = Eigen::Vector3d(10.0 * (i + 1), 0, 2);
+    g.motion = std::make_shared<core::StaticMotion>(g.center);
+    g.prior_uncertainty = 1.0;
+    map.gates.push_back(g);
+    map.sequence.push_back(i);
+  }
+  map.gates[1].motion_bound = core::MotionBound{max_speed, 1.5};
+  return map;
+}
+
+std::vector<PlanCandidate> firstReplan(const core::Track& map, const PipelineOptions& options,
+                                       double t) {
+  std::vector<PlanCandidate> submitted;
+  const ExecutorFactory factory = [&](const core::QuadrotorParams&,
+                                      const planning::ReplannerOptions&) {
+    return std::unique_ptr<PlanExecutor>(new CapturingExecutor(&submitted));
+  };
+  core::QuadrotorParams quadrotor;
+  quadrotor.mass = 1.0;
+  quadrotor.thrust_max = 29.0;
+  Pipeline pipeline(map, quadrotor, core::PinholeCamera{}, options, factory);
+  core::QuadrotorState estimate;
+  estimate.p_world = Eigen::Vector3d(0, 0, 2);
+  pipeline.update(t, estimate);
+  return submitted;
+}
+
+TEST(PipelineEarliestCrossing, UnseenFastMovingGateWaitsItsTravelTimeAndTheReaction) {
+  constexpr double kT = 0.4;  // s
+  const PipelineOptions options;
+  const std::vector<PlanCandidate> submitted = firstReplan(staticThenMoving(2.0), options, kT);
+  ASSERT_EQ(submitted.size(), 1u);
+  const std::vector<planning::GateTarget>& gates = submitted.front().input.gates;
+  ASSERT_GE(gates.size(), 2u);
+  EXPECT_EQ(gates[0].earliest_crossing, -std::numeric_limits<double>::infinity());  // static
+  // Not detected yet: from now, 2 x 1.5 m / 2 m/s + the reaction.
+  EXPECT_NEAR(gates[1].earliest_crossing, kT + 1.5 + options.identification_reaction, 1e-12);
+}
+
+TEST(PipelineEarliestCrossing, SlowGatesAndTheSwitchedOffRuleDoNotWait) {
+  PipelineOptions options;
+  ASSERT_LT(1.0, options.identification_min_speed);
+  for (const auto& [max_speed, wait] : {std::pair{1.0, true}, std::pair{2.0, false}}) {
+    options.wait_for_identification = wait;
+    const std::vector<PlanCandidate> submitted =
+        firstReplan(staticThenMoving(max_speed), options, 0.4);
+    ASSERT_EQ(submitted.size(), 1u);
+    for (const planning::GateTarget& g : submitted.front().input.gates)
+      EXPECT_EQ(g.earliest_crossing, -std::numeric_limits<double>::infinity()) << max_speed;
+  }
+}
+
+TEST(PipelineOptions, IdentificationWaitOptionsAreChecked) {
+  std::string why;
+  PipelineOptions o;
+  o.identification_reaction = -0.1;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("identification_reaction"), std::string::npos) << why;
+  o = PipelineOptions{};
+  o.identification_min_speed = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("identification_min_speed"), std::string::npos) << why;
+  o = PipelineOptions{};
+  o.max_wait_ratio = 0.0;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("max_wait_ratio"), std::string::npos) << why;
 }
 
 }  // namespace

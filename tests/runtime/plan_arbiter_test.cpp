@@ -103,6 +103,26 @@ TEST(PlanArbiter, SlowerPeriodicReplanIsNotFlownButTriggeredOneIs) {
   EXPECT_NEAR(arbiter.plannedTime(1), 20.0 / 4.5, kTimeTolerance);
 }
 
+TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightCrossesBeforeTheEarliestCrossing) {
+  // The plan in flight reaches the second gate at 4.0 s. A periodic candidate at 4.5 m/s
+  // (4.44 s) is kept out while nothing bounds the crossing; once the second gate may not be
+  // crossed before 4.3 s (more than keep_early_crossing after 4.0 s), the plan in flight is
+  // no longer good and the slower candidate flies. Within the tolerance (4.05 s) it still is.
+  const core::Track map = twoGates();
+  const PlanArbiterOptions options;
+  for (const double earliest : {4.05, 4.3}) {
+    PlanArbiter arbiter(2, options);
+    const PlanCandidate fast = candidate(5.0, false, map);
+    ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+    PlanCandidate slower = candidate(4.5, false, map);
+    slower.input.gates[1].earliest_crossing = earliest;
+    const bool too_early = 4.0 < earliest - options.keep_early_crossing;
+    EXPECT_EQ(arbiter.decide(slower, fast.trajectory.get()).verdict,
+              too_early ? Verdict::kFly : Verdict::kKeptSlower)
+        << earliest;
+  }
+}
+
 TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightHitsAnObstacle) {
   core::Track map = twoGates();
   PlanArbiter arbiter(2, PlanArbiterOptions{});
@@ -239,6 +259,10 @@ TEST(PlanArbiter, InvalidOptionsAreRejected) {
   EXPECT_NE(why.find("detour_min_speed"), std::string::npos);
   EXPECT_THROW(PlanArbiter(2, o), std::invalid_argument);
   EXPECT_THROW(PlanArbiter(2, PlanArbiterOptions{}, 0.0), std::invalid_argument);
+  PlanArbiterOptions early;
+  early.keep_early_crossing = -0.1;
+  EXPECT_FALSE(early.isValid(&why));
+  EXPECT_NE(why.find("keep_early_crossing"), std::string::npos);
 }
 
 }  // namespace

@@ -11,7 +11,10 @@
 //
 // Track reset: a gate whose filter rejects `reset_after` consecutive detections nearest to it
 // has lost lock (a wrong motion model drifted away): it restarts at the latest detection and
-// the recent ones are replayed.
+// the recent ones are replayed. A gate with learnt motion and published bounds restarts with
+// all its accepted detections of the motion window replayed (ungated) before the rejected
+// ones: its usual loss of lock is a reversal that the constant-velocity model did not expect,
+// and the detections before it are what pins the periodic models' phase.
 //
 // Prior motion (`prior_motion`): a moving gate or obstacle is predicted by the prior map's
 // motion pattern plus a constant offset estimated by a 3-state Kalman filter (random walk of
@@ -24,6 +27,7 @@
 // s ahead (at most obstacle_max_inflation): a learnt motion seen for a second is uncertain.
 
 #include <deque>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -50,12 +54,37 @@ struct GateTracksOptions {
   /// only by the odometry's drift); such gates get no harmonic models. Moving gates take their
   /// motion prior from the map's MotionBound (excursion and speed).
   double static_gate_speed_std = 0.2;
+  /// m/s, learnt motion: a gate whose published max_speed is at least this gets
+  /// constant-velocity predictions whose velocity decays with time constant max_excursion /
+  /// max_speed (MotionTrackerOptions::cv_velocity_time_constant): between its turning points
+  /// such a gate is indistinguishable from constant velocity, and a straight extrapolation
+  /// soon leaves its range. +inf (default): off. Measured with 1.5 (the 2 m/s gates decay):
+  /// config/tracks/moving_gate.yaml seeds 1..20 17 / 20 instead of 12 / 20, but the default
+  /// track's seeds 1000..1049 43 / 50 instead of 48 / 50.
+  double velocity_decay_min_speed = std::numeric_limits<double>::infinity();
   double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
   double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
   double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds
   double obstacle_sigma_lookahead = 0.5;  ///< s
   double obstacle_max_inflation = 1.0;    ///< m
   bool isValid(std::string* why) const;
+};
+
+/// How well a gate's learnt motion is known (GateTracks::gateMotionStatus).
+struct GateMotionStatus {
+  /// Learnt motion of a gate the map publishes motion bounds for (false with prior_motion, or
+  /// for a gate the map says is static).
+  bool moving = false;
+  /// A periodic fit consistent with its window (chi-square per dof at most the tracker's
+  /// max_consistent_chi_square) holds a turning point of the motion: the phase is pinned. Before
+  /// that a back-and-forth gate is indistinguishable from constant velocity.
+  bool identified = false;
+  /// Absolute s of the first detection associated with the gate; NaN before any.
+  double first_detection = std::numeric_limits<double>::quiet_NaN();
+  /// s: 2 max_excursion / max_speed, the longest a motion inside the published bounds goes
+  /// between turning points (a back-and-forth at full speed).
+  double travel_time = 0.0;
+  double max_speed = 0.0;  ///< m/s, published (0 when not moving)
 };
 
 class GateTracks {
@@ -76,6 +105,8 @@ class GateTracks {
   int numGates() const { return static_cast<int>(gates_.size()); }
   /// Prediction of gate i (prior map order); valid until the next update.
   core::TimeFunctionPtr gatePrediction(int gate) const;
+  /// Identification state of gate i's motion (prior map order).
+  GateMotionStatus gateMotionStatus(int gate) const;
   /// The prior map with predicted gate motions and tracked obstacles (grown as above) at t.
   core::Track predictedTrack(double t) const;
   const core::Track& priorMap() const { return prior_; }
@@ -90,6 +121,8 @@ class GateTracks {
     double time = 0.0;
   };
   std::unique_ptr<WorldTracker> makeTracker(const core::Gate& gate, double t0) const;
+  // Learnt motion of a gate with published (non-zero) motion bounds.
+  bool learntMovingGate(int gate) const;
   void updateOffset(const core::TimeFunctionPtr& pattern, const PositionMeasurement& m,
                     Offset* offset, int* rejected);
 
@@ -100,6 +133,9 @@ class GateTracks {
   std::vector<Offset> offset_;
   std::vector<int> rejected_;
   std::vector<std::deque<PositionMeasurement>> recent_;
+  std::vector<double> first_detection_;  // per gate, NaN before any
+  // Per learnt moving gate: accepted detections within the motion window, oldest first.
+  std::vector<std::deque<PositionMeasurement>> history_;
   std::vector<Offset> obstacle_offset_;  // per prior obstacle (enabled: pattern known)
   std::vector<int> obstacle_rejected_;
   std::unique_ptr<WorldTracker> obstacles_;

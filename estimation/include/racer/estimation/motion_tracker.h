@@ -49,6 +49,10 @@ struct MotionTrackerOptions {
   /// m^2/s^3. A near-constant-velocity filter (small q, precise for steady motion) and a
   /// manoeuvring one (large q, follows pushes and unmodelled motion).
   std::vector<double> cv_acceleration_psds{1e-3, 1.0};
+  /// s, >= 0: the CV predictions' velocity decays with this time constant over the horizon
+  /// (ConstantVelocityPrediction); 0: constant velocity. GateTracks sets max_excursion /
+  /// max_speed for a gate with published bounds: it cannot keep going.
+  double cv_velocity_time_constant = 0.0;
   // --- prior
   double initial_speed_std = 2.0;  ///< m/s: prior std of the point's velocity (CV model)
   /// m: how far the point may be from its map centre because it moves (amplitude scale). Added
@@ -175,8 +179,10 @@ class KalmanMotionFilter : public MotionFilter {
 /// State (p, v), 6-dimensional.
 class ConstantVelocityFilter final : public KalmanMotionFilter {
  public:
+  /// velocity_time_constant: of the predictions (0 or +inf: constant velocity).
   ConstantVelocityFilter(double t0, const Eigen::Vector3d& position_world, double position_std,
-                         double speed_std, double acceleration_psd);
+                         double speed_std, double acceleration_psd,
+                         double velocity_time_constant = 0.0);
   MotionModel model() const override { return MotionModel::kConstantVelocity; }
   std::unique_ptr<MotionFilter> clone() const override;
   UncertainPredictionPtr uncertainPrediction() const override;
@@ -186,6 +192,7 @@ class ConstantVelocityFilter final : public KalmanMotionFilter {
 
  private:
   double acceleration_psd_;
+  double velocity_time_constant_;
 };
 
 /// Harmonic EKF. State x = [c (3), d_1 (3), e_1 (3), ..., d_K (3), e_K (3), omega], position

@@ -6,6 +6,7 @@
 // covariance of the predicted position, which grows with the horizon t - t0.
 
 #include <Eigen/Core>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -44,7 +45,11 @@ class StaticPrediction final : public UncertainPrediction {
   double psd_;
 };
 
-/// p(t) = p0 + v0 (t - t0): the constant-velocity model's closed-form prediction.
+/// p(t) = p0 + v0 (t - t0): the constant-velocity model's closed-form prediction. With a finite
+/// velocity time constant tau_c (an object whose motion is bounded, e.g. a back-and-forth gate
+/// seen between its turning points) the velocity decays over the horizon tau = t - t0 > 0:
+/// p = p0 + v0 tau_c (1 - exp(-tau / tau_c)), v = v0 exp(-tau / tau_c), never more than
+/// |v0| tau_c from p0 (the mean of an Ornstein-Uhlenbeck velocity, Singer 1970).
 class ConstantVelocityPrediction final : public UncertainPrediction {
  public:
   ConstantVelocityPrediction(double t0, const Eigen::Vector3d& position_world,
@@ -53,22 +58,28 @@ class ConstantVelocityPrediction final : public UncertainPrediction {
   /// With the (p, v) covariance (6 x 6) and the white-acceleration psd (m^2/s^3).
   ConstantVelocityPrediction(double t0, const Eigen::Vector3d& position_world,
                              const Eigen::Vector3d& velocity_world,
-                             const Eigen::Matrix<double, 6, 6>& covariance, double psd)
+                             const Eigen::Matrix<double, 6, 6>& covariance, double psd,
+                             double velocity_time_constant = kNoDecay)
       : t0_(t0),
         position_world_(position_world),
         velocity_world_(velocity_world),
         covariance_(covariance),
-        psd_(psd) {}
+        psd_(psd),
+        velocity_time_constant_(velocity_time_constant) {}
+  static constexpr double kNoDecay = std::numeric_limits<double>::infinity();
   core::KinematicState evaluate(double t) const override;
-  /// P_pp + tau (P_pv + P_vp) + tau^2 P_vv + q tau^3 / 3 I (Bar-Shalom et al. 2001, eq. 6.2.3-8).
+  /// P_pp + g (P_pv + P_vp) + g^2 P_vv + q tau^3 / 3 I (Bar-Shalom et al. 2001, eq. 6.2.3-8),
+  /// g = dp/dv0 = tau, or tau_c (1 - exp(-tau / tau_c)) with the decay.
   Eigen::Matrix3d positionCovariance(double t) const override;
   double referenceTime() const override { return t0_; }
 
  private:
+  double velocityGain(double tau) const;  // dp / dv0 over the horizon tau
   double t0_;
   Eigen::Vector3d position_world_, velocity_world_;
   Eigen::Matrix<double, 6, 6> covariance_ = Eigen::Matrix<double, 6, 6>::Zero();
   double psd_ = 0.0;
+  double velocity_time_constant_ = kNoDecay;
 };
 
 /// Truncated Fourier series about a centre c with fundamental angular frequency omega (rad/s):

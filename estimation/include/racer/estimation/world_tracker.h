@@ -65,6 +65,9 @@ class WorldTracker {
   /// Associates one frame of gate detections and updates the matched trackers. Returns, per
   /// detection, the gate index (into prior_map.gates) or -1 (outside every gate: clutter).
   std::vector<int> updateGates(const std::vector<PositionMeasurement>& detections);
+  /// Updates gate i's tracker with a detection already associated by the caller, without the
+  /// association gate (replaying a gate's history into a restarted track).
+  void updateGateUngated(int i, const PositionMeasurement& detection);
   /// Same for obstacle detections: index of the obstacle track or -1. Tracks 0..P-1 are the
   /// prior map's obstacles (never dropped); with spawn_obstacles, unassociated detections start
   /// tracks P.. (returned as their index), and spawned tracks not detected for drop_after are

@@ -12,6 +12,7 @@
 // (t_{n-1}, t_n): O(N K^3) for K candidates per gate. Candidates of gate n span a window that
 // starts at a reachability bound from the candidates of gate n-1 (at most the thrust
 // acceleration along the chord) and is extended when the best state lies at its end.
+// Candidates never precede a gate's earliest_crossing.
 // The search reads only the predicted motions (GateTarget::center), never the truth.
 // Its result seeds the optimiser: times, positions, velocities and accelerations at the gates
 // and quintic Hermite waypoints in between.
@@ -100,7 +101,8 @@ CrossingTimeResult searchCrossingTimes(const RacingProblem& problem,
                                        const std::vector<double>* reference_times = nullptr);
 
 /// Surrogate J of one schedule (absolute times, N); fills `plan` when given. +inf when the
-/// times do not increase by at least min_segment_time.
+/// times do not increase by at least min_segment_time or a time is before its gate's
+/// earliest_crossing (the search's candidates never are).
 double crossingTimeCost(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
                         const RacingOptions& options, const std::vector<double>& times,
                         CrossingTimePlan* plan = nullptr);

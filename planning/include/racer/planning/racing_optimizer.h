@@ -90,6 +90,9 @@ struct RacingOptions {
   /// one derivative time-uniform MINCO segments do not share, so the thrust direction rate
   /// jumps at gates; this drives the jump to ~0. 0 = off (the paper).
   double jerk_continuity_weight = 0.0;
+  /// lambda_e: cost per s^3 of max(0, GateTarget::earliest_crossing - t_n)^3 (cubic, as the
+  /// penalties). Against rho = 1e4 it leaves about sqrt(rho / (3 lambda_e)) = 0.02 s early.
+  double earliest_crossing_weight = 1.0e7;
   /// Crossing-time search before the continuous solve when targets move (seeds for global
   /// plans, a retimed warm start for local replans; crossing_time_search.h).
   CrossingTimeSearchOptions crossing_search;
@@ -105,6 +108,10 @@ struct GateTarget {
   Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  ///< flying direction, for initial guesses
   std::optional<core::GateAttitude> attitude;         ///< SE(3) narrow gap
   GateOpening opening;  ///< free opening (kOpening mode); kPoint = centre only
+  /// Absolute s: the plan should not cross before this (penalised with
+  /// RacingOptions::earliest_crossing_weight; -inf = no bound). The runtime sets it for a moving
+  /// gate whose motion is not yet identified, so that the crossing leaves time to correct.
+  double earliest_crossing = -std::numeric_limits<double>::infinity();
 };
 
 struct RacingProblem {
@@ -150,9 +157,10 @@ struct RacingSummary {
   std::vector<double> gate_body_rate_jumps;
   double max_gate_body_rate_jump = 0.0;
   double jerk_continuity_cost = 0.0;
-  double path_length = 0.0;           ///< m, of the validated trajectory
-  double straight_line_length = 0.0;  ///< m, start -> targets in straight lines
-  TrajectoryStats stats;              ///< dense validation
+  double earliest_crossing_cost = 0.0;  ///< lambda_e sum_n max(0, earliest_n - t_n)^3
+  double path_length = 0.0;             ///< m, of the validated trajectory
+  double straight_line_length = 0.0;    ///< m, start -> targets in straight lines
+  TrajectoryStats stats;                ///< dense validation
 };
 
 struct RacingResult {
@@ -220,6 +228,8 @@ class RacingCost {
   std::vector<Eigen::Matrix<double, 3, 2>> opening_jacobians_;  // d gate point / d xi
   std::vector<double> duration_slopes_, duration_grad_;         // dT/dtau, dcost/dT
   double energy_ = 0.0, time_cost_ = 0.0, soft_gate_cost_ = 0.0, jerk_cost_ = 0.0;
+  double earliest_cost_ = 0.0;
+  std::vector<double> earliest_slopes_;  // d(earliest cost) / d t_n
 };
 
 /// Length of the straight lines start -> target 0 -> ... -> target N-1 (targets where they are

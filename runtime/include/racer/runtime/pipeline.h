@@ -58,6 +58,21 @@ struct PipelineOptions {
   double odometry_jump_bound = 1.0;
   /// m/s^2: deceleration of that stop (well inside a racing quadrotor's authority).
   double safe_stop_deceleration = 6.0;
+  /// Learnt motion: a moving gate whose motion is not yet identified (no turning point seen,
+  /// estimation::GateMotionStatus) is not planned to be crossed before its first detection
+  /// (now, before it is detected) + its travel time + identification_reaction: a
+  /// back-and-forth gate can reverse at any moment until then, and the plan needs time to
+  /// follow it.
+  bool wait_for_identification = true;
+  double identification_reaction = 0.5;  ///< s, >= 0
+  /// m/s: only gates whose published max_speed is at least this wait. Slower gates move less
+  /// after a late turning point than the replans can follow (on the default track the wait at
+  /// the 0.9 m/s circle gate G7 cost lap time and put the drone into obstacle O2).
+  double identification_min_speed = 1.5;
+  /// The wait is skipped when it would delay the plan in flight's crossing by more than this
+  /// fraction of the time left to it (> 0): braking that hard pitches the camera up and off
+  /// the gate (on moving_gate.yaml the drone then crawled to a gate it no longer saw).
+  double max_wait_ratio = 0.5;
   int threads = 2;  ///< replanner candidates
   bool isValid(std::string* why) const;
 };
@@ -133,6 +148,9 @@ class Pipeline {
   bool collect(double t);
   bool checkOdometryJump(double t, const core::QuadrotorState& estimate);
   void submitReplan(double t, const core::QuadrotorState& estimate, bool triggered);
+  /// GateTarget::earliest_crossing of the problem's unidentified moving gates (see
+  /// PipelineOptions::wait_for_identification).
+  void setEarliestCrossings(double t, planning::RacingProblem* problem) const;
   planning::BoundaryState planState(double tau) const;
   void say(const std::string& line) const {
     if (log_) log_(line);

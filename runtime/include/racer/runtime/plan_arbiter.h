@@ -15,7 +15,9 @@
 //  - the two keep rules hold only while the plan in flight is still good on the current
 //    estimates: keep_clearance outside every predicted obstacle until it ends, within
 //    keep_gate_error of the next gate's prediction at its planned crossing, and not crossing
-//    the next gate's plane outside its opening before then;
+//    the next gate's plane outside its opening before then, and not crossing any gate of the
+//    candidate's horizon more than keep_early_crossing before its earliest_crossing
+//    (planning::GateTarget);
 //  - no early misses: a candidate that crosses the plane of one of its gates outside the
 //    opening before its planned crossing (within the passage zone of GateProgress, so the
 //    drone would be scored as missing the gate there) is rejected. With moving gates the
@@ -40,6 +42,8 @@ struct PlanArbiterOptions {
   double detour_min_speed = 2.0;     ///< m/s
   double keep_clearance = 0.15;      ///< m
   double keep_gate_error = 0.25;     ///< m
+  /// s: nor crossing a gate more than this before its earliest_crossing.
+  double keep_early_crossing = 0.1;
   bool isValid(std::string* why) const;
 };
 
