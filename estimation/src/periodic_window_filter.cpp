@@ -70,7 +70,8 @@ bool PeriodicWindowFilter::selectable() const {
 
 bool PeriodicWindowFilter::turningPointObserved() const {
   if (!fitted_ || window_.size() < 2) return false;
-  // s, of the detections after the turning point: the fit's turning point is seen in the data.
+  // s, of the detections before and after the turning point: the fit's turning point is seen
+  // in the data.
   constexpr double kTurningMargin = 0.1;
   const PeriodicVector& th = parameters_.theta;
   if (parameters_.shape == PeriodicShape::kCircle)
@@ -78,7 +79,9 @@ bool PeriodicWindowFilter::turningPointObserved() const {
   auto turn = [&](double t) {
     return std::floor((th(6) * (t - parameters_.t_ref) + th(7) - 0.5 * M_PI) / M_PI);
   };
-  return turn(window_.back().t - kTurningMargin) > turn(window_.front().t);
+  // Detections on both sides: a fit at the published bounds can put its kink at the window's
+  // first detection and explain a straight look (0.7 s and longer at 2 m/s) without one.
+  return turn(window_.back().t - kTurningMargin) > turn(window_.front().t + kTurningMargin);
 }
 
 void PeriodicWindowFilter::predictTo(double t) { t_ = std::max(t_, t); }

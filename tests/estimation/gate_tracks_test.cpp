@@ -90,29 +90,28 @@ TEST(GateTracks, LostTrackRestartsAtTheDetections) {
 }
 
 // A ring the map says moves (2 m/s, 1.5 m: a 3 s back-and-forth at its bounds), detected from
-// t = 0, 0.6 s before its first reversal (about the closed loop's look at G2 before one);
-// 30 Hz detections with 5 cm noise (seeded). With straight looks of 0.7 s and more the
-// bound-saturated triangle fit already places a turning point at the window's start and
-// reports identified before the reversal (a limit of PeriodicWindowFilter::turningPointObserved,
-// which checks a margin on the newest side only).
-class MovingGateIdentification : public ::testing::Test {
+// t = 0 on, GetParam() s before its first reversal: 0.6 s (about the closed loop's look at G2
+// before one) and 1 s (a straight look long enough for a fit at the bounds to place its kink at
+// the window's first detection, which turningPointObserved's two-sided margin rules out). 30 Hz
+// detections with 5 cm noise (seeded).
+class MovingGateIdentification : public ::testing::TestWithParam<double> {
  protected:
-  static constexpr double kReversal = 0.6;  // s
   void SetUp() override {
     core::Gate g = ring("M", {10, 0, 2}, 2.0);
     g.motion_bound = core::MotionBound{2.0, 1.5};
     map_.gates = {g};
     map_.sequence = {0};
-    // At its centre at t = -0.15 moving -y; the turning point (-1.5 m) at t = 0.6.
-    truth_ = std::make_shared<core::BackAndForthMotion>(Eigen::Vector3d(10, 1.5, 2),
-                                                        -Eigen::Vector3d::UnitY(), 1.5, 2.0, 0.15);
+    // Moving -y; the turning point (-1.5 m) at t = GetParam() (phase 0: turning at 0.75 s).
+    truth_ = std::make_shared<core::BackAndForthMotion>(
+        Eigen::Vector3d(10, 1.5, 2), -Eigen::Vector3d::UnitY(), 1.5, 2.0, 0.75 - GetParam());
   }
   Eigen::Vector3d truth(double t) const { return truth_->position(t); }
   core::Track map_;
   std::shared_ptr<core::TimeFunction> truth_;
 };
 
-TEST_F(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
+TEST_P(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
+  const double reversal = GetParam();
   GateTracks tracks(map_, GateTracksOptions{});
   GateMotionStatus status = tracks.gateMotionStatus(0);
   EXPECT_TRUE(status.moving);
@@ -123,33 +122,40 @@ TEST_F(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
   std::mt19937 rng(3);
   std::normal_distribution<double> noise(0.0, kMeasurementStd);
   double identified_at = std::numeric_limits<double>::quiet_NaN();
-  for (int k = 0; k <= 60; ++k) {  // 2 s
+  const int frames = static_cast<int>(std::lround((reversal + 1.4) / kFrameDt));
+  for (int k = 0; k <= frames; ++k) {
     const double t = k * kFrameDt;
     tracks.updateGates(
         {detection(truth(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
     status = tracks.gateMotionStatus(0);
-    if (t < kReversal) EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
+    if (t < reversal) EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
     if (status.identified && std::isnan(identified_at)) identified_at = t;
   }
   EXPECT_DOUBLE_EQ(status.first_detection, 0.0);
   // The reversal is seen (the constant-velocity track is lost and restarts with the history,
   // then a periodic fit holds the turning point) within 0.4 s. Restarted without the history
-  // (as before), the prediction below is 1.6 m off.
+  // (as before), the prediction below is 1.6 m off for the 0.6 s look.
   ASSERT_FALSE(std::isnan(identified_at)) << "never identified";
-  EXPECT_LT(identified_at, kReversal + 0.4);
+  EXPECT_LT(identified_at, reversal + 0.4);
   // Identified, the prediction 0.5 s ahead follows the wave.
-  const double t_end = 60 * kFrameDt;
+  const double t_end = frames * kFrameDt;
   EXPECT_LT((tracks.gatePrediction(0)->position(t_end + 0.5) - truth(t_end + 0.5)).norm(), 0.3);
 }
 
-TEST_F(MovingGateIdentification, StaticGatesAndPriorMotionNeverWait) {
+INSTANTIATE_TEST_SUITE_P(LookBeforeTheReversal, MovingGateIdentification,
+                         ::testing::Values(0.6, 1.0),
+                         [](const auto& info) { return info.param < 0.8 ? "short" : "long"; });
+
+TEST(GateMotionStatus, StaticGatesAndPriorMotionNeverWait) {
   core::Track map = twoRings();  // no motion bounds: static
   GateTracks static_tracks(map, GateTracksOptions{});
   EXPECT_FALSE(static_tracks.gateMotionStatus(0).moving);
   GateTracksOptions prior;
   prior.prior_motion = true;
-  core::Track patterned = map_;
-  patterned.gates[0].motion = truth_;
+  core::Track patterned = map;
+  patterned.gates[0].motion_bound = core::MotionBound{2.0, 1.5};
+  patterned.gates[0].motion = std::make_shared<core::BackAndForthMotion>(
+      patterned.gates[0].center, Eigen::Vector3d::UnitY(), 1.5, 2.0, 0.0);
   GateTracks prior_tracks(patterned, prior);
   EXPECT_FALSE(prior_tracks.gateMotionStatus(0).moving);
 }

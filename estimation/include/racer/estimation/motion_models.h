@@ -143,7 +143,8 @@ class PeriodicWindowFilter final : public MotionFilter {
   /// freedom (about 1 when the fit explains the window to the detection noise; +inf before).
   double windowChiSquarePerDof() const { return chi_square_per_dof_; }
   /// The window holds a turning point of the fit (an extreme of the back-and-forth or
-  /// sinusoid wave, s = pi / 2 + k pi) at least kTurningMargin before its newest detection;
+  /// sinusoid wave, s = pi / 2 + k pi) at least kTurningMargin after its oldest and before its
+  /// newest detection;
   /// circle: the window spans a quarter turn. Before that the turning points are guessed.
   bool turningPointObserved() const;
 
