@@ -26,6 +26,7 @@ core::PolynomialPiece holdPiece(const Eigen::Vector3d& p_world) {
 
 bool PipelineOptions::isValid(std::string* why) const {
   auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0.0; };
   std::string inner;
   if (!perception.isValid(&inner)) return core::fail(why, "perception." + inner);
   if (!tracking.isValid(&inner)) return core::fail(why, "tracking." + inner);
@@ -34,18 +35,17 @@ bool PipelineOptions::isValid(std::string* why) const {
   if (!arbiter.isValid(&inner)) return core::fail(why, "arbiter." + inner);
   if (!positive(replan_rate)) return core::fail(why, "replan_rate: must be > 0");
   if (!positive(replan_gate_shift)) return core::fail(why, "replan_gate_shift: must be > 0");
-  if (!(std::isfinite(plan_ahead) && plan_ahead >= 0.0))
-    return core::fail(why, "plan_ahead: must be >= 0");
+  if (!non_negative(plan_ahead)) return core::fail(why, "plan_ahead: must be >= 0");
   if (!positive(replan_from_state_distance))
     return core::fail(why, "replan_from_state_distance: must be > 0");
   if (!positive(crossing_zone)) return core::fail(why, "crossing_zone: must be > 0");
-  if (!(std::isfinite(odometry_jump_bound) && odometry_jump_bound >= 0.0))
+  if (!non_negative(odometry_jump_bound))
     return core::fail(why, "odometry_jump_bound: must be >= 0");
   if (!positive(safe_stop_deceleration))
     return core::fail(why, "safe_stop_deceleration: must be > 0");
-  if (!(std::isfinite(identification_reaction) && identification_reaction >= 0.0))
+  if (!non_negative(identification_reaction))
     return core::fail(why, "identification_reaction: must be >= 0");
-  if (!(std::isfinite(identification_min_speed) && identification_min_speed >= 0.0))
+  if (!non_negative(identification_min_speed))
     return core::fail(why, "identification_min_speed: must be >= 0");
   if (!positive(max_wait_ratio)) return core::fail(why, "max_wait_ratio: must be > 0");
   if (threads < 1) return core::fail(why, "threads: must be >= 1");

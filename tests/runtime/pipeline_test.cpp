@@ -72,16 +72,20 @@ TEST(BrakeAlongPlan, FollowsThePlannedPathOnASlowedClockToRest) {
   }
 }
 
-TEST(PipelineOptions, JumpBoundAndStopDecelerationAreChecked) {
+// Default options with one field changed by `set` are invalid, and the reason names `field`.
+template <class Set>
+void expectInvalid(Set set, const std::string& field) {
   PipelineOptions o;
+  set(o);
   std::string why;
-  o.odometry_jump_bound = -1.0;
-  EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("odometry_jump_bound"), std::string::npos) << why;
-  o = PipelineOptions{};
-  o.safe_stop_deceleration = 0.0;
-  EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("safe_stop_deceleration"), std::string::npos) << why;
+  EXPECT_FALSE(o.isValid(&why)) << field;
+  EXPECT_NE(why.find(field), std::string::npos) << why;
+}
+
+TEST(PipelineOptions, JumpBoundAndStopDecelerationAreChecked) {
+  expectInvalid([](PipelineOptions& o) { o.odometry_jump_bound = -1.0; }, "odometry_jump_bound");
+  expectInvalid([](PipelineOptions& o) { o.safe_stop_deceleration = 0.0; },
+                "safe_stop_deceleration");
 }
 
 // Keeps the candidates the pipeline submits and never returns a plan.
@@ -159,19 +163,14 @@ TEST(PipelineEarliestCrossing, SlowGatesAndTheSwitchedOffRuleDoNotWait) {
 }
 
 TEST(PipelineOptions, IdentificationWaitOptionsAreChecked) {
-  std::string why;
-  PipelineOptions o;
-  o.identification_reaction = -0.1;
-  EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("identification_reaction"), std::string::npos) << why;
-  o = PipelineOptions{};
-  o.identification_min_speed = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("identification_min_speed"), std::string::npos) << why;
-  o = PipelineOptions{};
-  o.max_wait_ratio = 0.0;
-  EXPECT_FALSE(o.isValid(&why));
-  EXPECT_NE(why.find("max_wait_ratio"), std::string::npos) << why;
+  expectInvalid([](PipelineOptions& o) { o.identification_reaction = -0.1; },
+                "identification_reaction");
+  expectInvalid(
+      [](PipelineOptions& o) {
+        o.identification_min_speed = std::numeric_limits<double>::quiet_NaN();
+      },
+      "identification_min_speed");
+  expectInvalid([](PipelineOptions& o) { o.max_wait_ratio = 0.0; }, "max_wait_ratio");
 }
 
 }  // namespace
