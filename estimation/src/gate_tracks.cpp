@@ -28,6 +28,7 @@ bool GateTracksOptions::isValid(std::string* why) const {
     return core::fail(why, "velocity_decay_min_speed: must be >= 0 (+inf: off)");
   if (!positive(static_gate_speed_std))
     return core::fail(why, "static_gate_speed_std: must be > 0");
+  if (!positive(observation_gap)) return core::fail(why, "observation_gap: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
   if (!positive(obstacle_prior_std)) return core::fail(why, "obstacle_prior_std: must be > 0");
   if (!non_negative(obstacle_sigmas)) return core::fail(why, "obstacle_sigmas: must be >= 0");
@@ -52,6 +53,8 @@ GateTracks::GateTracks(const core::Track& prior_map, const GateTracksOptions& op
   rejected_.assign(gates_.size(), 0);
   recent_.resize(gates_.size());
   first_detection_.assign(gates_.size(), std::numeric_limits<double>::quiet_NaN());
+  last_detection_ = first_detection_;
+  observed_since_ = first_detection_;
   history_.resize(gates_.size());
   const double obstacle_var = options_.obstacle_prior_std * options_.obstacle_prior_std;
   for (const core::Obstacle& obstacle : prior_.obstacles)
@@ -135,6 +138,9 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
     assignment[best[g]] = static_cast<int>(g);
     const PositionMeasurement& m = detections[best[g]].position;
     if (std::isnan(first_detection_[g])) first_detection_[g] = m.t;
+    // NaN compares false: the first detection starts a run too.
+    if (!(m.t - last_detection_[g] <= options_.observation_gap)) observed_since_[g] = m.t;
+    last_detection_[g] = m.t;
     std::deque<PositionMeasurement>& recent = recent_[g];
     recent.push_back(m);
     while (recent.size() > static_cast<std::size_t>(std::max(options_.reset_after, 1)) + 2)
@@ -243,6 +249,8 @@ bool GateTracks::learntMovingGate(int gate) const {
 GateMotionStatus GateTracks::gateMotionStatus(int gate) const {
   GateMotionStatus status;
   status.first_detection = first_detection_.at(gate);
+  status.last_detection = last_detection_.at(gate);
+  status.observed_since = observed_since_.at(gate);
   status.moving = learntMovingGate(gate);
   if (!status.moving) return status;
   const core::MotionBound& bound = *prior_.gates[gate].motion_bound;

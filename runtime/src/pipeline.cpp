@@ -305,7 +305,9 @@ void Pipeline::setEarliestCrossings(double t, planning::RacingProblem* problem) 
     const estimation::GateMotionStatus status = tracks_->gateMotionStatus(prior_.sequence[seq]);
     if (!status.moving || status.identified || status.max_speed < options_.identification_min_speed)
       continue;
-    const double seen = std::isnan(status.first_detection) ? t : status.first_detection;
+    // NaN (never detected) compares false: the run starts now, as when out of view.
+    const bool in_view = t - status.last_detection <= tracks_->options().observation_gap;
+    const double seen = in_view ? status.observed_since : t;
     const double earliest = seen + status.travel_time + options_.identification_reaction;
     // Not when it needs hard braking: the drone pitches up and the camera loses the gate.
     const double planned = arbiter_.plannedTime(seq);

@@ -128,7 +128,9 @@ TEST_P(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
     tracks.updateGates(
         {detection(truth(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
     status = tracks.gateMotionStatus(0);
-    if (t < reversal) EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
+    if (t < reversal) {
+      EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
+    }
     if (status.identified && std::isnan(identified_at)) identified_at = t;
   }
   EXPECT_DOUBLE_EQ(status.first_detection, 0.0);
@@ -145,6 +147,33 @@ TEST_P(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
 INSTANTIATE_TEST_SUITE_P(LookBeforeTheReversal, MovingGateIdentification,
                          ::testing::Values(0.6, 1.0),
                          [](const auto& info) { return info.param < 0.8 ? "short" : "long"; });
+
+// Observation runs: detections at 30 Hz from 0 to 0.53 s, none for 0.47 s (out of view), then
+// again from 1.0 s. A gap of more than observation_gap (0.3 s) starts a new run; dropped single
+// frames (67 ms) do not.
+TEST(GateMotionStatus, AGateOutOfViewStartsANewObservationRun) {
+  core::Track map = twoRings();
+  GateTracks tracks(map, GateTracksOptions{});
+  ASSERT_LT(2 * kFrameDt, GateTracksOptions{}.observation_gap);
+  ASSERT_GT(0.5, GateTracksOptions{}.observation_gap);
+  const Eigen::Vector3d p = map.gates[0].center;
+  EXPECT_TRUE(std::isnan(tracks.gateMotionStatus(0).observed_since));
+  EXPECT_TRUE(std::isnan(tracks.gateMotionStatus(0).last_detection));
+  for (int k = 0; k <= 16; ++k) {
+    if (k % 4 == 3) continue;  // a dropped frame
+    tracks.updateGates({detection(p, k * kFrameDt)});
+  }
+  GateMotionStatus status = tracks.gateMotionStatus(0);
+  EXPECT_DOUBLE_EQ(status.observed_since, 0.0);
+  EXPECT_DOUBLE_EQ(status.last_detection, 16 * kFrameDt);
+  for (int k = 30; k <= 36; ++k) tracks.updateGates({detection(p, k * kFrameDt)});
+  status = tracks.gateMotionStatus(0);
+  EXPECT_DOUBLE_EQ(status.first_detection, 0.0);
+  EXPECT_DOUBLE_EQ(status.observed_since, 30 * kFrameDt);
+  EXPECT_DOUBLE_EQ(status.last_detection, 36 * kFrameDt);
+  // The other gate was never detected.
+  EXPECT_TRUE(std::isnan(tracks.gateMotionStatus(1).observed_since));
+}
 
 TEST(GateMotionStatus, StaticGatesAndPriorMotionNeverWait) {
   core::Track map = twoRings();  // no motion bounds: static
@@ -219,6 +248,10 @@ TEST(GateTracks, InvalidInputIsRejected) {
   EXPECT_FALSE(options.isValid(&why));
   EXPECT_NE(why.find("reset_std"), std::string::npos);
   EXPECT_THROW(GateTracks(twoRings(), options), std::invalid_argument);
+  options = GateTracksOptions{};
+  options.observation_gap = 0.0;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("observation_gap"), std::string::npos);
   EXPECT_THROW(GateTracks(core::Track{}, GateTracksOptions{}), std::invalid_argument);
 }
 

@@ -6,6 +6,8 @@
 
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <vector>
 
 namespace racer::runtime {
 namespace {
@@ -120,20 +122,29 @@ core::Track staticThenMoving(double max_speed) {
   return map;
 }
 
-std::vector<PlanCandidate> firstReplan(const core::Track& map, const PipelineOptions& options,
-                                       double t) {
-  std::vector<PlanCandidate> submitted;
-  const ExecutorFactory factory = [&](const core::QuadrotorParams&,
-                                      const planning::ReplannerOptions&) {
-    return std::unique_ptr<PlanExecutor>(new CapturingExecutor(&submitted));
+// A pipeline whose replans land in *submitted.
+std::unique_ptr<Pipeline> capturingPipeline(const core::Track& map, const PipelineOptions& options,
+                                            std::vector<PlanCandidate>* submitted) {
+  const ExecutorFactory factory = [submitted](const core::QuadrotorParams&,
+                                              const planning::ReplannerOptions&) {
+    return std::unique_ptr<PlanExecutor>(new CapturingExecutor(submitted));
   };
   core::QuadrotorParams quadrotor;
   quadrotor.mass = 1.0;
   quadrotor.thrust_max = 29.0;
-  Pipeline pipeline(map, quadrotor, core::PinholeCamera{}, options, factory);
+  return std::make_unique<Pipeline>(map, quadrotor, core::PinholeCamera{}, options, factory);
+}
+
+core::QuadrotorState hoverAtStart() {
   core::QuadrotorState estimate;
   estimate.p_world = Eigen::Vector3d(0, 0, 2);
-  pipeline.update(t, estimate);
+  return estimate;
+}
+
+std::vector<PlanCandidate> firstReplan(const core::Track& map, const PipelineOptions& options,
+                                       double t) {
+  std::vector<PlanCandidate> submitted;
+  capturingPipeline(map, options, &submitted)->update(t, hoverAtStart());
   return submitted;
 }
 
@@ -147,6 +158,37 @@ TEST(PipelineEarliestCrossing, UnseenFastMovingGateWaitsItsTravelTimeAndTheReact
   EXPECT_EQ(gates[0].earliest_crossing, -std::numeric_limits<double>::infinity());  // static
   // Not detected yet: from now, 2 x 1.5 m / 2 m/s + the reaction.
   EXPECT_NEAR(gates[1].earliest_crossing, kT + 1.5 + options.identification_reaction, 1e-12);
+}
+
+// Gate B detected at 30 Hz from 0 to 0.5 s while it slides across at 2 m/s (no turning point
+// seen), then out of view: in view, the wait counts from the first detection of the run; out of
+// view for longer than observation_gap, from now, as if it had never been seen (its stale
+// constant-velocity track runs on where the gate may have reversed).
+TEST(PipelineEarliestCrossing, AGateOutOfViewWaitsFromNowAgain) {
+  constexpr double kFrameDt = 1.0 / 30.0, kSeenUntil = 0.5, kOutOfView = 1.0;  // s
+  const PipelineOptions options;
+  const core::Track map = staticThenMoving(2.0);
+  std::vector<PlanCandidate> submitted;
+  const std::unique_ptr<Pipeline> pipeline = capturingPipeline(map, options, &submitted);
+  for (int k = 0; k * kFrameDt <= kSeenUntil + 1e-9; ++k) {
+    MeasurementBatch batch;
+    batch.t = k * kFrameDt;
+    estimation::GateMeasurement m;
+    m.position.t = batch.t;
+    m.position.position_world = map.gates[1].center + Eigen::Vector3d(0, 2.0 * batch.t, 0);
+    m.position.covariance_world = Eigen::Matrix3d::Identity() * 0.05 * 0.05;
+    batch.gates = {m};
+    ASSERT_EQ(pipeline->integrate(batch), std::vector<int>{1});
+  }
+  const double wait = 1.5 + options.identification_reaction;  // 2 x 1.5 m / 2 m/s + reaction
+  ASSERT_FALSE(pipeline->tracks()->gateMotionStatus(1).identified);
+  pipeline->update(kSeenUntil, hoverAtStart());
+  ASSERT_EQ(submitted.size(), 1u);
+  EXPECT_NEAR(submitted.back().input.gates.at(1).earliest_crossing, 0.0 + wait, 1e-12);
+  ASSERT_GT(kOutOfView - kSeenUntil, pipeline->tracks()->options().observation_gap);
+  pipeline->update(kOutOfView, hoverAtStart());
+  ASSERT_EQ(submitted.size(), 2u);
+  EXPECT_NEAR(submitted.back().input.gates.at(1).earliest_crossing, kOutOfView + wait, 1e-12);
 }
 
 TEST(PipelineEarliestCrossing, SlowGatesAndTheSwitchedOffRuleDoNotWait) {

@@ -62,6 +62,9 @@ struct GateTracksOptions {
   /// config/tracks/moving_gate.yaml seeds 1..20 17 / 20 instead of 12 / 20, but the default
   /// track's seeds 1000..1049 43 / 50 instead of 48 / 50.
   double velocity_decay_min_speed = std::numeric_limits<double>::infinity();
+  /// s: a gate's detections form one observation run while no two consecutive ones are further
+  /// apart than this (GateMotionStatus::observed_since); at 30 Hz it spans 9 frames.
+  double observation_gap = 0.3;
   double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
   double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
   double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds
@@ -81,6 +84,12 @@ struct GateMotionStatus {
   bool identified = false;
   /// Absolute s of the first detection associated with the gate; NaN before any.
   double first_detection = std::numeric_limits<double>::quiet_NaN();
+  /// Absolute s of the latest detection associated with the gate; NaN before any.
+  double last_detection = std::numeric_limits<double>::quiet_NaN();
+  /// Absolute s of the first detection of the current observation run (no gap longer than
+  /// GateTracksOptions::observation_gap since); NaN before any. A gate that went out of view
+  /// and came back starts a new run.
+  double observed_since = std::numeric_limits<double>::quiet_NaN();
   /// s: 2 max_excursion / max_speed, the longest a motion inside the published bounds goes
   /// between turning points (a back-and-forth at full speed).
   double travel_time = 0.0;
@@ -134,6 +143,8 @@ class GateTracks {
   std::vector<int> rejected_;
   std::vector<std::deque<PositionMeasurement>> recent_;
   std::vector<double> first_detection_;  // per gate, NaN before any
+  std::vector<double> last_detection_;   // per gate, NaN before any
+  std::vector<double> observed_since_;   // per gate: start of the current observation run
   // Per learnt moving gate: accepted detections within the motion window, oldest first.
   std::vector<std::deque<PositionMeasurement>> history_;
   std::vector<Offset> obstacle_offset_;  // per prior obstacle (enabled: pattern known)

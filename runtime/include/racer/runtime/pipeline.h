@@ -59,10 +59,12 @@ struct PipelineOptions {
   /// m/s^2: deceleration of that stop (well inside a racing quadrotor's authority).
   double safe_stop_deceleration = 6.0;
   /// Learnt motion: a moving gate whose motion is not yet identified (no turning point seen,
-  /// estimation::GateMotionStatus) is not planned to be crossed before its first detection
-  /// (now, before it is detected) + its travel time + identification_reaction: a
-  /// back-and-forth gate can reverse at any moment until then, and the plan needs time to
-  /// follow it.
+  /// estimation::GateMotionStatus) is not planned to be crossed before the start of its
+  /// current observation run + its travel time + identification_reaction: a back-and-forth
+  /// gate can reverse at any moment until then, and the plan needs time to follow it. Before
+  /// the gate is detected, and while it is out of view (no detection for longer than
+  /// GateTracksOptions::observation_gap), the run starts now: a stale constant-velocity track
+  /// runs away from a gate that reversed unseen.
   bool wait_for_identification = true;
   double identification_reaction = 0.5;  ///< s, >= 0
   /// m/s: only gates whose published max_speed is at least this wait. Slower gates move less
