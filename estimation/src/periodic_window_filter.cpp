@@ -80,8 +80,26 @@ bool PeriodicWindowFilter::turningPointObserved() const {
     return std::floor((th(6) * (t - parameters_.t_ref) + th(7) - 0.5 * M_PI) / M_PI);
   };
   // Detections on both sides: a fit at the published bounds can put its kink at the window's
-  // first detection and explain a straight look (0.7 s and longer at 2 m/s) without one.
-  return turn(window_.back().t - kTurningMargin) > turn(window_.front().t + kTurningMargin);
+  // first detection and explain a straight look (0.7 s and longer at 2 m/s) without one. And
+  // close on both sides: a turning point that fell in a gap of the detections (the object out
+  // of view) is placed by the fit anywhere in the gap; at 2 m/s each 0.1 s of that puts the
+  // prediction 0.4 m off after the turn.
+  constexpr double kMaxTurningGap = 0.5;  // s between the detections around the turning point
+  const double first = turn(window_.front().t + kTurningMargin);
+  const double last = turn(window_.back().t - kTurningMargin);
+  for (double m = first + 1.0; m <= last; m += 1.0) {
+    // turn() steps to m at the turning point tau: th(6) (t - t_ref) + th(7) - pi / 2 = m pi.
+    const double tau = parameters_.t_ref + (m * M_PI + 0.5 * M_PI - th(7)) / th(6);
+    const auto after = std::lower_bound(
+        window_.begin(), window_.end(), tau + kTurningMargin,
+        [](const Sample& sample, double t) { return sample.t < t; });
+    auto before = std::upper_bound(window_.begin(), window_.end(), tau - kTurningMargin,
+                                   [](double t, const Sample& sample) { return t < sample.t; });
+    if (after == window_.end() || before == window_.begin()) continue;
+    --before;  // the last detection at or before tau - kTurningMargin
+    if (after->t - before->t <= kMaxTurningGap) return true;
+  }
+  return false;
 }
 
 void PeriodicWindowFilter::predictTo(double t) { t_ = std::max(t_, t); }

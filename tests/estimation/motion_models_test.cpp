@@ -458,6 +458,33 @@ TEST(ShortObservation, UncertaintyGrowsWithHorizonAndCoversTruth) {
   EXPECT_GE(covered, kMinCoverage * total) << covered << " / " << total;
 }
 
+// A turning point counts as seen only with detections close on both sides of it. A gate at
+// 2 m/s between +-1.5 m turns at 0.75 s and 2.25 s; detected at 30 Hz over [0, 0.6] and
+// [1.4, 2.0] s, its first turn falls in a 0.8 s gap (the fit may place it anywhere there), and
+// is not seen; detected on over [2.0, 2.6] s, the second is.
+TEST(TurningPoint, OneInAGapOfTheDetectionsIsNotSeen) {
+  const Eigen::Vector3d center(10.0, 0.0, 2.0);
+  const core::BackAndForthMotion truth(center, Eigen::Vector3d::UnitY(), 1.5, 2.0, 0.0);
+  MotionTrackerOptions options = explicitModels();
+  options.bounds.max_excursion = 1.5;
+  options.bounds.max_speed = 2.0;
+  std::mt19937 rng(11);
+  MotionTracker tracker(center, kPriorStd, 0.0, options);
+  auto detect = [&](double from, double to) {
+    for (int i = static_cast<int>(std::lround(from * kRate));
+         i <= static_cast<int>(std::lround(to * kRate)); ++i)
+      tracker.update(noisy(truth, i / kRate, &rng));
+  };
+  detect(0.0, 0.6);
+  detect(1.4, 2.0);
+  const PeriodicWindowFilter* f = periodicFilter(tracker, MotionModel::kBackAndForth);
+  ASSERT_NE(f, nullptr);
+  ASSERT_TRUE(f->fitted());
+  EXPECT_FALSE(f->turningPointObserved());
+  detect(2.0 + 1.0 / kRate, 2.6);
+  EXPECT_TRUE(f->turningPointObserved());
+}
+
 // Published bounds: the fitted amplitude never exceeds max_excursion and the implied speed
 // never exceeds max_speed, even when only part of a back-and-forth leg has been seen.
 TEST(Bounds, FitRespectsPublishedBounds) {

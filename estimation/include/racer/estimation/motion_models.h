@@ -143,9 +143,10 @@ class PeriodicWindowFilter final : public MotionFilter {
   /// freedom (about 1 when the fit explains the window to the detection noise; +inf before).
   double windowChiSquarePerDof() const { return chi_square_per_dof_; }
   /// The window holds a turning point of the fit (an extreme of the back-and-forth or
-  /// sinusoid wave, s = pi / 2 + k pi) at least kTurningMargin after its oldest and before its
-  /// newest detection;
-  /// circle: the window spans a quarter turn. Before that the turning points are guessed.
+  /// sinusoid wave, s = pi / 2 + k pi) with detections on both sides, each at least 0.1 s
+  /// from it and together at most 0.5 s apart (a turning point in a gap of the detections is
+  /// not seen); circle: the window spans a quarter turn. Before that the turning points are
+  /// guessed.
   bool turningPointObserved() const;
 
  private:
