@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <iomanip>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 
@@ -296,25 +297,35 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
   executor_->submit(std::move(candidate), t);
 }
 
+double identificationBound(const estimation::GateMotionStatus& status, double t,
+                           double observation_gap, double planned,
+                           const PipelineOptions& options) {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  if (!options.wait_for_identification || !status.moving || status.identified ||
+      status.max_speed < options.identification_min_speed)
+    return kNone;
+  // NaN (never detected) compares false: the run starts now, as when out of view.
+  const bool in_view = t - status.last_detection <= observation_gap;
+  const double seen = in_view ? status.observed_since : t;
+  const double earliest = seen + status.travel_time + options.identification_reaction;
+  // Not when it needs hard braking: the drone pitches up and the camera loses the gate. A
+  // gate already lost from view waits regardless: its stale track is no place to cross.
+  const bool lost_from_view = !in_view && !std::isnan(status.last_detection);
+  if (!lost_from_view && std::isfinite(planned) && planned > t &&
+      earliest - planned > options.max_wait_ratio * (planned - t))
+    return kNone;
+  return earliest;
+}
+
 void Pipeline::setEarliestCrossings(double t, planning::RacingProblem* problem) const {
   if (!tracks_ || !options_.wait_for_identification) return;
   const int num_sequence = static_cast<int>(prior_.sequence.size());
   for (std::size_t j = 0; j < problem->gates.size(); ++j) {
     const int seq = progress_.next() + static_cast<int>(j);
     if (seq >= num_sequence) break;  // the finish
-    const estimation::GateMotionStatus status = tracks_->gateMotionStatus(prior_.sequence[seq]);
-    if (!status.moving || status.identified || status.max_speed < options_.identification_min_speed)
-      continue;
-    // NaN (never detected) compares false: the run starts now, as when out of view.
-    const bool in_view = t - status.last_detection <= tracks_->options().observation_gap;
-    const double seen = in_view ? status.observed_since : t;
-    const double earliest = seen + status.travel_time + options_.identification_reaction;
-    // Not when it needs hard braking: the drone pitches up and the camera loses the gate.
-    const double planned = arbiter_.plannedTime(seq);
-    if (std::isfinite(planned) && planned > t &&
-        earliest - planned > options_.max_wait_ratio * (planned - t))
-      continue;
-    problem->gates[j].earliest_crossing = earliest;
+    problem->gates[j].earliest_crossing = identificationBound(
+        tracks_->gateMotionStatus(prior_.sequence[seq]), t, tracks_->options().observation_gap,
+        arbiter_.plannedTime(seq), options_);
   }
 }
 

@@ -204,6 +204,47 @@ TEST(PipelineEarliestCrossing, SlowGatesAndTheSwitchedOffRuleDoNotWait) {
   }
 }
 
+// The wait rule alone: a 2 m/s gate moving within +-1.5 m (travel 1.5 s), first seen at 1.0 s.
+estimation::GateMotionStatus unidentifiedFastGate() {
+  estimation::GateMotionStatus status;
+  status.moving = true;
+  status.first_detection = status.observed_since = 1.0;
+  status.last_detection = 1.4;
+  status.travel_time = 1.5;
+  status.max_speed = 2.0;
+  return status;
+}
+
+TEST(IdentificationBound, InViewOutOfViewSkippedAndIdentified) {
+  constexpr double kGap = 0.3, kNoPlan = std::numeric_limits<double>::quiet_NaN();
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  const PipelineOptions options;
+  const double wait = 1.5 + options.identification_reaction;
+  estimation::GateMotionStatus status = unidentifiedFastGate();
+  // In view (last detection 0.1 s ago): from the run's start.
+  EXPECT_DOUBLE_EQ(identificationBound(status, 1.5, kGap, kNoPlan, options), 1.0 + wait);
+  // In view, but the plan in flight crosses at 2.0 s: a delay of 1.0 s > 0.5 x 0.5 s is skipped.
+  EXPECT_EQ(identificationBound(status, 1.5, kGap, 2.0, options), kNone);
+  // Lost from view (0.4 s without a detection): from now, and not skipped.
+  EXPECT_DOUBLE_EQ(identificationBound(status, 1.8, kGap, kNoPlan, options), 1.8 + wait);
+  EXPECT_DOUBLE_EQ(identificationBound(status, 1.8, kGap, 2.0, options), 1.8 + wait);
+  // Never detected: from now, skipped like a gate in view.
+  estimation::GateMotionStatus unseen = status;
+  unseen.first_detection = unseen.observed_since = unseen.last_detection =
+      std::numeric_limits<double>::quiet_NaN();
+  EXPECT_DOUBLE_EQ(identificationBound(unseen, 1.8, kGap, kNoPlan, options), 1.8 + wait);
+  EXPECT_EQ(identificationBound(unseen, 1.8, kGap, 2.0, options), kNone);
+  // Identified, static, or too slow to wait for: none.
+  status.identified = true;
+  EXPECT_EQ(identificationBound(status, 1.8, kGap, kNoPlan, options), kNone);
+  status = unidentifiedFastGate();
+  status.max_speed = 0.5 * options.identification_min_speed;
+  EXPECT_EQ(identificationBound(status, 1.8, kGap, kNoPlan, options), kNone);
+  status = unidentifiedFastGate();
+  status.moving = false;
+  EXPECT_EQ(identificationBound(status, 1.8, kGap, kNoPlan, options), kNone);
+}
+
 TEST(PipelineOptions, IdentificationWaitOptionsAreChecked) {
   expectInvalid([](PipelineOptions& o) { o.identification_reaction = -0.1; },
                 "identification_reaction");

@@ -73,7 +73,8 @@ struct PipelineOptions {
   double identification_min_speed = 1.5;
   /// The wait is skipped when it would delay the plan in flight's crossing by more than this
   /// fraction of the time left to it (> 0): braking that hard pitches the camera up and off
-  /// the gate (on moving_gate.yaml the drone then crawled to a gate it no longer saw).
+  /// the gate (on moving_gate.yaml the drone then crawled to a gate it no longer saw). Not for
+  /// a gate already lost from view: crossing its stale track missed G2 on the default track.
   double max_wait_ratio = 0.5;
   int threads = 2;  ///< replanner candidates
   bool isValid(std::string* why) const;
@@ -107,6 +108,14 @@ std::shared_ptr<const core::PiecewisePolynomial> brakeToHover(const Eigen::Vecto
 std::shared_ptr<const core::PiecewisePolynomial> brakeAlongPlan(
     const core::PiecewisePolynomial& plan, const Eigen::Vector3d& shift, double t0,
     double brake_time);
+
+/// The earliest crossing (absolute s) the identification wait gives a gate at t, or -inf for
+/// none (PipelineOptions::wait_for_identification and the options after it). observation_gap:
+/// GateTracksOptions'. planned: the plan in flight's crossing time of the gate (NaN: none);
+/// the wait is skipped when it would delay that crossing by more than max_wait_ratio of the
+/// time left to it, unless the gate has been lost from view.
+double identificationBound(const estimation::GateMotionStatus& status, double t,
+                           double observation_gap, double planned, const PipelineOptions& options);
 
 class Pipeline {
  public:
