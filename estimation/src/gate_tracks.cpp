@@ -7,6 +7,7 @@
 
 #include "racer/core/status.h"
 #include "racer/estimation/motion_models.h"
+#include "racer/estimation/prediction.h"
 
 namespace racer::estimation {
 namespace {
@@ -28,6 +29,7 @@ bool GateTracksOptions::isValid(std::string* why) const {
     return core::fail(why, "velocity_decay_min_speed: must be >= 0 (+inf: off)");
   if (!positive(static_gate_speed_std))
     return core::fail(why, "static_gate_speed_std: must be > 0");
+  if (!non_negative(bound_margin)) return core::fail(why, "bound_margin: must be >= 0");
   if (!positive(observation_gap)) return core::fail(why, "observation_gap: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
   if (!positive(obstacle_prior_std)) return core::fail(why, "obstacle_prior_std: must be > 0");
@@ -237,7 +239,17 @@ void GateTracks::updateOffset(const core::TimeFunctionPtr& pattern, const Positi
 core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   if (offset_[gate].enabled)
     return std::make_shared<core::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
-  return gates_[gate]->gatePrediction(0);
+  core::TimeFunctionPtr prediction = gates_[gate]->gatePrediction(0);
+  const std::deque<PositionMeasurement>& history = history_[gate];
+  if (!options_.bound_moving_gate_predictions || history.empty()) return prediction;
+  auto uncertain = std::dynamic_pointer_cast<const UncertainPrediction>(prediction);
+  if (!uncertain) return prediction;
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const PositionMeasurement& m : history) mean += m.position_world;
+  mean /= static_cast<double>(history.size());
+  const double radius =
+      2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
+  return std::make_shared<BoundedPrediction>(std::move(uncertain), mean, radius);
 }
 
 bool GateTracks::learntMovingGate(int gate) const {

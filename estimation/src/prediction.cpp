@@ -127,4 +127,16 @@ Eigen::Vector3d HarmonicPrediction::fundamentalAmplitude() const {
   return (displacement_[0].array().square() + quadrature_[0].array().square()).sqrt();
 }
 
+core::KinematicState BoundedPrediction::evaluate(double t) const {
+  core::KinematicState s = inner_->evaluate(t);
+  const Eigen::Vector3d d = s.position - anchor_world_;
+  const double distance = d.norm();
+  if (distance <= radius_) return s;
+  const Eigen::Vector3d n = d / distance;
+  s.position = anchor_world_ + radius_ * n;
+  s.velocity = (radius_ / distance) * (s.velocity - n * n.dot(s.velocity));
+  s.acceleration.setZero();
+  return s;
+}
+
 }  // namespace racer::estimation

@@ -104,6 +104,11 @@ bool PlanArbiter::plannedGateMoved(
 bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynomial& active) const {
   const double ts = c.input.time;
   const double end = active.endTime();
+  // A plan in flight whose crossing of the next gate (or arrival at the finish) is already
+  // past, though the gate is not crossed, has nothing left to keep: on moving_gate.yaml every
+  // replan after B was "slower" than the expired plan, and the drone flew on into the ground.
+  const int next = c.input.next_sequence_index;
+  if (next >= 0 && next <= num_sequence_ && planned_time_[next] < ts) return false;
   constexpr int kChecks = 60;  // samples of the plan in flight against the predicted obstacles
   for (int k = 0; k <= kChecks; ++k) {
     const double tau = ts + (end - ts) * k / kChecks;

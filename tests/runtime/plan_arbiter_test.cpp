@@ -123,6 +123,24 @@ TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightCrossesBeforeTheEarliestCros
   }
 }
 
+TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightsCrossingIsPast) {
+  // The plan in flight reaches the second gate at 4.0 s. At 4.5 s that gate is still ahead
+  // (not crossed): a periodic candidate crossing it at 6.0 s is later, but flies.
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate fast = candidate(5.0, false, map);
+  ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+  PlanCandidate late = candidate(2.0, false, map);
+  late.input.time = 4.5;
+  late.input.next_sequence_index = 1;
+  late.input.state.col(0) = Eigen::Vector3d(17, 0, 2);
+  late.input.gates = {late.input.gates[1]};
+  late.outcome.best.summary.gate_times = {6.0};
+  late.trajectory = line(4.5, Eigen::Vector3d(17, 0, 2), Eigen::Vector3d(2, 0, 0), 1.5);
+  EXPECT_EQ(arbiter.decide(late, fast.trajectory.get()).verdict, Verdict::kFly);
+  EXPECT_NEAR(arbiter.plannedTime(1), 6.0, kTimeTolerance);
+}
+
 TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightHitsAnObstacle) {
   core::Track map = twoGates();
   PlanArbiter arbiter(2, PlanArbiterOptions{});

@@ -62,6 +62,12 @@ struct GateTracksOptions {
   /// config/tracks/moving_gate.yaml seeds 1..20 17 / 20 instead of 12 / 20, but the default
   /// track's seeds 1000..1049 43 / 50 instead of 48 / 50.
   double velocity_decay_min_speed = std::numeric_limits<double>::infinity();
+  /// Learnt moving gates: predictions are kept within 2 max_excursion + bound_margin of the
+  /// mean of the gate's detections in the motion window (estimation::BoundedPrediction): a
+  /// stale constant-velocity track otherwise runs on for as long as the gate stays out of view
+  /// (40 m on config/tracks/moving_gate.yaml seed 5).
+  bool bound_moving_gate_predictions = true;
+  double bound_margin = 0.3;  ///< m, >= 0: detection noise and odometry drift over the window
   /// s: a gate's detections form one observation run while no two consecutive ones are further
   /// apart than this (GateMotionStatus::observed_since); at 30 Hz it spans 9 frames.
   double observation_gap = 0.3;

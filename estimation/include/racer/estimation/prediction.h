@@ -118,4 +118,28 @@ class HarmonicPrediction final : public UncertainPrediction {
   double center_psd_ = 0.0, coefficient_psd_ = 0.0, omega_psd_ = 0.0;
 };
 
+/// A prediction kept inside a ball: an object that moves within max_excursion of a motion
+/// centre is always within 2 max_excursion of the mean of any of its positions (each is within
+/// max_excursion of the centre), so a prediction outside the ball around the detections' mean
+/// (a stale constant-velocity track of a gate that reversed unseen) is moved radially onto its
+/// surface. There the velocity is the projection's, r / |d| (I - n n^T) v (d: offset from the
+/// anchor, n = d / |d|), and the acceleration zero. The covariance is the inner prediction's.
+class BoundedPrediction final : public UncertainPrediction {
+ public:
+  /// radius: m, > 0.
+  BoundedPrediction(UncertainPredictionPtr inner, const Eigen::Vector3d& anchor_world,
+                    double radius)
+      : inner_(std::move(inner)), anchor_world_(anchor_world), radius_(radius) {}
+  core::KinematicState evaluate(double t) const override;
+  Eigen::Matrix3d positionCovariance(double t) const override {
+    return inner_->positionCovariance(t);
+  }
+  double referenceTime() const override { return inner_->referenceTime(); }
+
+ private:
+  UncertainPredictionPtr inner_;
+  Eigen::Vector3d anchor_world_;
+  double radius_;
+};
+
 }  // namespace racer::estimation
