@@ -175,6 +175,36 @@ TEST(GateMotionStatus, AGateOutOfViewStartsANewObservationRun) {
   EXPECT_TRUE(std::isnan(tracks.gateMotionStatus(1).observed_since));
 }
 
+// A learnt moving gate (2 m/s within 1.5 m) seen sliding straight for 1.2 s and then out of
+// view: its constant-velocity track (selected after such a look; after shorter ones a harmonic
+// fit is) runs on, 18.8 m from the detections' mean 8.8 s later; the prediction stays within
+// 2 x 1.5 m + bound_margin of it. Switched off, it runs on.
+TEST(GateTracks, LearntMovingGatePredictionStaysWithinItsPublishedExcursion) {
+  constexpr double kLook = 1.2;  // s
+  core::Track map = twoRings();
+  map.gates[1].motion_bound = core::MotionBound{2.0, 1.5};
+  for (const bool bound : {true, false}) {
+    GateTracksOptions options;
+    options.bound_moving_gate_predictions = bound;
+    GateTracks tracks(map, options);
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    int n = 0;
+    for (int k = 0; k * kFrameDt <= kLook; ++k, ++n) {
+      const Eigen::Vector3d p = map.gates[1].center + Eigen::Vector3d(0, 2.0 * k * kFrameDt, 0);
+      tracks.updateGates({detection(p, k * kFrameDt)});
+      mean += p;
+    }
+    mean /= n;
+    const double radius = 2.0 * 1.5 + options.bound_margin;
+    const double distance = (tracks.gatePrediction(1)->position(10.0) - mean).norm();
+    if (bound) {
+      EXPECT_LE(distance, radius + 1e-9);
+    } else {
+      EXPECT_GT(distance, 10.0);
+    }
+  }
+}
+
 TEST(GateMotionStatus, StaticGatesAndPriorMotionNeverWait) {
   core::Track map = twoRings();  // no motion bounds: static
   GateTracks static_tracks(map, GateTracksOptions{});

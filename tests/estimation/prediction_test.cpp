@@ -1,10 +1,11 @@
 // Closed-form predictions: the constant-velocity prediction with and without the velocity decay
-// of a bounded mover.
+// of a bounded mover, and a prediction kept inside a ball.
 #include "racer/estimation/prediction.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 
 namespace racer::estimation {
 namespace {
@@ -59,6 +60,33 @@ TEST(ConstantVelocityPrediction, DecayingVelocityStopsWithinSpeedTimesTimeConsta
   const ConstantVelocityPrediction straight(4.0, p0, v0, covariance(), 0.0);
   EXPECT_LT((prediction.position(4.05) - straight.position(4.05)).norm(),
             v0.norm() * 0.05 * 0.05 / (2.0 * kTimeConstant) * 1.01);
+}
+
+TEST(BoundedPrediction, InsideUnchangedOutsideOnTheSphereWithItsVelocity) {
+  // A straight line at 2 m/s from 1 m off the anchor; the ball has a 3.3 m radius.
+  constexpr double kRadius = 3.3, kT0 = 4.0;
+  const Eigen::Vector3d anchor(10, 0, 2), p0(10, 1, 2), v0(0.5, 2, 0);
+  const auto line = std::make_shared<ConstantVelocityPrediction>(kT0, p0, v0, covariance(), 0.0);
+  const BoundedPrediction bounded(line, anchor, kRadius);
+  // Inside (0.5 s on: 2.06 m from the anchor): the line itself.
+  EXPECT_LT((bounded.position(kT0 + 0.5) - line->position(kT0 + 0.5)).norm(), kTolerance);
+  EXPECT_LT((bounded.velocity(kT0 + 0.5) - v0).norm(), kTolerance);
+  // Outside (5 s on: 11 m out): on the sphere, in the line's direction from the anchor, with
+  // the velocity of the projected path (central differences).
+  for (double t : {kT0 + 5.0, kT0 + 20.0}) {
+    const Eigen::Vector3d p = bounded.position(t);
+    EXPECT_NEAR((p - anchor).norm(), kRadius, kTolerance) << t;
+    EXPECT_LT(((p - anchor).normalized() - (line->position(t) - anchor).normalized()).norm(),
+              kTolerance);
+    const Eigen::Vector3d fd =
+        (bounded.position(t + kFdStep) - bounded.position(t - kFdStep)) / (2.0 * kFdStep);
+    EXPECT_LT((bounded.velocity(t) - fd).norm(), kFdTolerance) << t;
+    EXPECT_LT(bounded.acceleration(t).norm(), kTolerance);
+  }
+  // The covariance and reference time are the inner prediction's.
+  EXPECT_LT((bounded.positionCovariance(kT0 + 5.0) - line->positionCovariance(kT0 + 5.0)).norm(),
+            kTolerance);
+  EXPECT_EQ(bounded.referenceTime(), kT0);
 }
 
 }  // namespace
