@@ -29,6 +29,9 @@ bool GateTracksOptions::isValid(std::string* why) const {
     return core::fail(why, "velocity_decay_min_speed: must be >= 0 (+inf: off)");
   if (!positive(static_gate_speed_std))
     return core::fail(why, "static_gate_speed_std: must be > 0");
+  if (!positive(association_prior_scale))
+    return core::fail(why, "association_prior_scale: must be > 0");
+  if (!positive(association_margin)) return core::fail(why, "association_margin: must be > 0");
   if (!non_negative(bound_margin)) return core::fail(why, "bound_margin: must be >= 0");
   if (!positive(observation_gap)) return core::fail(why, "observation_gap: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
@@ -127,6 +130,7 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
     const PositionMeasurement& m = detections[d].position;
     for (std::size_t g = 0; g < gates_.size(); ++g) {
       if (prior_.gates[g].shape != detections[d].shape) continue;
+      if ((m.position_world - prior_.gates[g].center).norm() > associationRadius(g)) continue;
       const double dist =
           (gatePrediction(static_cast<int>(g))->position(m.t) - m.position_world).norm();
       if (dist < nearest_distance) nearest = static_cast<int>(g), nearest_distance = dist;
@@ -250,6 +254,13 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   const double radius =
       2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
   return std::make_shared<BoundedPrediction>(std::move(uncertain), mean, radius);
+}
+
+double GateTracks::associationRadius(std::size_t gate) const {
+  const core::Gate& prior = prior_.gates[gate];
+  const double excursion = prior.motion_bound ? prior.motion_bound->max_excursion : 0.0;
+  return options_.association_prior_scale * prior.prior_uncertainty + excursion +
+         options_.association_margin;
 }
 
 bool GateTracks::learntMovingGate(int gate) const {

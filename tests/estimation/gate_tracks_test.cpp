@@ -59,6 +59,16 @@ TEST(GateTracks, DetectionGoesToTheNearestGateOnly) {
   EXPECT_LT((tracks.gatePrediction(1)->position(t) - Eigen::Vector3d(20, 0, 2)).norm(), 1e-9);
 }
 
+// A gate takes detections only within 2 x prior_uncertainty + excursion + 1 m of its published
+// centre: A (prior 0.5 m) within 2 m, B (prior 3 m) within 7 m.
+TEST(GateTracks, DetectionFarFromEveryPublishedGateGoesToNone) {
+  GateTracks tracks(twoRings(), GateTracksOptions{});
+  EXPECT_EQ(tracks.updateGates({detection({10, 5, 2}, 0.0)}), std::vector<int>{-1});
+  EXPECT_EQ(tracks.updateGates({detection({10, 1.5, 2}, 0.1)}), std::vector<int>{0});
+  EXPECT_EQ(tracks.updateGates({detection({20, 6.5, 2}, 0.2)}), std::vector<int>{1});
+  EXPECT_EQ(tracks.updateGates({detection({20, 7.5, 2}, 0.3)}), std::vector<int>{-1});
+}
+
 TEST(GateTracks, OneDetectionPerGateAndFrameTheNearest) {
   GateTracks tracks(twoRings(), GateTracksOptions{});
   const std::vector<int> assigned =
@@ -75,7 +85,7 @@ TEST(GateTracks, ShapesMustMatch) {
 
 TEST(GateTracks, LostTrackRestartsAtTheDetections) {
   core::Track map;
-  map.gates = {ring("A", {10, 0, 2}, 0.5)};
+  map.gates = {ring("A", {10, 0, 2}, 2.0)};  // a 3 m jump is inside what the map allows
   map.sequence = {0};
   GateTracksOptions options;
   GateTracks tracks(map, options);
@@ -278,6 +288,10 @@ TEST(GateTracks, InvalidInputIsRejected) {
   EXPECT_FALSE(options.isValid(&why));
   EXPECT_NE(why.find("reset_std"), std::string::npos);
   EXPECT_THROW(GateTracks(twoRings(), options), std::invalid_argument);
+  options = GateTracksOptions{};
+  options.association_margin = 0.0;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("association_margin"), std::string::npos);
   options = GateTracksOptions{};
   options.observation_gap = 0.0;
   EXPECT_FALSE(options.isValid(&why));

@@ -4,7 +4,8 @@
 // pattern plus an estimated offset.
 //
 // Association: a gate detection goes to the gate of the same shape whose current prediction is
-// nearest, and each gate keeps only its nearest detection of a frame. Every gate has its own
+// nearest, among the gates whose published position (with its uncertainty and excursion) it can
+// be, and each gate keeps only its nearest detection of a frame. Every gate has its own
 // WorldTracker seeded from the prior map, whose chi-square gate still rejects detections far
 // from its prediction. (WorldTracker's joint association by Mahalanobis distance alone let a
 // converged gate's detection update the wide-prior track of the next gate 10 m away.)
@@ -62,6 +63,12 @@ struct GateTracksOptions {
   /// config/tracks/moving_gate.yaml seeds 1..20 17 / 20 instead of 12 / 20, but the default
   /// track's seeds 1000..1049 43 / 50 instead of 48 / 50.
   double velocity_decay_min_speed = std::numeric_limits<double>::infinity();
+  /// A gate takes only detections within association_prior_scale x prior_uncertainty + its
+  /// published max_excursion + association_margin of its published centre: the prior map
+  /// bounds where a gate can be, and a wide track nearest to another gate's detection took it
+  /// and ran off (the static G11 of the default track, 30 m away on seed 1125).
+  double association_prior_scale = 2.0;
+  double association_margin = 1.0;  ///< m, > 0: odometry drift of the map over a lap and more
   /// Learnt moving gates: predictions are kept within 2 max_excursion + bound_margin of the
   /// mean of the gate's detections in the motion window (estimation::BoundedPrediction): a
   /// stale constant-velocity track otherwise runs on for as long as the gate stays out of view
@@ -138,6 +145,8 @@ class GateTracks {
   std::unique_ptr<WorldTracker> makeTracker(const core::Gate& gate, double t0) const;
   // Learnt motion of a gate with published (non-zero) motion bounds.
   bool learntMovingGate(int gate) const;
+  // m: how far from its published centre a detection of the gate can be (see the options).
+  double associationRadius(std::size_t gate) const;
   void updateOffset(const core::TimeFunctionPtr& pattern, const PositionMeasurement& m,
                     Offset* offset, int* rejected);
 
