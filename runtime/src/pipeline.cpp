@@ -48,7 +48,8 @@ bool PipelineOptions::isValid(std::string* why) const {
     return core::fail(why, "identification_reaction: must be >= 0");
   if (!non_negative(identification_min_speed))
     return core::fail(why, "identification_min_speed: must be >= 0");
-  if (!positive(max_wait_ratio)) return core::fail(why, "max_wait_ratio: must be > 0");
+  if (!(max_wait_ratio > 0.0))  // +inf: never skipped
+    return core::fail(why, "max_wait_ratio: must be > 0 (+inf: never skipped)");
   if (threads < 1) return core::fail(why, "threads: must be >= 1");
   return true;
 }

@@ -218,12 +218,15 @@ estimation::GateMotionStatus unidentifiedFastGate() {
 TEST(IdentificationBound, InViewOutOfViewSkippedAndIdentified) {
   constexpr double kGap = 0.3, kNoPlan = std::numeric_limits<double>::quiet_NaN();
   constexpr double kNone = -std::numeric_limits<double>::infinity();
-  const PipelineOptions options;
+  PipelineOptions options;
   const double wait = 1.5 + options.identification_reaction;
   estimation::GateMotionStatus status = unidentifiedFastGate();
   // In view (last detection 0.1 s ago): from the run's start.
   EXPECT_DOUBLE_EQ(identificationBound(status, 1.5, kGap, kNoPlan, options), 1.0 + wait);
-  // In view, but the plan in flight crosses at 2.0 s: a delay of 1.0 s > 0.5 x 0.5 s is skipped.
+  // The plan in flight crosses at 2.0 s: by default the wait holds however hard it brakes.
+  EXPECT_DOUBLE_EQ(identificationBound(status, 1.5, kGap, 2.0, options), 1.0 + wait);
+  // With max_wait_ratio 0.5, a delay of 1.0 s > 0.5 x 0.5 s is skipped.
+  options.max_wait_ratio = 0.5;
   EXPECT_EQ(identificationBound(status, 1.5, kGap, 2.0, options), kNone);
   // Lost from view (0.4 s without a detection): from now, and not skipped.
   EXPECT_DOUBLE_EQ(identificationBound(status, 1.8, kGap, kNoPlan, options), 1.8 + wait);
@@ -254,6 +257,9 @@ TEST(PipelineOptions, IdentificationWaitOptionsAreChecked) {
       },
       "identification_min_speed");
   expectInvalid([](PipelineOptions& o) { o.max_wait_ratio = 0.0; }, "max_wait_ratio");
+  expectInvalid(
+      [](PipelineOptions& o) { o.max_wait_ratio = std::numeric_limits<double>::quiet_NaN(); },
+      "max_wait_ratio");
 }
 
 }  // namespace

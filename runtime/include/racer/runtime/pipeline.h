@@ -14,6 +14,7 @@
 // The pipeline itself never reads a clock.
 
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -72,10 +73,12 @@ struct PipelineOptions {
   /// the 0.9 m/s circle gate G7 cost lap time and put the drone into obstacle O2).
   double identification_min_speed = 1.5;
   /// The wait is skipped when it would delay the plan in flight's crossing by more than this
-  /// fraction of the time left to it (> 0): braking that hard pitches the camera up and off
-  /// the gate (on moving_gate.yaml the drone then crawled to a gate it no longer saw). Not for
-  /// a gate already lost from view: crossing its stale track missed G2 on the default track.
-  double max_wait_ratio = 0.5;
+  /// fraction of the time left to it (> 0), except for a gate already lost from view (its
+  /// stale track is no place to cross). +inf (default): never skipped. Braking that hard can
+  /// pitch the camera off the gate, but since a gate out of view is waited for again, skipping
+  /// costs more: 0.5 gave 196 / 200 on the default track's seeds 1000..1199 (one O2 collision)
+  /// and 12 / 20 on moving_gate.yaml (4 collisions with the gate), +inf 197 / 200 and 14 / 20.
+  double max_wait_ratio = std::numeric_limits<double>::infinity();
   int threads = 2;  ///< replanner candidates
   bool isValid(std::string* why) const;
 };
