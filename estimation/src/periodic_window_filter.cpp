@@ -90,9 +90,9 @@ bool PeriodicWindowFilter::turningPointObserved() const {
   for (double m = first + 1.0; m <= last; m += 1.0) {
     // turn() steps to m at the turning point tau: th(6) (t - t_ref) + th(7) - pi / 2 = m pi.
     const double tau = parameters_.t_ref + (m * M_PI + 0.5 * M_PI - th(7)) / th(6);
-    const auto after = std::lower_bound(
-        window_.begin(), window_.end(), tau + kTurningMargin,
-        [](const Sample& sample, double t) { return sample.t < t; });
+    const auto after =
+        std::lower_bound(window_.begin(), window_.end(), tau + kTurningMargin,
+                         [](const Sample& sample, double t) { return sample.t < t; });
     auto before = std::upper_bound(window_.begin(), window_.end(), tau - kTurningMargin,
                                    [](double t, const Sample& sample) { return t < sample.t; });
     if (after == window_.end() || before == window_.begin()) continue;

@@ -299,8 +299,7 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
 }
 
 double identificationBound(const estimation::GateMotionStatus& status, double t,
-                           double observation_gap, double planned,
-                           const PipelineOptions& options) {
+                           double observation_gap, double planned, const PipelineOptions& options) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (!options.wait_for_identification || !status.moving || status.identified ||
       status.max_speed < options.identification_min_speed)
@@ -309,8 +308,9 @@ double identificationBound(const estimation::GateMotionStatus& status, double t,
   const bool in_view = t - status.last_detection <= observation_gap;
   const double seen = in_view ? status.observed_since : t;
   const double earliest = seen + status.travel_time + options.identification_reaction;
-  // Not when it needs hard braking: the drone pitches up and the camera loses the gate. A
-  // gate already lost from view waits regardless: its stale track is no place to cross.
+  // A finite max_wait_ratio skips a wait that needs hard braking (the drone pitches up and
+  // the camera can lose the gate); a gate already lost from view waits regardless: its stale
+  // track is no place to cross.
   const bool lost_from_view = !in_view && !std::isnan(status.last_detection);
   if (!lost_from_view && std::isfinite(planned) && planned > t &&
       earliest - planned > options.max_wait_ratio * (planned - t))
