@@ -61,6 +61,7 @@ GateTracks::GateTracks(const core::Track& prior_map, const GateTracksOptions& op
   last_detection_ = first_detection_;
   observed_since_ = first_detection_;
   history_.resize(gates_.size());
+  history_mean_.assign(gates_.size(), Eigen::Vector3d::Zero());
   const double obstacle_var = options_.obstacle_prior_std * options_.obstacle_prior_std;
   for (const core::Obstacle& obstacle : prior_.obstacles)
     obstacle_offset_.push_back({options_.prior_motion && isPatterned(obstacle.motion),
@@ -188,6 +189,13 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
       ++resets_;
     }
   }
+  for (std::size_t g = 0; g < gates_.size(); ++g) {  // the histories this frame changed
+    const std::deque<PositionMeasurement>& history = history_[g];
+    if (best[g] < 0 || history.empty()) continue;
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (const PositionMeasurement& m : history) sum += m.position_world;
+    history_mean_[g] = sum / static_cast<double>(history.size());
+  }
   return assignment;
 }
 
@@ -244,16 +252,12 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   if (offset_[gate].enabled)
     return std::make_shared<core::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
   core::TimeFunctionPtr prediction = gates_[gate]->gatePrediction(0);
-  const std::deque<PositionMeasurement>& history = history_[gate];
-  if (!options_.bound_moving_gate_predictions || history.empty()) return prediction;
+  if (!options_.bound_moving_gate_predictions || history_[gate].empty()) return prediction;
   auto uncertain = std::dynamic_pointer_cast<const UncertainPrediction>(prediction);
   if (!uncertain) return prediction;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (const PositionMeasurement& m : history) mean += m.position_world;
-  mean /= static_cast<double>(history.size());
   const double radius =
       2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
-  return std::make_shared<BoundedPrediction>(std::move(uncertain), mean, radius);
+  return std::make_shared<BoundedPrediction>(std::move(uncertain), history_mean_[gate], radius);
 }
 
 double GateTracks::associationRadius(std::size_t gate) const {

@@ -162,6 +162,9 @@ class GateTracks {
   std::vector<double> observed_since_;   // per gate: start of the current observation run
   // Per learnt moving gate: accepted detections within the motion window, oldest first.
   std::vector<std::deque<PositionMeasurement>> history_;
+  // Per gate: mean position of history_ (the BoundedPrediction anchor), refreshed once per
+  // updateGates instead of on every gatePrediction (association calls it per detection).
+  std::vector<Eigen::Vector3d> history_mean_;
   std::vector<Offset> obstacle_offset_;  // per prior obstacle (enabled: pattern known)
   std::vector<int> obstacle_rejected_;
   std::unique_ptr<WorldTracker> obstacles_;
