@@ -4,7 +4,6 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
-#include <thread>
 
 namespace racer::planning {
 namespace {
@@ -242,17 +241,11 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   const RacingOptimizer optimizer(quadrotor_, racing);
   std::vector<RacingResult> results(guesses.size());
   const int threads = std::min<int>(options_.threads, static_cast<int>(guesses.size()));
-  auto worker = [&](int w) {
-    for (std::size_t c = w; c < guesses.size(); c += threads)
-      results[c] = optimizer.solve(problem, &guesses[c].second);
-  };
+  auto solve = [&](int c) { results[c] = optimizer.solve(problem, &guesses[c].second); };
   if (threads <= 1) {
-    worker(0);
+    for (std::size_t c = 0; c < guesses.size(); ++c) solve(static_cast<int>(c));
   } else {
-    std::vector<std::thread> pool;
-    for (int w = 1; w < threads; ++w) pool.emplace_back(worker, w);
-    worker(0);
-    for (auto& t : pool) t.join();
+    pool_.get(options_.threads).run(static_cast<int>(guesses.size()), solve);
   }
 
   int best = -1;

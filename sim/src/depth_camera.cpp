@@ -4,7 +4,6 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
-#include <thread>
 
 #include "depth_noise.h"
 
@@ -463,10 +462,10 @@ void DepthCamera::render(const Scene& scene, const Eigen::Isometry3d& world_T_ca
     }
   };
   const int threads = std::max(1, std::min(options_.threads, H));
-  std::vector<std::thread> pool;
-  for (int i = 1; i < threads; ++i) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
+  if (threads == 1)
+    worker();
+  else
+    pool_.get(options_.threads).run(threads, [&](int) { worker(); });
   if (stereo) applyStereoModel(cam, options_.seed, options_.quantize, out);
 }
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "racer/core/piecewise_polynomial.h"
+#include "racer/core/worker_pool.h"
 #include "racer/planning/racing_optimizer.h"
 
 namespace racer::planning {
@@ -99,6 +100,9 @@ class Replanner {
   std::vector<double> last_gate_times_;
   int last_first_index_ = -1;
   double crossing_fraction_ = 0.0;  // crossing-time search: last passing acceleration fraction
+  // Candidate solvers, started by the first replan with several candidates and kept (a thread
+  // per candidate and replan was ~10 thread starts per second of flight).
+  core::LazyWorkerPool pool_;
 };
 
 }  // namespace racer::planning

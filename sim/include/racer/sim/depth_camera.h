@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "racer/core/camera.h"
+#include "racer/core/worker_pool.h"
 #include "racer/sim/world.h"
 
 namespace racer::sim {
@@ -94,6 +95,9 @@ class DepthCamera {
  private:
   core::PinholeCamera camera_;
   RenderOptions options_;
+  // Row workers, started by the first multi-threaded render (they inherit its thread's nice)
+  // and reused by every later frame; concurrent renders by one camera take turns.
+  core::LazyWorkerPool pool_;
 };
 
 }  // namespace racer::sim

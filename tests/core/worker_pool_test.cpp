@@ -1,0 +1,98 @@
+#include "racer/core/worker_pool.h"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <set>
+#include <stdexcept>
+#include <thread>
+#include <vector>
+
+namespace racer::core {
+namespace {
+
+TEST(WorkerPool, RunsEveryIndexExactlyOnce) {
+  WorkerPool pool(3);
+  EXPECT_EQ(pool.threads(), 3);
+  for (int count : {0, 1, 2, 7, 1000}) {
+    std::vector<std::atomic<int>> calls(count);
+    pool.run(count, [&](int i) { calls[i].fetch_add(1); });
+    for (int i = 0; i < count; ++i) EXPECT_EQ(calls[i].load(), 1) << count << " " << i;
+  }
+}
+
+TEST(WorkerPool, StartsItsThreadsOnceForManyJobs) {
+  // The point of the pool: 500 jobs (a lap of frames) on the same two workers.
+  WorkerPool pool(3);
+  std::mutex mutex;
+  std::set<std::thread::id> ids;
+  for (int job = 0; job < 500; ++job)
+    pool.run(6, [&](int) {
+      std::lock_guard<std::mutex> lock(mutex);
+      ids.insert(std::this_thread::get_id());
+    });
+  EXPECT_EQ(pool.threadsStarted(), 2);
+  EXPECT_LE(ids.size(), 3u);  // the caller and the two workers, never a new thread
+  EXPECT_GE(ids.size(), 1u);
+}
+
+TEST(WorkerPool, SingleThreadRunsOnTheCaller) {
+  WorkerPool pool(1);
+  const std::thread::id caller = std::this_thread::get_id();
+  int sum = 0;
+  pool.run(10, [&](int i) {
+    EXPECT_EQ(std::this_thread::get_id(), caller);
+    sum += i;
+  });
+  EXPECT_EQ(sum, 45);
+  EXPECT_THROW(WorkerPool(0), std::invalid_argument);
+}
+
+TEST(WorkerPool, RethrowsTheFirstExceptionAfterAllIndicesRan) {
+  WorkerPool pool(2);
+  std::atomic<int> calls{0};
+  EXPECT_THROW(pool.run(20,
+                        [&](int i) {
+                          calls.fetch_add(1);
+                          if (i == 3) throw std::runtime_error("task 3");
+                        }),
+               std::runtime_error);
+  EXPECT_EQ(calls.load(), 20);
+  // The pool is still usable after a failed job.
+  std::atomic<int> again{0};
+  pool.run(5, [&](int) { again.fetch_add(1); });
+  EXPECT_EQ(again.load(), 5);
+}
+
+TEST(WorkerPool, ConcurrentCallersAreServedOneAfterAnother) {
+  WorkerPool pool(2);
+  std::atomic<int> inside{0}, most{0}, total{0};
+  auto job = [&] {
+    for (int k = 0; k < 50; ++k)
+      pool.run(4, [&](int) {
+        total.fetch_add(1);
+        const int now = inside.fetch_add(1) + 1;
+        int seen = most.load();
+        while (now > seen && !most.compare_exchange_weak(seen, now)) {
+        }
+        inside.fetch_sub(1);
+      });
+  };
+  std::thread a(job), b(job);
+  a.join();
+  b.join();
+  EXPECT_EQ(total.load(), 2 * 50 * 4);
+  EXPECT_LE(most.load(), pool.threads());  // never more tasks at once than the pool's threads
+}
+
+TEST(LazyWorkerPool, CreatedOnFirstUseAndNotSharedByCopies) {
+  LazyWorkerPool a;
+  WorkerPool& pa = a.get(2);
+  EXPECT_EQ(&a.get(5), &pa);  // later counts are ignored
+  EXPECT_EQ(pa.threads(), 2);
+  LazyWorkerPool b = a;
+  EXPECT_NE(&b.get(2), &pa);
+}
+
+}  // namespace
+}  // namespace racer::core
