@@ -81,6 +81,10 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "jerk_continuity_weight must be >= 0");
   if (!(earliest_crossing_weight >= 0.0) || !std::isfinite(earliest_crossing_weight))
     return fail(why, "earliest_crossing_weight must be >= 0");
+  if (penalty_escalations < 0 || penalty_escalations > 10)
+    return fail(why, "penalty_escalations must be in 0..10");
+  if (!(penalty_escalation_factor > 1.0) || !std::isfinite(penalty_escalation_factor))
+    return fail(why, "penalty_escalation_factor must be > 1");
   if (!(gate_margin >= 0.0) || !std::isfinite(gate_margin))
     return fail(why, "gate_margin must be >= 0");
   if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))
@@ -171,6 +175,7 @@ namespace {
 constexpr int kMaxGuessSlowdowns = 12;
 constexpr double kGuessSlowdown = 1.3;
 constexpr int kMaxRestarts = 8;
+constexpr int kMaxEscalatedSamples = 64;  // constraint points per piece in a penalty escalation
 constexpr double kCoincident = 1e-6;  // m
 
 class CeresObjective final : public ceres::FirstOrderFunction {
@@ -464,6 +469,17 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
   summary.message = message.str();
 }
 
+/// True when the validated result breaks a constraint that a penalty term enforces (thrust,
+/// body rate, floor, obstacles), so stiffer penalties can help; not for missed gates, detours
+/// or crawls.
+bool penaltiesViolated(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
+                       const RacingOptions& options, const RacingSummary& summary) {
+  if (!withinLimits(summary.stats, quadrotor, options.limit_tolerance, nullptr)) return true;
+  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) return true;
+  return std::isfinite(options.floor_height) &&
+         !(summary.stats.min_height >= options.floor_height - options.floor_tolerance);
+}
+
 }  // namespace
 
 RacingOptimizer::RacingOptimizer(const core::QuadrotorParams& quadrotor,
@@ -562,7 +578,53 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   result.solution = cost.unpack(x.data());
   result.trajectory = cost.trajectory();
   validateResult(problem, quadrotor_, options_, ceres_summary.message, &result);
+  escalatePenalties(problem, &cost, &x, &result);
   return finish();
+}
+
+void RacingOptimizer::escalatePenalties(const RacingProblem& problem, RacingCost* cost,
+                                        std::vector<double>* x, RacingResult* result) const {
+  RacingSummary& summary = result->summary;
+  RacingOptions stiffer = options_;
+  const double factor = options_.penalty_escalation_factor;
+  for (int round = 1; round <= options_.penalty_escalations; ++round) {
+    if (summary.usable || summary.termination == RacingTermination::kFailed ||
+        !penaltiesViolated(problem, quadrotor_, options_, summary))
+      return;
+    for (double* w : {&stiffer.thrust_weight, &stiffer.body_rate_weight, &stiffer.gap_weight,
+                      &stiffer.obstacle_weight, &stiffer.floor_weight})
+      *w *= factor;
+    stiffer.samples_per_piece = std::min(kMaxEscalatedSamples, 2 * stiffer.samples_per_piece);
+    RacingCost stiff_cost(problem, quadrotor_, stiffer);
+    std::vector<double> y = *x;
+    RacingSummary counts;
+    const ceres::GradientProblemSolver::Summary ceres_summary =
+        runLbfgs(stiffer, &stiff_cost, &y, &counts);
+    summary.iterations += counts.iterations;
+    summary.evaluations += counts.evaluations;
+    // The result is judged and reported with the caller's weights.
+    double value = 0.0;
+    if (!cost->evaluate(y.data(), &value, nullptr)) return;
+    if (ceres_summary.termination_type != ceres::CONVERGENCE &&
+        ceres_summary.termination_type != ceres::NO_CONVERGENCE)
+      return;  // the solver failed: keep the result it started from
+    RacingResult trial;
+    trial.summary.iterations = summary.iterations;
+    trial.summary.evaluations = summary.evaluations;
+    trial.summary.cost = value;
+    trial.summary.termination = ceres_summary.termination_type == ceres::CONVERGENCE
+                                    ? RacingTermination::kConverged
+                                    : RacingTermination::kMaxIterations;
+    cost->fillBreakdown(&trial.summary);
+    trial.solution = cost->unpack(y.data());
+    trial.trajectory = cost->trajectory();
+    std::ostringstream note;
+    note << ceres_summary.message << "; penalty weights x" << std::pow(factor, round) << ", "
+         << stiffer.samples_per_piece << " points per piece";
+    validateResult(problem, quadrotor_, options_, note.str(), &trial);
+    *x = std::move(y);
+    *result = std::move(trial);
+  }
 }
 
 }  // namespace racer::planning

@@ -198,6 +198,50 @@ TEST_P(RacingOptimizerTest, HardGatesAreMetExactlyAndLimitsHold) {
 INSTANTIATE_TEST_SUITE_P(StaticAndMoving, RacingOptimizerTest, ::testing::Bool(),
                          [](const auto& info) { return info.param ? "moving" : "static"; });
 
+TEST(RacingOptimizer, PenaltyEscalationBringsAnOverLimitSolveInside) {
+  // Limit penalties 1e4 times weaker than the defaults: the first solve trades the limits for
+  // time and fails validation; two escalated re-solves from there (x100 each, back to the
+  // default weights) end inside.
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[1].center = staticAt(12, -1, 2);
+  RacingOptions options;
+  options.max_iterations = 300;
+  options.thrust_weight = 1e-2;
+  options.body_rate_weight = 1e-2;
+  options.penalty_escalation_factor = 100.0;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  options.penalty_escalations = 0;
+  const RacingResult weak = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_FALSE(weak.summary.usable);
+  EXPECT_NE(weak.summary.message.find("limits violated"), std::string::npos)
+      << weak.summary.message;
+  options.penalty_escalations = 2;
+  const RacingResult escalated = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(escalated.summary.usable) << escalated.summary.message;
+  EXPECT_NE(escalated.summary.message.find("penalty weights x"), std::string::npos)
+      << escalated.summary.message;
+  EXPECT_GT(escalated.summary.iterations, weak.summary.iterations);
+  // Hard gates still met, limits held under an independent dense check.
+  for (double e : escalated.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
+  const TrajectoryStats stats = checkTrajectory(escalated.trajectory, quadrotor, 50);
+  EXPECT_LE(stats.max_thrust, quadrotor.thrust_max * (1 + kLimitOvershoot));
+  EXPECT_LE(stats.max_body_rate, quadrotor.body_rate_max * (1 + kLimitOvershoot));
+}
+
+TEST(RacingOptimizer, PenaltyEscalationOptionsAreChecked) {
+  RacingOptions options;
+  std::string why;
+  options.penalty_escalations = -1;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("penalty_escalations"), std::string::npos);
+  options.penalty_escalations = 2;
+  options.penalty_escalation_factor = 1.0;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("penalty_escalation_factor"), std::string::npos);
+}
+
 TEST(RacingOptimizer, EarliestCrossingDelaysTheMovingGate) {
   // The moving gate of fullProblem() without the bound, then with it 0.6 s later: the plan
   // crosses no earlier than the bound allows (sqrt(rho / (3 lambda_e)) ~ 0.02 s early at the

@@ -93,6 +93,14 @@ struct RacingOptions {
   /// lambda_e: cost per s^3 of max(0, GateTarget::earliest_crossing - t_n)^3 (cubic, as the
   /// penalties). Against rho = 1e4 it leaves about sqrt(rho / (3 lambda_e)) = 0.02 s early.
   double earliest_crossing_weight = 1.0e7;
+  /// Penalty continuation: a solve whose validated result is outside the limits (thrust, body
+  /// rate, speed), dips below the floor or enters an obstacle is solved again from where it
+  /// ended with every penalty weight times penalty_escalation_factor and twice the constraint
+  /// points per piece (up to 64), at most this many times; the first usable result is kept.
+  /// The cubic penalties balance rho at a small violation that grows where a constraint point
+  /// misses a peak, so a stiffer, denser restart usually lands inside. 0 = off.
+  int penalty_escalations = 2;
+  double penalty_escalation_factor = 10.0;  ///< > 1
   /// Crossing-time search before the continuous solve when targets move (seeds for global
   /// plans, a retimed warm start for local replans; crossing_time_search.h).
   CrossingTimeSearchOptions crossing_search;
@@ -259,6 +267,10 @@ class RacingOptimizer {
  private:
   /// One solve per initial_speed_factors entry (no warm start); the best is kept.
   RacingResult solveMultiStart(const RacingProblem& problem) const;
+  /// Penalty continuation of a solved result (RacingOptions::penalty_escalations); cost and x
+  /// are the solve's, x is left at the kept result.
+  void escalatePenalties(const RacingProblem& problem, RacingCost* cost, std::vector<double>* x,
+                         RacingResult* result) const;
 
   core::QuadrotorParams quadrotor_;
   RacingOptions options_;
