@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "racer/core/camera.h"
 #include "racer/core/quadrotor.h"
@@ -117,6 +118,33 @@ Eigen::Vector3d Gate::normal() const {
 double Gate::openingRadius() const {
   if (shape == GateShape::kRing) return radius - 0.5 * thickness;
   return 0.5 * std::min(size.x(), size.y());
+}
+
+double Gate::frameDistance(double t, const Eigen::Vector3d& p_world) const {
+  const Eigen::Vector3d c = motion ? motion->position(t) : center;
+  const Eigen::Vector3d n = normal();
+  const Eigen::Vector3d d = p_world - c;
+  if (shape == GateShape::kRing) {
+    // Torus: distance to the centre-line circle minus the tube radius.
+    const double axial = d.dot(n);
+    const double radial = (d - axial * n).norm();
+    return std::max(std::hypot(radial - radius, axial) - 0.5 * thickness, 0.0);
+  }
+  // Distance to an axis-aligned box of half extents h centred at the origin.
+  auto box = [](const Eigen::Vector3d& local, const Eigen::Vector3d& h) {
+    return (local.cwiseAbs() - h).cwiseMax(0.0).norm();
+  };
+  const Eigen::Vector3d u = Eigen::Vector3d::UnitZ().cross(n).normalized();
+  const Eigen::Vector3d local(d.dot(n), d.dot(u), d.z());
+  const double w = size.x(), h = size.y(), th = thickness;
+  double best = std::numeric_limits<double>::infinity();
+  for (double sign : {-1.0, 1.0}) {
+    const Eigen::Vector3d horizontal_bar(0.0, 0.0, sign * (0.5 * h + 0.5 * th));
+    best = std::min(best, box(local - horizontal_bar, Eigen::Vector3d(0.5 * th, 0.5 * w + th, 0.5 * th)));
+    const Eigen::Vector3d vertical_bar(0.0, sign * (0.5 * w + 0.5 * th), 0.0);
+    best = std::min(best, box(local - vertical_bar, Eigen::Vector3d(0.5 * th, 0.5 * th, 0.5 * h)));
+  }
+  return best;
 }
 
 double Gate::extent() const { return shape == GateShape::kRing ? radius : 0.5 * size.maxCoeff(); }

@@ -43,6 +43,8 @@ bool PlanArbiterOptions::isValid(std::string* why) const {
   if (!positive(keep_gate_error)) return core::fail(why, "keep_gate_error: must be > 0");
   if (!non_negative(keep_early_crossing))
     return core::fail(why, "keep_early_crossing: must be >= 0");
+  if (!non_negative(frame_clearance)) return core::fail(why, "frame_clearance: must be >= 0");
+  if (!non_negative(frame_check_after)) return core::fail(why, "frame_check_after: must be >= 0");
   return true;
 }
 
@@ -65,6 +67,25 @@ double crossingOutsideOpening(const core::PiecewisePolynomial& trajectory, const
     if (event) return insideOpening(gate, event->offset) ? nan : event->t;
   }
   return nan;
+}
+
+double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
+                        double t0, double t1, double* at) {
+  constexpr double kStep = 0.01;  // s; at 9 m/s 9 cm, so the minimum is off by < 5 cm
+  t0 = std::max(t0, trajectory.startTime());
+  t1 = std::min(t1, trajectory.endTime());
+  double best = std::numeric_limits<double>::infinity();
+  if (!(t1 >= t0)) return best;
+  const int steps = static_cast<int>(std::ceil((t1 - t0) / kStep));
+  for (int k = 0; k <= steps; ++k) {
+    const double t = std::min(t0 + k * kStep, t1);
+    const double d = gate.frameDistance(t, trajectory.position(t));
+    if (d < best) {
+      best = d;
+      if (at) *at = t;
+    }
+  }
+  return best;
 }
 
 PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options, double crossing_zone)
@@ -129,6 +150,10 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
       return false;
     if (std::isfinite(crossingOutsideOpening(active, gate, ts, g.time, crossing_zone_)))
       return false;
+    if (options_.frame_clearance > 0.0 &&
+        minFrameDistance(active, gate, ts, g.time + options_.frame_check_after) <
+            options_.frame_clearance)
+      return false;
   }
   return true;
 }
@@ -152,6 +177,20 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
               "crosses the plane of gate " + gate.id + " outside its opening at t=" + fmt(t_miss) +
                   " s, before its planned crossing at " + fmt(new_times[j]) + " s"};
     window_start = new_times[j];
+  }
+  if (options_.frame_clearance > 0.0 && !new_times.empty()) {
+    const double t_end = new_times.back() + options_.frame_check_after;
+    for (std::size_t j = 0; j < new_times.size() && j < c.input.gates.size(); ++j) {
+      const int seq = next_gate + static_cast<int>(j);
+      if (seq >= num_sequence_ || seq >= static_cast<int>(c.estimate.sequence.size())) break;
+      const core::Gate& gate = c.estimate.sequenceGate(seq);
+      double at = 0.0;
+      const double d = minFrameDistance(*c.trajectory, gate, c.input.time, t_end, &at);
+      if (d < options_.frame_clearance)
+        return {Verdict::kRejected, "passes " + fmt(d) + " m from the frame of gate " + gate.id +
+                                        " at t=" + fmt(at) + " s (frame_clearance " +
+                                        fmt(options_.frame_clearance) + " m)"};
+    }
   }
   const bool in_flight_still_good = active && stillGood(c, *active);
   // Periodic replans arriving later than the plan in flight at the farthest gate both cover are

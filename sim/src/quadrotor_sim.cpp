@@ -12,11 +12,6 @@ bool fail(std::string* why, const char* msg) {
   return false;
 }
 
-// Distance from a point to an axis-aligned box of half extents h centred at the origin.
-double boxDistance(const Eigen::Vector3d& local, const Eigen::Vector3d& half_extent) {
-  return (local.cwiseAbs() - half_extent).cwiseMax(0.0).norm();
-}
-
 // Hamilton product q (x) (0, w), as a 4-vector (w, x, y, z).
 Eigen::Vector4d quaternionRate(const Eigen::Quaterniond& q, const Eigen::Vector3d& omega_body) {
   const Eigen::Quaterniond r =
@@ -68,29 +63,7 @@ bool QuadrotorSimOptions::isValid(std::string* why) const {
 }
 
 double distanceToGateFrame(const core::Gate& gate, double t, const Eigen::Vector3d& p_world) {
-  const Eigen::Vector3d center = gate.motion ? gate.motion->position(t) : gate.center;
-  const Eigen::Vector3d n = gate.normal();
-  const Eigen::Vector3d d = p_world - center;
-  if (gate.shape == core::GateShape::kRing) {
-    // Torus: distance to the centre-line circle minus the tube radius.
-    const double axial = d.dot(n);
-    const double radial = (d - axial * n).norm();
-    return std::max(std::hypot(radial - gate.radius, axial) - 0.5 * gate.thickness, 0.0);
-  }
-  // Rectangle frame in gate coordinates (n, u = e_z x n, e_z), as sim/world.cpp builds it.
-  const Eigen::Vector3d u = Eigen::Vector3d::UnitZ().cross(n).normalized();
-  const Eigen::Vector3d local(d.dot(n), d.dot(u), d.z());
-  const double w = gate.size.x(), h = gate.size.y(), th = gate.thickness;
-  double best = std::numeric_limits<double>::infinity();
-  for (double sign : {-1.0, 1.0}) {
-    const Eigen::Vector3d horizontal_center(0.0, 0.0, sign * (0.5 * h + 0.5 * th));
-    best = std::min(best, boxDistance(local - horizontal_center,
-                                      Eigen::Vector3d(0.5 * th, 0.5 * w + th, 0.5 * th)));
-    const Eigen::Vector3d vertical_center(0.0, sign * (0.5 * w + 0.5 * th), 0.0);
-    best = std::min(
-        best, boxDistance(local - vertical_center, Eigen::Vector3d(0.5 * th, 0.5 * th, 0.5 * h)));
-  }
-  return best;
+  return gate.frameDistance(t, p_world);
 }
 
 double obstacleEllipsoidValue(const core::Obstacle& obstacle, double t,

@@ -246,6 +246,74 @@ TEST(PlanArbiter, PlanInFlightPassingBesideTheGateIsNotKept) {
   EXPECT_EQ(keeps.decide(detourCandidate(wide), loop.get()).verdict, Verdict::kKeptDetour);
 }
 
+TEST(MinFrameDistance, MeasuresTheClosestApproachToTheRing) {
+  const core::Track map = twoGates();
+  const core::Gate& g0 = map.gates[0];  // 1 m ring, 0.05 m tube, at x = 10 (t = 2 s at 5 m/s)
+  constexpr double kSampling = 1e-9;  // the closest approach falls on a sample (t = 2 s)
+  double at = 0.0;
+  EXPECT_NEAR(minFrameDistance(*offsetLine(0.0, map).trajectory, g0, 0, 4, &at),
+              g0.radius - 0.5 * g0.thickness, kSampling);
+  EXPECT_NEAR(at, 2.0, kSampling);
+  EXPECT_NEAR(minFrameDistance(*offsetLine(0.9, map).trajectory, g0, 0, 4),
+              g0.radius - 0.9 - 0.5 * g0.thickness, kSampling);
+  // Through the tube: 0.
+  EXPECT_EQ(minFrameDistance(*offsetLine(1.0, map).trajectory, g0, 0, 4), 0.0);
+  // An empty window.
+  EXPECT_TRUE(std::isinf(minFrameDistance(*offsetLine(0.9, map).trajectory, g0, 3, 2)));
+}
+
+TEST(PlanArbiter, CandidateGrazingAGateFrameIsRejected) {
+  const core::Track map = twoGates();
+  // 0.9 m above the centre of the 1 m ring: inside the opening, 0.075 m from the tube.
+  PlanCandidate grazing = offsetLine(0.9, map);
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const Decision d = arbiter.decide(grazing, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_NE(d.reason.find("from the frame of gate G0 at t=2"), std::string::npos) << d.reason;
+  // 0.5 m above: 0.475 m from the tube, flies.
+  EXPECT_EQ(arbiter.decide(offsetLine(0.5, map), nullptr).verdict, Verdict::kFly);
+  PlanArbiterOptions off;
+  off.frame_clearance = 0.0;
+  PlanArbiter unchecked(2, off);
+  EXPECT_EQ(unchecked.decide(grazing, nullptr).verdict, Verdict::kFly);
+}
+
+// twoGates() moved to height z, with G0 of radius r0.
+core::Track gatesAt(double z, double r0) {
+  core::Track track = twoGates();
+  for (core::Gate& g : track.gates) {
+    g.center.z() = z;
+    g.motion = std::make_shared<core::StaticMotion>(g.center);
+  }
+  track.gates[0].radius = r0;
+  return track;
+}
+
+// A candidate flying along x at z through both gates of `map` at `speed` from t = 0.
+PlanCandidate lineAt(double z, double speed, const core::Track& map) {
+  PlanCandidate c = candidate(speed, false, map);
+  c.input.state.col(0) = Eigen::Vector3d(0, 0, z);
+  c.trajectory = line(0.0, c.input.state.col(0), Eigen::Vector3d(speed, 0, 0), 20.0 / speed);
+  return c;
+}
+
+TEST(PlanArbiter, PlanInFlightGrazingTheNextGateFrameIsNotKept) {
+  // Flown through the centres at z = 1.1. The estimate then puts G0 0.2 m higher, as a 0.4 m
+  // ring: the flown plan still meets it within keep_gate_error and inside its opening, but
+  // 0.175 m from its tube. A slower periodic replan through the new centres is then flown.
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate flown = lineAt(1.1, 5.0, gatesAt(1.1, 1.0));
+  ASSERT_EQ(arbiter.decide(flown, nullptr).verdict, Verdict::kFly);
+  const PlanCandidate slower = lineAt(1.3, 4.0, gatesAt(1.3, 0.4));
+  EXPECT_EQ(arbiter.decide(slower, flown.trajectory.get()).verdict, Verdict::kFly);
+  // Without the rule the plan in flight is still good and the slower replan is kept out.
+  PlanArbiterOptions no_frame_check;
+  no_frame_check.frame_clearance = 0.0;
+  PlanArbiter keeps(2, no_frame_check);
+  ASSERT_EQ(keeps.decide(flown, nullptr).verdict, Verdict::kFly);
+  EXPECT_EQ(keeps.decide(slower, flown.trajectory.get()).verdict, Verdict::kKeptSlower);
+}
+
 TEST(PlanArbiter, FreezesShortlyBeforeThePlannedGate) {
   PlanArbiter arbiter(2, PlanArbiterOptions{});
   ASSERT_EQ(arbiter.decide(candidate(5.0, false, twoGates()), nullptr).verdict, Verdict::kFly);
@@ -281,6 +349,10 @@ TEST(PlanArbiter, InvalidOptionsAreRejected) {
   early.keep_early_crossing = -0.1;
   EXPECT_FALSE(early.isValid(&why));
   EXPECT_NE(why.find("keep_early_crossing"), std::string::npos);
+  PlanArbiterOptions frame;
+  frame.frame_clearance = -0.1;
+  EXPECT_FALSE(frame.isValid(&why));
+  EXPECT_NE(why.find("frame_clearance"), std::string::npos);
 }
 
 }  // namespace

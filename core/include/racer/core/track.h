@@ -52,6 +52,10 @@ struct Gate {
   double extent() const;
   /// The motion is not static, or a motion bound says it moves.
   bool isMoving() const;
+  /// Distance (m) from p_world to the frame's surface with the centre at motion(t) (0 inside
+  /// the frame): ring, a torus of tube diameter `thickness`; rectangle, four bars of width
+  /// `thickness` around the opening (gate axes n, u = e_z x n, e_z, as the renderer builds it).
+  double frameDistance(double t, const Eigen::Vector3d& p_world) const;
 };
 
 struct Obstacle {

@@ -61,9 +61,7 @@ struct Collision {
 const char* toString(Collision::Kind kind);
 
 /// Distance (m) from p_world to the solid frame of a gate at time t (0 inside the material).
-/// Ring: torus of centre-line radius `radius` and tube radius thickness/2 in the plane normal to
-/// gate.normal(). Rectangle: four bars of width `thickness` (also their depth along the normal)
-/// around the size[0] x size[1] opening (width horizontal, height vertical).
+/// core::Gate::frameDistance (the collision test uses it with the true gates).
 double distanceToGateFrame(const core::Gate& gate, double t, const Eigen::Vector3d& p_world);
 
 /// Ellipsoid value (x - y(t))^T H (x - y(t)) of an obstacle at time t with its semi-axes grown
