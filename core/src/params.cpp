@@ -140,7 +140,8 @@ double Gate::frameDistance(double t, const Eigen::Vector3d& p_world) const {
   double best = std::numeric_limits<double>::infinity();
   for (double sign : {-1.0, 1.0}) {
     const Eigen::Vector3d horizontal_bar(0.0, 0.0, sign * (0.5 * h + 0.5 * th));
-    best = std::min(best, box(local - horizontal_bar, Eigen::Vector3d(0.5 * th, 0.5 * w + th, 0.5 * th)));
+    best = std::min(best,
+                    box(local - horizontal_bar, Eigen::Vector3d(0.5 * th, 0.5 * w + th, 0.5 * th)));
     const Eigen::Vector3d vertical_bar(0.0, sign * (0.5 * w + 0.5 * th), 0.0);
     best = std::min(best, box(local - vertical_bar, Eigen::Vector3d(0.5 * th, 0.5 * th, 0.5 * h)));
   }

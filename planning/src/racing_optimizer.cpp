@@ -176,7 +176,7 @@ constexpr int kMaxGuessSlowdowns = 12;
 constexpr double kGuessSlowdown = 1.3;
 constexpr int kMaxRestarts = 8;
 constexpr int kMaxEscalatedSamples = 64;  // constraint points per piece in a penalty escalation
-constexpr double kCoincident = 1e-6;  // m
+constexpr double kCoincident = 1e-6;      // m
 
 class CeresObjective final : public ceres::FirstOrderFunction {
  public:

@@ -249,7 +249,7 @@ TEST(PlanArbiter, PlanInFlightPassingBesideTheGateIsNotKept) {
 TEST(MinFrameDistance, MeasuresTheClosestApproachToTheRing) {
   const core::Track map = twoGates();
   const core::Gate& g0 = map.gates[0];  // 1 m ring, 0.05 m tube, at x = 10 (t = 2 s at 5 m/s)
-  constexpr double kSampling = 1e-9;  // the closest approach falls on a sample (t = 2 s)
+  constexpr double kSampling = 1e-9;    // the closest approach falls on a sample (t = 2 s)
   double at = 0.0;
   EXPECT_NEAR(minFrameDistance(*offsetLine(0.0, map).trajectory, g0, 0, 4, &at),
               g0.radius - 0.5 * g0.thickness, kSampling);
