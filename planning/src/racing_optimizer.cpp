@@ -469,13 +469,15 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
   summary.message = message.str();
 }
 
-/// True when the validated result breaks a constraint that a penalty term enforces (thrust,
-/// body rate, floor, obstacles), so stiffer penalties can help; not for missed gates, detours
-/// or crawls.
+/// True when the validated result fails only on the limits (thrust, body rate) or the floor,
+/// which stiffer penalties can fix; not for missed gates, detours or crawls, and not inside an
+/// obstacle: escalated there, a direct path squeezed past an obstacle at exactly its margin
+/// and beat the paths around it (6 obstacle collisions on the default track's seeds
+/// 1000..1199 instead of 0).
 bool penaltiesViolated(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
                        const RacingOptions& options, const RacingSummary& summary) {
+  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) return false;
   if (!withinLimits(summary.stats, quadrotor, options.limit_tolerance, nullptr)) return true;
-  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) return true;
   return std::isfinite(options.floor_height) &&
          !(summary.stats.min_height >= options.floor_height - options.floor_tolerance);
 }

@@ -93,10 +93,11 @@ struct RacingOptions {
   /// lambda_e: cost per s^3 of max(0, GateTarget::earliest_crossing - t_n)^3 (cubic, as the
   /// penalties). Against rho = 1e4 it leaves about sqrt(rho / (3 lambda_e)) = 0.02 s early.
   double earliest_crossing_weight = 1.0e7;
-  /// Penalty continuation: a solve whose validated result is outside the limits (thrust, body
-  /// rate, speed), dips below the floor or enters an obstacle is solved again from where it
-  /// ended with every penalty weight times penalty_escalation_factor and twice the constraint
-  /// points per piece (up to 64), at most this many times; the first usable result is kept.
+  /// Penalty continuation: a solve whose validated result is outside the thrust or body-rate
+  /// limits or dips below the floor (and is clear of every obstacle) is solved again from
+  /// where it ended with every penalty weight times penalty_escalation_factor and twice the
+  /// constraint points per piece (up to 64), at most this many times; the first usable
+  /// result is kept.
   /// The cubic penalties balance rho at a small violation that grows where a constraint point
   /// misses a peak, so a stiffer, denser restart usually lands inside. 0 = off.
   int penalty_escalations = 2;
