@@ -25,15 +25,11 @@ std::string fixed(double v, int digits = 3) {
 
 // A constant-position plan from t0 (the MPC holds p_world): after an odometry jump and
 // without a map. Degree-5 coefficients like the planner's pieces (constant term only).
+// Hold a point from t0: a brake from rest (runtime::brakeToHover) is just the hold.
 std::shared_ptr<const core::PiecewisePolynomial> holdPlan(const Eigen::Vector3d& p_world,
                                                           double t0) {
-  constexpr double kHoldDuration = 1e4;  // s: longer than any flight
-  core::PolynomialPiece piece;
-  piece.duration = kHoldDuration;
-  piece.coeffs = Eigen::Matrix<double, 3, Eigen::Dynamic>::Zero(3, 6);
-  piece.coeffs.col(0) = p_world;
-  return std::make_shared<const core::PiecewisePolynomial>(
-      t0, std::vector<core::PolynomialPiece>{piece});
+  constexpr double kUnusedDeceleration = 1.0;  // m/s^2; nothing to brake from rest
+  return runtime::brakeToHover(p_world, Eigen::Vector3d::Zero(), t0, kUnusedDeceleration);
 }
 
 bool accepted(const std::optional<CommandAck>& ack) {
