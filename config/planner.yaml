@@ -33,7 +33,7 @@ limit_tolerance: 0.03      # validated overshoot allowed
 gate_tolerance: 1.0e-6     # m, hard gates / openings must be met to this
 jerk_continuity_weight: 0.0  # lambda_j per (m/s^3)^2 of jerk jump at gates; 0 = off (paper)
 earliest_crossing_weight: 1.0e7  # lambda_e per s^3 before a gate's earliest crossing (unidentified moving gates)
-penalty_escalations: 2     # re-solves with stiffer penalties when the result breaks a limit, the floor or an obstacle
+penalty_escalations: 0     # re-solves with stiffer penalties when the result breaks a limit or the floor; 0 = off
 penalty_escalation_factor: 10.0  # weight factor per re-solve (constraint points per piece doubled)
 max_detour_factor: 3.0     # not usable: path > 3x straight line or time > 3x its bound; 0 = off
 free_tail: true            # optimise the end velocity and acceleration

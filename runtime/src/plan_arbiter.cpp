@@ -178,19 +178,18 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
                   " s, before its planned crossing at " + fmt(new_times[j]) + " s"};
     window_start = new_times[j];
   }
-  if (options_.frame_clearance > 0.0 && !new_times.empty()) {
-    const double t_end = new_times.back() + options_.frame_check_after;
-    for (std::size_t j = 0; j < new_times.size() && j < c.input.gates.size(); ++j) {
-      const int seq = next_gate + static_cast<int>(j);
-      if (seq >= num_sequence_ || seq >= static_cast<int>(c.estimate.sequence.size())) break;
-      const core::Gate& gate = c.estimate.sequenceGate(seq);
-      double at = 0.0;
-      const double d = minFrameDistance(*c.trajectory, gate, c.input.time, t_end, &at);
-      if (d < options_.frame_clearance)
-        return {Verdict::kRejected, "passes " + fmt(d) + " m from the frame of gate " + gate.id +
-                                        " at t=" + fmt(at) + " s (frame_clearance " +
-                                        fmt(options_.frame_clearance) + " m)"};
-    }
+  // Only the next gate: farther ones are replanned many times before they are reached, and
+  // rejecting a candidate for them left stale plans in force (default track seed 1073).
+  if (options_.frame_clearance > 0.0 && !new_times.empty() && next_gate < num_sequence_ &&
+      next_gate < static_cast<int>(c.estimate.sequence.size())) {
+    const core::Gate& gate = c.estimate.sequenceGate(next_gate);
+    double at = 0.0;
+    const double d = minFrameDistance(*c.trajectory, gate, c.input.time,
+                                      new_times[0] + options_.frame_check_after, &at);
+    if (d < options_.frame_clearance)
+      return {Verdict::kRejected, "passes " + fmt(d) + " m from the frame of gate " + gate.id +
+                                      " at t=" + fmt(at) + " s (frame_clearance " +
+                                      fmt(options_.frame_clearance) + " m)"};
   }
   const bool in_flight_still_good = active && stillGood(c, *active);
   // Periodic replans arriving later than the plan in flight at the farthest gate both cover are

@@ -99,8 +99,11 @@ struct RacingOptions {
   /// constraint points per piece (up to 64), at most this many times; the first usable
   /// result is kept.
   /// The cubic penalties balance rho at a small violation that grows where a constraint point
-  /// misses a peak, so a stiffer, denser restart usually lands inside. 0 = off.
-  int penalty_escalations = 2;
+  /// misses a peak, so a stiffer, denser restart usually lands inside. 0 = off (the default:
+  /// in the closed loop it turned rejected replans into flown ones, 139 instead of 123 of 200
+  /// fault-soak runs completed, but 190 / 200 instead of 198 / 200 default-track laps: the
+  /// flown plans took the drone into a moving obstacle's path while it waited).
+  int penalty_escalations = 0;
   double penalty_escalation_factor = 10.0;  ///< > 1
   /// Crossing-time search before the continuous solve when targets move (seeds for global
   /// plans, a retimed warm start for local replans; crossing_time_search.h).

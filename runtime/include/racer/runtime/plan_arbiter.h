@@ -18,8 +18,8 @@
 //    the next gate's plane outside its opening before then, and not crossing any gate of the
 //    candidate's horizon more than keep_early_crossing before its earliest_crossing
 //    (planning::GateTarget);
-//  - frame clearance: a candidate passing closer than frame_clearance to the frame of one of
-//    its gates is rejected; a plan in flight doing so at the next gate is no longer kept;
+//  - frame clearance: a candidate passing closer than frame_clearance to the frame of the
+//    next gate is rejected; a plan in flight doing so is no longer kept;
 //  - no early misses: a candidate that crosses the plane of one of its gates outside the
 //    opening before its planned crossing (within the passage zone of GateProgress, so the
 //    drone would be scored as missing the gate there) is rejected. With moving gates the
@@ -46,9 +46,9 @@ struct PlanArbiterOptions {
   double keep_gate_error = 0.25;     ///< m
   /// s: nor crossing a gate more than this before its earliest_crossing.
   double keep_early_crossing = 0.1;
-  /// m: a candidate that passes closer than this to the (predicted) frame of one of its gates
-  /// before it leaves the last one is rejected, and a plan in flight that does so at the next
-  /// gate is no longer kept by the keep rules. The simulator's collision sphere is 0.15 m (the
+  /// m: a candidate that passes closer than this to the (predicted) frame of the next gate
+  /// before it has left it (frame_check_after past its planned crossing) is rejected, and a
+  /// plan in flight that does so is no longer kept by the keep rules. The simulator's collision sphere is 0.15 m (the
   /// arm length); 0.1 m more for tracking error. The default track's narrowest opening (GAP,
   /// 0.7 m wide) leaves 0.35 m at its centre. 0 disables the rule.
   double frame_clearance = 0.25;
