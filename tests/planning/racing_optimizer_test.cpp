@@ -71,6 +71,15 @@ RacingProblem fullProblem() {
   return p;
 }
 
+/// fullProblem() without the obstacle and the attitude gate, every gate static.
+RacingProblem staticGatesProblem() {
+  RacingProblem problem = fullProblem();
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  problem.gates[1].center = staticAt(12, -1, 2);
+  return problem;
+}
+
 struct GradientCase {
   std::string name;
   GateConstraintMode mode;
@@ -202,10 +211,7 @@ TEST(RacingOptimizer, PenaltyEscalationBringsAnOverLimitSolveInside) {
   // Limit penalties 1e4 times weaker than the defaults: the first solve trades the limits for
   // time and fails validation; two escalated re-solves from there (x100 each, back to the
   // default weights) end inside.
-  RacingProblem problem = fullProblem();
-  problem.obstacles.clear();
-  problem.gates[2].attitude.reset();
-  problem.gates[1].center = staticAt(12, -1, 2);
+  const RacingProblem problem = staticGatesProblem();
   RacingOptions options;
   options.max_iterations = 300;
   options.thrust_weight = 1e-2;
@@ -346,10 +352,7 @@ TEST(RacingOptimizer, OpeningsAreCrossedInsideTheMarginAndFasterThanCentres) {
 
 TEST(RacingOptimizer, JerkContinuityRemovesTheBodyRateJumpAtGates) {
   constexpr double kMaxJump = 0.3;  // rad/s, the bound on the body-rate jump at a gate
-  RacingProblem problem = fullProblem();
-  problem.obstacles.clear();
-  problem.gates[2].attitude.reset();
-  problem.gates[1].center = staticAt(12, -1, 2);
+  const RacingProblem problem = staticGatesProblem();
   RacingOptions plain;
   plain.max_iterations = 400;
   RacingOptions smooth = plain;
@@ -500,10 +503,7 @@ TEST(RacingOptimizer, FloorAboveATargetIsLoweredUnderIt) {
 // Warm starts from a reference whose targets have moved since bend onto the new targets: the
 // guess's waypoints shift by the blend of the start and gate moves.
 TEST(Replanner, GuessFromReferenceBlendsOntoMovedTargets) {
-  RacingProblem problem = fullProblem();
-  problem.obstacles.clear();
-  problem.gates[2].attitude.reset();
-  problem.gates[1].center = staticAt(12, -1, 2);
+  const RacingProblem problem = staticGatesProblem();
   RacingOptions options;
   options.max_iterations = 300;
   const RacingResult reference = RacingOptimizer(testQuadrotor(false), options).solve(problem);

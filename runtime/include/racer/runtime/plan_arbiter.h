@@ -48,9 +48,9 @@ struct PlanArbiterOptions {
   double keep_early_crossing = 0.1;
   /// m: a candidate that passes closer than this to the (predicted) frame of the next gate
   /// before it has left it (frame_check_after past its planned crossing) is rejected, and a
-  /// plan in flight that does so is no longer kept by the keep rules. The simulator's collision sphere is 0.15 m (the
-  /// arm length); 0.1 m more for tracking error. The default track's narrowest opening (GAP,
-  /// 0.7 m wide) leaves 0.35 m at its centre. 0 disables the rule.
+  /// plan in flight that does so is no longer kept by the keep rules. The simulator's collision
+  /// sphere is 0.15 m (the arm length); 0.1 m more for tracking error. The default track's
+  /// narrowest opening (GAP, 0.7 m wide) leaves 0.35 m at its centre. 0 disables the rule.
   double frame_clearance = 0.25;
   /// s after the planned crossing of a gate during which the frame is still checked (the
   /// drone is still beside it).
