@@ -2,9 +2,9 @@
 # CI steps after scripts/test.sh:
 #  1. ASan + UBSan (RACER_SANITIZE=ON, -O1) over the whole test suite in build-asan/ (the racer
 #     binary the CLI tests run is instrumented too), except RACER_ASAN_EXCLUDE below.
-#  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the live loop
-#     (grabber thread), `racer live`, and the replanner's topology threads (`racer plan` local
-#     replans, closed-loop runs).
+#  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the worker
+#     pools, the live loop (grabber thread), `racer live`, and the replanner's topology
+#     threads (`racer plan` local replans, closed-loop runs).
 # Suppressions in scripts/sanitizer/ cover third-party driver plugins only (see the files).
 #   scripts/test_sanitize.sh [asan|tsan|all]   (default all)
 set -euo pipefail
@@ -16,7 +16,7 @@ jobs=2  # the CI machine has two cores
 # the CLI tests (simulate, replay, record). Excluded from the ASan run only.
 RACER_ASAN_EXCLUDE='ClosedLoop\.'
 # Tests whose executables TSan builds and runs.
-tsan_targets=(live_test live_command_test plan_command_test racer)
+tsan_targets=(worker_pool_test live_test live_command_test plan_command_test racer)
 
 supp="$PWD/scripts/sanitizer"
 launcher=()
