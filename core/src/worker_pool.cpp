@@ -55,7 +55,15 @@ void WorkerPool::run(int count, const std::function<void(int)>& task) {
   if (count <= 0) return;
   std::lock_guard<std::mutex> serial(run_mutex_);
   if (workers_.empty() || count == 1) {
-    for (int i = 0; i < count; ++i) task(i);
+    std::exception_ptr error;
+    for (int i = 0; i < count; ++i) {
+      try {
+        task(i);
+      } catch (...) {
+        if (!error) error = std::current_exception();
+      }
+    }
+    if (error) std::rethrow_exception(error);
     return;
   }
   {

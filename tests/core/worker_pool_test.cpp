@@ -45,6 +45,14 @@ TEST(WorkerPool, SingleThreadRunsOnTheCaller) {
     sum += i;
   });
   EXPECT_EQ(sum, 45);
+  int calls = 0;
+  EXPECT_THROW(pool.run(4,
+                        [&](int i) {
+                          ++calls;
+                          if (i == 1) throw std::runtime_error("task 1");
+                        }),
+               std::runtime_error);
+  EXPECT_EQ(calls, 4);  // as with workers: the other indices still run
   EXPECT_THROW(WorkerPool(0), std::invalid_argument);
 }
 
