@@ -1,6 +1,7 @@
 #include "racer/estimation/gate_tracks.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -271,6 +272,23 @@ bool GateTracks::learntMovingGate(int gate) const {
   const core::Gate& prior = prior_.gates[gate];
   return !options_.prior_motion && prior.motion_bound && prior.motion_bound->max_speed > 0.0 &&
          prior.motion_bound->max_excursion > 0.0;
+}
+
+double GateTracks::gatePositionStd(int gate, double t) const {
+  if (std::isnan(first_detection_.at(gate))) return prior_.gates[gate].prior_uncertainty;
+  Eigen::Matrix3d covariance;
+  if (offset_[gate].enabled) {
+    // The offset is a random walk of offset_psd since its last update.
+    const double dt = std::max(0.0, t - offset_[gate].time);
+    covariance = offset_[gate].covariance + options_.offset_psd * dt * Eigen::Matrix3d::Identity();
+  } else {
+    Eigen::Vector3d mean;
+    gates_[gate]->gateTracker(0).predictPosition(t, &mean, &covariance);
+  }
+  const double largest =
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvalues().maxCoeff();
+  return std::isfinite(largest) ? std::sqrt(std::max(0.0, largest))
+                                : std::numeric_limits<double>::infinity();
 }
 
 GateMotionStatus GateTracks::gateMotionStatus(int gate) const {

@@ -50,6 +50,7 @@ bool PipelineOptions::isValid(std::string* why) const {
     return core::fail(why, "identification_min_speed: must be >= 0");
   if (!(max_wait_ratio > 0.0))  // +inf: never skipped
     return core::fail(why, "max_wait_ratio: must be > 0 (+inf: never skipped)");
+  if (!non_negative(opening_sigmas)) return core::fail(why, "opening_sigmas: must be >= 0");
   if (threads < 1) return core::fail(why, "threads: must be >= 1");
   return true;
 }
@@ -290,6 +291,7 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
       candidate.estimate, x0, ts, progress_.next(), options_.replanner.horizon, true);
   if (problem.gates.empty()) return;
   setEarliestCrossings(t, &problem);
+  setOpeningMargins(t, &problem);
   candidate.input.state = x0;
   candidate.input.time = ts;
   candidate.input.gates = problem.gates;
@@ -316,6 +318,21 @@ double identificationBound(const estimation::GateMotionStatus& status, double t,
       earliest - planned > options.max_wait_ratio * (planned - t))
     return kNone;
   return earliest;
+}
+
+void Pipeline::setOpeningMargins(double t, planning::RacingProblem* problem) const {
+  if (!tracks_ ||
+      options_.replanner.racing.gate_constraint != planning::GateConstraintMode::kOpening)
+    return;
+  const int num_sequence = static_cast<int>(prior_.sequence.size());
+  for (std::size_t j = 0; j < problem->gates.size(); ++j) {
+    const int seq = progress_.next() + static_cast<int>(j);
+    if (seq >= num_sequence) break;  // the finish
+    const double planned = arbiter_.plannedTime(seq);
+    const double at = std::isfinite(planned) && planned > t ? planned : t;
+    problem->gates[j].opening.extra_margin =
+        options_.opening_sigmas * tracks_->gatePositionStd(prior_.sequence[seq], at);
+  }
 }
 
 void Pipeline::setEarliestCrossings(double t, planning::RacingProblem* problem) const {

@@ -281,6 +281,27 @@ TEST(GateTracks, LearntObstacleGrowsWithItsUncertainty) {
   EXPECT_DOUBLE_EQ(plain.predictedTrack(0.0).obstacles[0].semi_axes.x(), ob.semi_axes.x());
 }
 
+// Before any detection the std is the map's prior_uncertainty; 20 detections of 5 cm noise
+// bring a static gate's std to about 5 cm / sqrt(20) = 1.1 cm (at most kConvergedTolerance).
+TEST(GateTracks, PositionStdIsThePriorThenShrinksWithDetections) {
+  GateTracks tracks(twoRings(), GateTracksOptions{});
+  EXPECT_DOUBLE_EQ(tracks.gatePositionStd(0, 0.0), 0.5);
+  EXPECT_DOUBLE_EQ(tracks.gatePositionStd(1, 0.0), 3.0);
+  std::mt19937 rng(3);
+  std::normal_distribution<double> noise(0.0, kMeasurementStd);
+  const Eigen::Vector3d a_true(10.2, 0.1, 2.0);
+  for (int k = 0; k < 20; ++k)
+    tracks.updateGates(
+        {detection(a_true + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), k * kFrameDt)});
+  const double now = 20 * kFrameDt;
+  const double std_now = tracks.gatePositionStd(0, now);
+  EXPECT_GT(std_now, 0.0);
+  EXPECT_LT(std_now, kConvergedTolerance);
+  // Predicting further ahead never makes the gate better known; B is still the prior.
+  EXPECT_GE(tracks.gatePositionStd(0, now + 2.0), std_now - 1e-12);
+  EXPECT_DOUBLE_EQ(tracks.gatePositionStd(1, now), 3.0);
+}
+
 TEST(GateTracks, InvalidInputIsRejected) {
   GateTracksOptions options;
   options.reset_std = 0.0;

@@ -262,5 +262,49 @@ TEST(PipelineOptions, IdentificationWaitOptionsAreChecked) {
       "max_wait_ratio");
 }
 
+// Opening mode: an undetected gate keeps opening_sigmas x its prior_uncertainty (1 m) from the
+// frame on top of gate_margin; a gate seen 15 times with 5 cm noise keeps only a few cm more.
+// Centre mode leaves the openings alone.
+TEST(PipelineOpeningMargin, ExtraMarginIsSigmasTimesTheGatesPositionStd) {
+  constexpr double kFrameDt = 1.0 / 30.0, kNoise = 0.05;  // s, m
+  const core::Track map = staticThenMoving(2.0);
+  PipelineOptions options;
+  options.replanner.racing.gate_constraint = planning::GateConstraintMode::kOpening;
+  options.opening_sigmas = 3.0;
+  std::vector<PlanCandidate> submitted;
+  const std::unique_ptr<Pipeline> pipeline = capturingPipeline(map, options, &submitted);
+  constexpr int kDetections = 15;
+  for (int k = 0; k < kDetections; ++k) {
+    MeasurementBatch batch;
+    batch.t = k * kFrameDt;
+    estimation::GateMeasurement m;
+    m.position.t = batch.t;
+    m.position.position_world = map.gates[0].center;
+    m.position.covariance_world = Eigen::Matrix3d::Identity() * kNoise * kNoise;
+    batch.gates = {m};
+    pipeline->integrate(batch);
+  }
+  pipeline->update(kDetections * kFrameDt, hoverAtStart());
+  ASSERT_EQ(submitted.size(), 1u);
+  const std::vector<planning::GateTarget>& gates = submitted.front().input.gates;
+  ASSERT_GE(gates.size(), 2u);
+  EXPECT_GT(gates[0].opening.extra_margin, 0.0);
+  EXPECT_LT(gates[0].opening.extra_margin, options.opening_sigmas * kNoise);
+  EXPECT_NEAR(gates[1].opening.extra_margin,
+              options.opening_sigmas * map.gates[1].prior_uncertainty, 1e-12);
+  options.replanner.racing.gate_constraint = planning::GateConstraintMode::kHard;
+  const std::vector<PlanCandidate> centres = firstReplan(map, options, 0.4);
+  ASSERT_EQ(centres.size(), 1u);
+  for (const planning::GateTarget& g : centres.front().input.gates)
+    EXPECT_EQ(g.opening.extra_margin, 0.0);
+}
+
+TEST(PipelineOptions, OpeningSigmasAreChecked) {
+  expectInvalid([](PipelineOptions& o) { o.opening_sigmas = -1.0; }, "opening_sigmas");
+  expectInvalid(
+      [](PipelineOptions& o) { o.opening_sigmas = std::numeric_limits<double>::infinity(); },
+      "opening_sigmas");
+}
+
 }  // namespace
 }  // namespace racer::runtime

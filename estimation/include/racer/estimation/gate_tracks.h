@@ -129,6 +129,9 @@ class GateTracks {
   core::TimeFunctionPtr gatePrediction(int gate) const;
   /// Identification state of gate i's motion (prior map order).
   GateMotionStatus gateMotionStatus(int gate) const;
+  /// m: the largest std of gate i's predicted position at t (square root of the largest
+  /// eigenvalue of its covariance); the map's prior_uncertainty before any detection.
+  double gatePositionStd(int gate, double t) const;
   /// The prior map with predicted gate motions and tracked obstacles (grown as above) at t.
   core::Track predictedTrack(double t) const;
   const core::Track& priorMap() const { return prior_; }

@@ -79,6 +79,12 @@ struct PipelineOptions {
   /// costs more: 0.5 gave 196 / 200 on the default track's seeds 1000..1199 (one O2 collision)
   /// and 12 / 20 on moving_gate.yaml (4 collisions with the gate), +inf 197 / 200 and 14 / 20.
   double max_wait_ratio = std::numeric_limits<double>::infinity();
+  /// With gate_constraint opening (replanner.racing): each gate's crossing point also keeps
+  /// opening_sigmas x the std of the gate's predicted position (GateTracks::gatePositionStd at
+  /// the plan in flight's crossing, else now) from the frame, so an uncertain gate is aimed
+  /// at its centre and a well-tracked one anywhere in its opening (GateOpening::extra_margin).
+  /// >= 0.
+  double opening_sigmas = 3.0;
   int threads = 2;  ///< replanner candidates
   bool isValid(std::string* why) const;
 };
@@ -165,6 +171,7 @@ class Pipeline {
   /// GateTarget::earliest_crossing of the problem's unidentified moving gates (see
   /// PipelineOptions::wait_for_identification).
   void setEarliestCrossings(double t, planning::RacingProblem* problem) const;
+  void setOpeningMargins(double t, planning::RacingProblem* problem) const;
   planning::BoundaryState planState(double tau) const;
   void say(const std::string& line) const {
     if (log_) log_(line);
