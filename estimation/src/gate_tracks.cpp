@@ -33,6 +33,9 @@ bool GateTracksOptions::isValid(std::string* why) const {
   if (!positive(association_prior_scale))
     return core::fail(why, "association_prior_scale: must be > 0");
   if (!positive(association_margin)) return core::fail(why, "association_margin: must be > 0");
+  if (std::isnan(ground_height) || ground_height == std::numeric_limits<double>::infinity())
+    return core::fail(why, "ground_height: must be finite or -inf (off)");
+  if (!non_negative(ground_tolerance)) return core::fail(why, "ground_tolerance: must be >= 0");
   if (!non_negative(bound_margin)) return core::fail(why, "bound_margin: must be >= 0");
   if (!positive(observation_gap)) return core::fail(why, "observation_gap: must be > 0");
   if (!non_negative(offset_psd)) return core::fail(why, "offset_psd: must be >= 0");
@@ -130,6 +133,7 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
     int nearest = -1;
     double nearest_distance = std::numeric_limits<double>::infinity();
     const PositionMeasurement& m = detections[d].position;
+    if (m.position_world.z() < options_.ground_height - options_.ground_tolerance) continue;
     for (std::size_t g = 0; g < gates_.size(); ++g) {
       if (prior_.gates[g].shape != detections[d].shape) continue;
       if ((m.position_world - prior_.gates[g].center).norm() > associationRadius(g)) continue;

@@ -1,5 +1,6 @@
 #include "racer/runtime/plan_arbiter.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -44,6 +45,8 @@ bool PlanArbiterOptions::isValid(std::string* why) const {
   if (!non_negative(keep_early_crossing))
     return core::fail(why, "keep_early_crossing: must be >= 0");
   if (!non_negative(frame_clearance)) return core::fail(why, "frame_clearance: must be >= 0");
+  if (std::isnan(min_height) || min_height == std::numeric_limits<double>::infinity())
+    return core::fail(why, "min_height: must be finite or -inf (off)");
   if (!non_negative(frame_check_after)) return core::fail(why, "frame_check_after: must be >= 0");
   return true;
 }
@@ -86,6 +89,24 @@ double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core:
     }
   }
   return best;
+}
+
+double lowestHeight(const core::PiecewisePolynomial& trajectory, double t0, double* at) {
+  constexpr double kStep = 0.01;  // s; a dive at 9 m/s is off by < 9 cm
+  t0 = std::max(t0, trajectory.startTime());
+  const double t1 = trajectory.endTime();
+  double lowest = std::numeric_limits<double>::infinity();
+  if (!(t1 >= t0)) return lowest;
+  const int steps = static_cast<int>(std::ceil((t1 - t0) / kStep));
+  for (int k = 0; k <= steps; ++k) {
+    const double t = std::min(t0 + k * kStep, t1);
+    const double z = trajectory.position(t).z();
+    if (z < lowest) {
+      lowest = z;
+      if (at) *at = t;
+    }
+  }
+  return lowest;
 }
 
 PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options, double crossing_zone)
@@ -134,6 +155,7 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
   for (int k = 0; k <= kChecks; ++k) {
     const double tau = ts + (end - ts) * k / kChecks;
     const Eigen::Vector3d p = active.position(tau);
+    if (p.z() < std::min(options_.min_height, active.position(ts).z())) return false;
     for (const core::Obstacle& ob : c.estimate.obstacles)
       if (ob.ellipsoidValue(tau, p, options_.keep_clearance) < 1.0) return false;
   }
@@ -163,6 +185,12 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
   if (!outcome.accepted || !c.trajectory)
     return {Verdict::kRejected,
             outcome.reason.empty() ? outcome.best.summary.message : outcome.reason};
+  // A start below min_height (a take-off) only may not go lower than the start.
+  double lowest_at = 0.0;
+  const double lowest = lowestHeight(*c.trajectory, c.input.time, &lowest_at);
+  if (lowest < std::min(options_.min_height, c.input.state(2, 0)))
+    return {Verdict::kRejected, "goes down to z = " + fmt(lowest) + " m at t=" + fmt(lowest_at) +
+                                    " s (min_height " + fmt(options_.min_height) + " m)"};
   const int next_gate = c.input.next_sequence_index;
   const std::vector<double>& new_times = outcome.best.summary.gate_times;
   double window_start = c.input.time;

@@ -302,6 +302,23 @@ TEST(GateTracks, PositionStdIsThePriorThenShrinksWithDetections) {
   EXPECT_DOUBLE_EQ(tracks.gatePositionStd(1, now), 3.0);
 }
 
+// A detection whose centre is more than ground_tolerance below the ground is no gate (a ring
+// centre is never underground); one just above the tolerance still counts.
+TEST(GateTracks, DetectionInsideTheGroundGoesToNone) {
+  core::Track map;
+  map.gates = {ring("A", {10, 0, 1.0}, 3.0)};  // wide prior: 7 m association radius
+  map.sequence = {0};
+  GateTracksOptions options;
+  GateTracks tracks(map, options);
+  const double below = options.ground_height - options.ground_tolerance;
+  EXPECT_EQ(tracks.updateGates({detection({10, 0, below - 0.1}, 0.0)}), std::vector<int>{-1});
+  EXPECT_TRUE(std::isnan(tracks.gateMotionStatus(0).first_detection));
+  EXPECT_EQ(tracks.updateGates({detection({10, 0, below + 0.1}, kFrameDt)}), std::vector<int>{0});
+  options.ground_height = -std::numeric_limits<double>::infinity();  // off
+  GateTracks anywhere(map, options);
+  EXPECT_EQ(anywhere.updateGates({detection({10, 0, -3.0}, 0.0)}), std::vector<int>{0});
+}
+
 TEST(GateTracks, InvalidInputIsRejected) {
   GateTracksOptions options;
   options.reset_std = 0.0;
@@ -317,6 +334,14 @@ TEST(GateTracks, InvalidInputIsRejected) {
   options.observation_gap = 0.0;
   EXPECT_FALSE(options.isValid(&why));
   EXPECT_NE(why.find("observation_gap"), std::string::npos);
+  options = GateTracksOptions{};
+  options.ground_tolerance = -0.1;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("ground_tolerance"), std::string::npos);
+  options = GateTracksOptions{};
+  options.ground_height = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("ground_height"), std::string::npos);
   EXPECT_THROW(GateTracks(core::Track{}, GateTracksOptions{}), std::invalid_argument);
 }
 

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 namespace racer::runtime {
 namespace {
@@ -337,6 +338,44 @@ TEST(PlanArbiter, DetectsAPlannedGateThatMoved) {
   EXPECT_FALSE(arbiter.plannedGateMoved(moved, 2, 0.2));  // both gates behind
 }
 
+TEST(LowestHeight, FindsTheLowestPointAfterT0) {
+  // Descends from z = 2 at 1 m/s for 3 s: lowest at the end, z = -1.
+  const auto dive = line(0.0, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(5, 0, -1), 3.0);
+  double at = 0.0;
+  EXPECT_NEAR(lowestHeight(*dive, 0.0, &at), -1.0, kTimeTolerance);
+  EXPECT_NEAR(at, 3.0, kTimeTolerance);
+  EXPECT_EQ(lowestHeight(*dive, 4.0), std::numeric_limits<double>::infinity());
+}
+
+// A gate estimate underground (a false detection) makes the planner aim below the ground: such
+// a candidate is rejected, and a plan in flight that dives there is no longer kept.
+TEST(PlanArbiter, CandidateGoingBelowMinHeightIsRejected) {
+  core::Track map = twoGates();
+  map.gates[1].center.z() = -2.0;
+  map.gates[1].motion = std::make_shared<core::StaticMotion>(map.gates[1].center);
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  PlanCandidate c = candidate(5.0, true, map);
+  // Level to the first gate at 2 s, then down to the second: z = 2 - 2 (t - 2).
+  c.trajectory = std::make_shared<core::PiecewisePolynomial>(
+      0.0, std::vector<core::PolynomialPiece>{
+               linearPiece(Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(5, 0, 0), 2.0),
+               linearPiece(Eigen::Vector3d(10, 0, 2), Eigen::Vector3d(5, 0, -2), 2.0)});
+  const Decision d = arbiter.decide(c, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_NE(d.reason.find("min_height"), std::string::npos) << d.reason;
+  // Off: flown.
+  PlanArbiterOptions off;
+  off.min_height = -std::numeric_limits<double>::infinity();
+  PlanArbiter lenient(2, off);
+  EXPECT_EQ(lenient.decide(c, nullptr).verdict, Verdict::kFly);
+  // The diving plan in flight is not kept against a slower periodic candidate on the sane map.
+  const PlanCandidate slower = candidate(4.5, false, twoGates());
+  EXPECT_EQ(lenient.decide(slower, c.trajectory.get()).verdict, Verdict::kKeptSlower);
+  PlanArbiter strict(2, PlanArbiterOptions{});
+  ASSERT_EQ(strict.decide(candidate(5.0, false, twoGates()), nullptr).verdict, Verdict::kFly);
+  EXPECT_EQ(strict.decide(slower, c.trajectory.get()).verdict, Verdict::kFly);
+}
+
 TEST(PlanArbiter, InvalidOptionsAreRejected) {
   PlanArbiterOptions o;
   o.detour_min_speed = 0.0;
@@ -353,6 +392,10 @@ TEST(PlanArbiter, InvalidOptionsAreRejected) {
   frame.frame_clearance = -0.1;
   EXPECT_FALSE(frame.isValid(&why));
   EXPECT_NE(why.find("frame_clearance"), std::string::npos);
+  PlanArbiterOptions height;
+  height.min_height = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(height.isValid(&why));
+  EXPECT_NE(why.find("min_height"), std::string::npos);
 }
 
 }  // namespace

@@ -69,6 +69,13 @@ struct GateTracksOptions {
   /// and ran off (the static G11 of the default track, 30 m away on seed 1125).
   double association_prior_scale = 2.0;
   double association_margin = 1.0;  ///< m, > 0: odometry drift of the map over a lap and more
+  /// m: world z of the ground (z = 0 in the simulator and the track files) and how far below
+  /// it a detected gate centre may still be (odometry drift, detection noise). A centre lower
+  /// than ground_height - ground_tolerance is inside the ground: not a gate (a false detection
+  /// there took the default track's G10 2.4 m underground and the drone into the ground, fault
+  /// soak seed 125). ground_height -inf: off.
+  double ground_height = 0.0;
+  double ground_tolerance = 0.5;  ///< m, >= 0
   /// Learnt moving gates: predictions are kept within 2 max_excursion + bound_margin of the
   /// mean of the gate's detections in the motion window (estimation::BoundedPrediction): a
   /// stale constant-velocity track otherwise runs on for as long as the gate stays out of view

@@ -55,6 +55,11 @@ struct PlanArbiterOptions {
   /// s after the planned crossing of a gate during which the frame is still checked (the
   /// drone is still beside it).
   double frame_check_after = 0.3;
+  /// m: world z (the ground is z = 0) that no candidate, and no plan kept in flight, may go
+  /// below: the simulator's collision sphere (0.15 m). The planner's floor gives way to the
+  /// lowest gate target (planning::RacingOptimizer), so a gate estimate underground would
+  /// otherwise be flown into. -inf disables the rule.
+  double min_height = 0.15;
   bool isValid(std::string* why) const;
 };
 
@@ -93,6 +98,10 @@ double crossingOutsideOpening(const core::PiecewisePolynomial& trajectory, const
 /// *at (optional) gets the time of that distance.
 double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
                         double t0, double t1, double* at = nullptr);
+
+/// Lowest world z of `trajectory` from t0 to its end (sampled every 0.01 s); +inf when empty.
+/// *at (optional) gets its time.
+double lowestHeight(const core::PiecewisePolynomial& trajectory, double t0, double* at = nullptr);
 
 class PlanArbiter {
  public:
