@@ -257,12 +257,20 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   if (offset_[gate].enabled)
     return std::make_shared<core::OffsetMotion>(prior_.gates[gate].motion, offset_[gate].value);
   core::TimeFunctionPtr prediction = gates_[gate]->gatePrediction(0);
-  if (!options_.bound_moving_gate_predictions || history_[gate].empty()) return prediction;
   auto uncertain = std::dynamic_pointer_cast<const UncertainPrediction>(prediction);
   if (!uncertain) return prediction;
-  const double radius =
-      2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
-  return std::make_shared<BoundedPrediction>(std::move(uncertain), history_mean_[gate], radius);
+  if (options_.bound_moving_gate_predictions && !history_[gate].empty()) {
+    const double radius =
+        2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
+    uncertain =
+        std::make_shared<BoundedPrediction>(std::move(uncertain), history_mean_[gate], radius);
+  }
+  // The map's word bounds every track: no detection farther than associationRadius from the
+  // published centre is taken, so no prediction goes farther either (a constant-velocity
+  // track pulled by false detections ran 9 m from G2 and back through G1, fault soak seed 67).
+  if (!options_.bound_to_prior_map) return uncertain;
+  return std::make_shared<BoundedPrediction>(std::move(uncertain), prior_.gates[gate].center,
+                                             associationRadius(gate));
 }
 
 double GateTracks::associationRadius(std::size_t gate) const {

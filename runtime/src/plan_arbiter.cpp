@@ -45,6 +45,8 @@ bool PlanArbiterOptions::isValid(std::string* why) const {
   if (!non_negative(keep_early_crossing))
     return core::fail(why, "keep_early_crossing: must be >= 0");
   if (!non_negative(frame_clearance)) return core::fail(why, "frame_clearance: must be >= 0");
+  if (!non_negative(frame_check_horizon))
+    return core::fail(why, "frame_check_horizon: must be >= 0");
   if (std::isnan(min_height) || min_height == std::numeric_limits<double>::infinity())
     return core::fail(why, "min_height: must be finite or -inf (off)");
   if (!non_negative(frame_check_after)) return core::fail(why, "frame_check_after: must be >= 0");
@@ -90,6 +92,25 @@ double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core:
   }
   return best;
 }
+
+namespace {
+
+/// The gate of `map` whose frame `trajectory` comes closest to over [t0, t1], and that
+/// distance (+inf, gate -1 for none).
+double nearestFrame(const core::PiecewisePolynomial& trajectory, const core::Track& map, double t0,
+                    double t1, int* gate, double* at) {
+  double best = std::numeric_limits<double>::infinity();
+  *gate = -1;
+  for (std::size_t g = 0; g < map.gates.size(); ++g) {
+    if (!map.gates[g].motion) continue;
+    double when = 0.0;
+    const double d = minFrameDistance(trajectory, map.gates[g], t0, t1, &when);
+    if (d < best) best = d, *gate = static_cast<int>(g), *at = when;
+  }
+  return best;
+}
+
+}  // namespace
 
 double lowestHeight(const core::PiecewisePolynomial& trajectory, double t0, double* at) {
   constexpr double kStep = 0.01;  // s; a dive at 9 m/s is off by < 9 cm
@@ -159,6 +180,13 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
     for (const core::Obstacle& ob : c.estimate.obstacles)
       if (ob.ellipsoidValue(tau, p, options_.keep_clearance) < 1.0) return false;
   }
+  if (options_.frame_clearance > 0.0 && options_.frame_check_horizon > 0.0) {
+    int gate = -1;
+    double at = 0.0;
+    if (nearestFrame(active, c.estimate, ts, ts + options_.frame_check_horizon, &gate, &at) <
+        options_.frame_clearance)
+      return false;
+  }
   const int next_gate = c.input.next_sequence_index;
   for (const PlannedGate& g : planned_gates_) {
     // Crossing a gate before its motion can be known (GateTarget::earliest_crossing).
@@ -218,6 +246,17 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
       return {Verdict::kRejected, "passes " + fmt(d) + " m from the frame of gate " + gate.id +
                                       " at t=" + fmt(at) + " s (frame_clearance " +
                                       fmt(options_.frame_clearance) + " m)"};
+  }
+  if (options_.frame_clearance > 0.0 && options_.frame_check_horizon > 0.0) {
+    int gate = -1;
+    double at = 0.0;
+    const double d = nearestFrame(*c.trajectory, c.estimate, c.input.time,
+                                  c.input.time + options_.frame_check_horizon, &gate, &at);
+    if (d < options_.frame_clearance)
+      return {Verdict::kRejected, "passes " + fmt(d) + " m from the frame of gate " +
+                                      c.estimate.gates[gate].id + " at t=" + fmt(at) +
+                                      " s (frame_clearance " + fmt(options_.frame_clearance) +
+                                      " m)"};
   }
   const bool in_flight_still_good = active && stillGood(c, *active);
   // Periodic replans arriving later than the plan in flight at the farthest gate both cover are

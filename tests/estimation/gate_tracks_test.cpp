@@ -188,7 +188,9 @@ TEST(GateMotionStatus, AGateOutOfViewStartsANewObservationRun) {
 // A learnt moving gate (2 m/s within 1.5 m) seen sliding straight for 1.2 s and then out of
 // view: its constant-velocity track (selected after such a look; after shorter ones a harmonic
 // fit is) runs on, 18.8 m from the detections' mean 8.8 s later; the prediction stays within
-// 2 x 1.5 m + bound_margin of it. Switched off, it runs on.
+// 2 x 1.5 m + bound_margin of it. Switched off, it runs on, but no farther than the gate's
+// association radius (2 x 3 m prior + 1.5 m excursion + 1 m margin) from its published centre;
+// with that bound off too, it runs away.
 TEST(GateTracks, LearntMovingGatePredictionStaysWithinItsPublishedExcursion) {
   constexpr double kLook = 1.2;  // s
   core::Track map = twoRings();
@@ -196,21 +198,30 @@ TEST(GateTracks, LearntMovingGatePredictionStaysWithinItsPublishedExcursion) {
   for (const bool bound : {true, false}) {
     GateTracksOptions options;
     options.bound_moving_gate_predictions = bound;
+    GateTracksOptions unbounded = options;
+    unbounded.bound_to_prior_map = false;
     GateTracks tracks(map, options);
+    GateTracks runaway(map, unbounded);
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     int n = 0;
     for (int k = 0; k * kFrameDt <= kLook; ++k, ++n) {
       const Eigen::Vector3d p = map.gates[1].center + Eigen::Vector3d(0, 2.0 * k * kFrameDt, 0);
       tracks.updateGates({detection(p, k * kFrameDt)});
+      runaway.updateGates({detection(p, k * kFrameDt)});
       mean += p;
     }
     mean /= n;
     const double radius = 2.0 * 1.5 + options.bound_margin;
     const double distance = (tracks.gatePrediction(1)->position(10.0) - mean).norm();
+    const double association_radius =
+        options.association_prior_scale * 3.0 + 1.5 + options.association_margin;
+    const double from_published =
+        (tracks.gatePrediction(1)->position(10.0) - map.gates[1].center).norm();
+    EXPECT_LE(from_published, association_radius + 1e-9);
     if (bound) {
       EXPECT_LE(distance, radius + 1e-9);
     } else {
-      EXPECT_GT(distance, 10.0);
+      EXPECT_GT((runaway.gatePrediction(1)->position(10.0) - mean).norm(), 10.0);
     }
   }
 }

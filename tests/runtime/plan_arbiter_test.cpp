@@ -376,6 +376,28 @@ TEST(PlanArbiter, CandidateGoingBelowMinHeightIsRejected) {
   EXPECT_EQ(strict.decide(slower, c.trajectory.get()).verdict, Verdict::kFly);
 }
 
+// A candidate that turns back through the gate just passed (G0 at x = 10, now behind it) grazes
+// that frame within frame_check_horizon: rejected, although the next gate is G1.
+TEST(PlanArbiter, CandidateTurningBackIntoAPassedGateFrameIsRejected) {
+  const core::Track map = twoGates();
+  PlanCandidate c = candidate(5.0, true, map);
+  c.input.next_sequence_index = 1;
+  c.input.gates = {c.input.gates[1]};
+  c.input.time = 3.0;
+  c.input.state.col(0) = Eigen::Vector3d(12, 0, 1.0);
+  // Back from x = 12 at z = 1.0 (the bottom of G0's unit ring centred at z = 2) at 5 m/s.
+  c.trajectory = line(3.0, Eigen::Vector3d(12, 0, 1.0), Eigen::Vector3d(-5, 0, 0), 1.0);
+  c.outcome.best.summary.gate_times = {5.0};
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const Decision d = arbiter.decide(c, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_NE(d.reason.find("frame of gate G0"), std::string::npos) << d.reason;
+  PlanArbiterOptions off;
+  off.frame_check_horizon = 0.0;
+  PlanArbiter lenient(2, off);
+  EXPECT_EQ(lenient.decide(c, nullptr).reason.find("frame of gate G0"), std::string::npos);
+}
+
 TEST(PlanArbiter, InvalidOptionsAreRejected) {
   PlanArbiterOptions o;
   o.detour_min_speed = 0.0;

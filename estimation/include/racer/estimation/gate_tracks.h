@@ -82,6 +82,9 @@ struct GateTracksOptions {
   /// (40 m on config/tracks/moving_gate.yaml seed 5).
   bool bound_moving_gate_predictions = true;
   double bound_margin = 0.3;  ///< m, >= 0: detection noise and odometry drift over the window
+  /// Every tracked gate's prediction is also kept within its association radius (above) of
+  /// its published centre: where the map says it can be.
+  bool bound_to_prior_map = true;
   /// s: a gate's detections form one observation run while no two consecutive ones are further
   /// apart than this (GateMotionStatus::observed_since); at 30 Hz it spans 9 frames.
   double observation_gap = 0.3;

@@ -55,6 +55,12 @@ struct PlanArbiterOptions {
   /// s after the planned crossing of a gate during which the frame is still checked (the
   /// drone is still beside it).
   double frame_check_after = 0.3;
+  /// s: every gate of the map (not only the next) is checked for frame_clearance over this
+  /// first part of a candidate or of the plan in flight (flown before the next replans): a plan
+  /// that turned back through a passed gate hit its frame (fault soak seed 67). Farther ahead
+  /// only the next gate is checked: rejecting for gates seconds away left stale plans in force.
+  /// 0 disables.
+  double frame_check_horizon = 1.0;
   /// m: world z (the ground is z = 0) that no candidate, and no plan kept in flight, may go
   /// below: the simulator's collision sphere (0.15 m). The planner's floor gives way to the
   /// lowest gate target (planning::RacingOptimizer), so a gate estimate underground would
