@@ -3,8 +3,8 @@
 #  1. ASan + UBSan (RACER_SANITIZE=ON, -O1) over the whole test suite in build-asan/ (the racer
 #     binary the CLI tests run is instrumented too), except RACER_ASAN_EXCLUDE below.
 #  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the worker
-#     pools, the live loop (grabber thread), `racer live`, and the replanner's topology
-#     threads (`racer plan` local replans, closed-loop runs).
+#     pools, the replanner's candidate threads (racing_optimizer_test, `racer plan` local
+#     replans, closed-loop runs), the live loop (grabber thread) and `racer live`.
 # Suppressions in scripts/sanitizer/ cover third-party driver plugins only (see the files).
 #   scripts/test_sanitize.sh [asan|tsan|all]   (default all)
 set -euo pipefail
@@ -15,8 +15,10 @@ jobs=2  # the CI machine has two cores
 # Closed-loop integration tests: minutes each under ASan on 2 cores; the same code paths run in
 # the CLI tests (simulate, replay, record). Excluded from the ASan run only.
 RACER_ASAN_EXCLUDE='ClosedLoop\.'
-# Tests whose executables TSan builds and runs.
-tsan_targets=(worker_pool_test live_test live_command_test plan_command_test racer)
+# Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated, overrides:
+# CI runs the ones that need no perception stack). racing_optimizer_test runs the replanner's
+# candidates on its worker pool.
+read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test live_test live_command_test plan_command_test racer}"
 
 supp="$PWD/scripts/sanitizer"
 launcher=()
