@@ -243,6 +243,25 @@ TEST(GateDetectorScenes, RingCutByAPoleInFront) {
   EXPECT_TRUE(pole_reported);
 }
 
+TEST(GateDetectorScenes, RectangleCutByAPoleInFront) {
+  // A pole between camera and frame cuts it into a left and a right piece ("[" and "]"); the
+  // detector joins the coplanar pieces and finds the frame.
+  sim::World world;
+  core::Gate rect;
+  rect.shape = core::GateShape::kRectangle;
+  rect.size = {1.4, 1.4};
+  rect.thickness = 0.1;
+  rect.center = {5.0, 0.0, 1.6};
+  world.addGate(rect);
+  world.addPole({2.5, 0.0}, 0.1, 3.5);
+  const perception::FrameDetections d = detectIn(world, bodyAt({0, 0, 1.5}), 13, 0.0015, true);
+  ASSERT_EQ(d.gates.size(), 1u);
+  EXPECT_EQ(d.gates[0].shape, core::GateShape::kRectangle);
+  EXPECT_LT((d.gates[0].center - rect.center).norm(), kCenterTol);
+  EXPECT_LT(angleDeg(d.gates[0].normal, rect.normal()), kNormalTolDeg);
+  EXPECT_NEAR(d.gates[0].radius, rect.openingRadius(), kRadiusTol);
+}
+
 TEST(GateDetectorScenes, NoiseFreeRingIsExact) {
   sim::World world;
   world.addGate(ring({5.0, 0.5, 1.8}, 1.0, 30));

@@ -62,14 +62,17 @@ struct SegmentationOptions {
 struct Cluster {
   std::vector<int> cells;                              ///< indices into the grid
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();  ///< camera frame
+  Eigen::Vector2i grid_min = Eigen::Vector2i::Zero();  ///< bounding box of the cells (grid i, j)
+  Eigen::Vector2i grid_max = Eigen::Vector2i::Zero();
 };
 
 /// Result of one frame; buffers are reused between frames by FrameSegmenter.
 struct Segmentation {
   int grid_width = 0, grid_height = 0, stride = 1;
   std::vector<Eigen::Vector3f> points;  ///< camera frame per cell; z = 0 when the cell is empty
-  std::vector<int> labels;  ///< -1 empty, -2 ground, -4 other large plane, -5 flying pixel,
-                            ///< >= 0 cluster index
+  std::vector<float> ray_cos;  ///< per cell: z / |p|, cosine of the ray to the optical axis
+  std::vector<int> labels;     ///< -1 empty, -2 ground, -4 other large plane, -5 flying pixel,
+                               ///< >= 0 cluster index
   std::vector<Cluster> clusters;
   bool ground_found = false;
   Eigen::Vector4d ground_plane = Eigen::Vector4d::Zero();  ///< camera frame, n up, n.p + d = 0
@@ -97,11 +100,20 @@ class FrameSegmenter {
                     Segmentation* out);
   void removeFlying(Segmentation* out);
   void connectComponents(Segmentation* out);
+  // RANSAC sample of the unassigned cells (ground_sample of them) and its points as arrays.
+  void drawSample(const Segmentation& seg);
+  void loadSample(const Segmentation& seg, const std::vector<int>& cells);
+  /// Sample points within band0 + 3 sigma(z) |cos(ray, n)| of the plane n.p + d = 0.
+  int countSample(const Eigen::Vector3f& n, float d, float band0) const;
 
   SegmentationOptions options_;
-  std::vector<int> queue_, sample_;
-  std::vector<float> sample_ratio_;
-  std::vector<int> remaining_sample_;
+  std::vector<int> queue_, sample_, remaining_sample_, plane_cells_;
+  std::vector<float> col_x_, row_y_;  // normalised image coordinates
+  std::vector<float> centre_cos_;     // ray cosine of each cell's centre pixel
+  // fx, fy, cx, cy, stride, grid width it was built for
+  Eigen::Matrix<double, 6, 1> centre_cos_key_ = Eigen::Matrix<double, 6, 1>::Zero();
+  std::vector<float> jump_;                  // depth-jump threshold per cell
+  std::vector<float> sx_, sy_, sz_, sband_;  // loaded sample
 };
 
 }  // namespace racer::perception
