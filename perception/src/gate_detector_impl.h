@@ -45,6 +45,7 @@ inline double sq(double x) { return x * x; }
 
 // Segmentation labels (racer/perception/segmentation.h).
 constexpr int kGroundLabel = -2;
+constexpr int kPlaneLabel = -4;  ///< a removed large plane (wall)
 
 constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
 

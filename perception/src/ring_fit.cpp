@@ -221,6 +221,14 @@ void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* vis
     const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
     const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
     if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
+    // Merged with a removed plane (a wall within the noise band just behind or beside the
+    // tube, seen against it): the segmentation took these cells, the bin cannot be judged.
+    if (!occupied[b] && z > 0.0f && std::abs(z - p.z()) <= margin) {
+      const int cell =
+          std::min(int(std::lround(v)) / seg.stride, seg.grid_height - 1) * seg.grid_width +
+          std::min(int(std::lround(u)) / seg.stride, seg.grid_width - 1);
+      if (seg.labels[cell] == kPlaneLabel) continue;
+    }
     observable[b] = 1;
     ++n_obs;
     n_cov += occupied[b];

@@ -54,6 +54,8 @@ bool SegmentationOptions::isValid(std::string* why) const {
   if (plane_iterations < 1) return fail(why, "plane_iterations: must be >= 1");
   if (!(plane_distance > 0.0)) return fail(why, "plane_distance: must be > 0");
   if (!(min_plane_area > 0.0)) return fail(why, "min_plane_area: must be > 0");
+  if (!(plane_min_width >= 0.0) || !std::isfinite(plane_min_width))
+    return fail(why, "plane_min_width: must be >= 0");
   if (!(max_ground_prior_deg > 0.0 && max_ground_prior_deg < 90.0))
     return fail(why, "max_ground_prior_deg: must be in (0, 90)");
   if (!(flying_jump > 0.0) || !(flying_sigmas >= 0.0))
@@ -371,8 +373,13 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
       const float np = n.dot(p);
       const float cos_ray = out->ray_cos[i] * std::abs(np) / p.z();  // |cos(ray, n)|
       if (std::abs(np + d) >= band0 + 3.0f * ksig * p.z() * p.z() * cos_ray) continue;
-      area += cell_scale * p.z() * p.z() / std::max(0.2f, cos_ray);
       plane_cells_.push_back(i);
+    }
+    openPlaneCells(camera, out);
+    for (int i : plane_cells_) {
+      const Eigen::Vector3f& p = out->points[i];
+      const float cos_ray = out->ray_cos[i] * std::abs(n.dot(p)) / p.z();
+      area += cell_scale * p.z() * p.z() / std::max(0.2f, cos_ray);
     }
     if (area < o.min_plane_area) break;  // the largest remaining plane is small: stop
     const bool ground_like = !out->ground_found && d > 0.1f && n.dot(up) >= cos_prior;

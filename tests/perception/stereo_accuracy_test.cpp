@@ -76,6 +76,7 @@ CaseResult runCase(const sim::ScenarioOptions& options, bool with_pose, std::uin
     double best_dist = kMatchRadiusShare * true_radius;
     const std::vector<perception::GateDetection>& gates = det.gates;
     for (std::size_t k = 0; k < gates.size(); ++k) {
+      if (gates[k].shape != sc.gate.shape) continue;  // a ring on a frame is no detection of it
       const double d = (gates[k].center - sc.center_camera).norm();
       if (d < best_dist) {
         best_dist = d;

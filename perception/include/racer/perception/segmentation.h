@@ -44,6 +44,12 @@ struct SegmentationOptions {
   int plane_iterations = 60;
   double plane_distance = 0.04;  ///< m; plane band = this + 3 sigma(z) |cos(ray, n)|
   double min_plane_area = 3.0;   ///< m^2
+  /// m; a removed plane keeps only the inlier cells of solid regions at least this wide (a
+  /// morphological opening of its inlier mask): the band of an unbounded plane also crosses
+  /// thin structures away from the wall (a gate's tube or bars, a frame's own plane with the
+  /// strips where that plane cuts other surfaces); those cells stay for the components. A
+  /// plane whose solid part is under min_plane_area is not removed. 0: off.
+  double plane_min_width = 0.3;
   /// Without a reliable up direction, a removed plane below the camera whose normal is within
   /// this angle of the prior up is reported as the ground.
   double max_ground_prior_deg = 60.0;
@@ -98,6 +104,10 @@ class FrameSegmenter {
   void removeGround(const Eigen::Vector3f& up, Segmentation* out);
   void removePlanes(const Eigen::Vector3f& up, const core::PinholeCamera& camera,
                     Segmentation* out);
+  /// Keeps the cells of plane_cells_ that lie in an inlier box (2k + 1 cells square, k from
+  /// plane_min_width at the cell's depth) fully made of inliers: erosion then dilation with
+  /// summed-area tables (Crow 1984), O(1) per cell.
+  void openPlaneCells(const core::PinholeCamera& camera, Segmentation* out);
   void removeFlying(Segmentation* out);
   void connectComponents(Segmentation* out);
   // RANSAC sample of the unassigned cells (ground_sample of them) and its points as arrays.
@@ -112,7 +122,10 @@ class FrameSegmenter {
   std::vector<float> centre_cos_;     // ray cosine of each cell's centre pixel
   // fx, fy, cx, cy, stride, grid width it was built for
   Eigen::Matrix<double, 6, 1> centre_cos_key_ = Eigen::Matrix<double, 6, 1>::Zero();
-  std::vector<float> jump_;                  // depth-jump threshold per cell
+  std::vector<float> jump_;               // depth-jump threshold per cell
+  std::vector<int> mask_sum_, open_sum_;  // summed-area tables of the plane opening
+  std::vector<unsigned char> plane_mask_;
+  std::vector<short> open_k_;                // per cell: box half-size in cells
   std::vector<float> sx_, sy_, sz_, sband_;  // loaded sample
 };
 
