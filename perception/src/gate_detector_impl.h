@@ -47,7 +47,8 @@ inline double sq(double x) { return x * x; }
 constexpr int kGroundLabel = -2;
 constexpr int kPlaneLabel = -4;  ///< a removed large plane (wall)
 
-constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
+constexpr double kGroundSlack = 0.05;       ///< m, ground-plane error allowed below a ring
+constexpr double kMinGroundSupport = 0.15;  ///< sample share for the below-ground test
 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width

@@ -575,7 +575,9 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
 }
 
 bool GateDetector::Impl::belowGround(const Circle3& c) const {
-  if (!seg.ground_found) return false;
+  // A ground fitted to a small share of the frame may be another surface (a plane through a
+  // gate's base and a little ground, tilted within the allowed range): not trusted here.
+  if (!seg.ground_found || seg.ground_support < kMinGroundSupport) return false;
   const Eigen::Vector3d up = seg.ground_plane.head<3>();
   const double center_height = up.dot(c.center) + seg.ground_plane[3];
   // Half-extent of the circle along up: R |up x normal|.

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 namespace racer::perception {
 namespace {
@@ -78,6 +79,7 @@ void FrameSegmenter::segment(const DepthFrame& frame, const core::PinholeCamera&
   out->ray_cos.resize(static_cast<std::size_t>(gw) * gh);
   out->clusters.clear();
   out->ground_found = false;
+  out->ground_support = 0.0;
   out->ground_plane.setZero();
   out->planes.clear();
   out->valid_cells = 0;
@@ -197,6 +199,21 @@ void FrameSegmenter::loadSample(const Segmentation& seg, const std::vector<int>&
   }
 }
 
+float FrameSegmenter::msacCost(const Eigen::Vector3f& n, float d, float band0) const {
+  // Truncated quadratic of the band-normalised residual (MSAC, Torr & Zisserman 2000): among
+  // planes with similar inlier counts the one the inliers fit tightly wins, so a plane tilted
+  // to take a structure standing on the ground loses to the ground itself.
+  const std::size_t m = sx_.size();
+  const float nx = n.x(), ny = n.y(), nz = n.z();
+  float cost = 0.0f;
+  for (std::size_t k = 0; k < m; ++k) {
+    const float np = nx * sx_[k] + ny * sy_[k] + nz * sz_[k];
+    const float r = (np + d) / (band0 + sband_[k] * std::abs(np));
+    cost += std::min(r * r, 1.0f);
+  }
+  return cost;
+}
+
 int FrameSegmenter::countSample(const Eigen::Vector3f& n, float d, float band0) const {
   // Branch-free so the compiler vectorises it: |n.p + d| < band0 + sband |n.p|.
   const std::size_t m = sx_.size();
@@ -251,14 +268,31 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
   loadSample(*out, sample_);
   XorShift32 rng(o.seed);
   const int m = static_cast<int>(sample_.size());
-  int best_count = 0;
+  float best_cost = std::numeric_limits<float>::max();
   Eigen::Vector3f best_n = Eigen::Vector3f::Zero();
   float best_d = 0.0f;
-  for (int it = 0; it < o.ground_iterations && m >= 3; ++it) {
+  // Hypotheses: 3-point planes (ground_iterations of them) and as many again from fewer
+  // points with the up prior (a plane of normal `up` through one point; the plane through
+  // two points whose normal is nearest to `up`). A ground seen in a few per cent of the
+  // frame (a gate filling the view) is then still sampled: three ground points at once come
+  // up with probability share^3, one with probability share.
+  const int n_prior = o.ground_iterations;
+  for (int it = 0; it < o.ground_iterations + n_prior && m >= 3; ++it) {
     const Eigen::Vector3f& a = out->points[sample_[rng.below(m)]];
-    const Eigen::Vector3f& b = out->points[sample_[rng.below(m)]];
-    const Eigen::Vector3f& c = out->points[sample_[rng.below(m)]];
-    Eigen::Vector3f n = (b - a).cross(c - a);
+    Eigen::Vector3f n;
+    if (it >= o.ground_iterations && (it & 1)) {
+      n = up;
+    } else if (it >= o.ground_iterations) {
+      const Eigen::Vector3f& b = out->points[sample_[rng.below(m)]];
+      Eigen::Vector3f e = b - a;
+      if (!(e.norm() > 1e-6f)) continue;
+      e.normalize();
+      n = up - up.dot(e) * e;
+    } else {
+      const Eigen::Vector3f& b = out->points[sample_[rng.below(m)]];
+      const Eigen::Vector3f& c = out->points[sample_[rng.below(m)]];
+      n = (b - a).cross(c - a);
+    }
     const float len = n.norm();
     if (!(len > 1e-9f)) continue;
     n /= len;
@@ -266,13 +300,14 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
     if (n.dot(up) < cos_tilt) continue;
     const float d = -n.dot(a);
     if (d < 0.1f) continue;  // the camera must be above the plane
-    const int count = countSample(n, d, band0);
-    if (count > best_count) {
-      best_count = count;
+    const float cost = msacCost(n, d, band0);
+    if (cost < best_cost) {
+      best_cost = cost;
       best_n = n;
       best_d = d;
     }
   }
+  const int best_count = best_cost < float(m) ? countSample(best_n, best_d, band0) : 0;
   if (best_count < std::max(30, int(o.min_ground_share * m))) return;
   // Least-squares refinement on the sample inliers.
   Eigen::Vector3d n = best_n.cast<double>();
@@ -286,6 +321,7 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
   }
   out->ground_found = best_d > 0.0f;
   if (!out->ground_found) return;
+  out->ground_support = double(best_count) / m;
   out->ground_plane << best_n.cast<double>(), double(best_d);
   for (int i = 0; i < gw * gh; ++i) {
     if (out->labels[i] != 0) continue;

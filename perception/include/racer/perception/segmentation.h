@@ -28,10 +28,10 @@ struct SegmentationOptions {
   double ground_distance = 0.05;      ///< m; plus 3 sigma(z) |cos| of the ray to the plane
   double max_ground_tilt_deg = 25.0;  ///< deg; ground normal vs expected up
   int ground_sample = 1500;           ///< cells sampled for RANSAC
-  int ground_iterations = 80;
-  double min_ground_share = 0.05;  ///< of the sampled cells, to accept a plane
-  double jump_abs = 0.10;          ///< m; depth jump threshold = jump_abs + jump_rel z
-  double jump_rel = 0.03;          ///<     + jump_sigmas sqrt(2) sigma(z)
+  int ground_iterations = 80;         ///< 3-point hypotheses; as many again from 1-2 points + up
+  double min_ground_share = 0.05;     ///< of the sampled cells, to accept a plane
+  double jump_abs = 0.10;             ///< m; depth jump threshold = jump_abs + jump_rel z
+  double jump_rel = 0.03;             ///<     + jump_sigmas sqrt(2) sigma(z)
   double jump_sigmas = 4.0;
   int neighbourhood = 1;       ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
   int min_cluster_cells = 10;  ///< smaller components are dropped as speckle
@@ -81,6 +81,7 @@ struct Segmentation {
                                ///< >= 0 cluster index
   std::vector<Cluster> clusters;
   bool ground_found = false;
+  double ground_support = 0.0;  ///< share of the RANSAC sample on the ground plane (0: none)
   Eigen::Vector4d ground_plane = Eigen::Vector4d::Zero();  ///< camera frame, n up, n.p + d = 0
   std::vector<Eigen::Vector4d> planes;  ///< other removed large planes (n, d), camera frame
   int valid_cells = 0;
@@ -115,6 +116,8 @@ class FrameSegmenter {
   void loadSample(const Segmentation& seg, const std::vector<int>& cells);
   /// Sample points within band0 + 3 sigma(z) |cos(ray, n)| of the plane n.p + d = 0.
   int countSample(const Eigen::Vector3f& n, float d, float band0) const;
+  /// MSAC cost of the plane on the sample: sum of min((residual / band)^2, 1).
+  float msacCost(const Eigen::Vector3f& n, float d, float band0) const;
 
   SegmentationOptions options_;
   std::vector<int> queue_, sample_, remaining_sample_, plane_cells_;
