@@ -72,7 +72,7 @@ GateDetector::Impl::Impl(const GateDetectorOptions& o)
   cloud->points.resize(3);
   cloud->width = 3;
   cloud->height = 1;
-  circle_model.reset(new pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>(cloud));
+  circle_model = std::make_shared<CircleModel>(cloud);
 }
 
 Eigen::Vector3d upInCamera(const Eigen::Isometry3d& world_T_camera) {

@@ -26,6 +26,15 @@ inline void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d* b1, Eigen::V
   *b2 = Eigen::Vector3d(b, sign + n.y() * n.y() * a, -n.y());
 }
 
+/// PCL's circle model with a resettable sample generator: PCL seeds it once per model, so the
+/// samples a RANSAC draws would depend on every cluster fitted before (in this and earlier
+/// frames). Reseeded per hypothesis, a frame's detections depend on the frame alone.
+class CircleModel : public pcl::SampleConsensusModelCircle3D<pcl::PointXYZ> {
+ public:
+  using pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::SampleConsensusModelCircle3D;
+  void reseed(unsigned seed) { rng_alg_.seed(seed); }
+};
+
 struct Circle3 {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
@@ -59,6 +68,7 @@ constexpr double kMinRectPieceSpan = 0.3;   ///< x min_rect_side: 2nd principal 
 constexpr double kMinRectPieceShare = 0.5;  ///< of a component's cells on the plane to join
 constexpr double kRectMinPlaneShare = 0.6;  ///< of the cluster's cells on the front plane
 
+constexpr unsigned kRansacSeed = 12345u;  ///< PCL's own default seed, per ring hypothesis
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
 // Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
 // stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
@@ -94,7 +104,7 @@ struct GateDetector::Impl {
   ObstacleDetector obstacles;
   Segmentation seg;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
-  pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::Ptr circle_model;
+  std::shared_ptr<CircleModel> circle_model;
 
   // Per-frame context.
   const DepthFrame* frame = nullptr;

@@ -367,6 +367,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle_model->setInputCloud(cloud);
   circle_model->setIndices(ransac_indices);
   circle_model->setRadiusLimits(options.min_radius, options.max_radius);
+  circle_model->reseed(kRansacSeed);
   const double thr = tube_r + 0.01 + options.inlier_sigmas * sigma(mean.z());
   pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(circle_model, thr);
   ransac.setMaxIterations(options.ransac_iterations);

@@ -314,9 +314,13 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
   Eigen::Vector3d point_on = -double(best_d) * n;  // any point of the plane
   if (refitPlane(sx_, sy_, sz_, sband_, band0, &n, &point_on)) {
     if (n.dot(up.cast<double>()) < 0.0) n = -n;
-    if (n.dot(up.cast<double>()) >= cos_tilt) {
-      best_n = n.cast<float>();
-      best_d = float(-n.dot(point_on));
+    // Kept when it fits the sample at least as well: a least-squares plane also leans
+    // towards what meets the ground within the band (the foot of a wall or a box).
+    const Eigen::Vector3f n_ls = n.cast<float>();
+    const float d_ls = float(-n.dot(point_on));
+    if (n.dot(up.cast<double>()) >= cos_tilt && msacCost(n_ls, d_ls, band0) <= best_cost) {
+      best_n = n_ls;
+      best_d = d_ls;
     }
   }
   out->ground_found = best_d > 0.0f;

@@ -378,5 +378,50 @@ TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
   }
 }
 
+// A frame's detections depend on the frame alone, not on what the detector saw before (the
+// RANSAC samples are reseeded per hypothesis): stereo scenes detected in two orders, and by a
+// fresh detector, give the same gates to the last bit.
+TEST(GateDetectorScenes, DetectionsDoNotDependOnEarlierFrames) {
+  core::PinholeCamera camera = testCamera();
+  camera.fx = camera.fy = 337.2;
+  camera.min_range = 0.3;
+  camera.stereo.baseline = 0.05;
+  camera.stereo.subpixel = 0.07;
+  std::mt19937 rng(91);
+  std::vector<sim::DepthImage> frames;
+  for (int i = 0; i < 6; ++i) {
+    sim::Scenario sc;
+    if (!sim::makeScenario(sim::realisticScenarioOptions(core::GateShape::kRing), camera, &rng,
+                           &sc))
+      continue;
+    sim::RenderOptions render;
+    render.seed = 900 + i;
+    frames.push_back(sim::DepthCamera(camera, render).render(sc.scene(), sc.world_T_camera));
+  }
+  ASSERT_GE(frames.size(), 5u);
+  auto run = [&](perception::GateDetector* detector, std::size_t k) {
+    const sim::DepthImage& f = frames[k];
+    return detector->detect({f.width, f.height, f.depth.data()}, camera).gates;
+  };
+  perception::GateDetector forward, backward;
+  std::vector<std::vector<perception::GateDetection>> a(frames.size()), b(frames.size());
+  for (std::size_t k = 0; k < frames.size(); ++k) a[k] = run(&forward, k);
+  for (std::size_t k = frames.size(); k-- > 0;) b[k] = run(&backward, k);
+  int gates = 0;
+  for (std::size_t k = 0; k < frames.size(); ++k) {
+    perception::GateDetector fresh;
+    const std::vector<perception::GateDetection> c = run(&fresh, k);
+    ASSERT_EQ(a[k].size(), b[k].size()) << "frame " << k;
+    ASSERT_EQ(a[k].size(), c.size()) << "frame " << k;
+    for (std::size_t g = 0; g < a[k].size(); ++g) {
+      EXPECT_EQ(a[k][g].center, b[k][g].center) << "frame " << k;
+      EXPECT_EQ(a[k][g].center, c[g].center) << "frame " << k;
+      EXPECT_EQ(a[k][g].normal, c[g].normal) << "frame " << k;
+    }
+    gates += static_cast<int>(a[k].size());
+  }
+  EXPECT_GT(gates, 0);  // the check compares detections, not empty lists
+}
+
 }  // namespace
 }  // namespace racer

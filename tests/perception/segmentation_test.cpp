@@ -140,5 +140,87 @@ TEST(Segmentation, ComponentsFollowTheDepthJumpRule) {
   });
 }
 
+/// Noise-free 640x480 frame of the stereo camera's intrinsics, every pixel without a return.
+std::vector<float> emptyFrame(const core::PinholeCamera& camera) {
+  return std::vector<float>(static_cast<std::size_t>(camera.width) * camera.height, 0.0f);
+}
+
+int countLabel(const Segmentation& seg, const std::vector<int>& cells, int label) {
+  int n = 0;
+  for (int idx : cells) n += label >= 0 ? seg.labels[idx] >= 0 : seg.labels[idx] == label;
+  return n;
+}
+
+// A wall (fronto-parallel, 6 m, left half of the image) and, apart from it in the image, a
+// 10 cm bar at the wall's depth, i.e. inside the wall plane's band (a gate's bar crossing the
+// unbounded plane). The wall is removed as a plane; the bar is thinner than plane_min_width and
+// not connected to the wall's solid region, so it stays for the components. Without the
+// opening (plane_min_width = 0) the bar goes with the plane: the check can fail.
+TEST(Segmentation, ThinStructuresInAPlaneBandStayForTheComponents) {
+  const core::PinholeCamera camera = stereoCamera();
+  constexpr double kZ = 6.0;
+  std::vector<float> depth = emptyFrame(camera);
+  const int bar_u0 = 450, bar_u1 = 456;  // 6 px = 0.107 m at 6 m
+  for (int v = 0; v < camera.height; ++v)
+    for (int u = 0; u < camera.width; ++u)
+      if (u < 300 || (u >= bar_u0 && u < bar_u1)) depth[v * camera.width + u] = float(kZ);
+  const DepthFrame frame{camera.width, camera.height, depth.data()};
+  const Eigen::Vector3d up(0.0, -1.0, 0.0);
+  for (const double width : {0.3, 0.0}) {
+    SegmentationOptions options;
+    options.plane_min_width = width;
+    FrameSegmenter segmenter(options);
+    Segmentation seg;
+    segmenter.segment(frame, camera, up, &seg);
+    std::vector<int> wall, bar;
+    for (int gj = 0; gj < seg.grid_height; ++gj)
+      for (int gi = 0; gi < seg.grid_width; ++gi) {
+        const int u = gi * seg.stride;
+        if (u + seg.stride <= 300) wall.push_back(gj * seg.grid_width + gi);
+        if (u >= bar_u0 && u + seg.stride <= bar_u1) bar.push_back(gj * seg.grid_width + gi);
+      }
+    ASSERT_FALSE(bar.empty());
+    SCOPED_TRACE(width);
+    // The wall is one plane; only its solid region is kept, which here is all of it.
+    EXPECT_EQ(countLabel(seg, wall, -4), static_cast<int>(wall.size()));
+    if (width > 0.0) {
+      EXPECT_EQ(countLabel(seg, bar, -4), 0);
+      EXPECT_EQ(countLabel(seg, bar, 0), static_cast<int>(bar.size()));  // in clusters
+    } else {
+      EXPECT_EQ(countLabel(seg, bar, -4), static_cast<int>(bar.size()));
+    }
+  }
+}
+
+// Ground seen in the bottom 32 rows only (6.7 % of the frame, 2.1-2.4 m away) below a
+// fronto-parallel surface at 2 m floating 27 cm above the ground (a gate filling the view).
+// Three ground points come up in a 3-point RANSAC sample with probability ~0.07^3 per
+// iteration; the hypotheses from the up prior find the plane. Noise-free depth: the plane must
+// come out within kGroundAngleTol and kGroundHeightTol.
+TEST(Segmentation, GroundInASmallPartOfTheFrameIsFound) {
+  constexpr double kGroundAngleTol = 1.0 * M_PI / 180.0;  // rad; the cells' float rounding
+  constexpr double kGroundHeightTol = 0.02;               // m
+  const core::PinholeCamera camera = stereoCamera();
+  constexpr double kHeight = 1.5, kFront = 2.0;
+  constexpr int kGroundRows = 32;
+  std::vector<float> depth = emptyFrame(camera);
+  for (int v = 0; v < camera.height; ++v)
+    for (int u = 0; u < camera.width; ++u) {
+      // Ray (x, y, 1) meets the ground y = kHeight at z = kHeight / y.
+      const double y = (v - camera.cy) / camera.fy;
+      depth[v * camera.width + u] = float(v >= camera.height - kGroundRows ? kHeight / y : kFront);
+    }
+  const DepthFrame frame{camera.width, camera.height, depth.data()};
+  SegmentationOptions options;
+  FrameSegmenter segmenter(options);
+  Segmentation seg;
+  segmenter.segment(frame, camera, Eigen::Vector3d(0.0, -1.0, 0.0), &seg);
+  ASSERT_TRUE(seg.ground_found);
+  EXPECT_LT(std::acos(std::min(1.0, seg.ground_plane.head<3>().dot(Eigen::Vector3d(0, -1, 0)))),
+            kGroundAngleTol);
+  EXPECT_NEAR(seg.ground_plane[3], kHeight, kGroundHeightTol);
+  EXPECT_LT(seg.ground_support, 0.15);  // the scene is what it claims: little ground
+}
+
 }  // namespace
 }  // namespace racer::perception
