@@ -171,7 +171,7 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
         out.gates.push_back(gate);
         for (int idx : im.remaining) im.consumed[idx] = 1;
         im.remaining.clear();
-      } else if (im.completeRectangle(im.remaining) && im.tryRectangle(im.candidates, &gate)) {
+      } else if (im.tryCompletedRectangle(im.remaining, &gate)) {
         // A frame in pieces (occluder in front): all pieces are explained by the frame.
         out.gates.push_back(gate);
         for (int idx : im.candidates) im.consumed[idx] = 1;

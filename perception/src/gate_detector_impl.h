@@ -122,6 +122,7 @@ struct GateDetector::Impl {
   std::vector<char> inlier_flags;
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
+  std::vector<std::size_t> piece_ends;        // completeRectangle: end of each joined component
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
@@ -227,6 +228,10 @@ struct GateDetector::Impl {
   /// unconsumed components on the piece's plane within max_rect_side. False when the piece does
   /// not fix a plane or nothing joins it.
   bool completeRectangle(const std::vector<int>& cells);
+
+  /// Rectangle on a completed piece: the union of all joined components, else the piece with
+  /// each joined component alone. On success `candidates` holds the cells used.
+  bool tryCompletedRectangle(const std::vector<int>& cells, GateDetection* gate);
 };
 
 }  // namespace racer::perception

@@ -241,6 +241,7 @@ bool GateDetector::Impl::completeRectangle(const std::vector<int>& cells) {
   candidates.assign(cells.begin(), cells.end());
   for (int idx : cells) in_candidates[idx] = 1;
   const std::size_t before = candidates.size();
+  piece_ends.clear();
   const double reach2 = sq(options.max_rect_side);
   for (const Cluster& other : seg.clusters) {
     if ((other.centroid.cast<double>() - mean).squaredNorm() > 4.0 * reach2) continue;
@@ -260,10 +261,31 @@ bool GateDetector::Impl::completeRectangle(const std::vector<int>& cells) {
     if (joined < kMinRectPieceShare * free_cells) {
       for (std::size_t k = start; k < candidates.size(); ++k) in_candidates[candidates[k]] = 0;
       candidates.resize(start);
+    } else if (joined > 0) {
+      piece_ends.push_back(candidates.size());
     }
   }
   for (int idx : candidates) in_candidates[idx] = 0;
   return candidates.size() > before;
+}
+
+bool GateDetector::Impl::tryCompletedRectangle(const std::vector<int>& cells, GateDetection* gate) {
+  if (!completeRectangle(cells)) return false;
+  if (tryRectangle(candidates, gate)) return true;
+  // The plane band (wide at range) also takes other surfaces lying on the plane (a wall
+  // patch, clutter): the frame is then tried with each joined component alone, as a frame cut
+  // by one occluder falls into two pieces.
+  if (piece_ends.size() < 2) return false;
+  const std::vector<int> all = candidates;
+  const std::vector<std::size_t> ends = piece_ends;
+  std::size_t start = cells.size();
+  for (std::size_t end : ends) {
+    candidates.assign(all.begin(), all.begin() + cells.size());
+    candidates.insert(candidates.end(), all.begin() + start, all.begin() + end);
+    start = end;
+    if (tryRectangle(candidates, gate)) return true;
+  }
+  return false;
 }
 
 }  // namespace racer::perception
