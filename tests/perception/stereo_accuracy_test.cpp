@@ -135,13 +135,13 @@ struct Tolerances {
 constexpr double kMinMeanNees = 1.5;
 constexpr double kMaxMeanNees = 6.0;
 // Asserted tolerances: just below what the detector achieves on these scenes (rings 0.875 /
-// 0.900 recall, precision 0.97, centre 1.26 / 2.75 cm, normal 0.72 deg; rectangles 0.80 /
+// 0.900 recall, precision 1.0, centre 1.26 / 2.75 cm, normal 0.72 deg; rectangles 0.80 /
 // 0.75, precision 0.97 / 1.0, centre 2.47 / 5.94 cm; rings on the ground 0.925, precision 1.0,
 // centre 1.01 / 2.63 cm), with the margin of one miss (0.025 recall) and one false detection
 // (~0.03 precision) for the sampling of 40 scenes, and ~20 % on the centre errors. The targets
 // of the detection issue are stricter (recall 0.97, precision 0.99): see the table printed by
 // the test. NEES (mean 2.4-3.8 today) is asserted for every family.
-constexpr Tolerances kRingTolerances{0.85, 0.94, 0.015, 0.035, 1.0, true};
+constexpr Tolerances kRingTolerances{0.85, 0.97, 0.015, 0.035, 1.0, true};
 constexpr Tolerances kRectangleTolerances{0.725, 0.94, 0.03, 0.07, 1.0, true};
 constexpr Tolerances kGroundTolerances{0.90, 0.97, 0.015, 0.035, 1.0, true};
 
