@@ -91,9 +91,9 @@ struct GateTracksOptions {
   double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
   double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
   double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds
-  /// s. 1 s rather than 0.5 s: the part of a plan flown before it next reaches a gate; with
-  /// 0.5 s a slowed-down drone waiting for G2 was caught by O1 (fault soak seeds 5, 43).
-  double obstacle_sigma_lookahead = 1.0;
+  /// s. 1 s fixed 6 of the fault soak's O1 / O2 collisions on seeds 1..88 (5 more runs
+  /// completed) but lost default-track seeds 1020 (O2) and 1068 (G4 missed) of 1000..1068.
+  double obstacle_sigma_lookahead = 0.5;
   double obstacle_max_inflation = 1.0;    ///< m
   bool isValid(std::string* why) const;
 };
