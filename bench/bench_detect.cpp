@@ -4,8 +4,7 @@
 // <= 60 deg, roll, walls, a pole in front, border cuts) with the stereo camera model of
 // config/cameras/d435_stereo_640x480.yaml; counters median_ms / p95_ms are per-frame CPU times
 // of the calling thread (the detector is single-threaded), so they hold on a shared machine.
-// Run: taskset -c 1 build/bin/bench_detect --benchmark_filter=Stereo (one core; the Stereo cases
-// run a fixed 3 passes over 32 frames and report check / cloud / ground / segment / fit ms).
+// Run: build/bin/bench_detect --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
 #include <benchmark/benchmark.h>
 #include <time.h>
 
@@ -87,11 +86,6 @@ core::PinholeCamera stereoCamera() {
   return camera;
 }
 
-// Every frame is detected kStereoPasses times (fixed iteration count), so gates_per_frame and
-// the per-frame quantiles compare between builds.
-constexpr int kStereoFrames = 32;
-constexpr int kStereoPasses = 3;
-
 std::vector<sim::DepthImage> renderStereoScenes(core::GateShape shape, int count) {
   const core::PinholeCamera camera = stereoCamera();
   const sim::ScenarioOptions options = sim::realisticScenarioOptions(shape);
@@ -109,13 +103,12 @@ std::vector<sim::DepthImage> renderStereoScenes(core::GateShape shape, int count
 
 void runStereo(benchmark::State& state, core::GateShape shape) {
   const core::PinholeCamera camera = stereoCamera();
-  const std::vector<sim::DepthImage> frames = renderStereoScenes(shape, kStereoFrames);
+  const std::vector<sim::DepthImage> frames = renderStereoScenes(shape, 32);
   perception::GateDetector detector;
   for (const sim::DepthImage& f : frames)
     detector.detect({f.width, f.height, f.depth.data()}, camera);
   std::size_t i = 0, gates = 0;
   std::vector<double> ms;
-  perception::DetectionTimings stages;  // summed wall-clock stage times
   for (auto _ : state) {
     const sim::DepthImage& f = frames[i++ % frames.size()];
     const double t0 = threadCpuMs();
@@ -123,22 +116,10 @@ void runStereo(benchmark::State& state, core::GateShape shape) {
         detector.detect({f.width, f.height, f.depth.data()}, camera);
     ms.push_back(threadCpuMs() - t0);
     gates += det.gates.size();
-    const perception::DetectionTimings& t = det.summary.timings;
-    stages.check_ms += t.check_ms;
-    stages.cloud_ms += t.cloud_ms;
-    stages.ground_ms += t.ground_ms;
-    stages.segment_ms += t.segment_ms;
-    stages.fit_ms += t.fit_ms;
     benchmark::DoNotOptimize(det.gates.data());
   }
   std::sort(ms.begin(), ms.end());
-  const double n = static_cast<double>(state.iterations());
-  state.counters["gates_per_frame"] = gates / n;
-  state.counters["check_ms"] = stages.check_ms / n;
-  state.counters["cloud_ms"] = stages.cloud_ms / n;
-  state.counters["ground_ms"] = stages.ground_ms / n;
-  state.counters["segment_ms"] = stages.segment_ms / n;
-  state.counters["fit_ms"] = stages.fit_ms / n;
+  state.counters["gates_per_frame"] = gates / static_cast<double>(state.iterations());
   state.counters["median_ms"] = ms.empty() ? 0.0 : ms[ms.size() / 2];
   state.counters["p95_ms"] = ms.empty() ? 0.0 : ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
 }
@@ -149,14 +130,8 @@ void BM_DetectStereoRingScenes(benchmark::State& state) {
 void BM_DetectStereoRectangleScenes(benchmark::State& state) {
   runStereo(state, core::GateShape::kRectangle);
 }
-BENCHMARK(BM_DetectStereoRingScenes)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->Iterations(kStereoPasses* kStereoFrames);
-BENCHMARK(BM_DetectStereoRectangleScenes)
-    ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->Iterations(kStereoPasses* kStereoFrames);
+BENCHMARK(BM_DetectStereoRingScenes)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_DetectStereoRectangleScenes)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_DetectRingScenes(benchmark::State& state) { runDetector(state, core::GateShape::kRing); }
 void BM_DetectRectangleScenes(benchmark::State& state) {

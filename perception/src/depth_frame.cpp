@@ -1,7 +1,6 @@
 #include "racer/perception/depth_frame.h"
 
 #include <cmath>
-#include <limits>
 
 #include "racer/perception/detections.h"
 
@@ -51,20 +50,18 @@ FrameCheck checkDepthFrame(const DepthFrame& frame, const core::PinholeCamera& c
     return check;
   }
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
+  int negative = 0;
   const float lo = static_cast<float>(camera.min_range), hi = static_cast<float>(camera.max_range);
-  // Branch-free counts (the compiler vectorises the loop): |z| <= FLT_MAX is false for NaN
-  // and +-Inf; a finite z is negative, valid (inside the range, > 0) or neither.
-  int non_finite = 0, negative = 0, valid = 0;
-  constexpr float kMaxFinite = std::numeric_limits<float>::max();
   for (std::size_t i = 0; i < n; ++i) {
     const float z = frame.depth[i];
-    const int finite = std::abs(z) <= kMaxFinite;
-    non_finite += 1 - finite;
-    negative += finite & (z < 0.0f);
-    valid += (z >= lo) & (z <= hi) & (z > 0.0f) & finite;
+    if (!std::isfinite(z)) {
+      ++check.non_finite_pixels;
+    } else if (z < 0.0f) {
+      ++negative;
+    } else if (z >= lo && z <= hi && z > 0.0f) {
+      ++check.valid_pixels;
+    }
   }
-  check.non_finite_pixels = non_finite;
-  check.valid_pixels = valid;
   if (check.non_finite_pixels > 0 && !allow_non_finite) {
     check.status = FrameStatus::kNonFiniteDepth;
     check.message = std::to_string(check.non_finite_pixels) + " NaN/Inf depth values";

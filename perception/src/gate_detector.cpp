@@ -2,7 +2,6 @@
 
 #include <pcl/console/print.h>
 
-#include <algorithm>
 #include <chrono>
 
 #include "gate_detector_impl.h"
@@ -18,35 +17,6 @@ double msSince(Clock::time_point t0) {
 bool fail(std::string* why, const std::string& m) {
   if (why) *why = m;
   return false;
-}
-
-// Two gates of one shape closer than this share of the smaller radius are one gate.
-constexpr double kDuplicateCentreShare = 0.5;
-
-/// One gate can come out twice, e.g. a ring fitted on one cluster and again on a piece of it
-/// split off by an occluder: of two gates of the same shape whose centres are closer than
-/// kDuplicateCentreShare of the smaller radius, the one with fewer inliers is dropped.
-void dropDuplicates(std::vector<GateDetection>* gates) {
-  std::vector<GateDetection> kept;
-  std::vector<std::size_t> order(gates->size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) {
-    return (*gates)[a].inliers > (*gates)[b].inliers;
-  });
-  std::vector<char> keep(gates->size(), 1);
-  for (std::size_t a = 0; a < order.size(); ++a) {
-    const GateDetection& ga = (*gates)[order[a]];
-    if (!keep[order[a]]) continue;
-    for (std::size_t b = a + 1; b < order.size(); ++b) {
-      const GateDetection& gb = (*gates)[order[b]];
-      if (gb.shape != ga.shape) continue;
-      const double reach = kDuplicateCentreShare * std::min(ga.radius, gb.radius);
-      if ((gb.center - ga.center).norm() < reach) keep[order[b]] = 0;
-    }
-  }
-  for (std::size_t i = 0; i < gates->size(); ++i)
-    if (keep[i]) kept.push_back((*gates)[i]);
-  gates->swap(kept);
 }
 
 }  // namespace
@@ -102,7 +72,7 @@ GateDetector::Impl::Impl(const GateDetectorOptions& o)
   cloud->points.resize(3);
   cloud->width = 3;
   cloud->height = 1;
-  circle_model = std::make_shared<CircleModel>(cloud);
+  circle_model.reset(new pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>(cloud));
 }
 
 Eigen::Vector3d upInCamera(const Eigen::Isometry3d& world_T_camera) {
@@ -201,11 +171,6 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
         out.gates.push_back(gate);
         for (int idx : im.remaining) im.consumed[idx] = 1;
         im.remaining.clear();
-      } else if (im.tryCompletedRectangle(im.remaining, &gate)) {
-        // A frame in pieces (occluder in front): all pieces are explained by the frame.
-        out.gates.push_back(gate);
-        for (int idx : im.candidates) im.consumed[idx] = 1;
-        im.remaining.clear();
       }
     }
     if (options_.detect_obstacles &&
@@ -216,7 +181,6 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       if (im.obstacles.fit(im.obstacle_points, &obstacle)) out.obstacles.push_back(obstacle);
     }
   }
-  dropDuplicates(&out.gates);
   summary.timings.fit_ms = msSince(t_fit);
   summary.timings.total_ms = msSince(t_start);
   return out;

@@ -26,26 +26,15 @@ inline void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d* b1, Eigen::V
   *b2 = Eigen::Vector3d(b, sign + n.y() * n.y() * a, -n.y());
 }
 
-/// PCL's circle model with a resettable sample generator: PCL seeds it once per model, so the
-/// samples a RANSAC draws would depend on every cluster fitted before (in this and earlier
-/// frames). Reseeded per hypothesis, a frame's detections depend on the frame alone.
-class CircleModel : public pcl::SampleConsensusModelCircle3D<pcl::PointXYZ> {
- public:
-  using pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::SampleConsensusModelCircle3D;
-  void reseed(unsigned seed) { rng_alg_.seed(seed); }
-};
-
 struct Circle3 {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
   double radius = 1.0;
 };
 
-/// A full-resolution point of a cluster: bias-corrected position, measured position, unit ray,
-/// depth noise sigma.
+/// A full-resolution point of a cluster: bias-corrected position, unit ray, depth noise sigma.
 struct RingPoint {
   Eigen::Vector3d p;
-  Eigen::Vector3d raw;
   Eigen::Vector3d ray;
   double sigma;
 };
@@ -54,21 +43,12 @@ inline double sq(double x) { return x * x; }
 
 // Segmentation labels (racer/perception/segmentation.h).
 constexpr int kGroundLabel = -2;
-constexpr int kPlaneLabel = -4;  ///< a removed large plane (wall)
 
-constexpr double kGroundSlack = 0.05;       ///< m, ground-plane error allowed below a ring
-constexpr double kMinGroundSupport = 0.15;  ///< sample share for the below-ground test
+constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
-constexpr int kRectRansacPoints = 256;  ///< cells scoring a front-plane hypothesis
-constexpr int kRectRansacIterations = 60;
-constexpr int kMinRectPieceCells = 60;      ///< a rectangle piece completed across occluders
-constexpr double kMinRectPieceSpan = 0.3;   ///< x min_rect_side: 2nd principal sd of a piece
-constexpr double kMinRectPieceShare = 0.5;  ///< of a component's cells on the plane to join
-constexpr double kRectMinPlaneShare = 0.6;  ///< of the cluster's cells on the front plane
 
-constexpr unsigned kRansacSeed = 12345u;  ///< PCL's own default seed, per ring hypothesis
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
 // Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
 // stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
@@ -78,13 +58,6 @@ constexpr double kMinTubeSigma = 0.003;  ///< m
 // sigma(z) at the centre: calibrated on stereo scenes of other seeds (131, 133) than the
 // accuracy test's, where the centres sit 0.1-0.3 sigma(z) too near with a fit sd << that.
 constexpr double kRingDepthModelShare = 0.2;
-// Refit: Gauss-Newton steps stop below this share of the radius (0.1 mm for a 1 m ring, far
-// below the centimetre noise); a radius leaving [share min_radius, max_radius / share] during
-// the steps is a planar patch fitted by an ever larger (or a collapsing) circle.
-constexpr double kRefineStepTolerance = 1e-3;
-constexpr double kRunawayRadiusShare = 0.5;
-constexpr int kMinCoarseInliers = 10;          ///< grid cells on the coarse (pre-completion) circle
-constexpr double kCoarseBlockedFactor = 1.5;   ///< x max_blocked: hole test on the coarse circle
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -104,7 +77,7 @@ struct GateDetector::Impl {
   ObstacleDetector obstacles;
   Segmentation seg;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
-  std::shared_ptr<CircleModel> circle_model;
+  pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::Ptr circle_model;
 
   // Per-frame context.
   const DepthFrame* frame = nullptr;
@@ -122,7 +95,6 @@ struct GateDetector::Impl {
   std::vector<char> inlier_flags;
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
-  std::vector<std::size_t> piece_ends;        // completeRectangle: end of each joined component
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
@@ -137,11 +109,7 @@ struct GateDetector::Impl {
     return s.jump_abs + s.jump_rel * z + s.jump_sigmas * M_SQRT2 * s.sigma(z);
   }
 
-  /// Full-resolution pixels of the cells (within the depth-jump band of their cell), thinned
-  /// evenly to refit_max_points, bias-corrected for the current tube radius.
   void gatherFullResolution(const std::vector<int>& cells);
-  /// Re-applies the tube-bias shift of tube_r to the gathered points.
-  void applyTubeShift();
 
   /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
   /// thinning by t a blob of L^2 pixels holds L^2 / t of them.
@@ -157,9 +125,8 @@ struct GateDetector::Impl {
   /// residuals h = (p - c).n and rho - R with rho = |(p - c) - h n| (the two components of the
   /// point-to-circle distance; cf. Eberly, "Fitting 3D data with a cylinder/circle"), each
   /// scaled by its expected noise. Parameters: centre (3), normal (2 tangent angles), radius.
-  /// `rounds` inlier gatings, each followed by up to 5 damped steps. Returns the number of
-  /// inliers (0 when the radius runs away); fills the 3x3 centre covariance.
-  int refine(Circle3* c, Eigen::Matrix3d* center_cov, int rounds);
+  /// Returns the number of inliers; fills the 3x3 centre covariance.
+  int refine(Circle3* c, Eigen::Matrix3d* center_cov);
 
   /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
   /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance
@@ -223,15 +190,6 @@ struct GateDetector::Impl {
   /// Rectangle hypothesis: plane RANSAC, then a frame test in plane coordinates (horizontal u,
   /// vertical v from the expected up direction; gates only yaw).
   bool tryRectangle(const std::vector<int>& cells, GateDetection* gate);
-
-  /// Completion of a rectangle piece into `candidates`: the cells, and cells of other
-  /// unconsumed components on the piece's plane within max_rect_side. False when the piece does
-  /// not fix a plane or nothing joins it.
-  bool completeRectangle(const std::vector<int>& cells);
-
-  /// Rectangle on a completed piece: the union of all joined components, else the piece with
-  /// each joined component alone. On success `candidates` holds the cells used.
-  bool tryCompletedRectangle(const std::vector<int>& cells, GateDetection* gate);
 };
 
 }  // namespace racer::perception

@@ -47,17 +47,8 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
   const int n = static_cast<int>(cells.size());
   if (n < 30) return false;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  Eigen::Vector3f lo = seg.points[cells[0]], hi = lo;
-  for (int idx : cells) {
-    const Eigen::Vector3f& p = seg.points[idx];
-    mean += p.cast<double>();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
+  for (int idx : cells) mean += seg.points[idx].cast<double>();
   mean /= n;
-  // Early rejection: both sides of the frame are >= min_rect_side, so its points span a box
-  // whose diagonal is >= sqrt(2) min_rect_side (a margin of 0.9 for the quantile extents).
-  if ((hi - lo).norm() < 0.9 * M_SQRT2 * options.min_rect_side) return false;
   const double band = options.rect_plane_band + options.inlier_sigmas * sigma(mean.z());
   // Deterministic RANSAC (xorshift) for the front plane of the frame.
   std::uint32_t state = 0x2545F491u;
@@ -67,23 +58,10 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     state ^= state << 5;
     return state;
   };
-  // Hypotheses are scored on an even subsample of at most kRectRansacPoints cells (the
-  // inlier share, not the count, decides); the plane is then refit on all cells.
-  const int step = std::max(1, (n + kRectRansacPoints - 1) / kRectRansacPoints);
-  scratch_a.clear();
-  scratch_b.clear();
-  scratch_e.clear();
-  for (int i = 0; i < n; i += step) {
-    const Eigen::Vector3f& p = seg.points[cells[i]];
-    scratch_a.push_back(p.x());
-    scratch_b.push_back(p.y());
-    scratch_e.push_back(p.z());
-  }
-  const int m_sub = static_cast<int>(scratch_a.size());
   int best = 0;
   Eigen::Vector3d best_n = Eigen::Vector3d::UnitZ();
   double best_d = 0.0;
-  for (int it = 0; it < kRectRansacIterations; ++it) {
+  for (int it = 0; it < 60; ++it) {
     const Eigen::Vector3d a = seg.points[cells[next() % n]].cast<double>();
     const Eigen::Vector3d b = seg.points[cells[next() % n]].cast<double>();
     const Eigen::Vector3d c = seg.points[cells[next() % n]].cast<double>();
@@ -92,16 +70,15 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     nn.normalize();
     const double d = -nn.dot(a);
     int count = 0;
-    for (int k = 0; k < m_sub; ++k)
-      count += std::abs(nn.x() * scratch_a[k] + nn.y() * scratch_b[k] + nn.z() * scratch_e[k] + d) <
-               band;
+    for (int idx : cells)
+      if (std::abs(nn.dot(seg.points[idx].cast<double>()) + d) < band) ++count;
     if (count > best) {
       best = count;
       best_n = nn;
       best_d = d;
     }
   }
-  if (best < kRectMinPlaneShare * m_sub) return false;
+  if (best < 0.6 * n) return false;
   // Total least-squares plane of the inliers.
   Eigen::Vector3d m = Eigen::Vector3d::Zero();
   Eigen::Matrix3d S = Eigen::Matrix3d::Zero();
@@ -214,78 +191,6 @@ bool GateDetector::Impl::tryRectangle(const std::vector<int>& cells, GateDetecti
     gate->center_covariance = B * var.asDiagonal() * B.transpose();
   }
   return true;
-}
-
-bool GateDetector::Impl::completeRectangle(const std::vector<int>& cells) {
-  // A frame cut by an occluder in front (a pole) falls into pieces; the larger ones ("[" or
-  // "L" shapes) still fix the front plane. Cells of other unconsumed components on that plane
-  // (within its band) and within max_rect_side of the piece join it.
-  const int n = static_cast<int>(cells.size());
-  if (n < kMinRectPieceCells) return false;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (int idx : cells) mean += seg.points[idx].cast<double>();
-  mean /= n;
-  Eigen::Matrix3d scatter = Eigen::Matrix3d::Zero();
-  for (int idx : cells) {
-    const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
-    scatter += d * d.transpose();
-  }
-  scatter /= n;
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(scatter);
-  const double band = options.rect_plane_band + options.inlier_sigmas * sigma(mean.z());
-  // The piece must span the plane (not a single bar, whose cross-section the noise swamps).
-  if (std::sqrt(std::max(0.0, eig.eigenvalues()[1])) < kMinRectPieceSpan * options.min_rect_side)
-    return false;
-  if (std::sqrt(std::max(0.0, eig.eigenvalues()[0])) > band) return false;
-  const Eigen::Vector3d normal = eig.eigenvectors().col(0);
-  candidates.assign(cells.begin(), cells.end());
-  for (int idx : cells) in_candidates[idx] = 1;
-  const std::size_t before = candidates.size();
-  piece_ends.clear();
-  const double reach2 = sq(options.max_rect_side);
-  for (const Cluster& other : seg.clusters) {
-    if ((other.centroid.cast<double>() - mean).squaredNorm() > 4.0 * reach2) continue;
-    // Only components lying on the plane join (the other pieces of the frame); a pole or sphere
-    // crossing it contributes a thin slice and is left out.
-    const std::size_t start = candidates.size();
-    int free_cells = 0;
-    for (int idx : other.cells) {
-      if (in_candidates[idx] || consumed[idx]) continue;
-      ++free_cells;
-      const Eigen::Vector3d d = seg.points[idx].cast<double>() - mean;
-      if (std::abs(d.dot(normal)) > band || d.squaredNorm() > reach2) continue;
-      candidates.push_back(idx);
-      in_candidates[idx] = 1;
-    }
-    const int joined = static_cast<int>(candidates.size() - start);
-    if (joined < kMinRectPieceShare * free_cells) {
-      for (std::size_t k = start; k < candidates.size(); ++k) in_candidates[candidates[k]] = 0;
-      candidates.resize(start);
-    } else if (joined > 0) {
-      piece_ends.push_back(candidates.size());
-    }
-  }
-  for (int idx : candidates) in_candidates[idx] = 0;
-  return candidates.size() > before;
-}
-
-bool GateDetector::Impl::tryCompletedRectangle(const std::vector<int>& cells, GateDetection* gate) {
-  if (!completeRectangle(cells)) return false;
-  if (tryRectangle(candidates, gate)) return true;
-  // The plane band (wide at range) also takes other surfaces lying on the plane (a wall
-  // patch, clutter): the frame is then tried with each joined component alone, as a frame cut
-  // by one occluder falls into two pieces.
-  if (piece_ends.size() < 2) return false;
-  const std::vector<int> all = candidates;
-  const std::vector<std::size_t> ends = piece_ends;
-  std::size_t start = cells.size();
-  for (std::size_t end : ends) {
-    candidates.assign(all.begin(), all.begin() + cells.size());
-    candidates.insert(candidates.end(), all.begin() + start, all.begin() + end);
-    start = end;
-    if (tryRectangle(candidates, gate)) return true;
-  }
-  return false;
 }
 
 }  // namespace racer::perception

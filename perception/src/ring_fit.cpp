@@ -11,57 +11,36 @@
 namespace racer::perception {
 
 void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
+  ring_points.clear();
   const core::PinholeCamera& cam = *camera;
   const int s = seg.stride;
-  const float lo = float(cam.min_range), hi = float(cam.max_range);
-  // Two passes over the cells' pixels: the first counts the pixels that pass (a load and a
-  // compare each), the second back-projects only the evenly thinned selection (every
-  // (n / cap)-th passing pixel). The refit cost is linear in the points while the estimate's
-  // noise only falls as 1 / sqrt(N), so N is capped.
-  auto forEachPassing = [&](auto&& visit) {
-    for (int idx : cells) {
-      const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
-      const float zc = seg.points[idx].z();
-      const float band = float(jump(zc));
-      for (int dv = 0; dv < s; ++dv) {
-        const int v = gj * s + dv;
-        for (int du = 0; du < s; ++du) {
-          const int u = gi * s + du;
-          const float z = frame->at(u, v);
-          if (!(z >= lo && z <= hi && z > 0.0f) || std::abs(z - zc) > band) continue;
-          visit(u, v, z);
-        }
+  const double shift = options.tube_bias * tube_r;
+  for (int idx : cells) {
+    const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
+    const double zc = seg.points[idx].z();
+    const double band = jump(zc);
+    for (int dv = 0; dv < s; ++dv) {
+      for (int du = 0; du < s; ++du) {
+        const int u = gi * s + du, v = gj * s + dv;
+        const double z = frame->at(u, v);
+        if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
+        if (std::abs(z - zc) > band) continue;
+        const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
+        const Eigen::Vector3d ray = p_camera.normalized();
+        // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
+        ring_points.push_back({p_camera + shift * ray, ray, sigma(z)});
       }
     }
-  };
-  int n = 0;
-  forEachPassing([&n](int, int, float) { ++n; });
-  gathered = n;
+  }
+  // Even thinning to a bounded count: the refit cost is linear in the points while the
+  // estimate's noise only falls as 1 / sqrt(N).
   const int cap = options.refit_max_points;
-  const int keep = std::min(n, cap);
-  ring_points.resize(keep);
-  int seen = 0, out = 0;
-  long next = 0;  // index (among the passing pixels) of the next kept one: out * n / keep
-  const double inv_fx = 1.0 / cam.fx, inv_fy = 1.0 / cam.fy;
-  forEachPassing([&](int u, int v, float zf) {
-    if (out < keep && seen == next) {
-      const double z = zf;
-      const Eigen::Vector3d p_camera(z * (u - cam.cx) * inv_fx, z * (v - cam.cy) * inv_fy, z);
-      RingPoint& rp = ring_points[out++];
-      rp.raw = p_camera;
-      rp.ray = p_camera.normalized();
-      rp.sigma = sigma(z);
-      next = static_cast<long>(out) * n / keep;
-    }
-    ++seen;
-  });
-  applyTubeShift();
-}
-
-void GateDetector::Impl::applyTubeShift() {
-  // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
-  const double shift = options.tube_bias * tube_r;
-  for (RingPoint& rp : ring_points) rp.p = rp.raw + shift * rp.ray;
+  const int n = static_cast<int>(ring_points.size());
+  gathered = n;
+  if (n > cap) {
+    for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
+    ring_points.resize(cap);
+  }
 }
 
 double GateDetector::Impl::noiseInflation() const {
@@ -85,13 +64,13 @@ bool GateDetector::Impl::isInlier(const RingPoint& rp, const Circle3& c, double*
   return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
 }
 
-int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov, int rounds) {
+int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
   const int n = static_cast<int>(ring_points.size());
   inlier_flags.assign(n, 0);
   int inliers = 0;
   const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
   Eigen::Matrix<double, 6, 6> JtJ;
-  for (int round = 0; round < rounds; ++round) {
+  for (int round = 0; round < options.refit_rounds; ++round) {
     inliers = 0;
     double h, radial;
     Eigen::Vector3d w_hat;
@@ -138,11 +117,7 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov, int roun
       c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
       c->radius += delta[5];
       (void)cost;
-      // A circle running away (a planar patch fitted by an ever larger circle): no ring.
-      if (!(c->radius > kRunawayRadiusShare * options.min_radius &&
-            c->radius < options.max_radius / kRunawayRadiusShare))
-        return 0;
-      if (delta.norm() < kRefineStepTolerance * c->radius) break;
+      if (delta.norm() < 1e-6 * c->radius) break;
     }
   }
   // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
@@ -221,14 +196,6 @@ void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* vis
     const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
     const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
     if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
-    // Merged with a removed plane (a wall within the noise band just behind or beside the
-    // tube, seen against it): the segmentation took these cells, the bin cannot be judged.
-    if (!occupied[b] && z > 0.0f && std::abs(z - p.z()) <= margin) {
-      const int cell =
-          std::min(int(std::lround(v)) / seg.stride, seg.grid_height - 1) * seg.grid_width +
-          std::min(int(std::lround(u)) / seg.stride, seg.grid_width - 1);
-      if (seg.labels[cell] == kPlaneLabel) continue;
-    }
     observable[b] = 1;
     ++n_obs;
     n_cov += occupied[b];
@@ -367,7 +334,6 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle_model->setInputCloud(cloud);
   circle_model->setIndices(ransac_indices);
   circle_model->setRadiusLimits(options.min_radius, options.max_radius);
-  circle_model->reseed(kRansacSeed);
   const double thr = tube_r + 0.01 + options.inlier_sigmas * sigma(mean.z());
   pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(circle_model, thr);
   ransac.setMaxIterations(options.ransac_iterations);
@@ -381,39 +347,12 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle.radius = coeff[3];
   circle.normal = coeff.tail<3>().cast<double>().normalized();
 
-  // Coarse refit on the RANSAC cells (one inlier gating): early rejection before the
-  // completion and the full-resolution refit. A planar patch (wall or ground piece) drifts to a
-  // huge circle, an arc mostly outside the image is not observable (the final tests below).
-  Eigen::Matrix3d cov;
-  {
-    ring_points.clear();
-    const double shift = options.tube_bias * tube_r;
-    for (const pcl::PointXYZ& q : cloud->points) {
-      const Eigen::Vector3d p(q.x, q.y, q.z);
-      const Eigen::Vector3d ray = p.normalized();
-      ring_points.push_back({p + shift * ray, p, ray, sigma(p.z())});
-    }
-    gathered = static_cast<int>(ring_points.size());
-    const int coarse_inliers = refine(&circle, &cov, 1);
-    if (coarse_inliers < kMinCoarseInliers || circle.radius < options.min_radius ||
-        circle.radius > options.max_radius)
-      return false;
-    double covered0, visible0;
-    coverage(circle, &covered0, &visible0);
-    if (visible0 < options.min_visible) return false;
-    // The hole test is cheap (40 rays): a filled disc, sphere or wall patch is rejected here,
-    // with a looser bound for the coarse circle's error.
-    if (holeBlockedShare(circle) > kCoarseBlockedFactor * options.max_blocked) return false;
-  }
-
   completeCandidates(cells, circle, thr);
 
   // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
   gatherFullResolution(candidates);
-  int inliers = refine(&circle, &cov, options.refit_rounds);
-  if (inliers < options.min_ring_inliers || circle.radius < options.min_radius ||
-      circle.radius > options.max_radius)
-    return false;
+  Eigen::Matrix3d cov;
+  int inliers = refine(&circle, &cov);
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -427,9 +366,8 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     if (r_est > options.max_tube_radius) return false;
     const double previous = tube_r;
     tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
-    applyTubeShift();
-    // Warm start from the converged circle: one inlier gating is enough.
-    inliers = refine(&circle, &cov, 1);
+    gatherFullResolution(candidates);
+    inliers = refine(&circle, &cov);
     if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
   }
   // Second completion with the refined circle: the RANSAC circle of a partial arc can miss
@@ -440,7 +378,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     completeCandidates(cells, circle, thr);
     if (candidates.size() > before) {
       gatherFullResolution(candidates);
-      inliers = refine(&circle, &cov, options.refit_rounds);
+      inliers = refine(&circle, &cov);
     }
   }
   if (inliers < options.min_ring_inliers || !circle.center.allFinite() ||
@@ -496,40 +434,8 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
                                             double thr) {
   candidates.assign(cells.begin(), cells.end());
   for (int idx : cells) in_candidates[idx] = 1;
-  // Image bounding box of the circle (outline samples); none when part of it is behind the
-  // camera.
-  Eigen::Vector3d e1, e2;
-  tangentBasis(circle.normal, &e1, &e2);
-  const core::PinholeCamera& cam = *camera;
-  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9, z_min = 1e9;
-  bool in_front = true;
-  constexpr int kOutlineSamples = 24;
-  for (int k = 0; k < kOutlineSamples && in_front; ++k) {
-    const double phi = 2.0 * M_PI * k / kOutlineSamples;
-    const Eigen::Vector3d p =
-        circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    if (p.z() < cam.min_range) in_front = false;
-    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
-    u_min = std::min(u_min, u);
-    u_max = std::max(u_max, u);
-    v_min = std::min(v_min, v);
-    v_max = std::max(v_max, v);
-    z_min = std::min(z_min, p.z());
-  }
-  const int s = seg.stride, gw = seg.grid_width, gh = seg.grid_height;
-  // Cells of other, unconsumed components on the RANSAC circle (3-D distance). A cell within
-  // thr of the circle projects within f thr / z (x sqrt(2) for the wide field of view) of its
-  // outline, which the samples miss by at most R (1 - cos(pi / 24)) < 0.01 R: components
-  // whose grid bounding box is farther from the circle's are skipped.
-  const double z_near = std::max(cam.min_range, z_min - thr);
-  const double reach_px =
-      M_SQRT2 * std::max(cam.fx, cam.fy) * (thr + 0.01 * circle.radius) / z_near + s;
-  const double gi_lo = (u_min - reach_px) / s, gi_hi = (u_max + reach_px) / s;
-  const double gj_lo = (v_min - reach_px) / s, gj_hi = (v_max + reach_px) / s;
+  // Cells of other, unconsumed components on the RANSAC circle (3-D distance).
   for (const Cluster& other : seg.clusters) {
-    if (in_front && (other.grid_max.x() < gi_lo || other.grid_min.x() > gi_hi ||
-                     other.grid_max.y() < gj_lo || other.grid_min.y() > gj_hi))
-      continue;
     for (int idx : other.cells) {
       if (in_candidates[idx] || consumed[idx]) continue;
       if (distanceToCircle(idx, circle) <= thr) {
@@ -544,41 +450,54 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
   // plane within the tube (+ the cell footprint) of the circle, and its depth is within the
   // RANSAC band. Wall and speckle cells are not taken: in the closed loop they pulled gate
   // estimates (default track, seed 5: lap 21.8 s instead of 19.1 s).
-  if (in_front) {
-    const int margin = 2;  // cells: the tube's projected half-width and the footprint
-    const int i0 = std::max(0, int(u_min) / s - margin),
-              i1 = std::min(gw - 1, int(u_max) / s + margin);
-    const int j0 = std::max(0, int(v_min) / s - margin),
-              j1 = std::min(gh - 1, int(v_max) / s + margin);
-    const double plane_d = circle.normal.dot(circle.center);
-    constexpr double kMinRayNormalCos = 0.3;  // below: the ray grazes the ring plane
-    for (int gj = j0; gj <= j1; ++gj) {
-      for (int gi = i0; gi <= i1; ++gi) {
-        const int idx = gj * gw + gi;
-        const int label = seg.labels[idx];
-        if (label != kGroundLabel || in_candidates[idx] || consumed[idx]) continue;
-        const Eigen::Vector3d p = seg.points[idx].cast<double>();
-        if (!(p.z() > 0.0)) continue;
-        const Eigen::Vector3d ray = p.normalized();
-        const double rn = ray.dot(circle.normal);
-        if (std::abs(rn) < kMinRayNormalCos) continue;
-        const Eigen::Vector3d on_plane = (plane_d / rn) * ray;
-        const double lateral = std::abs((on_plane - circle.center).norm() - circle.radius);
-        const double footprint = s * on_plane.z() / cam.fx;
-        if (lateral > tube_r + footprint) continue;
-        if (std::abs(p.z() - on_plane.z()) > thr) continue;
-        candidates.push_back(idx);
-        in_candidates[idx] = 1;
-      }
+  Eigen::Vector3d e1, e2;
+  tangentBasis(circle.normal, &e1, &e2);
+  const core::PinholeCamera& cam = *camera;
+  double u_min = 1e9, u_max = -1e9, v_min = 1e9, v_max = -1e9;
+  constexpr int kOutlineSamples = 24;
+  for (int k = 0; k < kOutlineSamples; ++k) {
+    const double phi = 2.0 * M_PI * k / kOutlineSamples;
+    const Eigen::Vector3d p =
+        circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+    if (p.z() < cam.min_range) return;  // behind or at the camera: keep the cluster cells
+    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+    u_min = std::min(u_min, u);
+    u_max = std::max(u_max, u);
+    v_min = std::min(v_min, v);
+    v_max = std::max(v_max, v);
+  }
+  const int s = seg.stride, gw = seg.grid_width, gh = seg.grid_height;
+  const int margin = 2;  // cells: the tube's projected half-width and the footprint
+  const int i0 = std::max(0, int(u_min) / s - margin),
+            i1 = std::min(gw - 1, int(u_max) / s + margin);
+  const int j0 = std::max(0, int(v_min) / s - margin),
+            j1 = std::min(gh - 1, int(v_max) / s + margin);
+  const double plane_d = circle.normal.dot(circle.center);
+  constexpr double kMinRayNormalCos = 0.3;  // below: the ray grazes the ring plane
+  for (int gj = j0; gj <= j1; ++gj) {
+    for (int gi = i0; gi <= i1; ++gi) {
+      const int idx = gj * gw + gi;
+      const int label = seg.labels[idx];
+      if (label != kGroundLabel || in_candidates[idx] || consumed[idx]) continue;
+      const Eigen::Vector3d p = seg.points[idx].cast<double>();
+      if (!(p.z() > 0.0)) continue;
+      const Eigen::Vector3d ray = p.normalized();
+      const double rn = ray.dot(circle.normal);
+      if (std::abs(rn) < kMinRayNormalCos) continue;
+      const Eigen::Vector3d on_plane = (plane_d / rn) * ray;
+      const double lateral = std::abs((on_plane - circle.center).norm() - circle.radius);
+      const double footprint = s * on_plane.z() / cam.fx;
+      if (lateral > tube_r + footprint) continue;
+      if (std::abs(p.z() - on_plane.z()) > thr) continue;
+      candidates.push_back(idx);
+      in_candidates[idx] = 1;
     }
   }
   for (int idx : candidates) in_candidates[idx] = 0;
 }
 
 bool GateDetector::Impl::belowGround(const Circle3& c) const {
-  // A ground fitted to a small share of the frame may be another surface (a plane through a
-  // gate's base and a little ground, tilted within the allowed range): not trusted here.
-  if (!seg.ground_found || seg.ground_support < kMinGroundSupport) return false;
+  if (!seg.ground_found) return false;
   const Eigen::Vector3d up = seg.ground_plane.head<3>();
   const double center_height = up.dot(c.center) + seg.ground_plane[3];
   // Half-extent of the circle along up: R |up x normal|.

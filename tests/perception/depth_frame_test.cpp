@@ -36,27 +36,6 @@ TEST(DepthFrame, CheckCountsValidPixels) {
   EXPECT_STREQ(toString(FrameStatus::kSizeMismatch), "size_mismatch");
 }
 
-TEST(DepthFrame, CheckSeparatesNonFiniteNegativeAndValid) {
-  const core::PinholeCamera cam = testCamera();
-  std::vector<float> d(static_cast<std::size_t>(cam.width) * cam.height, 2.0f);
-  d[0] = NAN;
-  d[1] = INFINITY;
-  d[2] = -INFINITY;  // non-finite, not negative
-  d[3] = -1.0f;
-  d[4] = 0.0f;
-  const int n = cam.width * cam.height;
-  const FrameCheck strict = checkDepthFrame({cam.width, cam.height, d.data()}, cam);
-  EXPECT_EQ(strict.status, FrameStatus::kNonFiniteDepth);
-  EXPECT_EQ(strict.non_finite_pixels, 3);
-  EXPECT_EQ(strict.valid_pixels, n - 5);
-  // NaN / Inf allowed as missing returns: the negative pixel (counted once) rejects the frame.
-  const FrameCheck lax = checkDepthFrame({cam.width, cam.height, d.data()}, cam, true);
-  EXPECT_EQ(lax.status, FrameStatus::kNegativeDepth);
-  EXPECT_EQ(lax.message, "1 negative depth values");
-  d[3] = 2.0f;
-  EXPECT_TRUE(checkDepthFrame({cam.width, cam.height, d.data()}, cam, true).ok());
-}
-
 TEST(DepthFrame, Uint16ToMetresAndBackProjection) {
   core::PinholeCamera cam = testCamera();
   const std::vector<std::uint16_t> units = [&] {

@@ -243,25 +243,6 @@ TEST(GateDetectorScenes, RingCutByAPoleInFront) {
   EXPECT_TRUE(pole_reported);
 }
 
-TEST(GateDetectorScenes, RectangleCutByAPoleInFront) {
-  // A pole between camera and frame cuts it into a left and a right piece ("[" and "]"); the
-  // detector joins the coplanar pieces and finds the frame.
-  sim::World world;
-  core::Gate rect;
-  rect.shape = core::GateShape::kRectangle;
-  rect.size = {1.4, 1.4};
-  rect.thickness = 0.1;
-  rect.center = {5.0, 0.0, 1.6};
-  world.addGate(rect);
-  world.addPole({2.5, 0.0}, 0.1, 3.5);
-  const perception::FrameDetections d = detectIn(world, bodyAt({0, 0, 1.5}), 13, 0.0015, true);
-  ASSERT_EQ(d.gates.size(), 1u);
-  EXPECT_EQ(d.gates[0].shape, core::GateShape::kRectangle);
-  EXPECT_LT((d.gates[0].center - rect.center).norm(), kCenterTol);
-  EXPECT_LT(angleDeg(d.gates[0].normal, rect.normal()), kNormalTolDeg);
-  EXPECT_NEAR(d.gates[0].radius, rect.openingRadius(), kRadiusTol);
-}
-
 TEST(GateDetectorScenes, NoiseFreeRingIsExact) {
   sim::World world;
   world.addGate(ring({5.0, 0.5, 1.8}, 1.0, 30));
@@ -376,51 +357,6 @@ TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
     ASSERT_EQ(d.gates.size(), 1u) << "t=" << t;
     EXPECT_LT((d.gates[0].center - world.gateCenter(0, t)).norm(), kCenterTol) << "t=" << t;
   }
-}
-
-// A frame's detections depend on the frame alone, not on what the detector saw before (the
-// RANSAC samples are reseeded per hypothesis): stereo scenes detected in two orders, and by a
-// fresh detector, give the same gates to the last bit.
-TEST(GateDetectorScenes, DetectionsDoNotDependOnEarlierFrames) {
-  core::PinholeCamera camera = testCamera();
-  camera.fx = camera.fy = 337.2;
-  camera.min_range = 0.3;
-  camera.stereo.baseline = 0.05;
-  camera.stereo.subpixel = 0.07;
-  std::mt19937 rng(91);
-  std::vector<sim::DepthImage> frames;
-  for (int i = 0; i < 6; ++i) {
-    sim::Scenario sc;
-    if (!sim::makeScenario(sim::realisticScenarioOptions(core::GateShape::kRing), camera, &rng,
-                           &sc))
-      continue;
-    sim::RenderOptions render;
-    render.seed = 900 + i;
-    frames.push_back(sim::DepthCamera(camera, render).render(sc.scene(), sc.world_T_camera));
-  }
-  ASSERT_GE(frames.size(), 5u);
-  auto run = [&](perception::GateDetector* detector, std::size_t k) {
-    const sim::DepthImage& f = frames[k];
-    return detector->detect({f.width, f.height, f.depth.data()}, camera).gates;
-  };
-  perception::GateDetector forward, backward;
-  std::vector<std::vector<perception::GateDetection>> a(frames.size()), b(frames.size());
-  for (std::size_t k = 0; k < frames.size(); ++k) a[k] = run(&forward, k);
-  for (std::size_t k = frames.size(); k-- > 0;) b[k] = run(&backward, k);
-  int gates = 0;
-  for (std::size_t k = 0; k < frames.size(); ++k) {
-    perception::GateDetector fresh;
-    const std::vector<perception::GateDetection> c = run(&fresh, k);
-    ASSERT_EQ(a[k].size(), b[k].size()) << "frame " << k;
-    ASSERT_EQ(a[k].size(), c.size()) << "frame " << k;
-    for (std::size_t g = 0; g < a[k].size(); ++g) {
-      EXPECT_EQ(a[k][g].center, b[k][g].center) << "frame " << k;
-      EXPECT_EQ(a[k][g].center, c[g].center) << "frame " << k;
-      EXPECT_EQ(a[k][g].normal, c[g].normal) << "frame " << k;
-    }
-    gates += static_cast<int>(a[k].size());
-  }
-  EXPECT_GT(gates, 0);  // the check compares detections, not empty lists
 }
 
 }  // namespace

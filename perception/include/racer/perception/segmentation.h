@@ -28,10 +28,10 @@ struct SegmentationOptions {
   double ground_distance = 0.05;      ///< m; plus 3 sigma(z) |cos| of the ray to the plane
   double max_ground_tilt_deg = 25.0;  ///< deg; ground normal vs expected up
   int ground_sample = 1500;           ///< cells sampled for RANSAC
-  int ground_iterations = 80;         ///< 3-point hypotheses; as many again from 1-2 points + up
-  double min_ground_share = 0.05;     ///< of the sampled cells, to accept a plane
-  double jump_abs = 0.10;             ///< m; depth jump threshold = jump_abs + jump_rel z
-  double jump_rel = 0.03;             ///<     + jump_sigmas sqrt(2) sigma(z)
+  int ground_iterations = 80;
+  double min_ground_share = 0.05;  ///< of the sampled cells, to accept a plane
+  double jump_abs = 0.10;          ///< m; depth jump threshold = jump_abs + jump_rel z
+  double jump_rel = 0.03;          ///<     + jump_sigmas sqrt(2) sigma(z)
   double jump_sigmas = 4.0;
   int neighbourhood = 1;       ///< cells; 1 = 8-neighbours, 2 = 5x5 (bridges dropouts)
   int min_cluster_cells = 10;  ///< smaller components are dropped as speckle
@@ -44,12 +44,6 @@ struct SegmentationOptions {
   int plane_iterations = 60;
   double plane_distance = 0.04;  ///< m; plane band = this + 3 sigma(z) |cos(ray, n)|
   double min_plane_area = 3.0;   ///< m^2
-  /// m; a removed plane keeps only the inlier cells of solid regions at least this wide (a
-  /// morphological opening of its inlier mask): the band of an unbounded plane also crosses
-  /// thin structures away from the wall (a gate's tube or bars, a frame's own plane with the
-  /// strips where that plane cuts other surfaces); those cells stay for the components. A
-  /// plane whose solid part is under min_plane_area is not removed. 0: off.
-  double plane_min_width = 0.3;
   /// Without a reliable up direction, a removed plane below the camera whose normal is within
   /// this angle of the prior up is reported as the ground.
   double max_ground_prior_deg = 60.0;
@@ -68,20 +62,16 @@ struct SegmentationOptions {
 struct Cluster {
   std::vector<int> cells;                              ///< indices into the grid
   Eigen::Vector3f centroid = Eigen::Vector3f::Zero();  ///< camera frame
-  Eigen::Vector2i grid_min = Eigen::Vector2i::Zero();  ///< bounding box of the cells (grid i, j)
-  Eigen::Vector2i grid_max = Eigen::Vector2i::Zero();
 };
 
 /// Result of one frame; buffers are reused between frames by FrameSegmenter.
 struct Segmentation {
   int grid_width = 0, grid_height = 0, stride = 1;
   std::vector<Eigen::Vector3f> points;  ///< camera frame per cell; z = 0 when the cell is empty
-  std::vector<float> ray_cos;  ///< per cell: z / |p|, cosine of the ray to the optical axis
-  std::vector<int> labels;     ///< -1 empty, -2 ground, -4 other large plane, -5 flying pixel,
-                               ///< >= 0 cluster index
+  std::vector<int> labels;  ///< -1 empty, -2 ground, -4 other large plane, -5 flying pixel,
+                            ///< >= 0 cluster index
   std::vector<Cluster> clusters;
   bool ground_found = false;
-  double ground_support = 0.0;  ///< share of the RANSAC sample on the ground plane (0: none)
   Eigen::Vector4d ground_plane = Eigen::Vector4d::Zero();  ///< camera frame, n up, n.p + d = 0
   std::vector<Eigen::Vector4d> planes;  ///< other removed large planes (n, d), camera frame
   int valid_cells = 0;
@@ -105,31 +95,13 @@ class FrameSegmenter {
   void removeGround(const Eigen::Vector3f& up, Segmentation* out);
   void removePlanes(const Eigen::Vector3f& up, const core::PinholeCamera& camera,
                     Segmentation* out);
-  /// Keeps the cells of plane_cells_ that lie in an inlier box (2k + 1 cells square, k from
-  /// plane_min_width at the cell's depth) fully made of inliers: erosion then dilation with
-  /// summed-area tables (Crow 1984), O(1) per cell.
-  void openPlaneCells(const core::PinholeCamera& camera, Segmentation* out);
   void removeFlying(Segmentation* out);
   void connectComponents(Segmentation* out);
-  // RANSAC sample of the unassigned cells (ground_sample of them) and its points as arrays.
-  void drawSample(const Segmentation& seg);
-  void loadSample(const Segmentation& seg, const std::vector<int>& cells);
-  /// Sample points within band0 + 3 sigma(z) |cos(ray, n)| of the plane n.p + d = 0.
-  int countSample(const Eigen::Vector3f& n, float d, float band0) const;
-  /// MSAC cost of the plane on the sample: sum of min((residual / band)^2, 1).
-  float msacCost(const Eigen::Vector3f& n, float d, float band0) const;
 
   SegmentationOptions options_;
-  std::vector<int> queue_, sample_, remaining_sample_, plane_cells_;
-  std::vector<float> col_x_, row_y_;  // normalised image coordinates
-  std::vector<float> centre_cos_;     // ray cosine of each cell's centre pixel
-  // fx, fy, cx, cy, stride, grid width it was built for
-  Eigen::Matrix<double, 6, 1> centre_cos_key_ = Eigen::Matrix<double, 6, 1>::Zero();
-  std::vector<float> jump_;               // depth-jump threshold per cell
-  std::vector<int> mask_sum_, open_sum_;  // summed-area tables of the plane opening
-  std::vector<unsigned char> plane_mask_;
-  std::vector<short> open_k_;                // per cell: box half-size in cells
-  std::vector<float> sx_, sy_, sz_, sband_;  // loaded sample
+  std::vector<int> queue_, sample_;
+  std::vector<float> sample_ratio_;
+  std::vector<int> remaining_sample_;
 };
 
 }  // namespace racer::perception
