@@ -74,9 +74,15 @@ double crossingOutsideOpening(const core::PiecewisePolynomial& trajectory, const
   return nan;
 }
 
-double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
-                        double t0, double t1, double* at) {
-  constexpr double kStep = 0.01;  // s; at 9 m/s 9 cm, so the minimum is off by < 5 cm
+namespace {
+
+/// Smallest value(t, position(t)) over [t0, t1] of `trajectory` (clamped to its span), sampled
+/// every 0.01 s (at 9 m/s 9 cm, so a distance minimum is off by < 5 cm); +inf when the window
+/// is empty. *at (optional) gets its time.
+template <typename Value>
+double sampledMinimum(const core::PiecewisePolynomial& trajectory, double t0, double t1,
+                      const Value& value, double* at) {
+  constexpr double kStep = 0.01;  // s
   t0 = std::max(t0, trajectory.startTime());
   t1 = std::min(t1, trajectory.endTime());
   double best = std::numeric_limits<double>::infinity();
@@ -84,13 +90,22 @@ double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core:
   const int steps = static_cast<int>(std::ceil((t1 - t0) / kStep));
   for (int k = 0; k <= steps; ++k) {
     const double t = std::min(t0 + k * kStep, t1);
-    const double d = gate.frameDistance(t, trajectory.position(t));
-    if (d < best) {
-      best = d;
+    const double v = value(t, trajectory.position(t));
+    if (v < best) {
+      best = v;
       if (at) *at = t;
     }
   }
   return best;
+}
+
+}  // namespace
+
+double minFrameDistance(const core::PiecewisePolynomial& trajectory, const core::Gate& gate,
+                        double t0, double t1, double* at) {
+  return sampledMinimum(
+      trajectory, t0, t1,
+      [&gate](double t, const Eigen::Vector3d& p) { return gate.frameDistance(t, p); }, at);
 }
 
 namespace {
@@ -113,21 +128,9 @@ double nearestFrame(const core::PiecewisePolynomial& trajectory, const core::Tra
 }  // namespace
 
 double lowestHeight(const core::PiecewisePolynomial& trajectory, double t0, double* at) {
-  constexpr double kStep = 0.01;  // s; a dive at 9 m/s is off by < 9 cm
-  t0 = std::max(t0, trajectory.startTime());
-  const double t1 = trajectory.endTime();
-  double lowest = std::numeric_limits<double>::infinity();
-  if (!(t1 >= t0)) return lowest;
-  const int steps = static_cast<int>(std::ceil((t1 - t0) / kStep));
-  for (int k = 0; k <= steps; ++k) {
-    const double t = std::min(t0 + k * kStep, t1);
-    const double z = trajectory.position(t).z();
-    if (z < lowest) {
-      lowest = z;
-      if (at) *at = t;
-    }
-  }
-  return lowest;
+  return sampledMinimum(
+      trajectory, t0, trajectory.endTime(), [](double, const Eigen::Vector3d& p) { return p.z(); },
+      at);
 }
 
 PlanArbiter::PlanArbiter(int num_sequence, const PlanArbiterOptions& options, double crossing_zone)
@@ -173,10 +176,12 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
   const int next = c.input.next_sequence_index;
   if (next >= 0 && next <= num_sequence_ && planned_time_[next] < ts) return false;
   constexpr int kChecks = 60;  // samples of the plan in flight against the predicted obstacles
+  // A plan in flight from below min_height (a take-off) only may not go lower than it is now.
+  const double lowest_allowed = std::min(options_.min_height, active.position(ts).z());
   for (int k = 0; k <= kChecks; ++k) {
     const double tau = ts + (end - ts) * k / kChecks;
     const Eigen::Vector3d p = active.position(tau);
-    if (p.z() < std::min(options_.min_height, active.position(ts).z())) return false;
+    if (p.z() < lowest_allowed) return false;
     for (const core::Obstacle& ob : c.estimate.obstacles)
       if (ob.ellipsoidValue(tau, p, options_.keep_clearance) < 1.0) return false;
   }
