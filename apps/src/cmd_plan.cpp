@@ -47,8 +47,8 @@ const char* gateConstraintName(planning::GateConstraintMode mode) {
 }  // namespace
 
 nlohmann::json planJson(const YamlField& root, const std::string& config_dir) {
-  const core::Track track = loadTrack(resolveRelative(root, root["track"].asString()));
-  const std::string quadrotor_file = resolveRelative(root, root["quadrotor"].asString());
+  const core::Track track = loadTrack(root["track"].asFilePath());
+  const std::string quadrotor_file = root["quadrotor"].asFilePath();
   const core::QuadrotorParams quadrotor = loadQuadrotor(quadrotor_file);
   // A quadrotor that cannot hover can fly no plan: bad input, not "no plan found".
   if (!(quadrotor.thrust_max > quadrotor.mass * quadrotor.gravity))

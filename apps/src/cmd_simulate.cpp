@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iostream>
 #include <numeric>
+#include <optional>
 
 #include "racer/apps/command.h"
 #include "racer/apps/run_outputs.h"
@@ -36,19 +37,21 @@ struct SimulateArgs {
   bool known_gates = false;
   bool measured_latency = false;
   double drop_frames = 0.0;
-  double detection_latency = -1.0;  // < 0: the pipeline's default
-  double timeout = -1.0;
+  // Unset optional values keep the defaults of the options files; a given value must lie in the
+  // option's documented range (kOptionRanges), NaN and Inf included.
+  std::optional<double> detection_latency;
+  std::optional<double> timeout;
   int threads = 2;
   bool verbose = false;
-  double speed_limit = -1.0;  // < 0: the pipeline's default
+  std::optional<double> speed_limit;
   bool stop_at_horizon = false;
   int horizon = 0;                // 0: planner.yaml's
   bool learn_motion = false;      // accepted for compatibility: the same as --motion learnt
   std::string motion = "learnt";  // learnt | prior
   bool true_odometry = false;
-  double odometry_drift = -1.0;    // < 0: the default (fraction of distance)
-  double odometry_latency = -1.0;  // < 0: the default, s
-  double obstacle_margin = -1.0;   // <= 0: the pipeline's default
+  std::optional<double> odometry_drift;    // fraction of the distance flown
+  std::optional<double> odometry_latency;  // s
+  std::optional<double> obstacle_margin;   // m
   std::string faults = "none";     // none | mix
 };
 
@@ -77,30 +80,34 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
   const core::PinholeCamera& camera = setup.camera;
 
   harness::ClosedLoopOptions options = closedLoopOptions(setup.config_dir, args.planner_file);
-  if (args.drop_frames != 0.0 && !(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
-    throw InputError("--drop-frames: must be in [0, 1)");
+  if (!(args.drop_frames >= 0.0 && args.drop_frames < 1.0))
+    throw InputError("--drop-frames: must be in [0, 1) (got " + formatNumber(args.drop_frames) +
+                     ")");
   if (args.threads < 1) throw InputError("--threads: must be >= 1");
   if (args.horizon < 0) throw InputError("--horizon: must be >= 1");
   harness::SimOptions& sim = options.sim;
   if (args.faults != "none" && args.faults != "mix")
     throw InputError("--faults: expected none or mix, got '" + args.faults + "'");
   sim.fault_mix = args.faults == "mix";
-  if (sim.fault_mix && (args.drop_frames != 0.0 || args.detection_latency >= 0.0))
+  if (sim.fault_mix && (args.drop_frames != 0.0 || args.detection_latency))
     throw InputError(
         "--faults: mix draws the dropped frames and latency itself (drop "
         "--drop-frames / --detection-latency)");
   sim.known_gates = args.known_gates;
   sim.measured_latency = args.measured_latency;
   sim.drop_frames = args.drop_frames;
-  if (args.detection_latency >= 0.0) sim.detection_latency = args.detection_latency;
-  if (args.timeout > 0.0) sim.timeout = args.timeout;
+  // Documented ranges of the optional numbers (finite; the simulated-time limit keeps a hovering
+  // run bounded).
+  if (args.detection_latency)
+    sim.detection_latency = optionInRange("--detection-latency", *args.detection_latency, 0.0, 1.0);
+  if (args.timeout) sim.timeout = optionInRange("--timeout", *args.timeout, 1e-3, 3600.0);
   runtime::PipelineOptions& pipeline = options.pipeline;
   // --speed-limit sets the speed bound of local and global plans (0: none). The known-gates
   // ablation keeps the flight settings' bound too: without it the default track's replans
   // fly 15 m/s into turns they cannot make (config/planner_split_s.yaml lifts it for Split-S).
-  const double speed_limit = args.speed_limit;
-  if (speed_limit >= 0.0)
-    pipeline.replanner.racing.speed_max = pipeline.global.speed_max = speed_limit;
+  if (args.speed_limit)
+    pipeline.replanner.racing.speed_max = pipeline.global.speed_max =
+        optionInRange("--speed-limit", *args.speed_limit, 0.0, 100.0);
   if (args.horizon > 0) pipeline.replanner.horizon = args.horizon;
   if (args.stop_at_horizon) pipeline.replanner.racing.free_tail = false;
   if (args.motion != "learnt" && args.motion != "prior")
@@ -109,18 +116,16 @@ nlohmann::json runSimulate(const SimulateArgs& in) {
     throw InputError("--learn-motion: contradicts --motion prior");
   pipeline.tracking.prior_motion = args.motion == "prior";
   sim.odometry.enabled = !args.true_odometry;
-  if (args.odometry_drift != -1.0) {
-    if (!(args.odometry_drift >= 0.0 && args.odometry_drift <= 1.0))
-      throw InputError("--odometry-drift: must be in [0, 1]");
-    sim.odometry.drift_per_distance = args.odometry_drift;
+  if (args.odometry_drift)
+    sim.odometry.drift_per_distance =
+        optionInRange("--odometry-drift", *args.odometry_drift, 0.0, 1.0);
+  if (args.odometry_latency) {
+    sim.odometry.latency = optionInRange("--odometry-latency", *args.odometry_latency, 0.0, 1.0);
+    sim.odometry.history = std::max(sim.odometry.history, sim.odometry.latency);
   }
-  if (args.odometry_latency != -1.0) {
-    if (!(args.odometry_latency >= 0.0 && args.odometry_latency <= 1.0))
-      throw InputError("--odometry-latency: must be in [0, 1] s");
-    sim.odometry.latency = args.odometry_latency;
-    sim.odometry.history = std::max(sim.odometry.history, args.odometry_latency);
-  }
-  if (args.obstacle_margin > 0.0) pipeline.replanner.racing.obstacle_margin = args.obstacle_margin;
+  if (args.obstacle_margin)
+    pipeline.replanner.racing.obstacle_margin =
+        optionInRange("--obstacle-margin", *args.obstacle_margin, 0.0, 10.0);
 
   int first = args.seed, last = args.seed;
   const bool batch = !args.seeds.empty();
@@ -224,17 +229,18 @@ void registerSimulateCommand(CLI::App& app) {
                   "40 %, detection latency up to 150 ms, false gate detections, an odometry "
                   "jump in 1 of 4 runs, up to 20 % of replans failing); the JSON gives it");
   sub->add_option("--detection-latency", args->detection_latency,
-                  "fixed detection latency on the simulated clock, s (default 0.03)");
-  sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s (default 60)");
+                  "fixed detection latency on the simulated clock, s, [0, 1] (default 0.03)");
+  sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s, (0, 3600] (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
   sub->add_option("--speed-limit", args->speed_limit,
-                  "speed bound of the plans, m/s (default: planner_flight.yaml's, 9; 0: none)");
+                  "speed bound of the plans, m/s, [0, 100] (default: planner_flight.yaml's, 9; 0: "
+                  "none)");
   sub->add_option("--horizon", args->horizon,
                   "gates ahead of each local replan (default: planner.yaml's, 2)");
   sub->add_flag("--stop-at-horizon", args->stop_at_horizon,
                 "local plans end at rest at their last gate instead of with a free velocity");
   sub->add_option("--obstacle-margin", args->obstacle_margin,
-                  "obstacle margin of the local plans, m (default: planner.yaml's)");
+                  "obstacle margin of the local plans, m, [0, 10] (default: planner.yaml's)");
   sub->add_option("--motion", args->motion,
                   "how moving gates and obstacles are predicted: learnt (default; from "
                   "detections, the map gives only speed/excursion bounds) or prior (ablation: "
@@ -244,9 +250,10 @@ void registerSimulateCommand(CLI::App& app) {
                 "ablation: perception and control get the true state instead of drifting "
                 "odometry");
   sub->add_option("--odometry-drift", args->odometry_drift,
-                  "odometry position drift, fraction of the distance flown (default 0.005)");
+                  "odometry position drift, fraction of the distance flown, [0, 1] (default 0.005)");
   sub->add_option("--odometry-latency", args->odometry_latency,
-                  "odometry latency, s (default 0.010; propagated to now with the IMU model)");
+                  "odometry latency, s, [0, 1] (default 0.010; propagated to now with the IMU "
+                  "model)");
   sub->add_flag("--verbose", args->verbose, "one progress line per accepted plan");
   sub->add_option("--config-dir", args->config_dir, "config directory (default: the source's)");
   sub->add_option("--quadrotor", args->quadrotor_file, "quadrotor YAML (overrides the track's)");

@@ -3,6 +3,7 @@
 // flight side against it, with the settings of `racer simulate --seed K`. Prints simulate's
 // summary (scored on the truth) plus "link", "depth_frames" and "flight" statistics.
 #include <iostream>
+#include <optional>
 
 #include "racer/apps/command.h"
 #include "racer/apps/run_outputs.h"
@@ -15,7 +16,7 @@ namespace {
 struct SitlArgs {
   std::string track_file, config_dir, quadrotor_file, camera_file, planner_file, out_dir;
   int seed = 1;
-  double timeout = -1.0;
+  std::optional<double> timeout;  // s; unset: the simulator's default
   int threads = 2;
   std::string motion = "learnt";  // as racer simulate
   bool true_odometry = false;
@@ -35,7 +36,7 @@ nlohmann::json runSitl(const SitlArgs& args) {
     throw InputError("--motion: expected learnt or prior, got '" + args.motion + "'");
   cl.sim.seed = static_cast<std::uint32_t>(args.seed);
   cl.sim.threads = args.threads;
-  if (args.timeout > 0.0) cl.sim.timeout = args.timeout;
+  if (args.timeout) cl.sim.timeout = optionInRange("--timeout", *args.timeout, 1e-3, 3600.0);
   // The modes of racer simulate: learnt motion and drifting odometry unless ablated.
   cl.pipeline.tracking.prior_motion = args.motion == "prior";
   cl.sim.odometry.enabled = !args.true_odometry;
@@ -72,7 +73,7 @@ void registerSitlCommand(CLI::App& app) {
   sub->add_option("--seed", args->seed, "seed of the prior map, depth noise and wind");
   sub->add_option("--out", args->out_dir, "write summary.json, log.csv, plot.png, view.html here");
   sub->add_option("--port", args->run.port, "vehicle UDP port on 127.0.0.1 (default: ephemeral)");
-  sub->add_option("--timeout", args->timeout, "s of race time (default 60)");
+  sub->add_option("--timeout", args->timeout, "s of race time, (0, 3600] (default 60)");
   sub->add_option("--threads", args->threads, "renderer rows and replanner candidates (default 2)");
   sub->add_option("--motion", args->motion,
                   "learnt (default) or prior: how moving gates are predicted (as racer simulate)");

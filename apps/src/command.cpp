@@ -37,6 +37,13 @@ void printError(const std::string& message) {
 
 }  // namespace
 
+double optionInRange(const std::string& name, double value, double lo, double hi) {
+  if (!(std::isfinite(value) && value >= lo && value <= hi))
+    throw InputError(name + ": must be in [" + formatNumber(lo) + ", " + formatNumber(hi) +
+                     "] (got " + formatNumber(value) + ")");
+  return value;
+}
+
 int commandExitCode() { return g_exit_code; }
 void setCommandExitCode(int code) { g_exit_code = code; }
 

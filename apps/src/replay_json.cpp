@@ -1,5 +1,7 @@
 #include "racer/apps/replay_json.h"
 
+#include <cmath>
+
 #include "racer/apps/simulate_setup.h"
 
 namespace racer::apps {
@@ -51,14 +53,24 @@ nlohmann::json detectionMetricsJson(const runtime::DetectionMetrics& m, const co
          {"true_positives", pg.true_positives},
          {"center_error", timingJson(pg.center_errors)}});
   }
-  return {{"recall", m.recall()},
-          {"precision", m.precision()},
-          {"visible", m.visible()},
+  // A ratio over an empty set is null with the reason beside it, never NaN.
+  nlohmann::json j = {{"visible", m.visible()},
           {"visible_detected", m.visibleDetected()},
           {"detections", m.detections()},
           {"true_positives", m.truePositives()},
           {"center_error", timingJson(m.centerErrors())},
           {"per_gate", per_gate}};
+  const auto ratio = [&j](const char* key, double value, const char* why_undefined) {
+    if (std::isfinite(value)) {
+      j[key] = value;
+    } else {
+      j[key] = nullptr;
+      j[std::string(key) + "_undefined"] = why_undefined;
+    }
+  };
+  ratio("recall", m.recall(), "no gate was visible in any frame");
+  ratio("precision", m.precision(), "no gate was detected in any frame");
+  return j;
 }
 
 }  // namespace racer::apps

@@ -18,10 +18,10 @@ SimulateSetup loadSimulateSetup(const SimulateFiles& files) {
   s.track = parseTrack(root);
   s.quadrotor_file = files.quadrotor_file, s.camera_file = files.camera_file;
   if (s.quadrotor_file.empty())
-    s.quadrotor_file = root.has("quadrotor") ? resolveRelative(root, root["quadrotor"].asString())
+    s.quadrotor_file = root.has("quadrotor") ? root["quadrotor"].asFilePath()
                                              : s.config_dir + "/quadrotors/racer.yaml";
   if (s.camera_file.empty())
-    s.camera_file = root.has("camera") ? resolveRelative(root, root["camera"].asString())
+    s.camera_file = root.has("camera") ? root["camera"].asFilePath()
                                        : s.config_dir + "/cameras/d435_640x480.yaml";
   s.quadrotor = loadQuadrotor(s.quadrotor_file);
   s.camera = loadCamera(s.camera_file);

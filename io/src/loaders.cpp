@@ -24,11 +24,6 @@ constexpr double kMinPeriod = 1e-3;      // s
 constexpr double kMaxPeriod = 1e6;       // s, also |phase|
 }  // namespace
 
-std::string resolveRelative(const YamlField& referrer, const std::string& path) {
-  if (path.empty() || path[0] == '/') return path;
-  return referrer.directory() + path;
-}
-
 // `motion_bound: {max_speed, max_excursion}`: what an organiser publishes about an object that
 // moves with an unknown motion.
 std::optional<core::MotionBound> parseMotionBound(const std::optional<YamlField>& field) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <set>
 
 #include "racer/datasets/dataset.h"
@@ -85,6 +86,18 @@ std::string oneLine(const std::string& text) {
 std::string YamlField::directory() const {
   const auto slash = file_.find_last_of('/');
   return slash == std::string::npos ? std::string() : file_.substr(0, slash + 1);
+}
+
+std::string YamlField::asFilePath() const {
+  namespace fs = std::filesystem;
+  const std::string name = asString();
+  const std::string path = name.empty() || name[0] == '/' ? name : directory() + name;
+  std::error_code ec;
+  const fs::file_status status = fs::status(path, ec);  // follows symlinks
+  if (ec || !fs::exists(status)) fail(path + ": no such file");
+  if (fs::is_directory(status)) fail(path + ": is a directory, not a file");
+  if (!fs::is_regular_file(status)) fail(path + ": not a regular file (FIFO, device or socket)");
+  return path;
 }
 
 void YamlField::fail(const std::string& reason) const {

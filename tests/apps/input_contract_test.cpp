@@ -17,6 +17,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "racer/apps/command.h"
+#include "racer/apps/replay_json.h"
 #include "racer_process.h"
 
 namespace racer {
@@ -102,6 +104,31 @@ TEST_F(ContractTest, FifoAsCameraOfDetectIsRejected) {
                  {"camera.fifo", "not a regular file"});
   expectBadInput(runRacer("detect /dev/zero --camera " + configFile("cameras/d435_640x480.yaml")),
                  {"/dev/zero", "not a regular file"});
+}
+
+TEST_F(ContractTest, MissingReferencedFileNamesTheReferrerAndItsField) {
+  // The campaign's "unnamed" exit 2: the message named only the missing path.
+  expectBadInput(runRacer("plan " + write("problem.yaml", "track: nan\nquadrotor: " +
+                                                               configFile("quadrotors/racer.yaml") +
+                                                               "\nstart: {time: 0}\n")),
+                 {"problem.yaml: track: ", "/nan: no such file"});
+  // The default track with absolute quadrotor / camera paths, then one of them replaced.
+  std::string track = readText(configFile("tracks/default.yaml"));
+  const auto replace = [](std::string text, const std::string& from, const std::string& to) {
+    const std::size_t at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? text : text.replace(at, from.size(), to);
+  };
+  track = replace(track, "../quadrotors/", configFile("quadrotors/"));
+  track = replace(track, "../cameras/", configFile("cameras/"));
+  expectBadInput(runRacer("simulate --known-gates " +
+                          write("t.yaml", replace(track, configFile("quadrotors/racer.yaml"),
+                                                  "q/none.yaml"))),
+                 {"t.yaml: quadrotor: ", "q/none.yaml: no such file"});
+  expectBadInput(runRacer("simulate --known-gates " +
+                          write("c.yaml", replace(track, configFile("cameras/d435_640x480.yaml"),
+                                                  "."))),
+                 {"c.yaml: camera: ", "is a directory"});
 }
 
 // --- YAML: duplicate keys, invalid UTF-8, nesting -------------------------------------------
@@ -239,6 +266,23 @@ TEST_F(ContractTest, UsageErrorsAreOneErrorLine) {
   expectBadInput(runRacer(""), {"subcommand"});
 }
 
+TEST_F(ContractTest, SimulateNumbersOutsideTheirRangeAreBadInputInSingleRunsAndBatches) {
+  // NaN was silently replaced by the default, 1e300 accepted, Inf reported under the options
+  // structure's name instead of the option's.
+  const std::vector<std::pair<std::string, std::string>> cases = {
+      {"--detection-latency", "nan"}, {"--detection-latency", "inf"}, {"--timeout", "1e300"},
+      {"--timeout", "nan"},           {"--speed-limit", "inf"},      {"--speed-limit", "-3"},
+      {"--obstacle-margin", "nan"},   {"--odometry-drift", "nan"},   {"--odometry-latency", "2"},
+      {"--drop-frames", "nan"}};
+  for (const auto& [option, value] : cases) {
+    for (const std::string batch : {"", " --seeds 1..2"}) {
+      SCOPED_TRACE(option + " " + value + batch);
+      expectBadInput(runRacer("simulate --known-gates " + option + " " + value + batch),
+                     {option + ": must be in ["});
+    }
+  }
+}
+
 TEST_F(ContractTest, HugePoseQuaternionIsNormalisedNotIdentity) {
   // Components of 1e300: the norm overflows; the pose must equal the unit quaternion's.
   const std::string png = std::string(RACER_SAMPLE_DATASET_DIR) + "/depth/0.000000.png";
@@ -271,6 +315,32 @@ TEST_F(ContractTest, TrajEnergyOverflowIsBadInputNotNull) {
   expectBadInput(runRacer("traj " + write("short.yaml", kTraj.substr(0, kTraj.find("durations")) +
                                                             "durations: [1e-9, 1, 1]\n")),
                  {"durations[0]"});
+}
+
+TEST(ReplayJson, RatiosOverEmptySetsAreNullWithTheReason) {
+  // A replay in which no gate is visible and none detected: recall and precision are 0 / 0.
+  core::Track track;
+  track.gates.resize(2);
+  track.gates[0].id = "A";
+  track.gates[1].id = "B";
+  const runtime::DetectionMetrics empty(2);
+  const nlohmann::json j = apps::detectionMetricsJson(empty, track);
+  EXPECT_TRUE(j["recall"].is_null());
+  EXPECT_TRUE(j["precision"].is_null());
+  EXPECT_EQ(j["recall_undefined"], "no gate was visible in any frame");
+  EXPECT_EQ(j["precision_undefined"], "no gate was detected in any frame");
+  nlohmann::json copy = j;
+  EXPECT_TRUE(apps::replaceNonFinite(&copy).empty());  // nothing non-finite left to replace
+  runtime::DetectionMetrics one(2);
+  runtime::FrameMatch match;
+  match.visible = {0};
+  match.detection_gate = {0};
+  match.detection_error = {0.01};
+  one.add(match);
+  const nlohmann::json k = apps::detectionMetricsJson(one, track);
+  EXPECT_DOUBLE_EQ(k["recall"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(k["precision"].get<double>(), 1.0);
+  EXPECT_FALSE(k.contains("recall_undefined"));
 }
 
 // --- datasets: FIFO lists, device frames ----------------------------------------------------

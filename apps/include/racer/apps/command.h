@@ -27,6 +27,9 @@ int runCli(CLI::App& app, int argc, char** argv);
 /// Replaces every NaN / Inf number in `j` by null and returns the JSON pointers of those
 /// values (a defence in depth: commands are expected to report non-finite results themselves).
 std::vector<std::string> replaceNonFinite(nlohmann::json* j);
+/// `value` of the numeric command-line option `name` when it is finite and in [lo, hi];
+/// otherwise InputError "<name>: must be in [lo, hi] (got <value>)".
+double optionInRange(const std::string& name, double value, double lo, double hi);
 /// Exit code of the last command run (0 when none ran).
 int commandExitCode();
 void setCommandExitCode(int code);

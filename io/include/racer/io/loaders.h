@@ -30,9 +30,6 @@ core::PinholeCamera parseCamera(const YamlField& root);
 core::TimeFunctionPtr parseMotion(const std::optional<YamlField>& motion,
                                   const Eigen::Vector3d& center);
 
-/// Resolves `path` relative to the directory of the file that names it (absolute paths kept).
-std::string resolveRelative(const YamlField& referrer, const std::string& path);
-
 }  // namespace racer::io
 
 // The CLI (racer::apps) uses these names as its own.
@@ -45,5 +42,4 @@ using io::parseCamera;
 using io::parseMotion;
 using io::parseQuadrotor;
 using io::parseTrack;
-using io::resolveRelative;
 }  // namespace racer::apps

@@ -65,6 +65,9 @@ class YamlField {
   /// Sequence of rows of `cols` numbers; expected_rows < 0 accepts any count.
   Eigen::MatrixXd asMatrix(int expected_rows, int cols) const;
   std::vector<YamlField> asSequence() const;
+  /// String naming another input file, resolved relative to this file's directory (absolute
+  /// paths kept); fails naming this field when it is not an existing regular file.
+  std::string asFilePath() const;
 
   /// Value with a default when the key is absent.
   double doubleOr(const std::string& key, double fallback) const;
