@@ -44,8 +44,9 @@ seeds_for() {
 }
 
 # Test bags for the bag reader's seeds (written with the rosbag Python API, as in tests/).
-if python3 -c "import rosbag" 2>/dev/null && [ ! -f "$tree/test_bags/depth16.bag" ]; then
-  python3 tests/data/bags/make_bags.py datasets/sample "$tree/test_bags" --max-frames 2 >/dev/null
+# /usr/bin/python3: the Debian python3-rosbag module (a python3 earlier in PATH may lack it).
+if /usr/bin/python3 -c "import rosbag" 2>/dev/null && [ ! -f "$tree/test_bags/depth16.bag" ]; then
+  /usr/bin/python3 tests/data/bags/make_bags.py datasets/sample "$tree/test_bags" --max-frames 2 >/dev/null
 fi
 
 failed=0
