@@ -210,7 +210,9 @@ TEST_F(RecordReplay, ReplayReproducesTheRecordingsDetectionMetrics) {
   EXPECT_EQ(nlohmann::json::parse(readFile(out / "summary.json")), j);
   EXPECT_EQ(countLines(out / "detections.jsonl"), written);
   EXPECT_GT(fs::file_size(out / "detections.png"), 1000u);
-  if (viz::viewer::viewerHasThree()) EXPECT_GT(fs::file_size(out / "view.html"), 100000u);
+  if (viz::viewer::viewerHasThree()) {
+    EXPECT_GT(fs::file_size(out / "view.html"), 100000u);
+  }
   std::ifstream jsonl(out / "detections.jsonl");
   std::string first;
   std::getline(jsonl, first);

@@ -21,19 +21,23 @@ TEST(WorkerPool, RunsEveryIndexExactlyOnce) {
   }
 }
 
+// Threads that ever ran a task of StartsItsThreadsOnceForManyJobs: each thread counts itself
+// once, through a thread_local initialised on its first task (thread ids are reused after a
+// join, thread_locals are not carried over to a new thread).
+std::atomic<int> g_task_threads{0};
+void countThisThread() {
+  thread_local const bool counted = (g_task_threads.fetch_add(1), true);
+  (void)counted;
+}
+
 TEST(WorkerPool, StartsItsThreadsOnceForManyJobs) {
-  // The point of the pool: 500 jobs (a lap of frames) on the same two workers.
+  // The point of the pool: 500 jobs (a lap of frames) on the same two workers. Threads started
+  // per job would count up to 2 new threads per job.
   WorkerPool pool(3);
-  std::mutex mutex;
-  std::set<std::thread::id> ids;
-  for (int job = 0; job < 500; ++job)
-    pool.run(6, [&](int) {
-      std::lock_guard<std::mutex> lock(mutex);
-      ids.insert(std::this_thread::get_id());
-    });
-  EXPECT_EQ(pool.threadsStarted(), 2);
-  EXPECT_LE(ids.size(), 3u);  // the caller and the two workers, never a new thread
-  EXPECT_GE(ids.size(), 1u);
+  g_task_threads = 0;
+  for (int job = 0; job < 500; ++job) pool.run(6, [](int) { countThisThread(); });
+  EXPECT_LE(g_task_threads.load(), 3);  // the caller and the two workers
+  EXPECT_GE(g_task_threads.load(), 1);
 }
 
 TEST(WorkerPool, SingleThreadRunsOnTheCaller) {

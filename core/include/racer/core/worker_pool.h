@@ -29,8 +29,6 @@ class WorkerPool {
   /// thread; returns when all calls returned. The first exception a task throws is rethrown
   /// here (the other indices still run). Concurrent calls are served one after another.
   void run(int count, const std::function<void(int)>& task);
-  /// Worker threads started so far (each pool starts its threads once).
-  std::int64_t threadsStarted() const { return static_cast<std::int64_t>(workers_.size()); }
 
  private:
   void workerLoop();
