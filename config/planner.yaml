@@ -21,6 +21,7 @@ speed_max: 0.0             # m/s, 0 = no speed limit
 floor_height: off          # m, lowest allowed altitude (ground clearance), or off
 floor_weight: 1.0e6        # lambda_z
 floor_tolerance: 0.2       # m, validation rejects plans dipping more below floor_height
+floor_lowest: off          # m, a low start or gate target lowers the floor at most to here, or off
 limit_margin: 0.97         # plan against 97% of thrust/body-rate limits (flights: 0.93)
 initial_speed: 6.0         # m/s, initial time allocation
 initial_speed_factors: [1.0]  # multi-start factors on initial_speed (no warm start)

@@ -4,16 +4,21 @@
 #    a prior error of up to 2 m;
 #  - floor_height 0.5 m: plans are penalised below it and rejected by validation more than
 #    floor_tolerance below it (replans dived below 0.15 m after low gates without it).
+#  - floor_lowest 0.35 m: a gate of the prior map lower than the floor lowers it only to here,
+#    the arbiter's min_height (0.15 m) + floor_tolerance, so replans validation accepts are
+#    not all refused by the arbiter (fault soak seed 37);
 #  - limit_margin 0.93 and max_iterations 200: the local settings the closed-loop results were
 #    measured with (planner.yaml's 0.97 / 40 are tuned for replans along a reference flown at
 #    the limits); top-level keys also reach `global:`, so it restates its own.
 # The known-gates ablation drops the speed bound (nothing has to be seen in time).
 speed_max: 9.0
 floor_height: 0.5
+floor_lowest: 0.35
 limit_margin: 0.93
 max_iterations: 200
 global:
   speed_max: 9.0
   floor_height: 0.5
+  floor_lowest: 0.35
   limit_margin: 0.97
   max_iterations: 1000

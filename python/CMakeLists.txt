@@ -15,4 +15,20 @@ if(BUILD_TESTING)
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python_tests PROPERTIES LABELS python
     ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;RACER_BINARY=$<TARGET_FILE:racer>;RACER_CONFIG_DIR=${PROJECT_SOURCE_DIR}/config;RACER_SAMPLE_DATASET_DIR=${PROJECT_SOURCE_DIR}/datasets/sample")
+  if(RACER_SANITIZE)
+    # An instrumented module needs its sanitizer runtime loaded first into the (uninstrumented)
+    # interpreter. Leak checking stays off in this one process: CPython does not free its heap
+    # at exit, so every run would report the interpreter's own allocations.
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
+      OUTPUT_VARIABLE racer_libasan OUTPUT_STRIP_TRAILING_WHITESPACE)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so
+      OUTPUT_VARIABLE racer_libubsan OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set_property(TEST python_tests APPEND PROPERTY ENVIRONMENT
+      "LD_PRELOAD=${racer_libasan}:${racer_libubsan}"
+      "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
+  elseif(RACER_TSAN)
+    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libtsan.so
+      OUTPUT_VARIABLE racer_libtsan OUTPUT_STRIP_TRAILING_WHITESPACE)
+    set_property(TEST python_tests APPEND PROPERTY ENVIRONMENT "LD_PRELOAD=${racer_libtsan}")
+  endif()
 endif()

@@ -15,10 +15,12 @@ jobs=2  # the CI machine has two cores
 # Closed-loop integration tests: minutes each under ASan on 2 cores; the same code paths run in
 # the CLI tests (simulate, replay, record). Excluded from the ASan run only.
 RACER_ASAN_EXCLUDE='ClosedLoop\.'
-# Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated, overrides:
-# CI runs the ones that need no perception stack). racing_optimizer_test runs the replanner's
-# candidates on its worker pool.
-read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test live_test live_command_test plan_command_test racer}"
+# Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
+# the whole suite but RACER_ASAN_EXCLUDE, as the ASan run). The default is the multi-threaded
+# parts: the worker pool, the replanner's candidates (racing_optimizer_test), batch runs, the
+# renderer's rows, the live loop's grabber thread, `racer live` / `plan` / `simulate` / `fly` /
+# `sitl` (planning thread, MAVLink threads) through the racer binary.
+read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test batch_test depth_camera_test live_test live_command_test plan_command_test fly_command_test sitl_command_test flight_link_test offboard_client_test racer}"
 
 supp="$PWD/scripts/sanitizer"
 launcher=()
@@ -31,6 +33,10 @@ step() { echo "test_sanitize: $1 took $(( $(date +%s) - $2 )) s" >&2; }
 if [ "$which" = all ] || [ "$which" = asan ]; then
   start=$(date +%s)
   cmake -S . -B build-asan "${flags[@]}" -DRACER_SANITIZE=ON >/dev/null
+  # Set before the build too: gtest test discovery runs each test executable at build time.
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
+  export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
+  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
   # The labels of RACER_ASAN_LABELS (default: the whole suite but the closed-loop runs).
   if [ -n "${RACER_ASAN_LABELS:-}" ]; then
     asan_targets=()
@@ -43,9 +49,6 @@ if [ "$which" = all ] || [ "$which" = asan ]; then
   fi
   step "ASan build" "$start"
   start=$(date +%s)
-  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
-  export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
-  export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
   label_args=()
   [ -n "${RACER_ASAN_LABELS:-}" ] && label_args=(-L "${RACER_ASAN_LABELS}")
   ctest --test-dir build-asan "${label_args[@]}" -E "$RACER_ASAN_EXCLUDE|_NOT_BUILT" \
@@ -57,11 +60,18 @@ fi
 if [ "$which" = all ] || [ "$which" = tsan ]; then
   start=$(date +%s)
   cmake -S . -B build-tsan "${flags[@]}" -DRACER_TSAN=ON >/dev/null
-  cmake --build build-tsan -j"$jobs" --target "${tsan_targets[@]}"
+  # Set before the build too: gtest test discovery runs each test executable at build time.
+  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
+  tsan_exclude='_NOT_BUILT'
+  if [ "${tsan_targets[*]}" = all ]; then
+    cmake --build build-tsan -j"$jobs"
+    tsan_exclude="$RACER_ASAN_EXCLUDE|_NOT_BUILT"
+  else
+    cmake --build build-tsan -j"$jobs" --target "${tsan_targets[@]}"
+  fi
   step "TSan build" "$start"
   start=$(date +%s)
-  export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
   # Only the executables above are built; ctest lists the others as *_NOT_BUILT.
-  ctest --test-dir build-tsan -E '_NOT_BUILT' --output-on-failure -j1 --timeout 900
+  ctest --test-dir build-tsan -E "$tsan_exclude" --output-on-failure -j1 --timeout 900
   step "TSan tests" "$start"
 fi

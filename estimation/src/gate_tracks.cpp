@@ -176,6 +176,21 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
       const std::size_t first = recent.size() - std::min<std::size_t>(recent.size(), rejected_[g]);
       std::deque<PositionMeasurement> replay(recent.begin() + first, recent.end());
       if (keep_history) {
+        // Any two positions of the gate lie within 2 max_excursion of each other (its
+        // published bound): accepted detections farther than that from the rejected ones the
+        // track restarts on were not this gate. A false detection the wide prior took first
+        // was otherwise replayed into the new motion fit (fault soak seed 35: G4 predicted
+        // 1.9 m short two seconds later, and the drone hit the real gate).
+        Eigen::Vector3d anchor = Eigen::Vector3d::Zero();
+        for (const PositionMeasurement& r : replay) anchor += r.position_world;
+        anchor /= static_cast<double>(replay.size());
+        const double reach =
+            2.0 * prior_.gates[g].motion_bound->max_excursion + options_.bound_margin;
+        history.erase(std::remove_if(history.begin(), history.end(),
+                                     [&](const PositionMeasurement& h) {
+                                       return (h.position_world - anchor).norm() > reach;
+                                     }),
+                      history.end());
         history.insert(history.end(), replay.begin(), replay.end());
         replay = history;
       }

@@ -54,6 +54,11 @@ const std::map<std::string, Setter>& racingSetters() {
        }},
       {"floor_weight", [](const YamlField& f, O* o) { o->floor_weight = f.asDouble(); }},
       {"floor_tolerance", [](const YamlField& f, O* o) { o->floor_tolerance = f.asDouble(); }},
+      {"floor_lowest",
+       [](const YamlField& f, O* o) {
+         const bool off = f.node().IsScalar() && f.node().Scalar() == "off";
+         o->floor_lowest = off ? -std::numeric_limits<double>::infinity() : f.asDouble();
+       }},
       {"limit_margin", [](const YamlField& f, O* o) { o->limit_margin = f.asDouble(); }},
       {"initial_speed", [](const YamlField& f, O* o) { o->initial_speed = f.asDouble(); }},
       {"max_iterations", [](const YamlField& f, O* o) { o->max_iterations = f.asInt(); }},

@@ -52,6 +52,8 @@ bool RacingOptions::isValid(std::string* why) const {
   if (!(obstacle_margin >= 0.0)) return fail(why, "obstacle_margin must be >= 0");
   if (!(speed_max >= 0.0)) return fail(why, "speed_max must be >= 0");
   if (!(floor_tolerance >= 0.0)) return fail(why, "floor_tolerance must be >= 0");
+  if (std::isnan(floor_lowest) || floor_lowest == std::numeric_limits<double>::infinity())
+    return fail(why, "floor_lowest must be finite or -inf (off)");
   if (!(limit_margin > 0.0 && limit_margin <= 1.0))
     return fail(why, "limit_margin must be in (0, 1]");
   if (!(initial_speed > 0.0)) return fail(why, "initial_speed must be > 0");
@@ -236,19 +238,6 @@ bool checkProblem(const RacingProblem& problem, const core::QuadrotorParams& qua
   return true;
 }
 
-/// The floor is never above where the plan has to be: it drops to floor_tolerance below the
-/// start or the lowest gate target (a prior map can put a gate lower than the floor, and a
-/// plan that must cross it would otherwise always be rejected). Returns the lowered height,
-/// or nothing when the floor can stay.
-std::optional<double> loweredFloor(const RacingProblem& problem, const RacingOptions& options) {
-  if (!std::isfinite(options.floor_height)) return std::nullopt;
-  double lowest = problem.start(2, 0);
-  for (const GateTarget& gate : problem.gates)
-    if (gate.center) lowest = std::min(lowest, gate.center->position(problem.start_time).z());
-  const double highest_floor = lowest - options.floor_tolerance;
-  if (std::isfinite(highest_floor) && options.floor_height > highest_floor) return highest_floor;
-  return std::nullopt;
-}
 
 /// The warm start if it fits the problem (else initialGuess()), slowed down until the
 /// penalties no longer dominate: cubic penalties of a far infeasible start give gradients that
@@ -347,6 +336,22 @@ void collectResult(const RacingProblem& problem, const core::QuadrotorParams& qu
 }
 
 }  // namespace
+
+std::optional<double> loweredFloor(const RacingProblem& problem, const RacingOptions& options) {
+  if (!std::isfinite(options.floor_height)) return std::nullopt;
+  double lowest_gate = std::numeric_limits<double>::infinity();
+  for (const GateTarget& gate : problem.gates)
+    if (gate.center)
+      lowest_gate = std::min(lowest_gate, gate.center->position(problem.start_time).z());
+  // floor_lowest bounds what gate targets do to the floor; a start lower still (a take-off) has
+  // to be allowed.
+  const double highest_floor =
+      std::min(problem.start(2, 0), std::max(lowest_gate, options.floor_lowest +
+                                                              options.floor_tolerance)) -
+      options.floor_tolerance;
+  if (std::isfinite(highest_floor) && options.floor_height > highest_floor) return highest_floor;
+  return std::nullopt;
+}
 
 RacingOptimizer::RacingOptimizer(const core::QuadrotorParams& quadrotor,
                                  const RacingOptions& options)

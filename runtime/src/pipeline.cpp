@@ -23,6 +23,36 @@ core::PolynomialPiece holdPiece(const Eigen::Vector3d& p_world) {
   hold.coeffs.col(0) = p_world;
   return hold;
 }
+
+// A target held at or above `height` (world z): the gate or finish estimate itself when above.
+class AtLeastHeight final : public core::TimeFunction {
+ public:
+  AtLeastHeight(core::TimeFunctionPtr base, double height)
+      : base_(std::move(base)), height_(height) {}
+  core::KinematicState evaluate(double t) const override {
+    core::KinematicState s = base_->evaluate(t);
+    if (s.position.z() < height_) {
+      s.position.z() = height_;
+      s.velocity.z() = s.acceleration.z() = 0.0;
+    }
+    return s;
+  }
+
+ private:
+  core::TimeFunctionPtr base_;
+  double height_;
+};
+
+// Targets lower than the plans may fly are aimed at floor_lowest instead (the prior map is off
+// by up to a gate's prior_uncertainty before detection: default track seed 37 of the fault
+// soak had G8 at z = 0.12 m, every replan through it was refused, and the stale plan in flight
+// hit G7). Inside a ring of radius r the crossing moves less than r when the gate is really
+// there.
+void liftLowTargets(double floor_lowest, planning::RacingProblem* problem) {
+  if (!std::isfinite(floor_lowest)) return;
+  for (planning::GateTarget& gate : problem->gates)
+    if (gate.center) gate.center = std::make_shared<AtLeastHeight>(gate.center, floor_lowest);
+}
 }  // namespace
 
 bool PipelineOptions::isValid(std::string* why) const {
@@ -95,8 +125,9 @@ void Pipeline::planGlobal(const planning::BoundaryState& start, double t0) {
   const int num_sequence = static_cast<int>(prior_.sequence.size());
   // Paper §IV-E "Global Planning": one plan through every gate of the map as given (before any
   // detection; learnt obstacles would only be inflated priors here).
-  const planning::RacingProblem problem =
+  planning::RacingProblem problem =
       planning::trackProblem(prior_, start, t0, 0, num_sequence + 1, true);
+  liftLowTargets(options_.global.floor_lowest, &problem);
   const planning::RacingOptimizer optimizer(quadrotor_, options_.global);
   const core::Stopwatch watch;
   const planning::RacingResult global = optimizer.solve(problem);
@@ -290,6 +321,7 @@ void Pipeline::submitReplan(double t, const core::QuadrotorState& estimate, bool
   planning::RacingProblem problem = planning::trackProblem(
       candidate.estimate, x0, ts, progress_.next(), options_.replanner.horizon, true);
   if (problem.gates.empty()) return;
+  liftLowTargets(options_.replanner.racing.floor_lowest, &problem);
   setEarliestCrossings(t, &problem);
   setOpeningMargins(t, &problem);
   candidate.input.state = x0;

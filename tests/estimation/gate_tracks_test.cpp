@@ -226,6 +226,35 @@ TEST(GateTracks, LearntMovingGatePredictionStaysWithinItsPublishedExcursion) {
   }
 }
 
+// A learnt moving gate (published excursion 0.8 m) whose first detection was a false one 4 m
+// away (the wide prior took it): the true detections restart the track, and the false one,
+// farther from them than any two positions of the gate can be, is not replayed into the new
+// motion fit (fault soak seed 35: it pulled G4's prediction 1.9 m off two seconds later).
+TEST(GateTracks, ResetOfALearntMovingGateDropsHistoryBeyondItsExcursion) {
+  constexpr double kAhead = 2.0;                // s after the last detection, out of view
+  constexpr double kPredictionTolerance = 0.3;  // m: 5 cm noise, a fit over 1 s of a static gate
+  constexpr double kExcursion = 0.8;            // m, published: no position is farther out
+  core::Track map;
+  map.gates = {ring("M", {10, 0, 2}, 2.0)};
+  map.gates[0].motion_bound = core::MotionBound{0.5, kExcursion};
+  map.sequence = {0};
+  GateTracks tracks(map, GateTracksOptions{});
+  tracks.updateGates({detection({10, -4, 3.5}, 0.0)});  // false, 4.3 m from the published centre
+  const Eigen::Vector3d truth(10, 0.5, 2);
+  std::mt19937 rng(7);
+  std::normal_distribution<double> noise(0.0, kMeasurementStd);
+  double t = 0.0;
+  for (int k = 1; k <= 30; ++k) {
+    t = 0.2 + k * kFrameDt;
+    tracks.updateGates({detection(truth + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
+  }
+  EXPECT_EQ(tracks.resets(), 1);
+  EXPECT_LT((tracks.gatePrediction(0)->position(t) - truth).norm(), kPredictionTolerance);
+  // The gate stood still: 2 s on, the prediction may wander inside the published excursion of
+  // it, not beyond (1.07 m with the false detection replayed).
+  EXPECT_LT((tracks.gatePrediction(0)->position(t + kAhead) - truth).norm(), kExcursion);
+}
+
 TEST(GateMotionStatus, StaticGatesAndPriorMotionNeverWait) {
   core::Track map = twoRings();  // no motion bounds: static
   GateTracks static_tracks(map, GateTracksOptions{});

@@ -14,6 +14,7 @@ constexpr double kGradientTolerance = 1e-5;  // relative, vs central differences
 constexpr double kFdStep = 1e-6;
 constexpr double kGateTolerance = 1e-6;   // m, hard gate constraint
 constexpr double kLimitOvershoot = 0.03;  // relative, dense validation
+constexpr double kFloorTolerance = 1e-12;  // m, exact arithmetic of loweredFloor
 // Plans from rest through these tight test tracks overshoot between constraint points by more
 // than the validation tolerance at 97 % of the limits; they are planned at 93 %.
 constexpr double kColdStartLimitMargin = 0.93;
@@ -498,6 +499,39 @@ TEST(RacingOptimizer, FloorAboveATargetIsLoweredUnderIt) {
   ASSERT_TRUE(r.summary.usable) << r.summary.message;
   EXPECT_LE(r.summary.gate_errors.back(), kGateTolerance);
   EXPECT_GE(r.summary.stats.min_height, 0.6 - 2.0 * options.floor_tolerance);
+}
+
+// floor_lowest bounds how far a low gate target lowers the floor (to what the flights' arbiter
+// accepts), not how far a low start does (a take-off must stay possible).
+TEST(RacingOptimizer, LowTargetLowersTheFloorOnlyToFloorLowest) {
+  RacingProblem problem = fullProblem();  // start at z = 1.5, gates at 2, 2 and 1.5
+  RacingOptions options;
+  options.floor_height = 1.0;
+  options.floor_tolerance = 0.2;
+  EXPECT_FALSE(loweredFloor(problem, options).has_value());
+  problem.gates[0].center = staticAt(6, 1, 0.3);
+  ASSERT_TRUE(loweredFloor(problem, options).has_value());
+  EXPECT_NEAR(*loweredFloor(problem, options), 0.1, kFloorTolerance);
+  options.floor_lowest = 0.45;
+  EXPECT_NEAR(*loweredFloor(problem, options), 0.45, kFloorTolerance);
+  problem.start(2, 0) = 0.2;  // a take-off below floor_lowest
+  EXPECT_NEAR(*loweredFloor(problem, options), 0.0, kFloorTolerance);
+  options.floor_lowest = 2.0;  // above floor_height: no lowering by the gates at all
+  problem.start(2, 0) = 1.5;
+  EXPECT_FALSE(loweredFloor(problem, options).has_value());
+  // The lowered floor holds in the solve: the plan through the gate at 0.3 m stays above
+  // floor_lowest - floor_tolerance.
+  options.floor_lowest = 0.45;
+  options.max_iterations = 300;
+  problem.obstacles.clear();
+  problem.gates[2].attitude.reset();
+  const RacingResult r = RacingOptimizer(testQuadrotor(true), options).solve(problem);
+  ASSERT_TRUE(r.summary.usable) << r.summary.message;
+  EXPECT_GE(r.summary.stats.min_height, options.floor_lowest - options.floor_tolerance);
+  options.floor_lowest = std::numeric_limits<double>::quiet_NaN();
+  std::string why;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("floor_lowest"), std::string::npos) << why;
 }
 
 // Warm starts from a reference whose targets have moved since bend onto the new targets: the

@@ -299,6 +299,30 @@ TEST(PipelineOpeningMargin, ExtraMarginIsSigmasTimesTheGatesPositionStd) {
     EXPECT_EQ(g.opening.extra_margin, 0.0);
 }
 
+// A gate of the prior map lower than plans may fly (here 0.12 m) is aimed at floor_lowest, a
+// higher one at its own estimate; with floor_lowest off nothing is lifted.
+TEST(PipelineLowTargets, GatesBelowFloorLowestAreAimedAtIt) {
+  constexpr double kT = 0.4;  // s
+  core::Track map = staticThenMoving(2.0);
+  map.gates[0].center.z() = 0.12;
+  map.gates[0].motion = std::make_shared<core::StaticMotion>(map.gates[0].center);
+  PipelineOptions options;
+  options.replanner.racing.floor_lowest = 0.35;
+  const std::vector<PlanCandidate> lifted = firstReplan(map, options, kT);
+  ASSERT_EQ(lifted.size(), 1u);
+  const std::vector<planning::GateTarget>& gates = lifted.front().input.gates;
+  ASSERT_GE(gates.size(), 2u);
+  const Eigen::Vector3d low = gates[0].center->position(kT);
+  EXPECT_DOUBLE_EQ(low.z(), 0.35);
+  EXPECT_DOUBLE_EQ(low.x(), map.gates[0].center.x());
+  EXPECT_EQ(gates[0].center->velocity(kT).z(), 0.0);
+  EXPECT_DOUBLE_EQ(gates[1].center->position(kT).z(), map.gates[1].center.z());
+  options.replanner.racing.floor_lowest = -std::numeric_limits<double>::infinity();
+  const std::vector<PlanCandidate> as_published = firstReplan(map, options, kT);
+  ASSERT_EQ(as_published.size(), 1u);
+  EXPECT_DOUBLE_EQ(as_published.front().input.gates[0].center->position(kT).z(), 0.12);
+}
+
 TEST(PipelineOptions, OpeningSigmasAreChecked) {
   expectInvalid([](PipelineOptions& o) { o.opening_sigmas = -1.0; }, "opening_sigmas");
   expectInvalid(

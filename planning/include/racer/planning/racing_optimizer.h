@@ -55,6 +55,11 @@ struct RacingOptions {
   /// m: validation rejects a plan that dips more than this below floor_height (the penalty is
   /// soft, so a small dip is expected).
   double floor_tolerance = 0.2;
+  /// m: a start or gate target below floor_height lowers the floor to floor_tolerance below it,
+  /// but never below this. Flights set min_height of the plan arbiter + floor_tolerance, so
+  /// that what validation accepts the arbiter accepts too (a prior-map gate at z = 0.3 m had
+  /// every replan dip to 0.12 m, under the arbiter's 0.15 m: fault soak seed 37). -inf: off.
+  double floor_lowest = -std::numeric_limits<double>::infinity();
   /// The penalties use limits scaled by this factor (< 1 leaves room for sampling between
   /// constraint points and for the controller); validation uses the true limits (plus
   /// limit_tolerance). 0.97, as the global plan: a replan warm-started from a plan flown at
@@ -256,6 +261,13 @@ double straightLineTimeBound(const RacingProblem& problem, const core::Quadrotor
 /// Builds the initial guess without warm start: straight lines between gate centres at
 /// initial_speed, end velocities along the gate normals, zero accelerations.
 RacingSolution initialGuess(const RacingProblem& problem, const RacingOptions& options);
+
+/// The floor the optimiser uses for `problem` when it is not options.floor_height: the floor
+/// is never above where the plan has to be, so it drops to floor_tolerance below the start or
+/// the lowest gate target (a prior map can put a gate lower than the floor, and a plan that
+/// must cross it would otherwise always be rejected); for gate targets not below
+/// floor_lowest. Nothing when the floor can stay (or there is none).
+std::optional<double> loweredFloor(const RacingProblem& problem, const RacingOptions& options);
 
 class RacingOptimizer {
  public:
