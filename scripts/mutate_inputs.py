@@ -548,6 +548,7 @@ def main():
                     help="re-run the findings of an earlier findings.json (its case files must "
                          "still exist) and print their classes now")
     args = ap.parse_args()
+    args.racer = os.path.abspath(args.racer)  # cases run from the scratch directory
     if args.rerun:
         return rerun(args)
     defaults = {"traj": 800, "plan": 300, "detect": 400, "replay": 200, "simulate": 60,
@@ -558,6 +559,9 @@ def main():
         subprocess.run(["chmod", "-R", "u+rwx", os.path.join(scratch, "cases")])
         shutil.rmtree(os.path.join(scratch, "cases"))
     os.makedirs(scratch, exist_ok=True)
+    # Cases run from the scratch directory: a mutated relative --out (e.g. "0.5") is written
+    # there, not into the caller's working directory.
+    os.chdir(scratch)
     gen = Generator(rng, scratch)
     env_note = "racer %s, seed %d, timeout %.0f s" % (args.racer, args.seed, args.timeout)
     print("mutate_inputs: " + env_note, file=sys.stderr)

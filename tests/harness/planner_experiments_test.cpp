@@ -42,8 +42,11 @@ TEST(NarrowGap, EveryAcceptedReplanWithTheConstraintFitsTheSlot) {
   EXPECT_EQ(with_gap.variant, "se3_gap");
   EXPECT_GT(with_gap.accepted, 0);
   EXPECT_EQ(with_gap.fit_slot, with_gap.accepted);
-  for (const ReplanSample& s : with_gap.samples)
-    if (s.accepted) EXPECT_LE(s.extent_in_slot, e.slot) << "t " << s.t;
+  for (const ReplanSample& s : with_gap.samples) {
+    if (s.accepted) {
+      EXPECT_LE(s.extent_in_slot, e.slot) << "t " << s.t;
+    }
+  }
 }
 
 }  // namespace

@@ -53,7 +53,7 @@ PlanCandidate candidate(double speed, bool triggered, const core::Track& map) {
   c.input.state.col(0) = Eigen::Vector3d(0, 0, 2);
   c.input.state.col(1) = Eigen::Vector3d(speed, 0, 0);
   for (const core::Gate& g : map.gates)
-    c.input.gates.push_back({g.motion, Eigen::Vector3d::UnitX(), {}});
+    c.input.gates.push_back({g.motion, Eigen::Vector3d::UnitX(), {}, {}});
   c.input.next_sequence_index = 0;
   c.outcome.accepted = true;
   c.outcome.best.summary.gate_times = {10.0 / speed, 20.0 / speed};
