@@ -144,7 +144,9 @@ bool Parser::parseOne(std::vector<Frame>* frames) {
     start_ += frame_length;
     return true;
   }
-  if (length > info->max_length) {
+  // v2 truncation keeps at least one payload byte: a zero-length payload is malformed (a
+  // HEARTBEAT of length 0 with a valid checksum was delivered; found by mavlink_parser_fuzz).
+  if (length == 0 || length > info->max_length) {
     ++stats_.length_errors;
     start_ += frame_length;
     return true;

@@ -347,6 +347,26 @@ TEST(Parser, CountsUnknownIdsAndUnsupportedFlags) {
   EXPECT_EQ(parser.stats().unsupported, 1u);
 }
 
+// mavlink_parser_fuzz finding: a frame whose payload length is 0 (v2 truncation always keeps
+// one byte) with a valid checksum is malformed, not a HEARTBEAT of zeros; the next good frame
+// is still found.
+TEST(Parser, ZeroLengthPayloadIsALengthError) {
+  // The fuzzer's input: STX, len 0, flags 0, seq 0, sysid 0xfd, compid 0xf3, msgid 0, checksum.
+  std::vector<std::uint8_t> bytes = {kMavlinkV2Stx, 0, 0, 0, 0, 0xFD, 0xF3, 0, 0, 0};
+  std::uint16_t crc = crcCalculate(bytes.data() + 1, kMavlinkHeaderLength - 1);
+  crc = crcAccumulate(Heartbeat::kCrcExtra, crc);
+  bytes.push_back(crc & 0xFF);
+  bytes.push_back(crc >> 8);
+  const auto good = heartbeatFrame(4);
+  bytes.insert(bytes.end(), good.begin(), good.end());
+  Parser parser;
+  std::vector<Frame> frames;
+  parser.push(bytes.data(), bytes.size(), &frames);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_EQ(frames[0].seq, 4);
+  EXPECT_EQ(parser.stats().length_errors, 1u);
+}
+
 TEST(Parser, CountsSequenceGapsPerSenderWithWrap) {
   Parser parser;
   std::vector<Frame> frames;

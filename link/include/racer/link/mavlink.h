@@ -77,7 +77,7 @@ struct ParserStats {
   /// Complete frames (or noise looking like one) of ids the codec does not know.
   std::uint64_t unknown_ids = 0;
   std::uint64_t unsupported = 0;     ///< frames with incompatibility flags (e.g. signed)
-  std::uint64_t length_errors = 0;   ///< known ids with a payload longer than max_length
+  std::uint64_t length_errors = 0;   ///< known ids with a payload of 0 or > max_length bytes
   std::uint64_t truncated = 0;       ///< incomplete frames abandoned at endOfPacket()
   std::uint64_t sequence_gaps = 0;   ///< number of gaps in seq over all (sysid, compid)
   std::uint64_t frames_dropped = 0;  ///< frames lost according to seq over all senders
