@@ -62,7 +62,7 @@ if [ "$which" = all ] || [ "$which" = tsan ]; then
   cmake -S . -B build-tsan "${flags[@]}" -DRACER_TSAN=ON >/dev/null
   # Set before the build too: gtest test discovery runs each test executable at build time.
   export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
-  tsan_exclude='_NOT_BUILT'
+  tsan_exclude='_NOT_BUILT|python_tests'  # the Python module is built with "all" only
   if [ "${tsan_targets[*]}" = all ]; then
     cmake --build build-tsan -j"$jobs"
     tsan_exclude="$RACER_ASAN_EXCLUDE|_NOT_BUILT"

@@ -52,7 +52,7 @@ struct SimulateArgs {
   std::optional<double> odometry_drift;    // fraction of the distance flown
   std::optional<double> odometry_latency;  // s
   std::optional<double> obstacle_margin;   // m
-  std::string faults = "none";     // none | mix
+  std::string faults = "none";             // none | mix
 };
 
 nlohmann::json stats(std::vector<double> v) {
@@ -230,7 +230,8 @@ void registerSimulateCommand(CLI::App& app) {
                   "jump in 1 of 4 runs, up to 20 % of replans failing); the JSON gives it");
   sub->add_option("--detection-latency", args->detection_latency,
                   "fixed detection latency on the simulated clock, s, [0, 1] (default 0.03)");
-  sub->add_option("--timeout", args->timeout, "simulated-time limit of one run, s, (0, 3600] (default 60)");
+  sub->add_option("--timeout", args->timeout,
+                  "simulated-time limit of one run, s, (0, 3600] (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
   sub->add_option("--speed-limit", args->speed_limit,
                   "speed bound of the plans, m/s, [0, 100] (default: planner_flight.yaml's, 9; 0: "
@@ -249,8 +250,9 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_flag("--true-odometry", args->true_odometry,
                 "ablation: perception and control get the true state instead of drifting "
                 "odometry");
-  sub->add_option("--odometry-drift", args->odometry_drift,
-                  "odometry position drift, fraction of the distance flown, [0, 1] (default 0.005)");
+  sub->add_option(
+      "--odometry-drift", args->odometry_drift,
+      "odometry position drift, fraction of the distance flown, [0, 1] (default 0.005)");
   sub->add_option("--odometry-latency", args->odometry_latency,
                   "odometry latency, s, [0, 1] (default 0.010; propagated to now with the IMU "
                   "model)");

@@ -55,11 +55,11 @@ nlohmann::json detectionMetricsJson(const runtime::DetectionMetrics& m, const co
   }
   // A ratio over an empty set is null with the reason beside it, never NaN.
   nlohmann::json j = {{"visible", m.visible()},
-          {"visible_detected", m.visibleDetected()},
-          {"detections", m.detections()},
-          {"true_positives", m.truePositives()},
-          {"center_error", timingJson(m.centerErrors())},
-          {"per_gate", per_gate}};
+                      {"visible_detected", m.visibleDetected()},
+                      {"detections", m.detections()},
+                      {"true_positives", m.truePositives()},
+                      {"center_error", timingJson(m.centerErrors())},
+                      {"per_gate", per_gate}};
   const auto ratio = [&j](const char* key, double value, const char* why_undefined) {
     if (std::isfinite(value)) {
       j[key] = value;

@@ -238,7 +238,6 @@ bool checkProblem(const RacingProblem& problem, const core::QuadrotorParams& qua
   return true;
 }
 
-
 /// The warm start if it fits the problem (else initialGuess()), slowed down until the
 /// penalties no longer dominate: cubic penalties of a far infeasible start give gradients that
 /// no line search can use.
@@ -346,8 +345,8 @@ std::optional<double> loweredFloor(const RacingProblem& problem, const RacingOpt
   // floor_lowest bounds what gate targets do to the floor; a start lower still (a take-off) has
   // to be allowed.
   const double highest_floor =
-      std::min(problem.start(2, 0), std::max(lowest_gate, options.floor_lowest +
-                                                              options.floor_tolerance)) -
+      std::min(problem.start(2, 0),
+               std::max(lowest_gate, options.floor_lowest + options.floor_tolerance)) -
       options.floor_tolerance;
   if (std::isfinite(highest_floor) && options.floor_height > highest_floor) return highest_floor;
   return std::nullopt;

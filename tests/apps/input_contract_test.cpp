@@ -109,8 +109,8 @@ TEST_F(ContractTest, FifoAsCameraOfDetectIsRejected) {
 TEST_F(ContractTest, MissingReferencedFileNamesTheReferrerAndItsField) {
   // The campaign's "unnamed" exit 2: the message named only the missing path.
   expectBadInput(runRacer("plan " + write("problem.yaml", "track: nan\nquadrotor: " +
-                                                               configFile("quadrotors/racer.yaml") +
-                                                               "\nstart: {time: 0}\n")),
+                                                              configFile("quadrotors/racer.yaml") +
+                                                              "\nstart: {time: 0}\n")),
                  {"problem.yaml: track: ", "/nan: no such file"});
   // The default track with absolute quadrotor / camera paths, then one of them replaced.
   std::string track = readText(configFile("tracks/default.yaml"));
@@ -121,14 +121,14 @@ TEST_F(ContractTest, MissingReferencedFileNamesTheReferrerAndItsField) {
   };
   track = replace(track, "../quadrotors/", configFile("quadrotors/"));
   track = replace(track, "../cameras/", configFile("cameras/"));
-  expectBadInput(runRacer("simulate --known-gates " +
-                          write("t.yaml", replace(track, configFile("quadrotors/racer.yaml"),
-                                                  "q/none.yaml"))),
-                 {"t.yaml: quadrotor: ", "q/none.yaml: no such file"});
-  expectBadInput(runRacer("simulate --known-gates " +
-                          write("c.yaml", replace(track, configFile("cameras/d435_640x480.yaml"),
-                                                  "."))),
-                 {"c.yaml: camera: ", "is a directory"});
+  expectBadInput(
+      runRacer("simulate --known-gates " +
+               write("t.yaml", replace(track, configFile("quadrotors/racer.yaml"), "q/none.yaml"))),
+      {"t.yaml: quadrotor: ", "q/none.yaml: no such file"});
+  expectBadInput(
+      runRacer("simulate --known-gates " +
+               write("c.yaml", replace(track, configFile("cameras/d435_640x480.yaml"), "."))),
+      {"c.yaml: camera: ", "is a directory"});
 }
 
 // --- YAML: duplicate keys, invalid UTF-8, nesting -------------------------------------------
@@ -271,8 +271,8 @@ TEST_F(ContractTest, SimulateNumbersOutsideTheirRangeAreBadInputInSingleRunsAndB
   // structure's name instead of the option's.
   const std::vector<std::pair<std::string, std::string>> cases = {
       {"--detection-latency", "nan"}, {"--detection-latency", "inf"}, {"--timeout", "1e300"},
-      {"--timeout", "nan"},           {"--speed-limit", "inf"},      {"--speed-limit", "-3"},
-      {"--obstacle-margin", "nan"},   {"--odometry-drift", "nan"},   {"--odometry-latency", "2"},
+      {"--timeout", "nan"},           {"--speed-limit", "inf"},       {"--speed-limit", "-3"},
+      {"--obstacle-margin", "nan"},   {"--odometry-drift", "nan"},    {"--odometry-latency", "2"},
       {"--drop-frames", "nan"}};
   for (const auto& [option, value] : cases) {
     for (const std::string batch : {"", " --seeds 1..2"}) {

@@ -12,8 +12,8 @@ namespace {
 
 constexpr double kGradientTolerance = 1e-5;  // relative, vs central differences
 constexpr double kFdStep = 1e-6;
-constexpr double kGateTolerance = 1e-6;   // m, hard gate constraint
-constexpr double kLimitOvershoot = 0.03;  // relative, dense validation
+constexpr double kGateTolerance = 1e-6;    // m, hard gate constraint
+constexpr double kLimitOvershoot = 0.03;   // relative, dense validation
 constexpr double kFloorTolerance = 1e-12;  // m, exact arithmetic of loweredFloor
 // Plans from rest through these tight test tracks overshoot between constraint points by more
 // than the validation tolerance at 97 % of the limits; they are planned at 93 %.
