@@ -151,6 +151,15 @@ std::vector<std::uint8_t> heartbeatFrame(std::uint8_t seq, std::uint8_t sysid = 
   return bytes;
 }
 
+// Writes the HEARTBEAT checksum of frame[0, header + payload_length) (CRC_EXTRA included) at
+// frame[header + payload_length], for frames edited by hand.
+void setHeartbeatChecksum(std::vector<std::uint8_t>* frame, std::size_t payload_length) {
+  std::uint16_t crc = crcCalculate(frame->data() + 1, kMavlinkHeaderLength - 1 + payload_length);
+  crc = crcAccumulate(Heartbeat::kCrcExtra, crc);
+  (*frame)[kMavlinkHeaderLength + payload_length] = crc & 0xFF;
+  (*frame)[kMavlinkHeaderLength + payload_length + 1] = crc >> 8;
+}
+
 TEST(Encode, HeaderLayoutAndChecksum) {
   const std::vector<std::uint8_t> bytes = heartbeatFrame(7, 42, 200);
   ASSERT_EQ(bytes.size(), kMavlinkHeaderLength + 9 + kMavlinkChecksumLength);
@@ -330,10 +339,7 @@ TEST(Parser, CountsUnknownIdsAndUnsupportedFlags) {
   // only the flag makes it unsupported.
   std::vector<std::uint8_t> signed_frame = heartbeatFrame(1);
   signed_frame[2] = kMavlinkIncompatSigned;
-  std::uint16_t crc = crcCalculate(signed_frame.data() + 1, kMavlinkHeaderLength - 1 + 9);
-  crc = crcAccumulate(Heartbeat::kCrcExtra, crc);
-  signed_frame[19] = crc & 0xFF;
-  signed_frame[20] = crc >> 8;
+  setHeartbeatChecksum(&signed_frame, 9);
   signed_frame.insert(signed_frame.end(), kMavlinkSignatureLength, 0xAB);
   bytes.insert(bytes.end(), signed_frame.begin(), signed_frame.end());
   const auto good = heartbeatFrame(2);
@@ -352,11 +358,8 @@ TEST(Parser, CountsUnknownIdsAndUnsupportedFlags) {
 // is still found.
 TEST(Parser, ZeroLengthPayloadIsALengthError) {
   // The fuzzer's input: STX, len 0, flags 0, seq 0, sysid 0xfd, compid 0xf3, msgid 0, checksum.
-  std::vector<std::uint8_t> bytes = {kMavlinkV2Stx, 0, 0, 0, 0, 0xFD, 0xF3, 0, 0, 0};
-  std::uint16_t crc = crcCalculate(bytes.data() + 1, kMavlinkHeaderLength - 1);
-  crc = crcAccumulate(Heartbeat::kCrcExtra, crc);
-  bytes.push_back(crc & 0xFF);
-  bytes.push_back(crc >> 8);
+  std::vector<std::uint8_t> bytes = {kMavlinkV2Stx, 0, 0, 0, 0, 0xFD, 0xF3, 0, 0, 0, 0, 0};
+  setHeartbeatChecksum(&bytes, 0);
   const auto good = heartbeatFrame(4);
   bytes.insert(bytes.end(), good.begin(), good.end());
   Parser parser;
