@@ -11,10 +11,13 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <optional>
 #include <stdexcept>
+#include <vector>
 
 namespace racer::datasets {
 namespace {
@@ -30,11 +33,72 @@ std::string oneLine(const std::string& what) {
   return s.size() > 160 ? s.substr(0, 160) + "..." : s;
 }
 
+/// Walks the top-level records of a V2.0 bag (ROS bag format 2.0: each record is header_len,
+/// a header of fields "field_len name=value", data_len, data) and throws when a length points
+/// beyond its record or the file. rosbag_storage trusts these lengths: a field length past its
+/// header overflowed a heap buffer inside ros::Header::parse (found by bag_reader_fuzz).
+/// Records inside chunks are parsed by rosbag itself after decompression and are not checked.
+void checkTopLevelRecords(const std::string& file) {
+  constexpr char kMagic[] = "#ROSBAG V2.0\n";
+  constexpr std::size_t kMagicLength = sizeof(kMagic) - 1;
+  constexpr std::uint32_t kMaxHeader = 1u << 24;  // bytes: far more than any record header
+  std::ifstream in(file, std::ios::binary);
+  std::error_code ec;
+  const std::uint64_t size = std::filesystem::file_size(file, ec);
+  char magic[kMagicLength] = {};
+  if (!in || ec || !in.read(magic, kMagicLength) || std::memcmp(magic, kMagic, kMagicLength) != 0)
+    return;  // not V2.0: rosbag reports it
+  const auto fail = [&](std::uint64_t at, const std::string& why) {
+    throw DatasetError(file + ": not a readable ROS1 bag (record at byte " + std::to_string(at) +
+                       ": " + why + ")");
+  };
+  const auto readLength = [&](std::uint64_t at) {
+    unsigned char b[4];
+    if (!in.read(reinterpret_cast<char*>(b), 4)) fail(at, "truncated length");
+    return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
+           (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
+  };
+  std::uint64_t pos = kMagicLength;
+  std::vector<unsigned char> header;
+  while (pos < size) {
+    const std::uint64_t record = pos;
+    const std::uint32_t header_length = readLength(record);
+    pos += 4;
+    if (header_length > kMaxHeader || header_length > size - pos)
+      fail(record, "header length " + std::to_string(header_length) + " beyond the file");
+    header.resize(header_length);
+    if (!in.read(reinterpret_cast<char*>(header.data()), header_length))
+      fail(record, "truncated header");
+    for (std::size_t q = 0; q < header.size();) {
+      if (header.size() - q < 4) fail(record, "truncated header field");
+      const std::uint32_t field = static_cast<std::uint32_t>(header[q]) |
+                                  (static_cast<std::uint32_t>(header[q + 1]) << 8) |
+                                  (static_cast<std::uint32_t>(header[q + 2]) << 16) |
+                                  (static_cast<std::uint32_t>(header[q + 3]) << 24);
+      q += 4;
+      if (field > header.size() - q)
+        fail(record, "header field of " + std::to_string(field) + " bytes beyond its header");
+      if (std::find(header.begin() + q, header.begin() + q + field, '=') ==
+          header.begin() + q + field)
+        fail(record, "header field without '='");
+      q += field;
+    }
+    pos += header_length;
+    const std::uint32_t data_length = readLength(record);
+    pos += 4;
+    if (data_length > size - pos)
+      fail(record, "data length " + std::to_string(data_length) + " beyond the file");
+    pos += data_length;
+    in.seekg(static_cast<std::streamoff>(pos));
+  }
+}
+
 void openBag(rosbag::Bag* bag, const std::string& file) {
   // rosbag logs through console_bridge to stderr; our errors are one line of our own.
   console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_NONE);
   if (!std::filesystem::is_regular_file(file))
     throw DatasetError(file + ": cannot open bag (no such file)");
+  checkTopLevelRecords(file);
   try {
     bag->open(file, rosbag::bagmode::Read);
   } catch (const std::exception& e) {

@@ -230,6 +230,31 @@ TEST(RosbagSource, TruncatedAndNonBagFilesAreOneLineErrors) {
             std::string::npos);
 }
 
+// bag_reader_fuzz finding: a header field whose length runs past its record header overflowed a
+// heap buffer inside rosbag_storage (ros::Header::parse). The top-level records are now checked
+// first: one line naming the file, the record and the field.
+TEST(RosbagSource, HeaderFieldLongerThanItsHeaderIsAnErrorNotAnOverflow) {
+  const auto le32 = [](std::uint32_t v) {
+    return std::string{static_cast<char>(v & 0xFF), static_cast<char>((v >> 8) & 0xFF),
+                       static_cast<char>((v >> 16) & 0xFF), static_cast<char>(v >> 24)};
+  };
+  // File header record: header_len 12, field "op=\x03" (4 bytes), then a field claiming 1000.
+  const std::string bytes = std::string("#ROSBAG V2.0\n") + le32(12) + le32(4) + "op=\x03" +
+                            le32(1000) + le32(0) + std::string(64, ' ');
+  const std::string file = ::testing::TempDir() + "/field_overflow.bag";
+  std::ofstream(file, std::ios::binary) << bytes;
+  try {
+    listBagTopics(file);
+    FAIL() << "no error for " << file;
+  } catch (const DatasetError& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find(file + ": not a readable ROS1 bag (record at byte 13: header field of "
+                               "1000 bytes beyond its header)"),
+              std::string::npos)
+        << what;
+  }
+}
+
 TEST(RosbagSource, CorruptCompressedChunksAreCountedNotFatal) {
   // Bytes flipped inside the compressed chunks (the index at the end stays intact): every
   // depth message is a frame or a counted skip; nothing crashes (ASan CI runs this too).
