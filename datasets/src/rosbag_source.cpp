@@ -39,15 +39,21 @@ std::string oneLine(const std::string& what) {
 /// header overflowed a heap buffer inside ros::Header::parse (found by bag_reader_fuzz).
 /// Records inside chunks are parsed by rosbag itself after decompression and are not checked.
 void checkTopLevelRecords(const std::string& file) {
-  constexpr char kMagic[] = "#ROSBAG V2.0\n";
-  constexpr std::size_t kMagicLength = sizeof(kMagic) - 1;
-  constexpr std::uint32_t kMaxHeader = 1u << 24;  // bytes: far more than any record header
+  // rosbag takes any first line starting "#ROSBAG" as the version line and reads records
+  // after its newline: so does this check (a mangled version line reached the same overflow).
+  constexpr char kPrefix[] = "#ROSBAG";
+  constexpr std::size_t kPrefixLength = sizeof(kPrefix) - 1;
+  constexpr std::size_t kMaxVersionLine = 4096;                 // bytes
+  constexpr std::uint32_t kMaxHeader = std::uint32_t{1} << 24;  // bytes: more than any header
   std::ifstream in(file, std::ios::binary);
   std::error_code ec;
   const std::uint64_t size = std::filesystem::file_size(file, ec);
-  char magic[kMagicLength] = {};
-  if (!in || ec || !in.read(magic, kMagicLength) || std::memcmp(magic, kMagic, kMagicLength) != 0)
-    return;  // not V2.0: rosbag reports it
+  std::string line;
+  if (!in || ec) return;  // rosbag reports it
+  for (char c; line.size() < kMaxVersionLine && in.get(c) && c != '\n';) line.push_back(c);
+  if (line.compare(0, kPrefixLength, kPrefix) != 0) return;  // not a V2 bag: rosbag reports it
+  if (!in || line.size() >= kMaxVersionLine)
+    throw DatasetError(file + ": not a readable ROS1 bag (no version line)");
   const auto fail = [&](std::uint64_t at, const std::string& why) {
     throw DatasetError(file + ": not a readable ROS1 bag (record at byte " + std::to_string(at) +
                        ": " + why + ")");
@@ -58,7 +64,7 @@ void checkTopLevelRecords(const std::string& file) {
     return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
            (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
   };
-  std::uint64_t pos = kMagicLength;
+  std::uint64_t pos = line.size() + 1;
   std::vector<unsigned char> header;
   while (pos < size) {
     const std::uint64_t record = pos;

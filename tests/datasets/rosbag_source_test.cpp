@@ -253,6 +253,16 @@ TEST(RosbagSource, HeaderFieldLongerThanItsHeaderIsAnErrorNotAnOverflow) {
               std::string::npos)
         << what;
   }
+  // rosbag also reads the records after a mangled version line (the fuzzer's second input).
+  std::ofstream(file, std::ios::binary) << "#ROSBAG\xff\xff\n" + bytes.substr(13);
+  try {
+    listBagTopics(file);
+    FAIL() << "no error for the mangled version line";
+  } catch (const DatasetError& e) {
+    EXPECT_NE(std::string(e.what()).find("record at byte 10: header field of 1000 bytes"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 TEST(RosbagSource, CorruptCompressedChunksAreCountedNotFatal) {
