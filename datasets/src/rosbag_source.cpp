@@ -33,16 +33,16 @@ std::string oneLine(const std::string& what) {
   return s.size() > 160 ? s.substr(0, 160) + "..." : s;
 }
 
-/// Walks the top-level records of a V2.0 bag (ROS bag format 2.0: each record is header_len,
+/// Walks the top-level records of a bag (ROS bag format 2.0: each record is header_len,
 /// a header of fields "field_len name=value", data_len, data) and throws when a length points
 /// beyond its record or the file. rosbag_storage trusts these lengths: a field length past its
 /// header overflowed a heap buffer inside ros::Header::parse (found by bag_reader_fuzz).
 /// Records inside chunks are parsed by rosbag itself after decompression and are not checked.
 void checkTopLevelRecords(const std::string& file) {
-  // rosbag takes any first line starting "#ROSBAG" as the version line and reads records
-  // after its newline: so does this check (a mangled version line reached the same overflow).
-  constexpr char kPrefix[] = "#ROSBAG";
-  constexpr std::size_t kPrefixLength = sizeof(kPrefix) - 1;
+  // rosbag finds its version anywhere in the first line ("#ROSB\xb7G#ROSBAG V2.0" is read as
+  // 2.0) and reads records after its newline: so does this check, whatever the line holds (a
+  // file that is no bag fails here or in rosbag alike; format 1.2 records have the same
+  // length-prefixed layout).
   constexpr std::size_t kMaxVersionLine = 4096;                 // bytes
   constexpr std::uint32_t kMaxHeader = std::uint32_t{1} << 24;  // bytes: more than any header
   std::ifstream in(file, std::ios::binary);
@@ -51,7 +51,6 @@ void checkTopLevelRecords(const std::string& file) {
   std::string line;
   if (!in || ec) return;  // rosbag reports it
   for (char c; line.size() < kMaxVersionLine && in.get(c) && c != '\n';) line.push_back(c);
-  if (line.compare(0, kPrefixLength, kPrefix) != 0) return;  // not a V2 bag: rosbag reports it
   if (!in || line.size() >= kMaxVersionLine)
     throw DatasetError(file + ": not a readable ROS1 bag (no version line)");
   const auto fail = [&](std::uint64_t at, const std::string& why) {

@@ -253,13 +253,14 @@ TEST(RosbagSource, HeaderFieldLongerThanItsHeaderIsAnErrorNotAnOverflow) {
               std::string::npos)
         << what;
   }
-  // rosbag also reads the records after a mangled version line (the fuzzer's second input).
-  std::ofstream(file, std::ios::binary) << "#ROSBAG\xff\xff\n" + bytes.substr(13);
+  // rosbag also reads the records after a mangled version line (the fuzzer's later inputs:
+  // "#ROSBAG\xff..." and "#ROSB\xb7G#ROSBAG V2.0").
+  std::ofstream(file, std::ios::binary) << "#ROSB\xb7G#\n" + bytes.substr(13);
   try {
     listBagTopics(file);
     FAIL() << "no error for the mangled version line";
   } catch (const DatasetError& e) {
-    EXPECT_NE(std::string(e.what()).find("record at byte 10: header field of 1000 bytes"),
+    EXPECT_NE(std::string(e.what()).find("record at byte 9: header field of 1000 bytes"),
               std::string::npos)
         << e.what();
   }
