@@ -559,9 +559,7 @@ def main():
         subprocess.run(["chmod", "-R", "u+rwx", os.path.join(scratch, "cases")])
         shutil.rmtree(os.path.join(scratch, "cases"))
     os.makedirs(scratch, exist_ok=True)
-    # Cases run from the scratch directory: a mutated relative --out (e.g. "0.5") is written
-    # there, not into the caller's working directory.
-    os.chdir(scratch)
+    os.chdir(scratch)  # a mutated relative --out (e.g. "0.5") is written here, not in the repo
     gen = Generator(rng, scratch)
     env_note = "racer %s, seed %d, timeout %.0f s" % (args.racer, args.seed, args.timeout)
     print("mutate_inputs: " + env_note, file=sys.stderr)
