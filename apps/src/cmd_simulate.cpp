@@ -38,7 +38,7 @@ struct SimulateArgs {
   bool measured_latency = false;
   double drop_frames = 0.0;
   // Unset optional values keep the defaults of the options files; a given value must lie in the
-  // option's documented range (kOptionRanges), NaN and Inf included.
+  // option's documented range (optionInRange in runSimulate; NaN and Inf are out of range).
   std::optional<double> detection_latency;
   std::optional<double> timeout;
   int threads = 2;
@@ -231,7 +231,7 @@ void registerSimulateCommand(CLI::App& app) {
   sub->add_option("--detection-latency", args->detection_latency,
                   "fixed detection latency on the simulated clock, s, [0, 1] (default 0.03)");
   sub->add_option("--timeout", args->timeout,
-                  "simulated-time limit of one run, s, (0, 3600] (default 60)");
+                  "simulated-time limit of one run, s, [0.001, 3600] (default 60)");
   sub->add_option("--threads", args->threads, "threads (batch: parallel runs), default 2");
   sub->add_option("--speed-limit", args->speed_limit,
                   "speed bound of the plans, m/s, [0, 100] (default: planner_flight.yaml's, 9; 0: "

@@ -73,7 +73,7 @@ void registerSitlCommand(CLI::App& app) {
   sub->add_option("--seed", args->seed, "seed of the prior map, depth noise and wind");
   sub->add_option("--out", args->out_dir, "write summary.json, log.csv, plot.png, view.html here");
   sub->add_option("--port", args->run.port, "vehicle UDP port on 127.0.0.1 (default: ephemeral)");
-  sub->add_option("--timeout", args->timeout, "s of race time, (0, 3600] (default 60)");
+  sub->add_option("--timeout", args->timeout, "s of race time, [0.001, 3600] (default 60)");
   sub->add_option("--threads", args->threads, "renderer rows and replanner candidates (default 2)");
   sub->add_option("--motion", args->motion,
                   "learnt (default) or prior: how moving gates are predicted (as racer simulate)");

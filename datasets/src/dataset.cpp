@@ -8,8 +8,7 @@
 
 namespace racer::datasets {
 
-bool readRegularFile(const std::string& path, std::size_t max_bytes, std::string* contents,
-                     std::string* why) {
+bool isRegularFile(const std::string& path, std::string* why) {
   namespace fs = std::filesystem;
   auto fail = [&](const std::string& reason) {
     if (why) *why = reason;
@@ -20,6 +19,18 @@ bool readRegularFile(const std::string& path, std::size_t max_bytes, std::string
   if (ec || !fs::exists(status)) return fail("no such file");
   if (fs::is_directory(status)) return fail("is a directory, not a file");
   if (!fs::is_regular_file(status)) return fail("not a regular file (FIFO, device or socket)");
+  return true;
+}
+
+bool readRegularFile(const std::string& path, std::size_t max_bytes, std::string* contents,
+                     std::string* why) {
+  namespace fs = std::filesystem;
+  auto fail = [&](const std::string& reason) {
+    if (why) *why = reason;
+    return false;
+  };
+  if (!isRegularFile(path, why)) return false;
+  std::error_code ec;
   const std::uintmax_t size = fs::file_size(path, ec);
   if (ec) return fail("cannot read size (" + ec.message() + ")");
   if (size > max_bytes)

@@ -57,11 +57,14 @@ void checkTopLevelRecords(const std::string& file) {
     throw DatasetError(file + ": not a readable ROS1 bag (record at byte " + std::to_string(at) +
                        ": " + why + ")");
   };
+  const auto le32 = [](const unsigned char* b) {
+    return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
+           (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
+  };
   const auto readLength = [&](std::uint64_t at) {
     unsigned char b[4];
     if (!in.read(reinterpret_cast<char*>(b), 4)) fail(at, "truncated length");
-    return static_cast<std::uint32_t>(b[0]) | (static_cast<std::uint32_t>(b[1]) << 8) |
-           (static_cast<std::uint32_t>(b[2]) << 16) | (static_cast<std::uint32_t>(b[3]) << 24);
+    return le32(b);
   };
   std::uint64_t pos = line.size() + 1;
   std::vector<unsigned char> header;
@@ -76,10 +79,7 @@ void checkTopLevelRecords(const std::string& file) {
       fail(record, "truncated header");
     for (std::size_t q = 0; q < header.size();) {
       if (header.size() - q < 4) fail(record, "truncated header field");
-      const std::uint32_t field = static_cast<std::uint32_t>(header[q]) |
-                                  (static_cast<std::uint32_t>(header[q + 1]) << 8) |
-                                  (static_cast<std::uint32_t>(header[q + 2]) << 16) |
-                                  (static_cast<std::uint32_t>(header[q + 3]) << 24);
+      const std::uint32_t field = le32(header.data() + q);
       q += 4;
       if (field > header.size() - q)
         fail(record, "header field of " + std::to_string(field) + " bytes beyond its header");

@@ -14,6 +14,12 @@ namespace racer::estimation {
 namespace {
 constexpr double kOffsetGate = 14.16;  // chi-square 3 dof, p = 0.997
 
+Eigen::Vector3d meanPosition(const std::deque<PositionMeasurement>& measurements) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const PositionMeasurement& m : measurements) sum += m.position_world;
+  return sum / static_cast<double>(measurements.size());
+}
+
 bool isPatterned(const core::TimeFunctionPtr& motion) {
   return motion && !dynamic_cast<const core::StaticMotion*>(motion.get());
 }
@@ -181,11 +187,8 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
         // track restarts on were not this gate. A false detection the wide prior took first
         // was otherwise replayed into the new motion fit (fault soak seed 35: G4 predicted
         // 1.9 m short two seconds later, and the drone hit the real gate).
-        Eigen::Vector3d anchor = Eigen::Vector3d::Zero();
-        for (const PositionMeasurement& r : replay) anchor += r.position_world;
-        anchor /= static_cast<double>(replay.size());
-        const double reach =
-            2.0 * prior_.gates[g].motion_bound->max_excursion + options_.bound_margin;
+        const Eigen::Vector3d anchor = meanPosition(replay);
+        const double reach = motionReach(g);
         history.erase(std::remove_if(history.begin(), history.end(),
                                      [&](const PositionMeasurement& h) {
                                        return (h.position_world - anchor).norm() > reach;
@@ -212,9 +215,7 @@ std::vector<int> GateTracks::updateGates(const std::vector<GateMeasurement>& det
   for (std::size_t g = 0; g < gates_.size(); ++g) {  // the histories this frame changed
     const std::deque<PositionMeasurement>& history = history_[g];
     if (best[g] < 0 || history.empty()) continue;
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    for (const PositionMeasurement& m : history) sum += m.position_world;
-    history_mean_[g] = sum / static_cast<double>(history.size());
+    history_mean_[g] = meanPosition(history);
   }
   return assignment;
 }
@@ -275,10 +276,8 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   auto uncertain = std::dynamic_pointer_cast<const UncertainPrediction>(prediction);
   if (!uncertain) return prediction;
   if (options_.bound_moving_gate_predictions && !history_[gate].empty()) {
-    const double radius =
-        2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
-    uncertain =
-        std::make_shared<BoundedPrediction>(std::move(uncertain), history_mean_[gate], radius);
+    uncertain = std::make_shared<BoundedPrediction>(std::move(uncertain), history_mean_[gate],
+                                                    motionReach(gate));
   }
   // The map's word bounds every track: no detection farther than associationRadius from the
   // published centre is taken, so no prediction goes farther either (a constant-velocity
@@ -286,6 +285,10 @@ core::TimeFunctionPtr GateTracks::gatePrediction(int gate) const {
   if (!options_.bound_to_prior_map) return uncertain;
   return std::make_shared<BoundedPrediction>(std::move(uncertain), prior_.gates[gate].center,
                                              associationRadius(gate));
+}
+
+double GateTracks::motionReach(std::size_t gate) const {
+  return 2.0 * prior_.gates[gate].motion_bound->max_excursion + options_.bound_margin;
 }
 
 double GateTracks::associationRadius(std::size_t gate) const {

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <set>
 
 #include "racer/datasets/dataset.h"
@@ -89,14 +88,10 @@ std::string YamlField::directory() const {
 }
 
 std::string YamlField::asFilePath() const {
-  namespace fs = std::filesystem;
   const std::string name = asString();
   const std::string path = name.empty() || name[0] == '/' ? name : directory() + name;
-  std::error_code ec;
-  const fs::file_status status = fs::status(path, ec);  // follows symlinks
-  if (ec || !fs::exists(status)) fail(path + ": no such file");
-  if (fs::is_directory(status)) fail(path + ": is a directory, not a file");
-  if (!fs::is_regular_file(status)) fail(path + ": not a regular file (FIFO, device or socket)");
+  std::string why;
+  if (!datasets::isRegularFile(path, &why)) fail(path + ": " + why);
   return path;
 }
 

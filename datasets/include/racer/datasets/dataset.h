@@ -1,6 +1,6 @@
 #pragma once
-// Shared types of recorded and live depth data (docs/ARCHITECTURE.md "Datasets"): depth images in metres
-// with their capture time, body poses in the world, and a log of what was skipped and why.
+// Shared types of recorded and live depth data (docs/ARCHITECTURE.md "Datasets"): depth images in
+// metres with their capture time, body poses in the world, and a log of what was skipped and why.
 // Every reader (TUM layout, ROS1 bag) and every live device produces these, so replay and live
 // run one processing path.
 
@@ -30,6 +30,11 @@ struct InputLimits {
   /// values lose all sub-second resolution in double.
   static constexpr double kMaxTimestamp = 1e10;
 };
+
+/// True when `path` (symlinks followed) is an existing regular file; false with a short reason
+/// ("no such file", "is a directory, not a file", "not a regular file (FIFO, device or
+/// socket)") otherwise. Nothing is opened.
+bool isRegularFile(const std::string& path, std::string* why);
 
 /// Reads a whole file when it is a regular file (not a FIFO, device, directory) of at most
 /// max_bytes; false with a short reason ("not a regular file", "larger than N bytes") otherwise.

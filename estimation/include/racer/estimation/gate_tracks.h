@@ -88,13 +88,13 @@ struct GateTracksOptions {
   /// s: a gate's detections form one observation run while no two consecutive ones are further
   /// apart than this (GateMotionStatus::observed_since); at 30 Hz it spans 9 frames.
   double observation_gap = 0.3;
-  double offset_psd = 0.01;               ///< m^2/s, random walk of the offset filter
-  double obstacle_prior_std = 0.5;        ///< m, offset prior of patterned obstacles
-  double obstacle_sigmas = 1.0;           ///< growth of learnt obstacles' semi-axes, in stds
+  double offset_psd = 0.01;         ///< m^2/s, random walk of the offset filter
+  double obstacle_prior_std = 0.5;  ///< m, offset prior of patterned obstacles
+  double obstacle_sigmas = 1.0;     ///< growth of learnt obstacles' semi-axes, in stds
   /// s. 1 s fixed 6 of the fault soak's O1 / O2 collisions on seeds 1..88 (5 more runs
   /// completed) but lost default-track seeds 1020 (O2) and 1068 (G4 missed) of 1000..1068.
   double obstacle_sigma_lookahead = 0.5;
-  double obstacle_max_inflation = 1.0;    ///< m
+  double obstacle_max_inflation = 1.0;  ///< m
   bool isValid(std::string* why) const;
 };
 
@@ -162,6 +162,9 @@ class GateTracks {
   bool learntMovingGate(int gate) const;
   // m: how far from its published centre a detection of the gate can be (see the options).
   double associationRadius(std::size_t gate) const;
+  // m, learnt moving gate: 2 max_excursion + bound_margin, the farthest two of its detections
+  // can be apart (noise and drift included).
+  double motionReach(std::size_t gate) const;
   void updateOffset(const core::TimeFunctionPtr& pattern, const PositionMeasurement& m,
                     Offset* offset, int* rejected);
 
