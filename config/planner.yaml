@@ -47,6 +47,7 @@ topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
 topology_min_gain: 0.0     # fraction a path around an obstacle must beat a usable direct one by
 threads: 2
+evaluation_threads: 1      # threads sharing one cost evaluation (segments split; same results for any count)
 global:
   pieces_per_segment: 3
   samples_per_piece: 12
@@ -56,4 +57,5 @@ global:
   max_iterations: 1000
   function_tolerance: 1.0e-10
   crossing_seeds: 3
+  evaluation_threads: 2
 

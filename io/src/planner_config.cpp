@@ -37,6 +37,7 @@ const std::map<std::string, Setter>& racingSetters() {
       {"penalty_escalations", [](const YamlField& f, O* o) { o->penalty_escalations = f.asInt(); }},
       {"penalty_escalation_factor",
        [](const YamlField& f, O* o) { o->penalty_escalation_factor = f.asDouble(); }},
+      {"evaluation_threads", [](const YamlField& f, O* o) { o->evaluation_threads = f.asInt(); }},
       {"min_segment_time", [](const YamlField& f, O* o) { o->min_segment_time = f.asDouble(); }},
       {"gate_tolerance", [](const YamlField& f, O* o) { o->gate_tolerance = f.asDouble(); }},
       {"soft_gate_weight", [](const YamlField& f, O* o) { o->soft_gate_weight = f.asDouble(); }},

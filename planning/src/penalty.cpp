@@ -44,48 +44,89 @@ void PenaltyAccumulator::setTerms(std::vector<const PenaltyTerm*> terms) {
   terms_.clear();
   for (const PenaltyTerm* t : terms)
     if (t != nullptr) terms_.push_back(t);
-  costs_.assign(terms_.size(), 0.0);
-  max_constraint_.assign(terms_.size(), -std::numeric_limits<double>::infinity());
-  violations_.assign(terms_.size(), 0);
+  totals_.assign(terms_.size(), TermTotals());
 }
 
-void PenaltyAccumulator::clear() {
-  std::fill(costs_.begin(), costs_.end(), 0.0);
-  std::fill(max_constraint_.begin(), max_constraint_.end(),
-            -std::numeric_limits<double>::infinity());
-  std::fill(violations_.begin(), violations_.end(), 0);
+void PenaltyAccumulator::clear() { std::fill(totals_.begin(), totals_.end(), TermTotals()); }
+
+std::vector<double> PenaltyAccumulator::costs() const {
+  std::vector<double> out;
+  for (const TermTotals& t : totals_) out.push_back(t.cost);
+  return out;
+}
+
+std::vector<double> PenaltyAccumulator::maxConstraint() const {
+  std::vector<double> out;
+  for (const TermTotals& t : totals_) out.push_back(t.max_constraint);
+  return out;
+}
+
+std::vector<int> PenaltyAccumulator::violations() const {
+  std::vector<int> out;
+  for (const TermTotals& t : totals_) out.push_back(t.violations);
+  return out;
 }
 
 double PenaltyAccumulator::accumulate(const PenaltySample& s, double factor,
                                       PenaltyGradient* grad) {
+  return accumulate(s, factor, grad, nullptr);
+}
+
+double PenaltyAccumulator::accumulate(const PenaltySample& s, double factor, PenaltyGradient* grad,
+                                      double* contributions) {
   double unscaled = 0.0;
   for (size_t k = 0; k < terms_.size(); ++k) {
     const PenaltyTerm& term = *terms_[k];
+    TermTotals& totals = totals_[k];
+    if (contributions != nullptr) contributions[k] = 0.0;
     if (!term.appliesTo(s)) continue;
     const double G = term.constraint(s, grad != nullptr ? &scratch_ : nullptr);
     if (std::isnan(G)) {
       // Propagate instead of hiding: the caller's finiteness guard must see it.
-      ++violations_[k];
-      max_constraint_[k] = G;
-      costs_[k] = G;
+      ++totals.violations;
+      totals.max_constraint = G;
+      if (contributions != nullptr)
+        contributions[k] = G;
+      else
+        totals.cost = G;
       unscaled = G;
       continue;
     }
-    max_constraint_[k] = std::max(max_constraint_[k], G);
+    totals.max_constraint = std::max(totals.max_constraint, G);
     if (G <= 0.0) continue;
-    ++violations_[k];
+    ++totals.violations;
     double dp = 0.0;
     const double p = term.weight() * cubicPenalty(G, &dp);
     unscaled += p;
-    costs_[k] += factor * p;
+    if (contributions != nullptr)
+      contributions[k] = factor * p;
+    else
+      totals.cost += factor * p;
     if (grad != nullptr) addScaled(scratch_, factor * term.weight() * dp, grad);
   }
   return unscaled;
 }
 
+void PenaltyAccumulator::addCosts(const double* contributions) {
+  // A term that did not apply contributes +0: adding it leaves the (non-negative) sum as it is.
+  for (size_t k = 0; k < totals_.size(); ++k) totals_[k].cost += contributions[k];
+}
+
+void PenaltyAccumulator::mergeStatistics(const PenaltyAccumulator& other) {
+  for (size_t k = 0; k < totals_.size() && k < other.totals_.size(); ++k) {
+    TermTotals& mine = totals_[k];
+    const TermTotals& theirs = other.totals_[k];
+    // NaN marks a failed term (accumulate()): it must survive the merge.
+    mine.max_constraint = std::isnan(theirs.max_constraint)
+                              ? theirs.max_constraint
+                              : std::max(mine.max_constraint, theirs.max_constraint);
+    mine.violations += theirs.violations;
+  }
+}
+
 double PenaltyAccumulator::total() const {
   double sum = 0.0;
-  for (double c : costs_) sum += c;
+  for (const TermTotals& t : totals_) sum += t.cost;
   return sum;
 }
 

@@ -35,8 +35,8 @@ PieceState evaluatePiece(const CoefficientMatrix& C, int i, double tau) {
 }
 
 /// Adds dF/dC for a sample at local time tau given dF/d(pos, vel, acc, jerk).
-void addSampleCoefficientGradient(const PenaltyGradient& g, int i, double tau,
-                                  CoefficientMatrix* grad) {
+template <typename Matrix>
+void addSampleCoefficientGradient(const PenaltyGradient& g, int i, double tau, Matrix* grad) {
   const double t2 = tau * tau, t3 = t2 * tau, t4 = t3 * tau, t5 = t4 * tau;
   auto row = [&](int k) { return grad->row(6 * i + k); };
   const Eigen::RowVector3d p = g.pos.transpose(), v = g.vel.transpose(), a = g.acc.transpose(),
@@ -72,8 +72,8 @@ double RacingCost::durationFromParameter(double tau, double* dT_dtau) {
 double RacingCost::parameterFromDuration(double duration) { return std::log(duration); }
 
 RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
-                       const RacingOptions& options)
-    : problem_(problem), quadrotor_(quadrotor), options_(options) {
+                       const RacingOptions& options, core::WorkerPool* pool)
+    : problem_(problem), quadrotor_(quadrotor), options_(options), pool_(pool) {
   num_segments_ = static_cast<int>(problem.gates.size());
   pieces_ = options.pieces_per_segment;
   num_junction_states_ = num_segments_ - 1 + (options.free_tail ? 1 : 0);
@@ -81,7 +81,7 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
       3 * (pieces_ - 1) * num_segments_ + num_segments_ + 6 * num_junction_states_ +
       (options.gate_constraint == GateConstraintMode::kSoft ? 3 * num_segments_ : 0) +
       (options.gate_constraint == GateConstraintMode::kOpening ? 2 * num_segments_ : 0);
-  flatness_.reset(quadrotor);
+  scratch_.resize(pool != nullptr && options.evaluation_threads > 1 ? pool->threads() : 1);
 
   // Penalty terms: limits tightened by limit_margin.
   ThrustPenaltyOptions thrust = ThrustPenaltyOptions::fromQuadrotor(quadrotor);
@@ -126,6 +126,17 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
     term_ptrs.push_back(t.get());
   }
   accumulator_.setTerms(term_ptrs);
+  for (BatchScratch& scratch : scratch_) {
+    scratch.flatness.reset(quadrotor);
+    scratch.penalties.setTerms(term_ptrs);
+  }
+  segment_penalties_.assign(num_segments_, accumulator_);
+  segment_starts_.assign(num_segments_, 0.0);
+  cost_journal_.assign(static_cast<std::size_t>(num_segments_) *
+                           (options.pieces_per_segment * options.samples_per_piece + 1) *
+                           term_ptrs.size(),
+                       0.0);
+  segment_ok_.assign(num_segments_, 1);
 
   minco_.resize(num_segments_);
   for (auto& m : minco_) m.reset(pieces_);
@@ -257,7 +268,6 @@ bool RacingCost::updateSegments(const double* x) {
   energy_ = 0.0;
   time_cost_ = 0.0;
   soft_gate_cost_ = 0.0;
-  accumulator_.clear();
   const auto junctionState = [&](int n, int which, double scale) -> Eigen::Vector3d {
     return n < num_junction_states_
                ? Eigen::Vector3d(scale * Eigen::Map<const Eigen::Vector3d>(x + junctionOffset() +
@@ -283,66 +293,125 @@ bool RacingCost::updateSegments(const double* x) {
 }
 
 bool RacingCost::accumulatePenalties(bool want_gradient) {
-  // Penalties at kappa + 1 constraint points per segment (paper Eq. inequality_cost).
-  const int M = pieces_;
-  const int K = options_.samples_per_piece;
-  const int kappa = M * K;
-  PenaltySample sample;
-  PenaltyGradient g;
-  double segment_start = problem_.start_time;
+  // Penalties at kappa + 1 constraint points per segment (paper Eq. inequality_cost). Segments
+  // are independent given the MINCO coefficients, so the evaluation threads share them out.
+  // Every sum is formed in one thread's order (per-segment sums continue from their slots,
+  // penalty costs are replayed point by point), so the result does not depend on the threads
+  // and is the serial one to the last bit.
+  double t = problem_.start_time;
   for (int n = 0; n < num_segments_; ++n) {
-    const double h = durations_[n] / M;
-    const CoefficientMatrix& C = minco_[n].coefficients();
-    sample.segment = n;
-    sample.samples_in_segment = kappa;
-    for (int j = 0; j <= kappa; ++j) {
-      const int i = std::min(j / K, M - 1);
-      const double step = static_cast<double>(j - i * K) / K;  // in pieces
-      const double tau = step * h;
-      const PieceState s = evaluatePiece(C, i, tau);
-      sample.t = segment_start + durations_[n] * j / kappa;
-      sample.pos = s.pos;
-      sample.vel = s.vel;
-      sample.acc = s.acc;
-      sample.jerk = s.jerk;
-      sample.index = j;
-      flatness_.forward(s.vel, s.acc, s.jerk, 0.0, 0.0, &sample.flat.thrust, &sample.flat.quat,
-                        &sample.flat.omega);
-      // Yaw-free body rate: the penalty sees z_b' (|z_b'| = tilt rate), so its omega gradient
-      // is d/d(z_b') and goes back through that input of the map.
-      if (options_.yaw_free_body_rate) sample.flat.omega = flatness_.bodyZRate();
-      const double weight = trapezoidWeight(j, kappa);
-      const double factor = weight * durations_[n] / kappa;
-      g.setZero();
-      const double unscaled = accumulator_.accumulate(sample, factor, want_gradient ? &g : nullptr);
-      if (!std::isfinite(unscaled)) return false;
-      if (!want_gradient || unscaled == 0.0) continue;
-      backpropagateSample(&g);
-      addSampleCoefficientGradient(g, i, tau, &grad_coeffs_[n]);
-      // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
-      partial_durations_[n] +=
-          (g.pos.dot(s.vel) + g.vel.dot(s.acc) + g.acc.dot(s.jerk) + g.jerk.dot(s.snap)) * step /
-              M +
-          unscaled * weight / kappa + g.t * j / kappa;
-      time_shift_grad_[n] += g.t;  // d t / d T_k = 1 for every earlier segment k < n
-    }
-    segment_start += durations_[n];
+    segment_starts_[n] = t;
+    t += durations_[n];
+  }
+  const auto task = [&](int n, int slot) {
+    segment_ok_[n] = accumulateSegment(n, want_gradient, &scratch_[slot]);
+  };
+  if (pool_ != nullptr && scratch_.size() > 1)
+    pool_->run(num_segments_, task);
+  else
+    for (int n = 0; n < num_segments_; ++n) task(n, 0);
+  // The costs in the order one thread adds them: segment by segment, point by point.
+  accumulator_.clear();
+  const int terms = static_cast<int>(accumulator_.terms().size());
+  const int points = pieces_ * options_.samples_per_piece + 1;
+  for (int n = 0; n < num_segments_; ++n) {
+    if (!segment_ok_[n]) return false;
+    accumulator_.mergeStatistics(segment_penalties_[n]);
+    for (int j = 0; j < points; ++j)
+      accumulator_.addCosts(&cost_journal_[(static_cast<std::size_t>(n) * points + j) * terms]);
   }
   return true;
 }
 
-void RacingCost::backpropagateSample(PenaltyGradient* g) {
-  // Through the flatness map of the last forward() call.
-  if (options_.yaw_free_body_rate) {
-    Eigen::Vector3d g_vel, g_acc, g_jerk;
-    flatness_.backward(g->thrust, g->quat, Eigen::Vector3d::Zero(), g->omega, &g_vel, &g_acc,
-                       &g_jerk, nullptr, nullptr);
-    g->vel += g_vel;
-    g->acc += g_acc;
-    g->jerk += g_jerk;
-  } else {
-    backpropagateFlatOutputs(flatness_, g);
+bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scratch) {
+  // In batches of FlatnessBatch::kPoints: flat outputs of the whole batch, then penalties, then
+  // the flatness gradients of the whole batch, then the chain rule to the coefficients.
+  const int M = pieces_;
+  const int K = options_.samples_per_piece;
+  const int kappa = M * K;
+  constexpr int kBatch = FlatnessBatch::kPoints;
+  const bool yaw_free = options_.yaw_free_body_rate;
+  const double h = durations_[n] / M;
+  const CoefficientMatrix& C = minco_[n].coefficients();
+  // Sums of this segment in the thread's own scratch, continued from and written back to the
+  // segment's slots once (the same additions in the same order as in place); the penalty
+  // costs go to the journal, one row per point.
+  PenaltyAccumulator& penalties = scratch->penalties;
+  penalties.clear();
+  const int terms = static_cast<int>(penalties.terms().size());
+  double* journal = cost_journal_.data() + static_cast<std::size_t>(n) * (kappa + 1) * terms;
+  if (want_gradient) scratch->grad_coeffs = grad_coeffs_[n];
+  double partial_duration = partial_durations_[n], time_shift = time_shift_grad_[n];
+  FlatnessBatch& flatness = scratch->flatness;
+  for (int first = 0; first <= kappa; first += kBatch) {
+    const int count = std::min(kBatch, kappa + 1 - first);
+    for (int b = 0; b < count; ++b) {
+      const int j = first + b;
+      const int i = std::min(j / K, M - 1);
+      const PieceState s = evaluatePiece(C, i, static_cast<double>(j - i * K) / K * h);
+      PenaltySample& sample = scratch->samples[b];
+      sample.segment = n;
+      sample.samples_in_segment = kappa;
+      sample.index = j;
+      sample.t = segment_starts_[n] + durations_[n] * j / kappa;
+      sample.pos = s.pos;
+      sample.vel = s.vel;
+      sample.acc = s.acc;
+      sample.jerk = s.jerk;
+      scratch->snaps[b] = s.snap;
+      flatness.setPoint(b, s.vel, s.acc, s.jerk);
+    }
+    flatness.forward();
+    bool any_active = false;
+    if (want_gradient) flatness.clearGradients();
+    for (int b = 0; b < count; ++b) {
+      PenaltySample& sample = scratch->samples[b];
+      sample.flat.thrust = flatness.thrust(b);
+      sample.flat.quat = flatness.quat(b);
+      // Yaw-free body rate: the penalty sees z_b' (|z_b'| = tilt rate), so its omega gradient
+      // is d/d(z_b') and goes back through that input of the map.
+      sample.flat.omega = yaw_free ? flatness.bodyZRate(b) : flatness.omega(b);
+      const double factor = trapezoidWeight(first + b, kappa) * durations_[n] / kappa;
+      PenaltyGradient& g = scratch->gradients[b];
+      g.setZero();
+      double& unscaled = scratch->unscaled[b];
+      unscaled = penalties.accumulate(sample, factor, want_gradient ? &g : nullptr,
+                                      journal + static_cast<std::size_t>(first + b) * terms);
+      if (!std::isfinite(unscaled)) return false;
+      if (!want_gradient || unscaled == 0.0) continue;
+      any_active = true;
+      flatness.setGradient(b, g.thrust, g.quat, yaw_free ? Eigen::Vector3d::Zero() : g.omega,
+                           yaw_free ? g.omega : Eigen::Vector3d::Zero());
+    }
+    if (!any_active) continue;
+    flatness.backward();
+    for (int b = 0; b < count; ++b) {
+      const double unscaled = scratch->unscaled[b];
+      if (unscaled == 0.0) continue;
+      const PenaltySample& sample = scratch->samples[b];
+      PenaltyGradient& g = scratch->gradients[b];
+      g.vel += flatness.gradVel(b);
+      g.acc += flatness.gradAcc(b);
+      g.jerk += flatness.gradJerk(b);
+      const int j = first + b;
+      const int i = std::min(j / K, M - 1);
+      const double step = static_cast<double>(j - i * K) / K;  // in pieces
+      addSampleCoefficientGradient(g, i, step * h, &scratch->grad_coeffs);
+      // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
+      partial_duration += (g.pos.dot(sample.vel) + g.vel.dot(sample.acc) + g.acc.dot(sample.jerk) +
+                           g.jerk.dot(scratch->snaps[b])) *
+                              step / M +
+                          unscaled * trapezoidWeight(j, kappa) / kappa + g.t * j / kappa;
+      time_shift += g.t;  // d t / d T_k = 1 for every earlier segment k < n
+    }
   }
+  segment_penalties_[n] = penalties;
+  if (want_gradient) {
+    grad_coeffs_[n] = scratch->grad_coeffs;
+    partial_durations_[n] = partial_duration;
+    time_shift_grad_[n] = time_shift;
+  }
+  return true;
 }
 
 void RacingCost::addJerkContinuity(bool want_gradient) {

@@ -39,8 +39,8 @@ const char* toString(RacingTermination t) {
 }
 
 bool RacingOptions::isValid(std::string* why) const {
-  if (pieces_per_segment < 1 || pieces_per_segment > 50)
-    return fail(why, "pieces_per_segment must be in 1..50");
+  if (pieces_per_segment < 1 || pieces_per_segment > kMaxPiecesPerSegment)
+    return fail(why, "pieces_per_segment must be in 1.." + std::to_string(kMaxPiecesPerSegment));
   if (samples_per_piece < 1 || samples_per_piece > 1000)
     return fail(why, "samples_per_piece must be in 1..1000");
   if (!(time_weight >= 0.0) || !std::isfinite(time_weight))
@@ -77,6 +77,8 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "penalty_escalations must be in 0..10");
   if (!(penalty_escalation_factor > 1.0) || !std::isfinite(penalty_escalation_factor))
     return fail(why, "penalty_escalation_factor must be > 1");
+  if (evaluation_threads < 1 || evaluation_threads > 64)
+    return fail(why, "evaluation_threads must be in 1..64");
   if (!(gate_margin >= 0.0) || !std::isfinite(gate_margin))
     return fail(why, "gate_margin must be >= 0");
   if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))
@@ -96,6 +98,7 @@ RacingOptions RacingOptions::globalDefaults() {
   o.max_iterations = 1000;
   o.function_tolerance = 1.0e-10;
   o.crossing_search.seeds = 3;  // a global plan affords a few solves from searched seeds
+  o.evaluation_threads = 2;     // one solve of ~1000 iterations: both cores share each one
   return o;
 }
 
@@ -412,7 +415,7 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
     return finish();
   }
 
-  RacingCost cost(problem, quadrotor_, options_);
+  RacingCost cost(problem, quadrotor_, options_, evaluationPool());
   RacingSolution guess = startingGuess(problem, options_, warm_start, &cost);
   std::vector<double> x = cost.pack(guess);
   double initial_cost = 0.0;
@@ -443,6 +446,14 @@ RacingResult RacingOptimizer::solve(const RacingProblem& problem,
   return finish();
 }
 
+core::WorkerPool* RacingOptimizer::evaluationPool() const {
+  // Evaluations follow each other a few microseconds apart (the line search between them):
+  // the worker polls for the next one instead of being woken for each.
+  constexpr std::chrono::microseconds kEvaluationSpin(200);
+  return options_.evaluation_threads > 1 ? &pool_.get(options_.evaluation_threads, kEvaluationSpin)
+                                         : nullptr;
+}
+
 void RacingOptimizer::escalatePenalties(const RacingProblem& problem, RacingCost* cost,
                                         std::vector<double>* x, RacingResult* result) const {
   RacingSummary& summary = result->summary;
@@ -456,7 +467,7 @@ void RacingOptimizer::escalatePenalties(const RacingProblem& problem, RacingCost
                       &stiffer.obstacle_weight, &stiffer.floor_weight})
       *w *= factor;
     stiffer.samples_per_piece = std::min(kMaxEscalatedSamples, 2 * stiffer.samples_per_piece);
-    RacingCost stiff_cost(problem, quadrotor_, stiffer);
+    RacingCost stiff_cost(problem, quadrotor_, stiffer, evaluationPool());
     std::vector<double> y = *x;
     RacingSummary counts;
     const ceres::GradientProblemSolver::Summary ceres_summary =

@@ -54,6 +54,7 @@ void expectSameRacing(const planning::RacingOptions& a, const planning::RacingOp
   EXPECT_FIELD(a, b, earliest_crossing_weight);
   EXPECT_FIELD(a, b, penalty_escalations);
   EXPECT_FIELD(a, b, penalty_escalation_factor);
+  EXPECT_FIELD(a, b, evaluation_threads);
   EXPECT_FIELD(a, b, crossing_search.enabled);
   EXPECT_FIELD(a, b, crossing_search.candidates_per_gate);
   EXPECT_FIELD(a, b, crossing_search.window);

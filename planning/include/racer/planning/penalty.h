@@ -8,6 +8,7 @@
 // penalty loop. FlatOutputs gradients are chained to vel/acc/jerk with backpropagateFlatOutputs.
 
 #include <Eigen/Core>
+#include <limits>
 #include <vector>
 
 #include "racer/planning/flatness.h"
@@ -95,20 +96,36 @@ class PenaltyAccumulator {
   /// A NaN constraint value is propagated into the returned value, costs() and total() (and
   /// counted as a violation), never silently dropped; the gradient is then not updated.
   double accumulate(const PenaltySample& s, double factor, PenaltyGradient* grad);
+  /// Same, but the weighted costs are written to contributions[k] (0 for a term that does not
+  /// apply or is satisfied) instead of being added: parts of one sum evaluated on several
+  /// threads are then added with addCosts() in one fixed order, as one thread would have.
+  double accumulate(const PenaltySample& s, double factor, PenaltyGradient* grad,
+                    double* contributions);
+  /// Adds contributions[k] (one per term, as written by accumulate()) to the costs.
+  void addCosts(const double* contributions);
+  /// Keeps the larger constraint values and adds the violation counts of another accumulator
+  /// over the same terms (costs are not touched: see addCosts()).
+  void mergeStatistics(const PenaltyAccumulator& other);
 
   /// Accumulated weighted cost sum_x lambda_x J_x.
   double total() const;
   /// Per-term costs lambda_x J_x, in the order of terms().
-  const std::vector<double>& costs() const { return costs_; }
+  std::vector<double> costs() const;
   /// Per-term largest G seen since clear() (-inf when the term never applied).
-  const std::vector<double>& maxConstraint() const { return max_constraint_; }
+  std::vector<double> maxConstraint() const;
   /// Per-term number of samples with G > 0 since clear().
-  const std::vector<int>& violations() const { return violations_; }
+  std::vector<int> violations() const;
 
  private:
+  // One cache line per term: accumulators used by different threads at once (one per
+  // planner evaluation thread) must not share lines they write for every sample.
+  struct alignas(64) TermTotals {
+    double cost = 0.0;
+    double max_constraint = -std::numeric_limits<double>::infinity();
+    int violations = 0;
+  };
   std::vector<const PenaltyTerm*> terms_;
-  std::vector<double> costs_, max_constraint_;
-  std::vector<int> violations_;
+  std::vector<TermTotals> totals_;
   PenaltyGradient scratch_;
 };
 

@@ -7,6 +7,7 @@
 //   sum_n integral |jerk|^2 + rho sum_n T_n + sum_x lambda_x J_x   (paper Eq. unconstrained).
 // Solved with L-BFGS (Ceres GradientProblemSolver).
 
+#include <array>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -17,8 +18,10 @@
 #include "racer/core/quadrotor.h"
 #include "racer/core/time_function.h"
 #include "racer/core/track.h"
+#include "racer/core/worker_pool.h"
 #include "racer/planning/crossing_time_search.h"
 #include "racer/planning/flatness.h"
+#include "racer/planning/flatness_batch.h"
 #include "racer/planning/gate_opening.h"
 #include "racer/planning/minco.h"
 #include "racer/planning/penalties.h"
@@ -32,6 +35,9 @@ enum class GateConstraintMode { kHard, kSoft, kOpening };
 
 /// Defaults are those of the local replans in config/planner.yaml (a test checks that loading
 /// the shipped file gives exactly these); globalDefaults() gives its `global:` settings.
+/// Upper bound of RacingOptions::pieces_per_segment.
+constexpr int kMaxPiecesPerSegment = 50;
+
 struct RacingOptions {
   int pieces_per_segment = 4;  ///< M (paper competition setting: 4)
   int samples_per_piece = 8;   ///< constraint points per piece (kappa_n = M * this)
@@ -110,6 +116,11 @@ struct RacingOptions {
   /// flown plans took the drone into a moving obstacle's path while it waited).
   int penalty_escalations = 0;
   double penalty_escalation_factor = 10.0;  ///< > 1
+  /// Threads that share the constraint points of one cost evaluation (segments are split
+  /// between them; the sums are formed in segment order, so results are identical for any
+  /// count). 1 = the calling thread only (local replans: their topology candidates already run
+  /// in parallel); the global plan uses 2.
+  int evaluation_threads = 1;
   /// Crossing-time search before the continuous solve when targets move (seeds for global
   /// plans, a retimed warm start for local replans; crossing_time_search.h).
   CrossingTimeSearchOptions crossing_search;
@@ -190,8 +201,10 @@ struct RacingResult {
 /// and for solvers). Not thread-safe per instance; create one per thread.
 class RacingCost {
  public:
+  /// `pool` (may be null: serial) runs the segments' constraint points when
+  /// options.evaluation_threads > 1; it must outlive the cost.
   RacingCost(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
-             const RacingOptions& options);
+             const RacingOptions& options, core::WorkerPool* pool = nullptr);
 
   int numParameters() const { return num_parameters_; }
   int numSegments() const { return num_segments_; }
@@ -217,11 +230,13 @@ class RacingCost {
   int openingParamOffset() const { return softGateOffset(); }  // kSoft and kOpening exclude
   double gateMargin(int n) const;
   // Steps of evaluate(): durations and gate points; MINCO per segment with energy and time
-  // cost; sampled penalties; jerk jumps at gates; soft-gate cost; the chain rule to x.
+  // cost; sampled penalties (segments in parallel); jerk jumps at gates; soft-gate cost; the
+  // chain rule to x.
   bool updateGates(const double* x);
   bool updateSegments(const double* x);
   bool accumulatePenalties(bool want_gradient);
-  void backpropagateSample(PenaltyGradient* g);
+  struct BatchScratch;
+  bool accumulateSegment(int n, bool want_gradient, BatchScratch* scratch);
   void addJerkContinuity(bool want_gradient);
   double softGateCost();
   bool assembleGradient(double* gradient);
@@ -233,7 +248,25 @@ class RacingCost {
   RacingOptions options_;
   int num_segments_ = 0, pieces_ = 0, num_junction_states_ = 0, num_parameters_ = 0;
 
-  FlatnessMap flatness_;
+  /// What one evaluation thread works in (a cache line apart from the others'): the
+  /// constraint points of one batch (flat outputs, samples, their snap and penalty gradients)
+  /// and the sums of the segment in hand.
+  struct alignas(64) BatchScratch {
+    FlatnessBatch flatness;
+    std::array<PenaltySample, FlatnessBatch::kPoints> samples;
+    std::array<Eigen::Vector3d, FlatnessBatch::kPoints> snaps;
+    std::array<PenaltyGradient, FlatnessBatch::kPoints> gradients;
+    std::array<double, FlatnessBatch::kPoints> unscaled{};
+    PenaltyAccumulator penalties;
+    Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor, 6 * kMaxPiecesPerSegment, 3>
+        grad_coeffs;
+  };
+  core::WorkerPool* pool_ = nullptr;
+  std::vector<BatchScratch> scratch_;                  // one per evaluation thread
+  std::vector<PenaltyAccumulator> segment_penalties_;  // constraint statistics per segment
+  std::vector<double> cost_journal_;                   // weighted cost per segment, point and term
+  std::vector<double> segment_starts_;
+  std::vector<char> segment_ok_;
   std::vector<std::unique_ptr<PenaltyTerm>> terms_;
   PenaltyAccumulator accumulator_;
   std::vector<UniformMinco> minco_;
@@ -287,9 +320,12 @@ class RacingOptimizer {
   /// are the solve's, x is left at the kept result.
   void escalatePenalties(const RacingProblem& problem, RacingCost* cost, std::vector<double>* x,
                          RacingResult* result) const;
+  /// The pool of the evaluation threads, or null for one thread.
+  core::WorkerPool* evaluationPool() const;
 
   core::QuadrotorParams quadrotor_;
   RacingOptions options_;
+  core::LazyWorkerPool pool_;  // evaluation threads (options_.evaluation_threads)
 };
 
 }  // namespace racer::planning
