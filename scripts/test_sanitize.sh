@@ -17,10 +17,11 @@ jobs=2  # the CI machine has two cores
 RACER_ASAN_EXCLUDE='ClosedLoop\.'
 # Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
 # the whole suite but RACER_ASAN_EXCLUDE, as the ASan run). The default is the multi-threaded
-# parts: the worker pool, the replanner's candidates (racing_optimizer_test), batch runs, the
+# parts: the worker pool, the replanner's candidates (racing_optimizer_test), the planner's
+# evaluation threads (racing_cost_test), batch runs, the
 # renderer's rows, the live loop's grabber thread, `racer live` / `plan` / `simulate` / `fly` /
 # `sitl` (planning thread, MAVLink threads) through the racer binary.
-read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test batch_test depth_camera_test live_test live_command_test plan_command_test fly_command_test sitl_command_test flight_link_test offboard_client_test racer}"
+read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test racing_cost_test batch_test depth_camera_test live_test live_command_test plan_command_test fly_command_test sitl_command_test flight_link_test offboard_client_test racer}"
 
 supp="$PWD/scripts/sanitizer"
 launcher=()

@@ -8,6 +8,7 @@
 
 #include "racer/core/worker_pool.h"
 #include "racer/planning/racing_optimizer.h"
+#include "racing_test_support.h"
 
 namespace racer::planning {
 namespace {
@@ -15,15 +16,7 @@ namespace {
 constexpr int kGates = 7;
 constexpr int kRandomPoints = 5;
 
-core::QuadrotorParams quadrotor() {
-  core::QuadrotorParams q;
-  q.mass = 1.0;
-  q.thrust_min = 1.0;
-  q.thrust_max = 25.0;
-  q.body_rate_max = 8.0;
-  q.drag = {0.3, 0.16, 1.0 / 30.0};
-  return q;
-}
+core::QuadrotorParams quadrotor() { return testQuadrotor(true); }
 
 /// A zig-zag of gates (the last one moving), an obstacle moving across the route and an
 /// attitude gate: every kind of penalty term is on some segment.
@@ -42,12 +35,7 @@ RacingProblem problem() {
     p.gates.push_back(g);
   }
   p.gates[3].attitude = core::GateAttitude{Eigen::Vector3d(0, 0.6, 0.8).normalized(), 0.2};
-  ObstaclePrediction o;
-  o.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(12, 0, 2),
-                                                    Eigen::Vector3d::UnitY(), 1.5, 3.0, 0.0);
-  o.shape = Eigen::Vector3d(1 / 0.64, 1 / 0.64, 1 / 0.64).asDiagonal();
-  o.min_semi_axis = 0.8;
-  p.obstacles = {o};
+  p.obstacles = {swingingObstacle(Eigen::Vector3d(12, 0, 2))};
   return p;
 }
 

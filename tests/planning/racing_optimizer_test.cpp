@@ -6,6 +6,7 @@
 #include <random>
 
 #include "racer/planning/replanner.h"
+#include "racing_test_support.h"
 
 namespace racer::planning {
 namespace {
@@ -18,17 +19,6 @@ constexpr double kFloorTolerance = 1e-12;  // m, exact arithmetic of loweredFloo
 // Plans from rest through these tight test tracks overshoot between constraint points by more
 // than the validation tolerance at 97 % of the limits; they are planned at 93 %.
 constexpr double kColdStartLimitMargin = 0.93;
-
-core::QuadrotorParams testQuadrotor(bool drag) {
-  core::QuadrotorParams q;
-  q.mass = 1.0;
-  q.thrust_min = 1.0;
-  q.thrust_max = 25.0;
-  q.body_rate_max = 8.0;
-  // Published drag form (kg/s, kg/s, s/m): the rotor-plane drag 0.3 (1 + |v| / 30) |v| N.
-  if (drag) q.drag = {0.3, 0.16, 1.0 / 30.0};
-  return q;
-}
 
 /// Tightly converged settings (the planner's defaults stop local replans early, at a relative
 /// cost change of 1e-5): for tests that compare optima or check the soft floor closely.
@@ -63,12 +53,7 @@ RacingProblem fullProblem() {
                 core::GateAttitude{Eigen::Vector3d(0, 0.6, 0.8).normalized(), 0.2},
                 {}};
   p.gates = {g1, g2, g3};
-  ObstaclePrediction o;
-  o.motion = std::make_shared<core::SinusoidMotion>(Eigen::Vector3d(9, 0, 2),
-                                                    Eigen::Vector3d::UnitY(), 1.5, 3.0, 0.0);
-  o.shape = Eigen::Vector3d(1 / 0.64, 1 / 0.64, 1 / 0.64).asDiagonal();
-  o.min_semi_axis = 0.8;
-  p.obstacles = {o};
+  p.obstacles = {swingingObstacle(Eigen::Vector3d(9, 0, 2))};
   return p;
 }
 
@@ -135,7 +120,9 @@ TEST_P(RacingCostGradientTest, MatchesCentralDifferences) {
   int active_terms = 0;
   for (const auto& term : breakdown.penalty_costs) active_terms += term.second > 0.0;
   EXPECT_GE(active_terms, 3) << "the test point should exercise most penalties";
-  if (c.earliest) EXPECT_GT(breakdown.earliest_crossing_cost, 0.0);
+  if (c.earliest) {
+    EXPECT_GT(breakdown.earliest_crossing_cost, 0.0);
+  }
   double err = 0.0, scale = 0.0;
   for (std::size_t a = 0; a < x.size(); ++a) {
     const double h = kFdStep * std::max(1.0, std::abs(x[a]));
@@ -438,7 +425,9 @@ TEST(RacingOptimizer, UnreachableGateIsReportedNotFlown) {
                                  << r.summary.stats.max_thrust << " rate "
                                  << r.summary.stats.max_body_rate;
   EXPECT_FALSE(r.summary.message.empty());
-  if (!r.trajectory.empty()) EXPECT_TRUE(r.trajectory.position(r.trajectory.endTime()).allFinite());
+  if (!r.trajectory.empty()) {
+    EXPECT_TRUE(r.trajectory.position(r.trajectory.endTime()).allFinite());
+  }
 }
 
 TEST(RacingOptimizer, EarliestCrossingThatIsNotATimeIsInvalid) {
