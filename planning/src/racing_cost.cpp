@@ -17,6 +17,9 @@ constexpr double kMaxLogDuration = 9.0;  // exp(9) ~ 8100 s: beyond any race seg
 // have similar magnitudes (m, log s, ~10 m/s, ~10 m/s^2).
 constexpr double kVelocityScale = 10.0;
 constexpr double kAccelerationScale = 10.0;
+// Doubles kept free before and after a thread's journal: a cache line (64 bytes) each side, so
+// no other thread's data shares the lines written for every point.
+constexpr std::size_t kJournalPadding = 8;
 
 struct PieceState {
   Eigen::Vector3d pos, vel, acc, jerk, snap;
@@ -126,9 +129,12 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
     term_ptrs.push_back(t.get());
   }
   accumulator_.setTerms(term_ptrs);
+  const std::size_t journal_rows =
+      static_cast<std::size_t>(options.pieces_per_segment * options.samples_per_piece + 1);
   for (BatchScratch& scratch : scratch_) {
     scratch.flatness.reset(quadrotor);
     scratch.penalties.setTerms(term_ptrs);
+    scratch.journal.assign(journal_rows * term_ptrs.size() + 2 * kJournalPadding, 0.0);
   }
   segment_penalties_.assign(num_segments_, accumulator_);
   segment_starts_.assign(num_segments_, 0.0);
@@ -335,11 +341,13 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
   const CoefficientMatrix& C = minco_[n].coefficients();
   // Sums of this segment in the thread's own scratch, continued from and written back to the
   // segment's slots once (the same additions in the same order as in place); the penalty
-  // costs go to the journal, one row per point.
+  // costs go to the thread's journal, one row per point, copied to the segment's rows at the
+  // end (written point by point into the shared rows, the other thread's neighbouring rows
+  // made both threads half as fast).
   PenaltyAccumulator& penalties = scratch->penalties;
   penalties.clear();
   const int terms = static_cast<int>(penalties.terms().size());
-  double* journal = cost_journal_.data() + static_cast<std::size_t>(n) * (kappa + 1) * terms;
+  double* journal = scratch->journal.data() + kJournalPadding;
   if (want_gradient) scratch->grad_coeffs = grad_coeffs_[n];
   double partial_duration = partial_durations_[n], time_shift = time_shift_grad_[n];
   FlatnessBatch& flatness = scratch->flatness;
@@ -405,6 +413,8 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       time_shift += g.t;  // d t / d T_k = 1 for every earlier segment k < n
     }
   }
+  std::copy(journal, journal + static_cast<std::size_t>(kappa + 1) * terms,
+            cost_journal_.begin() + static_cast<std::ptrdiff_t>(n) * (kappa + 1) * terms);
   segment_penalties_[n] = penalties;
   if (want_gradient) {
     grad_coeffs_[n] = scratch->grad_coeffs;

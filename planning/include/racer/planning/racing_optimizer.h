@@ -260,6 +260,7 @@ class RacingCost {
     PenaltyAccumulator penalties;
     Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor, 6 * kMaxPiecesPerSegment, 3>
         grad_coeffs;
+    std::vector<double> journal;  // weighted cost per point and term of the segment in hand
   };
   core::WorkerPool* pool_ = nullptr;
   std::vector<BatchScratch> scratch_;                  // one per evaluation thread
