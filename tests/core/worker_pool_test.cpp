@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
 #include <set>
 #include <stdexcept>
 #include <thread>
@@ -95,6 +96,41 @@ TEST(WorkerPool, ConcurrentCallersAreServedOneAfterAnother) {
   b.join();
   EXPECT_EQ(total.load(), 2 * 50 * 4);
   EXPECT_LE(most.load(), pool.threads());  // never more tasks at once than the pool's threads
+}
+
+TEST(WorkerPool, SlotsNameTheCallingThreadAndAreNeverSharedAtOnce) {
+  // Per-slot scratch relies on this: a slot is one thread, so no two running calls share one.
+  // With and without the spin phase, over many short jobs (as the planner's evaluations).
+  for (const std::chrono::microseconds spin :
+       {std::chrono::microseconds(0), std::chrono::microseconds(200)}) {
+    WorkerPool pool(3, spin);
+    std::vector<std::atomic<int>> in_slot(pool.threads());
+    std::atomic<int> overlaps{0}, bad_slots{0}, calls{0};
+    for (int job = 0; job < 300; ++job)
+      pool.run(20, [&](int, int slot) {
+        if (slot < 0 || slot >= pool.threads()) {
+          ++bad_slots;
+          return;
+        }
+        if (in_slot[slot].fetch_add(1) != 0) ++overlaps;
+        ++calls;
+        in_slot[slot].fetch_sub(1);
+      });
+    EXPECT_EQ(bad_slots.load(), 0);
+    EXPECT_EQ(overlaps.load(), 0);
+    EXPECT_EQ(calls.load(), 300 * 20);
+  }
+}
+
+TEST(WorkerPool, SlotZeroIsTheCaller) {
+  WorkerPool pool(2, std::chrono::microseconds(100));
+  const std::thread::id caller = std::this_thread::get_id();
+  std::atomic<int> wrong{0};
+  for (int job = 0; job < 100; ++job)
+    pool.run(8, [&](int, int slot) {
+      if ((slot == 0) != (std::this_thread::get_id() == caller)) ++wrong;
+    });
+  EXPECT_EQ(wrong.load(), 0);
 }
 
 TEST(LazyWorkerPool, CreatedOnFirstUseAndNotSharedByCopies) {
