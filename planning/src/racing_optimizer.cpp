@@ -9,6 +9,7 @@
 #include <limits>
 #include <optional>
 #include <sstream>
+#include <thread>
 
 #include "result_validation.h"
 
@@ -450,8 +451,10 @@ core::WorkerPool* RacingOptimizer::evaluationPool() const {
   // Evaluations follow each other a few microseconds apart (the line search between them):
   // the worker polls for the next one instead of being woken for each.
   constexpr std::chrono::microseconds kEvaluationSpin(200);
-  return options_.evaluation_threads > 1 ? &pool_.get(options_.evaluation_threads, kEvaluationSpin)
-                                         : nullptr;
+  // More threads than cores only spin against each other (the result is the same either way).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = std::min(options_.evaluation_threads, cores);
+  return threads > 1 ? &pool_.get(threads, kEvaluationSpin) : nullptr;
 }
 
 void RacingOptimizer::escalatePenalties(const RacingProblem& problem, RacingCost* cost,

@@ -117,9 +117,10 @@ struct RacingOptions {
   int penalty_escalations = 0;
   double penalty_escalation_factor = 10.0;  ///< > 1
   /// Threads that share the constraint points of one cost evaluation (segments are split
-  /// between them; the sums are formed in segment order, so results are identical for any
+  /// between them; every sum is formed in one thread's order, so results are identical for any
   /// count). 1 = the calling thread only (local replans: their topology candidates already run
-  /// in parallel); the global plan uses 2.
+  /// in parallel); the global plan uses 2. Capped at the machine's cores. Under load more than
+  /// one can be slower than one: a preempted thread holds the evaluation until it runs again.
   int evaluation_threads = 1;
   /// Crossing-time search before the continuous solve when targets move (seeds for global
   /// plans, a retimed warm start for local replans; crossing_time_search.h).
