@@ -78,6 +78,42 @@ TEST(PenaltyAccumulator, SumsWeightedCubicPenaltiesPerTerm) {
   EXPECT_EQ(acc.violations()[0], 0);
 }
 
+TEST(PenaltyAccumulator, JournalReplayedInOrderEqualsTheDirectSumAndStatisticsMerge) {
+  // What the planner's evaluation threads rely on: contributions written per sample, then
+  // added with addCosts() in the serial order, give the direct sum to the last bit; violation
+  // counts and largest constraint values merge from the accumulators that wrote them.
+  const ThrustPenalty thrust({2.0, 20.0, 10.0});
+  const BodyRatePenalty rate({5.0, 3.0});
+  const std::vector<const PenaltyTerm*> terms = {&thrust, &rate};
+  PenaltyAccumulator direct(terms), part_a(terms), part_b(terms), merged(terms);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  constexpr int kSamples = 200;
+  std::vector<double> journal(kSamples * terms.size());
+  for (int k = 0; k < kSamples; ++k) {
+    PenaltySample s;
+    s.flat.thrust = 30.0 * u(rng);  // outside [2, 20] about 40 % of the time
+    s.flat.omega = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 8.0;
+    const double factor = 0.01 + u(rng);
+    PenaltyGradient g_direct, g_journal;
+    g_direct.setZero();
+    g_journal.setZero();
+    const double a = direct.accumulate(s, factor, &g_direct);
+    PenaltyAccumulator& part = k < kSamples / 2 ? part_a : part_b;
+    const double b = part.accumulate(s, factor, &g_journal, &journal[k * terms.size()]);
+    EXPECT_EQ(a, b);
+    EXPECT_EQ(g_direct.thrust, g_journal.thrust);
+    EXPECT_EQ(g_direct.omega, g_journal.omega);
+  }
+  EXPECT_EQ(part_a.total() + part_b.total(), 0.0) << "journalled costs are not added";
+  for (const PenaltyAccumulator* part : {&part_a, &part_b}) merged.mergeStatistics(*part);
+  for (int k = 0; k < kSamples; ++k) merged.addCosts(&journal[k * terms.size()]);
+  EXPECT_EQ(merged.costs(), direct.costs());
+  EXPECT_EQ(merged.violations(), direct.violations());
+  EXPECT_EQ(merged.maxConstraint(), direct.maxConstraint());
+  EXPECT_GT(direct.violations()[0], 0);
+  EXPECT_GT(direct.violations()[1], 0);
+}
 TEST(PenaltyAccumulator, GradientMatchesFiniteDifferencesOfTheCost) {
   std::mt19937 rng(106);
   const ThrustPenalty thrust({5.0, 18.0, 2.0});
