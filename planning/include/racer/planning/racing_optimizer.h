@@ -33,11 +33,11 @@ namespace racer::planning {
 /// hard, anywhere inside the opening minus a margin (gate_opening.h).
 enum class GateConstraintMode { kHard, kSoft, kOpening };
 
-/// Defaults are those of the local replans in config/planner.yaml (a test checks that loading
-/// the shipped file gives exactly these); globalDefaults() gives its `global:` settings.
 /// Upper bound of RacingOptions::pieces_per_segment.
 constexpr int kMaxPiecesPerSegment = 50;
 
+/// Defaults are those of the local replans in config/planner.yaml (a test checks that loading
+/// the shipped file gives exactly these); globalDefaults() gives its `global:` settings.
 struct RacingOptions {
   int pieces_per_segment = 4;  ///< M (paper competition setting: 4)
   int samples_per_piece = 8;   ///< constraint points per piece (kappa_n = M * this)
