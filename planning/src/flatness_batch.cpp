@@ -3,14 +3,25 @@
 #include <cmath>
 
 namespace racer::planning {
+namespace {
+
+using Array = FlatnessBatch::Array;
+
+/// a . b of two per-axis triples, summed in the order of Eigen's Vector3d dot ((x + y) + z),
+/// as the scalar map does.
+Array dot3(const Array (&a)[3], const Array (&b)[3]) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
+
+}  // namespace
 
 void FlatnessBatch::reset(const core::QuadrotorParams& params, double speed_smoothing) {
   mass_ = params.mass;
   gravity_ = params.gravity;
   eps_ = speed_smoothing;
   drag_ = params.drag;
-  for (Array* a : {&speed_, &speed_factor_, &zu_norm_, &zu_norm_eff_, &zu_live_, &dgain_, &p_,
-                   &p_live_, &tilt_den_, &quat_x_, &quat_y_, &rz_, &thrust_, &g_thrust_})
+  for (Array* a : {&speed_, &speed_factor_, &zu_norm_, &zu_norm_eff_, &z_dzu_, &zu_live_, &dgain_,
+                   &p_, &p_live_, &tilt_den_, &quat_x_, &quat_y_, &rz_, &thrust_, &g_thrust_})
     a->setZero();
   for (int i = 0; i < 3; ++i)
     for (Array* a : {&vel_[i], &acc_[i], &jerk_[i], &w_[i], &z_[i], &dzu_[i], &dz_[i], &g_quat_[i],
@@ -34,7 +45,7 @@ void FlatnessBatch::forward() {
   const double dh = drag_.dh, cp = drag_.cp, dh_over_m = dh / mass_;
   const Array(&v)[3] = vel_;
   const Array(&a)[3] = acc_;
-  speed_ = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2] + eps_).sqrt();
+  speed_ = (dot3(v, v) + eps_).sqrt();
   speed_factor_ = 1.0 + cp * speed_;
   Array zu[3];
   for (int i = 0; i < 3; ++i) {
@@ -42,7 +53,7 @@ void FlatnessBatch::forward() {
     zu[i] = a[i] + dh_over_m * w_[i];
   }
   zu[2] += gravity_;
-  zu_norm_ = (zu[0] * zu[0] + zu[1] * zu[1] + zu[2] * zu[2]).sqrt();
+  zu_norm_ = dot3(zu, zu).sqrt();
   // Free fall: the scalar map holds z_b constant below kFreeFallFloor and uses the floor
   // in the z_b' Jacobian; zu_live_ is 1 where it does not.
   zu_live_ = (zu_norm_ >= FlatnessMap::kFreeFallFloor).cast<double>();
@@ -51,13 +62,13 @@ void FlatnessBatch::forward() {
   for (int k = 0; k < kPoints; ++k)
     if (!(zu_norm_[k] > 0.0)) z_[0][k] = z_[1][k] = 0.0, z_[2][k] = 1.0;
 
-  dgain_ = cp * (v[0] * a[0] + v[1] * a[1] + v[2] * a[2]) / speed_;
+  dgain_ = cp * dot3(v, a) / speed_;
   for (int i = 0; i < 3; ++i)
     dzu_[i] = jerk_[i] + dh_over_m * (speed_factor_ * a[i] + dgain_ * v[i]);
-  const Array z_dzu = z_[0] * dzu_[0] + z_[1] * dzu_[1] + z_[2] * dzu_[2];
-  for (int i = 0; i < 3; ++i) dz_[i] = (dzu_[i] - z_[i] * z_dzu) / zu_norm_eff_;
+  z_dzu_ = dot3(z_, dzu_);
+  for (int i = 0; i < 3; ++i) dz_[i] = (dzu_[i] - z_[i] * z_dzu_) / zu_norm_eff_;
 
-  thrust_ = mass_ * zu_norm_ + (drag_.dv - dh) * (z_[0] * w_[0] + z_[1] * w_[1] + z_[2] * w_[2]);
+  thrust_ = mass_ * zu_norm_ + (drag_.dv - dh) * dot3(z_, w_);
 
   const Array one_plus_z3 = 1.0 + z_[2];
   p_live_ = (one_plus_z3 >= FlatnessMap::kInvertedFloor).cast<double>();
@@ -134,17 +145,16 @@ void FlatnessBatch::backward() {
   }
 
   // --- z' = (dz_u - z (z . dz_u)) / n_eff
-  const Array z_gdz = z[0] * g_dz[0] + z[1] * g_dz[1] + z[2] * g_dz[2];
-  const Array z_dzu = z[0] * dzu_[0] + z[1] * dzu_[1] + z[2] * dzu_[2];
-  Array g_dzu[3];
+  const Array z_gdz = dot3(z, g_dz);
+  Array(&g_dzu)[3] = g_jerk_;  // z_u' = j + ...: the jerk gradient
   for (int i = 0; i < 3; ++i) {
     g_dzu[i] = (g_dz[i] - z[i] * z_gdz) / zu_norm_eff_;
-    g_z[i] -= (z_dzu * g_dz[i] + dzu_[i] * z_gdz) / zu_norm_eff_;
+    g_z[i] -= (z_dzu_ * g_dz[i] + dzu_[i] * z_gdz) / zu_norm_eff_;
   }
-  const Array g_n_eff = -(dz_[0] * g_dz[0] + dz_[1] * g_dz[1] + dz_[2] * g_dz[2]) / zu_norm_eff_;
+  const Array g_n_eff = -dot3(dz_, g_dz) / zu_norm_eff_;
 
   // --- z = z_u / |z_u|, |z_u|, n_eff -> z_u (z held constant in free fall)
-  const Array z_gz = z[0] * g_z[0] + z[1] * g_z[1] + z[2] * g_z[2];
+  const Array z_gz = dot3(z, g_z);
   const auto live = zu_live_ > 0.0;
   Array g_zu[3];
   for (int i = 0; i < 3; ++i) {
@@ -155,14 +165,12 @@ void FlatnessBatch::backward() {
   // --- z_u' = j + (dh/m) (W a + h v),  z_u = a + (dh/m) W v + g e3
   Array g_dw[3];
   for (int i = 0; i < 3; ++i) {
-    g_jerk_[i] = g_dzu[i];
     g_dw[i] = dh_over_m * g_dzu[i];
     g_w[i] += dh_over_m * g_zu[i];
     g_acc_[i] = g_zu[i] + speed_factor_ * g_dw[i];
   }
-  const Array g_factor = (g_dw[0] * acc_[0] + g_dw[1] * acc_[1] + g_dw[2] * acc_[2]) +
-                         (g_w[0] * vel_[0] + g_w[1] * vel_[1] + g_w[2] * vel_[2]);
-  const Array g_h = g_dw[0] * vel_[0] + g_dw[1] * vel_[1] + g_dw[2] * vel_[2];
+  const Array g_factor = dot3(g_dw, acc_) + dot3(g_w, vel_);
+  const Array g_h = dot3(g_dw, vel_);
   const Array cp_over_speed = cp / speed_;
   const Array g_speed = cp * g_factor - dgain_ / speed_ * g_h;
   for (int i = 0; i < 3; ++i) {

@@ -137,7 +137,6 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
     scratch.journal.assign(journal_rows * term_ptrs.size() + 2 * kJournalPadding, 0.0);
   }
   segment_penalties_.assign(num_segments_, accumulator_);
-  segment_starts_.assign(num_segments_, 0.0);
   cost_journal_.assign(static_cast<std::size_t>(num_segments_) *
                            (options.pieces_per_segment * options.samples_per_piece + 1) *
                            term_ptrs.size(),
@@ -304,11 +303,6 @@ bool RacingCost::accumulatePenalties(bool want_gradient) {
   // Every sum is formed in one thread's order (per-segment sums continue from their slots,
   // penalty costs are replayed point by point), so the result does not depend on the threads
   // and is the serial one to the last bit.
-  double t = problem_.start_time;
-  for (int n = 0; n < num_segments_; ++n) {
-    segment_starts_[n] = t;
-    t += durations_[n];
-  }
   const auto task = [&](int n, int slot) {
     segment_ok_[n] = accumulateSegment(n, want_gradient, &scratch_[slot]);
   };
@@ -338,6 +332,7 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
   constexpr int kBatch = FlatnessBatch::kPoints;
   const bool yaw_free = options_.yaw_free_body_rate;
   const double h = durations_[n] / M;
+  const double segment_start = n == 0 ? problem_.start_time : gate_times_[n - 1];
   const CoefficientMatrix& C = minco_[n].coefficients();
   // Sums of this segment in the thread's own scratch, continued from and written back to the
   // segment's slots once (the same additions in the same order as in place); the penalty
@@ -361,7 +356,7 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       sample.segment = n;
       sample.samples_in_segment = kappa;
       sample.index = j;
-      sample.t = segment_starts_[n] + durations_[n] * j / kappa;
+      sample.t = segment_start + durations_[n] * j / kappa;
       sample.pos = s.pos;
       sample.vel = s.vel;
       sample.acc = s.acc;

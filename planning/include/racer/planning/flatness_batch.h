@@ -61,7 +61,7 @@ class FlatnessBatch {
   Array vel_[3], acc_[3], jerk_[3];
   // Intermediates of forward() (names as in FlatnessMap).
   Array speed_, speed_factor_, w_[3], zu_norm_, zu_norm_eff_, zu_live_, z_[3], dgain_, dzu_[3],
-      dz_[3], p_, p_live_, tilt_den_, quat_x_, quat_y_, rz_, thrust_;
+      z_dzu_, dz_[3], p_, p_live_, tilt_den_, quat_x_, quat_y_, rz_, thrust_;
   // Incoming gradients and results of backward().
   Array g_thrust_, g_quat_[3], g_omega_[3], g_bzr_[3], g_vel_[3], g_acc_[3], g_jerk_[3];
 };

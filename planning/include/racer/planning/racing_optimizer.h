@@ -267,7 +267,6 @@ class RacingCost {
   std::vector<BatchScratch> scratch_;                  // one per evaluation thread
   std::vector<PenaltyAccumulator> segment_penalties_;  // constraint statistics per segment
   std::vector<double> cost_journal_;                   // weighted cost per segment, point and term
-  std::vector<double> segment_starts_;
   std::vector<char> segment_ok_;
   std::vector<std::unique_ptr<PenaltyTerm>> terms_;
   PenaltyAccumulator accumulator_;
