@@ -29,15 +29,6 @@ void FlatnessBatch::reset(const core::QuadrotorParams& params, double speed_smoo
       a->setZero();
 }
 
-void FlatnessBatch::setPoint(int k, const Eigen::Vector3d& vel, const Eigen::Vector3d& acc,
-                             const Eigen::Vector3d& jerk) {
-  for (int i = 0; i < 3; ++i) {
-    vel_[i][k] = vel[i];
-    acc_[i][k] = acc[i];
-    jerk_[i][k] = jerk[i];
-  }
-}
-
 void FlatnessBatch::forward() {
   // FlatnessMap::forward at yaw 0, one array expression per step (see flatness.h). Every
   // operation is the scalar map's, in its order (divisions stay divisions): the results are
@@ -79,36 +70,12 @@ void FlatnessBatch::forward() {
   rz_ = dz_[2] / p_;
 }
 
-Eigen::Vector4d FlatnessBatch::quat(int k) const {
-  return {0.5 * tilt_den_[k], quat_x_[k], quat_y_[k], 0.0};
-}
-
-Eigen::Vector3d FlatnessBatch::omega(int k) const {
-  // cos(yaw) = 1, sin(yaw) = 0 in FlatnessMap::forward.
-  return {-dz_[1][k] + z_[1][k] * rz_[k], dz_[0][k] - z_[0][k] * rz_[k],
-          (z_[1][k] * dz_[0][k] - z_[0][k] * dz_[1][k]) / p_[k]};
-}
-
-Eigen::Vector3d FlatnessBatch::bodyZRate(int k) const { return {dz_[0][k], dz_[1][k], dz_[2][k]}; }
-
 void FlatnessBatch::clearGradients() {
   g_thrust_.setZero();
   for (int i = 0; i < 3; ++i) {
     g_quat_[i].setZero();
     g_omega_[i].setZero();
     g_bzr_[i].setZero();
-  }
-}
-
-void FlatnessBatch::setGradient(int k, double grad_thrust, const Eigen::Vector4d& grad_quat,
-                                const Eigen::Vector3d& grad_omega,
-                                const Eigen::Vector3d& grad_body_z_rate) {
-  // quat(3) = t0 sin(yaw / 2) is 0 at yaw 0 whatever z_b: its gradient does not reach the inputs.
-  g_thrust_[k] = grad_thrust;
-  for (int i = 0; i < 3; ++i) {
-    g_quat_[i][k] = grad_quat[i];
-    g_omega_[i][k] = grad_omega[i];
-    g_bzr_[i][k] = grad_body_z_rate[i];
   }
 }
 
@@ -179,16 +146,6 @@ void FlatnessBatch::backward() {
     g_acc_[i] += (cp_over_speed * g_h) * vel_[i];
     g_vel_[i] += (g_speed / speed_) * vel_[i];
   }
-}
-
-Eigen::Vector3d FlatnessBatch::gradVel(int k) const {
-  return {g_vel_[0][k], g_vel_[1][k], g_vel_[2][k]};
-}
-Eigen::Vector3d FlatnessBatch::gradAcc(int k) const {
-  return {g_acc_[0][k], g_acc_[1][k], g_acc_[2][k]};
-}
-Eigen::Vector3d FlatnessBatch::gradJerk(int k) const {
-  return {g_jerk_[0][k], g_jerk_[1][k], g_jerk_[2][k]};
 }
 
 }  // namespace racer::planning

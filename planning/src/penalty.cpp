@@ -6,28 +6,6 @@
 
 namespace racer::planning {
 
-void PenaltyGradient::setZero() {
-  t = 0.0;
-  pos.setZero();
-  vel.setZero();
-  acc.setZero();
-  jerk.setZero();
-  thrust = 0.0;
-  quat.setZero();
-  omega.setZero();
-}
-
-void addScaled(const PenaltyGradient& src, double scale, PenaltyGradient* dst) {
-  dst->t += scale * src.t;
-  dst->pos += scale * src.pos;
-  dst->vel += scale * src.vel;
-  dst->acc += scale * src.acc;
-  dst->jerk += scale * src.jerk;
-  dst->thrust += scale * src.thrust;
-  dst->quat += scale * src.quat;
-  dst->omega += scale * src.omega;
-}
-
 double cubicPenalty(double G, double* dpenalty_dG) {
   // Paper Eq. (inequality_cost): max(G, 0)^3, C^2 at G = 0.
   const double v = std::max(G, 0.0);
@@ -80,7 +58,9 @@ double PenaltyAccumulator::accumulate(const PenaltySample& s, double factor, Pen
     TermTotals& totals = totals_[k];
     if (contributions != nullptr) contributions[k] = 0.0;
     if (!term.appliesTo(s)) continue;
-    const double G = term.constraint(s, grad != nullptr ? &scratch_ : nullptr);
+    // The value alone first: most terms are inactive at most points, and their gradient
+    // would be thrown away. Active terms are evaluated again with it (the same G).
+    const double G = term.constraint(s, nullptr);
     if (std::isnan(G)) {
       // Propagate instead of hiding: the caller's finiteness guard must see it.
       ++totals.violations;
@@ -102,7 +82,10 @@ double PenaltyAccumulator::accumulate(const PenaltySample& s, double factor, Pen
       contributions[k] = factor * p;
     else
       totals.cost += factor * p;
-    if (grad != nullptr) addScaled(scratch_, factor * term.weight() * dp, grad);
+    if (grad != nullptr) {
+      term.constraint(s, &scratch_);
+      addScaled(scratch_, factor * term.weight() * dp, grad);
+    }
   }
   return unscaled;
 }

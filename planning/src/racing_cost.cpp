@@ -25,7 +25,10 @@ struct PieceState {
   Eigen::Vector3d pos, vel, acc, jerk, snap;
 };
 
-PieceState evaluatePiece(const CoefficientMatrix& C, int i, double tau) {
+// Inlined into the per-point loops: called, its result went through memory (scalar stores read
+// back as packets, a store-forwarding stall per point).
+[[gnu::always_inline]] inline PieceState evaluatePiece(const CoefficientMatrix& C, int i,
+                                                       double tau) {
   const auto c = [&](int k) { return C.row(6 * i + k).transpose(); };
   const double t2 = tau * tau, t3 = t2 * tau, t4 = t3 * tau, t5 = t4 * tau;
   PieceState s;

@@ -42,11 +42,30 @@ struct PenaltyGradient {
   double thrust = 0;
   Eigen::Vector4d quat = Eigen::Vector4d::Zero();
   Eigen::Vector3d omega = Eigen::Vector3d::Zero();
-  void setZero();
+  void setZero() {
+    t = 0.0;
+    pos.setZero();
+    vel.setZero();
+    acc.setZero();
+    jerk.setZero();
+    thrust = 0.0;
+    quat.setZero();
+    omega.setZero();
+  }
 };
 
-/// *dst += scale * src, field by field.
-void addScaled(const PenaltyGradient& src, double scale, PenaltyGradient* dst);
+/// *dst += scale * src, field by field. (Inline, as setZero(): the planner calls both for
+/// every active term at every constraint point.)
+inline void addScaled(const PenaltyGradient& src, double scale, PenaltyGradient* dst) {
+  dst->t += scale * src.t;
+  dst->pos += scale * src.pos;
+  dst->vel += scale * src.vel;
+  dst->acc += scale * src.acc;
+  dst->jerk += scale * src.jerk;
+  dst->thrust += scale * src.thrust;
+  dst->quat += scale * src.quat;
+  dst->omega += scale * src.omega;
+}
 
 /// Interface of one inequality constraint G_x(sample) <= 0. Implementations are immutable after
 /// construction (apart from the weight) and their constraint() is thread-safe and allocation-free.
@@ -59,6 +78,8 @@ class PenaltyTerm {
   /// Whether the term is evaluated at this sample (e.g. the gap term only near its gate).
   virtual bool appliesTo(const PenaltySample& s) const { return true; }
   /// Constraint value G (G > 0 means violated) and, if grad != nullptr, dG (overwritten).
+  /// G must not depend on whether grad is given: PenaltyAccumulator asks for the value alone
+  /// and for the gradient only where G > 0.
   virtual double constraint(const PenaltySample& s, PenaltyGradient* grad) const = 0;
 
  protected:
