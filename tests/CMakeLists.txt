@@ -32,9 +32,16 @@ endif()
 # another test competing for the two cores.
 set(RACER_REAL_TIME_TESTS live_test live_command_test sitl_command_test)
 
-# racer_add_tests(<label> <libs...>): one executable per *_test.cpp in the calling folder.
+# racer_add_tests(<label> <libs...>): one executable per *_test.cpp in the calling folder. Its
+# tests carry <label> and the folder's name (`ctest -L planning`, the sanitizer steps' labels).
 function(racer_add_tests label)
   file(GLOB test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+  # The folder's name as a second label on every test of the folder (directory property: a
+  # list would not survive gtest_discover_tests' PROPERTIES).
+  get_filename_component(folder ${CMAKE_CURRENT_SOURCE_DIR} NAME)
+  if(NOT folder STREQUAL label)
+    set_property(DIRECTORY APPEND PROPERTY LABELS ${folder})
+  endif()
   foreach(src ${test_sources})
     get_filename_component(name ${src} NAME_WE)
     add_executable(${name} ${src})
