@@ -17,13 +17,16 @@
 
 namespace racer::planning {
 
-class FlatnessBatch {
+/// N points per batch (N even: whole SSE2 packets). The planner runs 16-point batches and the
+/// last few points of a segment in the smallest batch that holds them.
+template <int N>
+class FlatnessBatchOf {
  public:
-  static constexpr int kPoints = 16;  ///< points per batch (8 SSE2 packets)
+  static constexpr int kPoints = N;
   using Array = Eigen::Array<double, kPoints, 1>;
 
-  FlatnessBatch() { reset(core::QuadrotorParams{}); }
-  explicit FlatnessBatch(const core::QuadrotorParams& params) { reset(params); }
+  FlatnessBatchOf() { reset(core::QuadrotorParams{}); }
+  explicit FlatnessBatchOf(const core::QuadrotorParams& params) { reset(params); }
   /// Mass, gravity and drag from `params`; every input zero.
   void reset(const core::QuadrotorParams& params,
              double speed_smoothing = FlatnessMap::kDefaultSpeedSmoothing);
@@ -86,5 +89,13 @@ class FlatnessBatch {
   // Incoming gradients and results of backward().
   Array g_thrust_, g_quat_[3], g_omega_[3], g_bzr_[3], g_vel_[3], g_acc_[3], g_jerk_[3];
 };
+
+// Defined in flatness_batch.cpp for these sizes.
+extern template class FlatnessBatchOf<16>;
+extern template class FlatnessBatchOf<8>;
+extern template class FlatnessBatchOf<4>;
+extern template class FlatnessBatchOf<2>;
+
+using FlatnessBatch = FlatnessBatchOf<16>;  ///< 8 SSE2 packets
 
 }  // namespace racer::planning
