@@ -5,17 +5,17 @@
 namespace racer::planning {
 namespace {
 
+using Array = FlatnessBatch::Array;
+
 /// a . b of two per-axis triples, summed in the order of Eigen's Vector3d dot ((x + y) + z),
 /// as the scalar map does.
-template <typename Array>
 Array dot3(const Array (&a)[3], const Array (&b)[3]) {
   return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
 }
 
 }  // namespace
 
-template <int N>
-void FlatnessBatchOf<N>::reset(const core::QuadrotorParams& params, double speed_smoothing) {
+void FlatnessBatch::reset(const core::QuadrotorParams& params, double speed_smoothing) {
   mass_ = params.mass;
   gravity_ = params.gravity;
   eps_ = speed_smoothing;
@@ -29,8 +29,7 @@ void FlatnessBatchOf<N>::reset(const core::QuadrotorParams& params, double speed
       a->setZero();
 }
 
-template <int N>
-void FlatnessBatchOf<N>::forward() {
+void FlatnessBatch::forward() {
   // FlatnessMap::forward at yaw 0, one array expression per step (see flatness.h). Every
   // operation is the scalar map's, in its order (divisions stay divisions): the results are
   // the same to the last bit, so batching does not move the planner's iterates.
@@ -48,7 +47,7 @@ void FlatnessBatchOf<N>::forward() {
   zu_norm_ = dot3(zu, zu).sqrt();
   // Free fall: the scalar map holds z_b constant below kFreeFallFloor and uses the floor
   // in the z_b' Jacobian; zu_live_ is 1 where it does not.
-  zu_live_ = (zu_norm_ >= FlatnessMap::kFreeFallFloor).template cast<double>();
+  zu_live_ = (zu_norm_ >= FlatnessMap::kFreeFallFloor).cast<double>();
   zu_norm_eff_ = zu_norm_.max(FlatnessMap::kFreeFallFloor);
   for (int i = 0; i < 3; ++i) z_[i] = zu[i] / zu_norm_;
   for (int k = 0; k < kPoints; ++k)
@@ -63,7 +62,7 @@ void FlatnessBatchOf<N>::forward() {
   thrust_ = mass_ * zu_norm_ + (drag_.dv - dh) * dot3(z_, w_);
 
   const Array one_plus_z3 = 1.0 + z_[2];
-  p_live_ = (one_plus_z3 >= FlatnessMap::kInvertedFloor).template cast<double>();
+  p_live_ = (one_plus_z3 >= FlatnessMap::kInvertedFloor).cast<double>();
   p_ = one_plus_z3.max(FlatnessMap::kInvertedFloor);
   tilt_den_ = (2.0 * p_).sqrt();
   quat_x_ = -z_[1] / tilt_den_;
@@ -71,8 +70,7 @@ void FlatnessBatchOf<N>::forward() {
   rz_ = dz_[2] / p_;
 }
 
-template <int N>
-void FlatnessBatchOf<N>::clearGradients() {
+void FlatnessBatch::clearGradients() {
   g_thrust_.setZero();
   for (int i = 0; i < 3; ++i) {
     g_quat_[i].setZero();
@@ -81,8 +79,7 @@ void FlatnessBatchOf<N>::clearGradients() {
   }
 }
 
-template <int N>
-void FlatnessBatchOf<N>::backward() {
+void FlatnessBatch::backward() {
   // FlatnessMap::backward at yaw 0 (c = 1, s = 0), step by step in its operation order.
   const double dh = drag_.dh, dv = drag_.dv, cp = drag_.cp, dh_over_m = dh / mass_;
   const Array(&z)[3] = z_;
@@ -150,10 +147,5 @@ void FlatnessBatchOf<N>::backward() {
     g_vel_[i] += (g_speed / speed_) * vel_[i];
   }
 }
-
-template class FlatnessBatchOf<16>;
-template class FlatnessBatchOf<8>;
-template class FlatnessBatchOf<4>;
-template class FlatnessBatchOf<2>;
 
 }  // namespace racer::planning

@@ -136,9 +136,6 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
       static_cast<std::size_t>(options.pieces_per_segment * options.samples_per_piece + 1);
   for (BatchScratch& scratch : scratch_) {
     scratch.flatness.reset(quadrotor);
-    scratch.flatness8.reset(quadrotor);
-    scratch.flatness4.reset(quadrotor);
-    scratch.flatness2.reset(quadrotor);
     scratch.penalties.setTerms(term_ptrs);
     scratch.journal.assign(journal_rows * term_ptrs.size() + 2 * kJournalPadding, 0.0);
   }
@@ -330,9 +327,8 @@ bool RacingCost::accumulatePenalties(bool want_gradient) {
 }
 
 bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scratch) {
-  // In batches of FlatnessBatch::kPoints (the rest in the smallest batch that holds it): flat
-  // outputs of the whole batch, then penalties, then the flatness gradients of the whole batch,
-  // then the chain rule to the coefficients.
+  // In batches of FlatnessBatch::kPoints: flat outputs of the whole batch, then penalties, then
+  // the flatness gradients of the whole batch, then the chain rule to the coefficients.
   const int M = pieces_;
   const int K = options_.samples_per_piece;
   const int kappa = M * K;
@@ -352,8 +348,9 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
   double* journal = scratch->journal.data() + kJournalPadding;
   if (want_gradient) scratch->grad_coeffs = grad_coeffs_[n];
   double partial_duration = partial_durations_[n], time_shift = time_shift_grad_[n];
-  // One batch of `count` points from point `first`; false on a non-finite penalty.
-  const auto batch = [&](auto& flatness, int first, int count) {
+  FlatnessBatch& flatness = scratch->flatness;
+  for (int first = 0; first <= kappa; first += kBatch) {
+    const int count = std::min(kBatch, kappa + 1 - first);
     for (int b = 0; b < count; ++b) {
       const int j = first + b;
       const int i = std::min(j / K, M - 1);
@@ -392,7 +389,7 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       flatness.setGradient(b, g.thrust, g.quat, yaw_free ? Eigen::Vector3d::Zero() : g.omega,
                            yaw_free ? g.omega : Eigen::Vector3d::Zero());
     }
-    if (!any_active) return true;
+    if (!any_active) continue;
     flatness.backward();
     for (int b = 0; b < count; ++b) {
       const double unscaled = scratch->unscaled[b];
@@ -413,15 +410,6 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
                           unscaled * trapezoidWeight(j, kappa) / kappa + g.t * j / kappa;
       time_shift += g.t;  // d t / d T_k = 1 for every earlier segment k < n
     }
-    return true;
-  };
-  for (int first = 0; first <= kappa; first += kBatch) {
-    const int count = std::min(kBatch, kappa + 1 - first);
-    const bool finite = count > 8   ? batch(scratch->flatness, first, count)
-                        : count > 4 ? batch(scratch->flatness8, first, count)
-                        : count > 2 ? batch(scratch->flatness4, first, count)
-                                    : batch(scratch->flatness2, first, count);
-    if (!finite) return false;
   }
   std::copy(journal, journal + static_cast<std::size_t>(kappa + 1) * terms,
             cost_journal_.begin() + static_cast<std::ptrdiff_t>(n) * (kappa + 1) * terms);

@@ -17,16 +17,13 @@
 
 namespace racer::planning {
 
-/// N points per batch (N even: whole SSE2 packets). The planner runs 16-point batches and the
-/// last few points of a segment in the smallest batch that holds them.
-template <int N>
-class FlatnessBatchOf {
+class FlatnessBatch {
  public:
-  static constexpr int kPoints = N;
+  static constexpr int kPoints = 16;  ///< points per batch (8 SSE2 packets)
   using Array = Eigen::Array<double, kPoints, 1>;
 
-  FlatnessBatchOf() { reset(core::QuadrotorParams{}); }
-  explicit FlatnessBatchOf(const core::QuadrotorParams& params) { reset(params); }
+  FlatnessBatch() { reset(core::QuadrotorParams{}); }
+  explicit FlatnessBatch(const core::QuadrotorParams& params) { reset(params); }
   /// Mass, gravity and drag from `params`; every input zero.
   void reset(const core::QuadrotorParams& params,
              double speed_smoothing = FlatnessMap::kDefaultSpeedSmoothing);
@@ -89,13 +86,5 @@ class FlatnessBatchOf {
   // Incoming gradients and results of backward().
   Array g_thrust_, g_quat_[3], g_omega_[3], g_bzr_[3], g_vel_[3], g_acc_[3], g_jerk_[3];
 };
-
-// Defined in flatness_batch.cpp for these sizes.
-extern template class FlatnessBatchOf<16>;
-extern template class FlatnessBatchOf<8>;
-extern template class FlatnessBatchOf<4>;
-extern template class FlatnessBatchOf<2>;
-
-using FlatnessBatch = FlatnessBatchOf<16>;  ///< 8 SSE2 packets
 
 }  // namespace racer::planning

@@ -254,11 +254,6 @@ class RacingCost {
   /// and the sums of the segment in hand.
   struct alignas(64) BatchScratch {
     FlatnessBatch flatness;
-    // The last points of a segment (kappa + 1 is rarely a multiple of 16) in the smallest
-    // batch that holds them: the map costs the same for every point of a batch, used or not.
-    FlatnessBatchOf<8> flatness8;
-    FlatnessBatchOf<4> flatness4;
-    FlatnessBatchOf<2> flatness2;
     std::array<PenaltySample, FlatnessBatch::kPoints> samples;
     std::array<Eigen::Vector3d, FlatnessBatch::kPoints> snaps;
     std::array<PenaltyGradient, FlatnessBatch::kPoints> gradients;
