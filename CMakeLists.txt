@@ -14,6 +14,7 @@ option(RACER_BUILD_BENCHMARKS "Build Google Benchmark programs under bench/" ON)
 option(RACER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RACER_TSAN "Build with ThreadSanitizer (separate tree, see scripts/test_sanitize.sh)" OFF)
 option(RACER_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only, separate tree)" OFF)
+option(RACER_AVX2 "Build for x86-64 CPUs with AVX2 and FMA (README: Split-S)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -43,6 +44,25 @@ if(RACER_FUZZ)
   target_link_options(racer_build_options INTERFACE -fsanitize=address,undefined)
 endif()
 
+# Instruction set, part of racer::core's interface (so of every target and every consumer that
+# links racer): Eigen's alignment of fixed-size types depends on it, and code built with and
+# without it must not share those types. -ffp-contract=off keeps a * b + c two roundings, as in
+# the default build: the planner's results stay the same to the last bit (AVX2 only widens the
+# packets; the planner's per-point sums do not mix lanes).
+add_library(racer_isa INTERFACE)
+if(RACER_AVX2)
+  include(CheckCXXSourceRuns)
+  set(CMAKE_REQUIRED_FLAGS "-mavx2 -mfma")
+  check_cxx_source_runs("int main() { __builtin_cpu_init();
+    return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") ? 0 : 1; }"
+    RACER_HOST_HAS_AVX2)
+  unset(CMAKE_REQUIRED_FLAGS)
+  if(NOT RACER_HOST_HAS_AVX2)
+    message(WARNING "RACER_AVX2: this machine has no AVX2/FMA; the binaries will not run here")
+  endif()
+  target_compile_options(racer_isa INTERFACE -mavx2 -mfma -ffp-contract=off)
+endif()
+
 add_subdirectory(core)
 add_subdirectory(planning)
 foreach(module perception estimation control sim datasets runtime harness link viz io)
@@ -66,7 +86,7 @@ endif()
 include(cmake/RacerInstall.cmake)
 include(CMakePackageConfigHelpers)
 set(RACER_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/racer)
-install(TARGETS racer_build_options EXPORT racerTargets)
+install(TARGETS racer_build_options racer_isa EXPORT racerTargets)
 install(EXPORT racerTargets NAMESPACE racer:: DESTINATION ${RACER_CMAKE_DIR})
 get_directory_property(RosbagStorage_FOUND DIRECTORY datasets DEFINITION RosbagStorage_FOUND)
 get_directory_property(OpenNI2_FOUND DIRECTORY datasets DEFINITION OpenNI2_FOUND)
