@@ -306,15 +306,17 @@ bool RacingCost::accumulatePenalties(bool want_gradient) {
   // Every sum is formed in one thread's order (per-segment sums continue from their slots,
   // penalty costs are replayed point by point), so the result does not depend on the threads
   // and is the serial one to the last bit.
-  const auto task = [&](int n, int slot) {
-    segment_ok_[n] = accumulateSegment(n, want_gradient, &scratch_[slot]);
-  };
-  if (pool_ != nullptr && scratch_.size() > 1)
-    pool_->run(num_segments_, task);
-  else
-    for (int n = 0; n < num_segments_; ++n) task(n, 0);
-  // The costs in the order one thread adds them: segment by segment, point by point.
   accumulator_.clear();
+  if (pool_ == nullptr || scratch_.size() == 1) {
+    // One thread: the segments in order add straight into the totals, which is that order.
+    for (int n = 0; n < num_segments_; ++n)
+      if (!accumulateSegment(n, want_gradient, &scratch_[0], &accumulator_)) return false;
+    return true;
+  }
+  pool_->run(num_segments_, [&](int n, int slot) {
+    segment_ok_[n] = accumulateSegment(n, want_gradient, &scratch_[slot], nullptr);
+  });
+  // The costs in the order one thread adds them: segment by segment, point by point.
   const int terms = static_cast<int>(accumulator_.terms().size());
   const int points = pieces_ * options_.samples_per_piece + 1;
   for (int n = 0; n < num_segments_; ++n) {
@@ -326,7 +328,8 @@ bool RacingCost::accumulatePenalties(bool want_gradient) {
   return true;
 }
 
-bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scratch) {
+bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scratch,
+                                   PenaltyAccumulator* totals) {
   // In batches of FlatnessBatch::kPoints: flat outputs of the whole batch, then penalties, then
   // the flatness gradients of the whole batch, then the chain rule to the coefficients.
   const int M = pieces_;
@@ -342,10 +345,12 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
   // costs go to the thread's journal, one row per point, copied to the segment's rows at the
   // end (written point by point into the shared rows, the other thread's neighbouring rows
   // made both threads half as fast).
-  PenaltyAccumulator& penalties = scratch->penalties;
-  penalties.clear();
+  // With `totals` (one thread), costs and statistics go straight into it and no journal is
+  // kept.
+  PenaltyAccumulator& penalties = totals != nullptr ? *totals : scratch->penalties;
+  if (totals == nullptr) penalties.clear();
   const int terms = static_cast<int>(penalties.terms().size());
-  double* journal = scratch->journal.data() + kJournalPadding;
+  double* journal = totals != nullptr ? nullptr : scratch->journal.data() + kJournalPadding;
   if (want_gradient) scratch->grad_coeffs = grad_coeffs_[n];
   double partial_duration = partial_durations_[n], time_shift = time_shift_grad_[n];
   FlatnessBatch& flatness = scratch->flatness;
@@ -381,8 +386,9 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       PenaltyGradient& g = scratch->gradients[b];
       g.setZero();
       double& unscaled = scratch->unscaled[b];
-      unscaled = penalties.accumulate(sample, factor, want_gradient ? &g : nullptr,
-                                      journal + static_cast<std::size_t>(first + b) * terms);
+      unscaled = penalties.accumulate(
+          sample, factor, want_gradient ? &g : nullptr,
+          journal != nullptr ? journal + static_cast<std::size_t>(first + b) * terms : nullptr);
       if (!std::isfinite(unscaled)) return false;
       if (!want_gradient || unscaled == 0.0) continue;
       any_active = true;
@@ -411,9 +417,11 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       time_shift += g.t;  // d t / d T_k = 1 for every earlier segment k < n
     }
   }
-  std::copy(journal, journal + static_cast<std::size_t>(kappa + 1) * terms,
-            cost_journal_.begin() + static_cast<std::ptrdiff_t>(n) * (kappa + 1) * terms);
-  segment_penalties_[n] = penalties;
+  if (journal != nullptr) {
+    std::copy(journal, journal + static_cast<std::size_t>(kappa + 1) * terms,
+              cost_journal_.begin() + static_cast<std::ptrdiff_t>(n) * (kappa + 1) * terms);
+    segment_penalties_[n] = penalties;
+  }
   if (want_gradient) {
     grad_coeffs_[n] = scratch->grad_coeffs;
     partial_durations_[n] = partial_duration;

@@ -237,7 +237,10 @@ class RacingCost {
   bool updateSegments(const double* x);
   bool accumulatePenalties(bool want_gradient);
   struct BatchScratch;
-  bool accumulateSegment(int n, bool want_gradient, BatchScratch* scratch);
+  /// Penalties of segment n in `scratch`; with `totals` (one thread) they are added to it
+  /// directly, else kept in the segment's journal rows and statistics for the merge.
+  bool accumulateSegment(int n, bool want_gradient, BatchScratch* scratch,
+                         PenaltyAccumulator* totals);
   void addJerkContinuity(bool want_gradient);
   double softGateCost();
   bool assembleGradient(double* gradient);
