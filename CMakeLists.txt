@@ -44,12 +44,15 @@ if(RACER_FUZZ)
   target_link_options(racer_build_options INTERFACE -fsanitize=address,undefined)
 endif()
 
-# Instruction set, part of racer::core's interface (so of every target and every consumer that
-# links racer): Eigen's alignment of fixed-size types depends on it, and code built with and
-# without it must not share those types. -ffp-contract=off keeps a * b + c two roundings, as in
-# the default build: the planner's results stay the same to the last bit (AVX2 only widens the
-# packets; the planner's per-point sums do not mix lanes).
+# RACER_AVX2: the planner (racer::planning, where the time goes) is compiled for AVX2 and FMA;
+# -ffp-contract=off keeps a * b + c two roundings as in the default build, so its results stay
+# the same to the last bit (AVX2 only widens the packets; the per-point sums do not mix lanes).
+# Eigen keeps the 16-byte alignment of the default build everywhere (racer_isa, part of
+# racer::core's interface, so of every target and consumer): code built with and without AVX
+# then lays out Eigen types alike. The modules that use PCL stay without AVX: built with it,
+# PCL's header code disagreed with the library (a crash in the ring fit).
 add_library(racer_isa INTERFACE)
+set(RACER_PLANNING_ISA_OPTIONS "")
 if(RACER_AVX2)
   include(CheckCXXSourceRuns)
   set(CMAKE_REQUIRED_FLAGS "-mavx2 -mfma")
@@ -58,9 +61,10 @@ if(RACER_AVX2)
     RACER_HOST_HAS_AVX2)
   unset(CMAKE_REQUIRED_FLAGS)
   if(NOT RACER_HOST_HAS_AVX2)
-    message(WARNING "RACER_AVX2: this machine has no AVX2/FMA; the binaries will not run here")
+    message(WARNING "RACER_AVX2: this machine has no AVX2/FMA; the planner will not run here")
   endif()
-  target_compile_options(racer_isa INTERFACE -mavx2 -mfma -ffp-contract=off)
+  target_compile_definitions(racer_isa INTERFACE EIGEN_MAX_ALIGN_BYTES=16)
+  set(RACER_PLANNING_ISA_OPTIONS -mavx2 -mfma -ffp-contract=off)
 endif()
 
 add_subdirectory(core)
