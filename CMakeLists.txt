@@ -14,7 +14,6 @@ option(RACER_BUILD_BENCHMARKS "Build Google Benchmark programs under bench/" ON)
 option(RACER_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(RACER_TSAN "Build with ThreadSanitizer (separate tree, see scripts/test_sanitize.sh)" OFF)
 option(RACER_FUZZ "Build the libFuzzer harnesses of fuzz/ (clang only, separate tree)" OFF)
-option(RACER_AVX2 "Build for x86-64 CPUs with AVX2 and FMA (README: Split-S)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Threads REQUIRED)
@@ -44,29 +43,6 @@ if(RACER_FUZZ)
   target_link_options(racer_build_options INTERFACE -fsanitize=address,undefined)
 endif()
 
-# RACER_AVX2: the planner (racer::planning, where the time goes) is compiled for AVX2 and FMA;
-# -ffp-contract=off keeps a * b + c two roundings as in the default build, so its results stay
-# the same to the last bit (AVX2 only widens the packets; the per-point sums do not mix lanes).
-# Eigen keeps the 16-byte alignment of the default build everywhere (racer_isa, part of
-# racer::core's interface, so of every target and consumer): code built with and without AVX
-# then lays out Eigen types alike. The modules that use PCL stay without AVX: built with it,
-# PCL's header code disagreed with the library (a crash in the ring fit).
-add_library(racer_isa INTERFACE)
-set(RACER_PLANNING_ISA_OPTIONS "")
-if(RACER_AVX2)
-  include(CheckCXXSourceRuns)
-  set(CMAKE_REQUIRED_FLAGS "-mavx2 -mfma")
-  check_cxx_source_runs("int main() { __builtin_cpu_init();
-    return __builtin_cpu_supports(\"avx2\") && __builtin_cpu_supports(\"fma\") ? 0 : 1; }"
-    RACER_HOST_HAS_AVX2)
-  unset(CMAKE_REQUIRED_FLAGS)
-  if(NOT RACER_HOST_HAS_AVX2)
-    message(WARNING "RACER_AVX2: this machine has no AVX2/FMA; the planner will not run here")
-  endif()
-  target_compile_definitions(racer_isa INTERFACE EIGEN_MAX_ALIGN_BYTES=16)
-  set(RACER_PLANNING_ISA_OPTIONS -mavx2 -mfma -ffp-contract=off)
-endif()
-
 add_subdirectory(core)
 add_subdirectory(planning)
 foreach(module perception estimation control sim datasets runtime harness link viz io)
@@ -90,7 +66,7 @@ endif()
 include(cmake/RacerInstall.cmake)
 include(CMakePackageConfigHelpers)
 set(RACER_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/racer)
-install(TARGETS racer_build_options racer_isa EXPORT racerTargets)
+install(TARGETS racer_build_options EXPORT racerTargets)
 install(EXPORT racerTargets NAMESPACE racer:: DESTINATION ${RACER_CMAKE_DIR})
 get_directory_property(RosbagStorage_FOUND DIRECTORY datasets DEFINITION RosbagStorage_FOUND)
 get_directory_property(OpenNI2_FOUND DIRECTORY datasets DEFINITION OpenNI2_FOUND)

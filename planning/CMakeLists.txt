@@ -7,7 +7,6 @@ target_include_directories(racer_planning PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 target_link_libraries(racer_planning PUBLIC racer::core Threads::Threads PRIVATE Ceres::ceres
   racer_build_options)
-target_compile_options(racer_planning PRIVATE ${RACER_PLANNING_ISA_OPTIONS})  # RACER_AVX2
 
 include(${PROJECT_SOURCE_DIR}/cmake/RacerInstall.cmake)
 racer_install_module(racer_planning)  # exported as racer::planning

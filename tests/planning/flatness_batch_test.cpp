@@ -16,11 +16,10 @@ namespace {
 // The batch must be the scalar map evaluated point by point, operation for operation: the
 // same bits (the planner's iterates must not move when it batches its constraint points).
 constexpr double kAbsoluteFloor = 1e-9;  // hover thrust check
-// Exact in the default build. With RACER_AVX2 (the planner built for AVX2), Eigen forms the
-// scalar map's 3-vector reductions in another order while the batch keeps x*x + y*y + z*z, so
-// the two differ in the last bits: a relative 1e-12 (thousands of ulp; the differences seen are
-// a few).
-#if defined(RACER_AVX2)
+// Exact in the default build. Built for AVX (-mavx2), Eigen forms the scalar map's 3-vector
+// reductions in another order while the batch keeps x*x + y*y + z*z, so the two differ in the
+// last bits there: a relative 1e-12 (thousands of ulp; the differences seen are a few).
+#if defined(__AVX__)
 constexpr double kRelativeTolerance = 1e-12;
 #else
 constexpr double kRelativeTolerance = 0.0;
