@@ -40,6 +40,17 @@ struct PieceState {
   return s;
 }
 
+/// Piece of constraint point j (K points per piece, M pieces; the last point ends the last
+/// piece) and its place in that piece, in pieces [0, 1].
+struct PointInPiece {
+  int piece;
+  double step;
+};
+PointInPiece pointInPiece(int j, int K, int M) {
+  const int i = std::min(j / K, M - 1);
+  return {i, static_cast<double>(j - i * K) / K};
+}
+
 /// Adds dF/dC for a sample at local time tau given dF/d(pos, vel, acc, jerk).
 template <typename Matrix>
 void addSampleCoefficientGradient(const PenaltyGradient& g, int i, double tau, Matrix* grad) {
@@ -358,8 +369,8 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
     const int count = std::min(kBatch, kappa + 1 - first);
     for (int b = 0; b < count; ++b) {
       const int j = first + b;
-      const int i = std::min(j / K, M - 1);
-      const PieceState s = evaluatePiece(C, i, static_cast<double>(j - i * K) / K * h);
+      const PointInPiece at = pointInPiece(j, K, M);
+      const PieceState s = evaluatePiece(C, at.piece, at.step * h);
       PenaltySample& sample = scratch->samples[b];
       sample.segment = n;
       sample.samples_in_segment = kappa;
@@ -406,9 +417,9 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       g.acc += flatness.gradAcc(b);
       g.jerk += flatness.gradJerk(b);
       const int j = first + b;
-      const int i = std::min(j / K, M - 1);
-      const double step = static_cast<double>(j - i * K) / K;  // in pieces
-      addSampleCoefficientGradient(g, i, step * h, &scratch->grad_coeffs);
+      const PointInPiece at = pointInPiece(j, K, M);
+      const double step = at.step;
+      addSampleCoefficientGradient(g, at.piece, step * h, &scratch->grad_coeffs);
       // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
       partial_duration += (g.pos.dot(sample.vel) + g.vel.dot(sample.acc) + g.acc.dot(sample.jerk) +
                            g.jerk.dot(scratch->snaps[b])) *
