@@ -143,19 +143,21 @@ RacingCost::RacingCost(const RacingProblem& problem, const core::QuadrotorParams
     term_ptrs.push_back(t.get());
   }
   accumulator_.setTerms(term_ptrs);
-  const std::size_t journal_rows =
-      static_cast<std::size_t>(options.pieces_per_segment * options.samples_per_piece + 1);
-  for (BatchScratch& scratch : scratch_) {
-    scratch.flatness.reset(quadrotor);
-    scratch.penalties.setTerms(term_ptrs);
-    scratch.journal.assign(journal_rows * term_ptrs.size() + 2 * kJournalPadding, 0.0);
+  for (BatchScratch& scratch : scratch_) scratch.flatness.reset(quadrotor);
+  if (scratch_.size() > 1) {
+    // The threaded merge's journals and per-segment statistics (one thread adds straight
+    // into accumulator_ and needs none of them).
+    const std::size_t journal_rows =
+        static_cast<std::size_t>(options.pieces_per_segment * options.samples_per_piece + 1);
+    for (BatchScratch& scratch : scratch_) {
+      scratch.penalties.setTerms(term_ptrs);
+      scratch.journal.assign(journal_rows * term_ptrs.size() + 2 * kJournalPadding, 0.0);
+    }
+    segment_penalties_.assign(num_segments_, accumulator_);
+    cost_journal_.assign(static_cast<std::size_t>(num_segments_) * journal_rows * term_ptrs.size(),
+                         0.0);
+    segment_ok_.assign(num_segments_, 1);
   }
-  segment_penalties_.assign(num_segments_, accumulator_);
-  cost_journal_.assign(static_cast<std::size_t>(num_segments_) *
-                           (options.pieces_per_segment * options.samples_per_piece + 1) *
-                           term_ptrs.size(),
-                       0.0);
-  segment_ok_.assign(num_segments_, 1);
 
   minco_.resize(num_segments_);
   for (auto& m : minco_) m.reset(pieces_);
@@ -318,7 +320,7 @@ bool RacingCost::accumulatePenalties(bool want_gradient) {
   // penalty costs are replayed point by point), so the result does not depend on the threads
   // and is the serial one to the last bit.
   accumulator_.clear();
-  if (pool_ == nullptr || scratch_.size() == 1) {
+  if (scratch_.size() == 1) {
     // One thread: the segments in order add straight into the totals, which is that order.
     for (int n = 0; n < num_segments_; ++n)
       if (!accumulateSegment(n, want_gradient, &scratch_[0], &accumulator_)) return false;
@@ -418,12 +420,11 @@ bool RacingCost::accumulateSegment(int n, bool want_gradient, BatchScratch* scra
       g.jerk += flatness.gradJerk(b);
       const int j = first + b;
       const PointInPiece at = pointInPiece(j, K, M);
-      const double step = at.step;
-      addSampleCoefficientGradient(g, at.piece, step * h, &scratch->grad_coeffs);
+      addSampleCoefficientGradient(g, at.piece, at.step * h, &scratch->grad_coeffs);
       // tau = step T_n / M with C fixed; factor = w T_n / kappa; t = t_{n-1} + T_n j / kappa.
       partial_duration += (g.pos.dot(sample.vel) + g.vel.dot(sample.acc) + g.acc.dot(sample.jerk) +
                            g.jerk.dot(scratch->snaps[b])) *
-                              step / M +
+                              at.step / M +
                           unscaled * trapezoidWeight(j, kappa) / kappa + g.t * j / kappa;
       time_shift += g.t;  // d t / d T_k = 1 for every earlier segment k < n
     }
