@@ -30,11 +30,9 @@ seeds_for() {
     quadrotor_yaml_fuzz) echo config/quadrotors datasets/sample/quadrotor.yaml ;;
     camera_yaml_fuzz) echo config/cameras datasets/sample/camera.yaml ;;
     planner_yaml_fuzz) echo config/planner.yaml config/planner_split_s.yaml ;;
-    # The problems that solve in well under a second in Release (the moving-gate and jerk
-    # globals take seconds there, minutes in the instrumented build, and teach the parser nothing
-    # new).
-    problem_yaml_fuzz) echo config/problems/split_s_global.yaml \
-      config/problems/split_s_global_opening.yaml config/problems/split_s_replan.yaml ;;
+    # Short problems only: a whole-track global plan (0.2 s in Release) takes 2-3 minutes in
+    # this coverage-instrumented -O1 build, past the per-input timeout below.
+    problem_yaml_fuzz) echo fuzz/seeds/problem config/problems/split_s_replan.yaml ;;
     traj_input_fuzz) echo fuzz/seeds/traj ;;
     tum_lists_fuzz) echo datasets/sample/depth.txt datasets/sample/groundtruth.txt ;;
     depth_image_fuzz) echo fuzz/seeds/depth_image "$(ls datasets/sample/depth/*.png | head -3)" ;;
@@ -60,7 +58,7 @@ for h in "${harnesses[@]}"; do
   done
   echo "fuzz.sh: $h for $seconds s ($(ls "$corpus" | wc -l) corpus files)" >&2
   # -timeout: one input may take at most 10 s (a hang is a finding); the problem harness runs
-  # whole plans (the global Split-S seed takes >10 s instrumented): 120 s. -rss_limit_mb: 2 GB.
+  # whole plans (a mutated seed may plan more gates): 120 s. -rss_limit_mb: 2 GB.
   per_input=10
   [ "$h" = problem_yaml_fuzz ] && per_input=120
   if ! (cd "$findings" && "$root/$tree/bin/$h" -max_total_time="$seconds" -timeout="$per_input" \
