@@ -46,6 +46,7 @@ crossing_seeds: 1          # searched seeds solved without warm start (best kept
 topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
 topology_min_gain: 0.0     # fraction a path around an obstacle must beat a usable direct one by
+rescue_escalations: 0      # no usable candidate: re-solve one with stiffer penalties, flown only if the plan in flight is unsafe
 threads: 2
 evaluation_threads: 1      # threads sharing one cost evaluation (segments split; same results for any count)
 global:

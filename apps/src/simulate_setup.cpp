@@ -117,6 +117,7 @@ nlohmann::json closedLoopSummaryJson(const harness::RunSummary& s, int seed) {
   j["replans"] = s.replans;
   j["replans_rejected"] = s.replans_rejected;
   j["replans_kept_previous"] = s.replans_kept_previous;
+  j["replans_rescued"] = s.replans_rescued;
   j["track_resets"] = s.track_resets;
   j["topologies_per_replan"] = s.replans ? double(s.topologies_tried) / s.replans : 0.0;
   nlohmann::json reasons = nlohmann::json::array();

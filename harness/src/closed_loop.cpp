@@ -489,6 +489,7 @@ class Flight {
     S_.replans = ps.replans;
     S_.replans_rejected = ps.replans_rejected;
     S_.replans_kept_previous = ps.replans_kept_previous;
+    S_.replans_rescued = ps.replans_rescued;
     S_.reject_reasons = ps.reject_reasons;
     S_.topologies_tried = ps.topologies_tried;
     S_.global_plan_ms = ps.global_plan_ms;

@@ -75,6 +75,7 @@ class FailingExecutor final : public runtime::PlanExecutor {
     if (solved && unit_(rng_) < rate_) {
       solved->candidate.outcome.accepted = false;
       solved->candidate.outcome.reason = "injected planner failure";
+      solved->candidate.outcome.rescue.reset();
       solved->candidate.trajectory.reset();
     }
     return solved;

@@ -126,6 +126,10 @@ void applyPlannerConfig(const YamlField& node, PlannerConfig* config) {
     } else if (key == "topology_min_gain") {
       config->replanner.topology_min_gain = node[key].asDouble();
       if (!(config->replanner.topology_min_gain >= 0.0)) node[key].fail("must be >= 0");
+    } else if (key == "rescue_escalations") {
+      config->replanner.rescue_escalations = node[key].asInt();
+      if (config->replanner.rescue_escalations < 0 || config->replanner.rescue_escalations > 10)
+        node[key].fail("must be in 0..10");
     } else if (key == "threads") {
       config->replanner.threads = node[key].asInt();
       if (config->replanner.threads < 1) node[key].fail("must be >= 1");

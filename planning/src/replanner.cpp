@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "result_validation.h"
+
 namespace racer::planning {
 namespace {
 
@@ -37,6 +39,10 @@ bool ReplannerOptions::isValid(std::string* why) const {
   }
   if (!(topology_min_gain >= 0.0 && topology_min_gain < 1.0)) {
     if (why) *why = "topology_min_gain must be in [0, 1)";
+    return false;
+  }
+  if (rescue_escalations < 0 || rescue_escalations > 10) {
+    if (why) *why = "rescue_escalations must be in 0..10";
     return false;
   }
   return racing.isValid(why);
@@ -147,6 +153,24 @@ std::vector<std::pair<std::string, RacingSolution>> topologyGuesses(const Racing
 
 Replanner::Replanner(const core::QuadrotorParams& quadrotor, const ReplannerOptions& options)
     : quadrotor_(quadrotor), options_(options) {}
+
+void Replanner::rescue(const RacingProblem& problem,
+                       const std::vector<std::pair<std::string, RacingSolution>>& guesses,
+                       const std::vector<RacingResult>& results, ReplanOutcome* outcome) const {
+  RacingOptions stiffer = options_.racing;
+  stiffer.penalty_escalations = options_.rescue_escalations;
+  stiffer.evaluation_threads = 1;
+  const RacingOptimizer optimizer(quadrotor_, stiffer);
+  for (std::size_t c = 0; c < results.size(); ++c) {
+    if (!penaltiesViolated(problem, quadrotor_, options_.racing, results[c].summary)) continue;
+    // From where the candidate ended: L-BFGS stops at once there, then the escalations run.
+    RacingResult r = optimizer.solve(problem, &results[c].solution);
+    if (!r.summary.usable) return;  // one try: a rescue is for a plan in flight in trouble now
+    r.summary.message = "rescue of " + guesses[c].first + ": " + r.summary.message;
+    outcome->rescue = std::move(r);
+    return;
+  }
+}
 
 void Replanner::setReference(core::PiecewisePolynomial reference, std::vector<double> gate_times) {
   reference_ = std::move(reference);
@@ -264,6 +288,8 @@ ReplanOutcome Replanner::replan(const ReplanInput& input) {
   outcome.compute_ms = elapsedMs(t_begin);
   if (best < 0) {
     // Keep flying the last good trajectory; say why the new one was refused.
+    if (options_.rescue_escalations > 0) rescue(problem, guesses, results, &outcome);
+    outcome.compute_ms = elapsedMs(t_begin);
     outcome.best = std::move(results[0]);
     outcome.reason = "rejected: " + outcome.best.summary.message;
     return outcome;

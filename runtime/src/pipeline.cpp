@@ -401,6 +401,10 @@ bool Pipeline::collect(double t) {
       ++stats_.replans_kept_previous;
       if (verbose_) say(when + " kept the plan in flight (" + decision.reason + ")");
       return false;
+    case Verdict::kRescue:
+      ++stats_.replans_rescued;
+      say("replan rescued: " + when + ": " + decision.reason);
+      break;
     case Verdict::kFly:
       break;
   }

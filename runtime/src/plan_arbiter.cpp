@@ -29,6 +29,8 @@ const char* toString(Verdict verdict) {
       return "kept (new plan slower)";
     case Verdict::kKeptDetour:
       return "kept (new plan a detour)";
+    case Verdict::kRescue:
+      return "rescue";
   }
   return "?";
 }
@@ -215,9 +217,14 @@ bool PlanArbiter::stillGood(const PlanCandidate& c, const core::PiecewisePolynom
 
 Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolynomial* active) {
   const planning::ReplanOutcome& outcome = c.outcome;
-  if (!outcome.accepted || !c.trajectory)
+  // A rescue replaces only a plan in flight that is in trouble: flying every rescued plan took
+  // the drone into moving obstacles while it waited (RacingOptions::penalty_escalations).
+  const bool rescue =
+      !outcome.accepted && outcome.rescue && c.trajectory && !(active && stillGood(c, *active));
+  if (!(outcome.accepted || rescue) || !c.trajectory)
     return {Verdict::kRejected,
             outcome.reason.empty() ? outcome.best.summary.message : outcome.reason};
+  const planning::RacingSummary& summary = rescue ? outcome.rescue->summary : outcome.best.summary;
   // A start below min_height (a take-off) only may not go lower than the start.
   double lowest_at = 0.0;
   const double lowest = lowestHeight(*c.trajectory, c.input.time, &lowest_at);
@@ -225,7 +232,7 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
     return {Verdict::kRejected, "goes down to z = " + fmt(lowest) + " m at t=" + fmt(lowest_at) +
                                     " s (min_height " + fmt(options_.min_height) + " m)"};
   const int next_gate = c.input.next_sequence_index;
-  const std::vector<double>& new_times = outcome.best.summary.gate_times;
+  const std::vector<double>& new_times = summary.gate_times;
   double window_start = c.input.time;
   for (std::size_t j = 0; j < new_times.size() && j < c.input.gates.size(); ++j) {
     const int seq = next_gate + static_cast<int>(j);
@@ -263,7 +270,7 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
                                       " s (frame_clearance " + fmt(options_.frame_clearance) +
                                       " m)"};
   }
-  const bool in_flight_still_good = active && stillGood(c, *active);
+  const bool in_flight_still_good = !rescue && active && stillGood(c, *active);
   // Periodic replans arriving later than the plan in flight at the farthest gate both cover are
   // not flown (the optimiser can fall into a slower local minimum); triggered ones always are.
   if (!c.triggered && in_flight_still_good && options_.keep_better_plan > 0.0) {
@@ -302,6 +309,7 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
       planned_gates_.push_back(
           {seq, new_times[j], c.input.gates[j].center->position(new_times[j])});
   }
+  if (rescue) return {Verdict::kRescue, outcome.rescue->summary.message};
   return {Verdict::kFly, ""};
 }
 

@@ -47,9 +47,12 @@ double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repe
     ++solves;
   } while (solves < repetitions || watch.ms() < min_ms);
   const double ms = watch.ms();
-  c->trajectory = c->outcome.accepted
-                      ? std::make_shared<core::PiecewisePolynomial>(replanner.trajectory())
-                      : nullptr;
+  if (c->outcome.accepted)
+    c->trajectory = std::make_shared<core::PiecewisePolynomial>(replanner.trajectory());
+  else if (c->outcome.rescue)
+    c->trajectory = std::make_shared<core::PiecewisePolynomial>(c->outcome.rescue->trajectory);
+  else
+    c->trajectory = nullptr;
   return solves == 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
 }
 

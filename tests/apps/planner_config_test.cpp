@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 namespace racer::apps {
@@ -71,6 +72,7 @@ TEST(PlannerConfig, ShippedFileEqualsTheStructDefaults) {
   EXPECT_FIELD(loaded.replanner, replanner, topology_offset);
   EXPECT_FIELD(loaded.replanner, replanner, topology_min_gain);
   EXPECT_FIELD(loaded.replanner, replanner, threads);
+  EXPECT_FIELD(loaded.replanner, replanner, rescue_escalations);
   {
     SCOPED_TRACE("local replans");
     expectSameRacing(loaded.replanner.racing, replanner.racing);
@@ -92,6 +94,23 @@ TEST(PlannerConfig, ComparisonSeesADifference) {
   EXPECT_EQ(config.global.gate_constraint, planning::GateConstraintMode::kOpening);
   EXPECT_DOUBLE_EQ(config.replanner.racing.gate_margin, 0.25);
   EXPECT_NE(config.replanner.racing.gate_margin, planning::RacingOptions{}.gate_margin);
+}
+
+TEST(PlannerConfig, RescueEscalationsAreReadAndRangeChecked) {
+  PlannerConfig config = loadPlannerConfig(kConfig + "/planner.yaml");
+  applyPlannerConfig(YamlField(YAML::Load("{rescue_escalations: 2}"), "override.yaml", ""),
+                     &config);
+  EXPECT_EQ(config.replanner.rescue_escalations, 2);
+  for (const char* bad : {"{rescue_escalations: -1}", "{rescue_escalations: 11}"}) {
+    try {
+      applyPlannerConfig(YamlField(YAML::Load(bad), "override.yaml", ""), &config);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::exception& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("override.yaml"), std::string::npos) << what;
+      EXPECT_NE(what.find("rescue_escalations"), std::string::npos) << what;
+    }
+  }
 }
 
 }  // namespace

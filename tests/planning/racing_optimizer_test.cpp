@@ -576,6 +576,50 @@ TEST(Replanner, KeepsLastGoodTrajectoryWhenAReplanFails) {
   EXPECT_DOUBLE_EQ(replanner.trajectory().endTime(), end_before);
 }
 
+TEST(Replanner, RescueOfALimitBreakingReplanIsUsableButNotAccepted) {
+  // Limit penalties 1e4 times weaker than the defaults (as
+  // PenaltyEscalationBringsAnOverLimitSolveInside): the candidate breaks the limits and is
+  // rejected. Without rescues nothing else comes back; with two, the rescue is within the
+  // limits, and the replanner still has no trajectory of its own (nothing was accepted).
+  const RacingProblem problem = staticGatesProblem();
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  ReplannerOptions options;
+  options.horizon = static_cast<int>(problem.gates.size());
+  options.racing.max_iterations = 300;
+  options.racing.thrust_weight = 1e-2;
+  options.racing.body_rate_weight = 1e-2;
+  options.racing.penalty_escalation_factor = 100.0;
+  ReplanInput input;
+  input.state = problem.start;
+  input.time = problem.start_time;
+  input.gates = problem.gates;
+  Replanner plain(quadrotor, options);
+  const ReplanOutcome rejected = plain.replan(input);
+  ASSERT_FALSE(rejected.accepted);
+  EXPECT_NE(rejected.reason.find("limits violated"), std::string::npos) << rejected.reason;
+  EXPECT_FALSE(rejected.rescue.has_value());
+
+  options.rescue_escalations = 2;
+  Replanner rescuing(quadrotor, options);
+  const ReplanOutcome outcome = rescuing.replan(input);
+  EXPECT_FALSE(outcome.accepted);
+  EXPECT_EQ(outcome.reason, rejected.reason);  // the rejected candidate is reported as before
+  ASSERT_TRUE(outcome.rescue.has_value());
+  const RacingResult& rescue = *outcome.rescue;
+  ASSERT_TRUE(rescue.summary.usable) << rescue.summary.message;
+  EXPECT_EQ(rescue.summary.message.rfind("rescue of direct: ", 0), 0u) << rescue.summary.message;
+  EXPECT_FALSE(rescuing.hasTrajectory());
+  for (double e : rescue.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
+  const TrajectoryStats stats = checkTrajectory(rescue.trajectory, quadrotor, 50);
+  EXPECT_LE(stats.max_thrust, quadrotor.thrust_max * (1 + kLimitOvershoot));
+  EXPECT_LE(stats.max_body_rate, quadrotor.body_rate_max * (1 + kLimitOvershoot));
+
+  std::string why;
+  options.rescue_escalations = 11;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("rescue_escalations"), std::string::npos) << why;
+}
+
 // Replans from states along a time-optimal reference (as `racer experiment replan` does along
 // Split-S): the warm start must start from where the drone is, and must not be slowed into a
 // loop (a plan that starts fast and has to last many times longer can only circle: before, half

@@ -155,6 +155,61 @@ TEST(PlanArbiter, SlowerPlanFliesWhenThePlanInFlightHitsAnObstacle) {
             Verdict::kFly);
 }
 
+// A candidate the replanner rejected, with a rescue at 4.5 m/s (gates at 10 / 4.5 and
+// 20 / 4.5 s); the rejected result claims other times, which must not be recorded.
+PlanCandidate rescuedCandidate(const core::Track& map) {
+  PlanCandidate c = candidate(4.5, false, map);
+  c.outcome.accepted = false;
+  c.outcome.reason = "rejected: body rate 10.6 > 10 rad/s";
+  c.outcome.best.summary.gate_times = {1.0, 2.0};
+  planning::RacingResult rescue;
+  rescue.summary.usable = true;
+  rescue.summary.gate_times = {10.0 / 4.5, 20.0 / 4.5};
+  rescue.summary.message = "rescue of direct: penalty weights x10";
+  c.outcome.rescue = rescue;
+  return c;
+}
+
+TEST(PlanArbiter, RescueFliesOnlyInPlaceOfAPlanInFlightThatIsNoLongerGood) {
+  core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  const PlanCandidate fast = candidate(5.0, false, map);
+  ASSERT_EQ(arbiter.decide(fast, nullptr).verdict, Verdict::kFly);
+  // The plan in flight is still good: the rescue is not flown, the record is unchanged.
+  const Decision kept = arbiter.decide(rescuedCandidate(map), fast.trajectory.get());
+  EXPECT_EQ(kept.verdict, Verdict::kRejected);
+  EXPECT_EQ(kept.reason, "rejected: body rate 10.6 > 10 rad/s");
+  EXPECT_NEAR(arbiter.plannedTime(1), 4.0, kTimeTolerance);
+  // An obstacle is now predicted on its line: the rescue flies, with its own gate times.
+  core::Obstacle ob;
+  ob.center = Eigen::Vector3d(15, 0, 2);
+  ob.motion = std::make_shared<core::StaticMotion>(ob.center);
+  map.obstacles.push_back(ob);
+  const Decision flown = arbiter.decide(rescuedCandidate(map), fast.trajectory.get());
+  EXPECT_EQ(flown.verdict, Verdict::kRescue);
+  EXPECT_NE(flown.reason.find("rescue of direct"), std::string::npos) << flown.reason;
+  EXPECT_NEAR(arbiter.plannedTime(0), 10.0 / 4.5, kTimeTolerance);
+  EXPECT_NEAR(arbiter.plannedTime(1), 20.0 / 4.5, kTimeTolerance);
+}
+
+TEST(PlanArbiter, RescueWithoutAPlanInFlightPassesTheCandidateChecks) {
+  const core::Track map = twoGates();
+  PlanArbiter arbiter(2, PlanArbiterOptions{});
+  EXPECT_EQ(arbiter.decide(rescuedCandidate(map), nullptr).verdict, Verdict::kRescue);
+  // A rescue that goes below min_height is refused like any candidate.
+  PlanArbiter fresh(2, PlanArbiterOptions{});
+  PlanCandidate low = rescuedCandidate(map);
+  low.trajectory = line(0.0, Eigen::Vector3d(0, 0, 2), Eigen::Vector3d(4.5, 0, -1.0), 20.0 / 4.5);
+  const Decision d = fresh.decide(low, nullptr);
+  EXPECT_EQ(d.verdict, Verdict::kRejected);
+  EXPECT_NE(d.reason.find("goes down"), std::string::npos) << d.reason;
+  // Without a rescue (or its trajectory) a rejected candidate is rejected.
+  PlanCandidate none = rescuedCandidate(map);
+  none.outcome.rescue.reset();
+  EXPECT_EQ(fresh.decide(none, nullptr).verdict, Verdict::kRejected);
+  EXPECT_TRUE(std::isnan(fresh.plannedTime(0)));
+}
+
 TEST(PlanArbiter, DetourIsNotFlownWhileThePlanInFlightIsGood) {
   const core::Track map = twoGates();
   PlanArbiter arbiter(2, PlanArbiterOptions{});

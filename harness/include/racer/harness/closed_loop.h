@@ -136,6 +136,7 @@ struct RunSummary {
   int frames = 0, frames_dropped = 0;
   int replans = 0, replans_rejected = 0;
   int replans_kept_previous = 0;  ///< accepted but slower or a detour: not flown
+  int replans_rescued = 0;        ///< rejected, but their rescue flew (replans_rejected excludes)
   int track_resets = 0;           ///< gate tracks restarted after losing lock
   std::vector<std::string> reject_reasons;
   int topologies_tried = 0;  ///< candidates over all replans

@@ -5,6 +5,7 @@
 // is usable (solved, finite, within limits, gates met); otherwise the previous trajectory stays
 // and the outcome says why.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,13 @@ struct ReplannerOptions {
   /// (0.02 made default-track seed 4 1.2 s slower in the closed loop).
   double topology_min_gain = 0.0;
   int threads = 2;  ///< parallel candidate optimisations
+  /// When no candidate is usable, the first one (direct, then the topologies in order) that
+  /// failed only on the thrust or body-rate limits or the floor is solved again with penalty
+  /// continuation (RacingOptions::penalty_escalations) up to this many times. A usable result
+  /// is returned as ReplanOutcome::rescue, not accepted: the caller flies it only in place of a
+  /// plan in flight that is no longer safe (flying every such plan was measured worse; see
+  /// RacingOptions::penalty_escalations). 0 = off; 0..10.
+  int rescue_escalations = 0;
   bool isValid(std::string* why) const;
 };
 
@@ -50,6 +58,9 @@ struct ReplanOutcome {
   bool accepted = false;
   std::string reason;  ///< why it was rejected, or the winning candidate
   RacingResult best;   ///< the best candidate (accepted or not)
+  /// Not accepted only: a usable plan from penalty continuation of a rejected candidate
+  /// (ReplannerOptions::rescue_escalations). Never stored as the replanner's trajectory.
+  std::optional<RacingResult> rescue;
   std::vector<TopologyCandidate> candidates;
   double compute_ms = 0.0;  ///< wall time of the whole replan
 };
@@ -90,6 +101,10 @@ class Replanner {
  private:
   /// The initial guess of the direct candidate (see replanner.cpp).
   RacingSolution warmStart(const RacingProblem& problem, const ReplanInput& input) const;
+  /// Sets outcome->rescue (ReplannerOptions::rescue_escalations) from the rejected results.
+  void rescue(const RacingProblem& problem,
+              const std::vector<std::pair<std::string, RacingSolution>>& guesses,
+              const std::vector<RacingResult>& results, ReplanOutcome* outcome) const;
 
   core::QuadrotorParams quadrotor_;
   ReplannerOptions options_;

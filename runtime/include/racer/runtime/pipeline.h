@@ -92,6 +92,7 @@ struct PipelineOptions {
 struct PipelineStats {
   int frames = 0;  ///< batches integrated
   int replans = 0, replans_rejected = 0, replans_kept_previous = 0;
+  int replans_rescued = 0;  ///< rejected, but their rescue flew (Verdict::kRescue)
   int topologies_tried = 0;
   std::vector<double> replan_ms, detect_ms;
   std::vector<std::string> reject_reasons;  ///< "t=..: reason", at most kMaxReasons

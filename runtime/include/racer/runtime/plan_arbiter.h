@@ -20,6 +20,8 @@
 //    (planning::GateTarget);
 //  - frame clearance: a candidate passing closer than frame_clearance to the frame of the
 //    next gate is rejected; a plan in flight doing so is no longer kept;
+//  - rescue: a rejected candidate's rescue (a usable plan from penalty continuation) flies,
+//    after the checks below, only when there is no plan in flight or it is no longer still good;
 //  - no early misses: a candidate that crosses the plane of one of its gates outside the
 //    opening before its planned crossing (within the passage zone of GateProgress, so the
 //    drone would be scored as missing the gate there) is rejected. With moving gates the
@@ -74,16 +76,19 @@ struct PlanCandidate {
   bool triggered = false;  ///< by a crossed gate or a moved estimate (not periodic)
   planning::ReplanInput input;
   planning::ReplanOutcome outcome;
-  std::shared_ptr<const core::PiecewisePolynomial> trajectory;  ///< when outcome.accepted
+  /// When outcome.accepted, else outcome.rescue's trajectory when there is one.
+  std::shared_ptr<const core::PiecewisePolynomial> trajectory;
   core::Track estimate;  ///< the map the candidate was planned on
 };
 
-enum class Verdict { kFly, kRejected, kKeptSlower, kKeptDetour };
+/// kRescue: the candidate was rejected, but its rescue (planning::ReplanOutcome::rescue) flies
+/// because the plan in flight is no longer still good (the keep rules' test above).
+enum class Verdict { kFly, kRejected, kKeptSlower, kKeptDetour, kRescue };
 const char* toString(Verdict verdict);
 
 struct Decision {
   Verdict verdict = Verdict::kRejected;
-  std::string reason;  ///< why (empty for kFly)
+  std::string reason;  ///< why (empty for kFly; kRescue: the rescue's solver message)
 };
 
 /// What the flown plan assumed about a gate of the sequence.
@@ -118,7 +123,8 @@ class PlanArbiter {
 
   /// True when no replan should start at t (see freeze above).
   bool frozen(double t, bool plan_in_flight, int next_gate) const;
-  /// Decides on a candidate against the plan in flight (may be null). kFly updates the record.
+  /// Decides on a candidate against the plan in flight (may be null). kFly and kRescue
+  /// update the record.
   Decision decide(const PlanCandidate& candidate, const core::PiecewisePolynomial* in_flight);
   /// True when some planned gate at or after next_gate is now predicted more than `shift` (m)
   /// from where the flown plan expected it at its planned time.
