@@ -409,13 +409,17 @@ bool Pipeline::collect(double t) {
       break;
   }
   if (verbose_) {
+    const bool rescued = decision.verdict == Verdict::kRescue;
+    const planning::RacingSummary& flown =
+        rescued ? c.outcome.rescue->summary : c.outcome.best.summary;
     std::string times;
-    for (double g : c.outcome.best.summary.gate_times) times += " " + formatFixed(g);
+    for (double g : flown.gate_times) times += " " + formatFixed(g);
     for (const planning::GateTarget& g : c.input.gates)
       if (std::isfinite(g.earliest_crossing))
         times += " (not before " + formatFixed(g.earliest_crossing) + ")";
-    say(when + " plan (" + c.outcome.reason + ", " + formatFixed(solved->compute_ms, 1) +
-        " ms): v0 " + formatFixed(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
+    say(when + " plan (" + (rescued ? "rescue" : c.outcome.reason) + ", " +
+        formatFixed(solved->compute_ms, 1) + " ms): v0 " +
+        formatFixed(c.input.state.col(1).norm(), 1) + " m/s, gate times" + times);
   }
   active_ = c.trajectory;
   return true;
