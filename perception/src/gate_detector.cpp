@@ -19,6 +19,15 @@ bool fail(std::string* why, const std::string& m) {
   return false;
 }
 
+/// True when one of `cells` (grid indices of `seg`) lies in the grid's outer row or column.
+bool touchesBorder(const Segmentation& seg, const std::vector<int>& cells) {
+  for (int idx : cells) {
+    const int u = idx % seg.grid_width, v = idx / seg.grid_width;
+    if (u == 0 || v == 0 || u == seg.grid_width - 1 || v == seg.grid_height - 1) return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 bool GateDetectorOptions::isValid(std::string* why) const {
@@ -178,7 +187,10 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       im.obstacle_points.clear();
       for (int idx : im.remaining) im.obstacle_points.push_back(im.seg.points[idx]);
       ObstacleDetection obstacle;
-      if (im.obstacles.fit(im.obstacle_points, &obstacle)) out.obstacles.push_back(obstacle);
+      if (im.obstacles.fit(im.obstacle_points, &obstacle)) {
+        obstacle.truncated = touchesBorder(im.seg, im.remaining);
+        out.obstacles.push_back(obstacle);
+      }
     }
   }
   summary.timings.fit_ms = msSince(t_fit);

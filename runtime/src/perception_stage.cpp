@@ -20,6 +20,10 @@ bool PerceptionOptions::isValid(std::string* why) const {
   if (!detector.isValid(&inner)) return core::fail(why, "detector." + inner);
   if (!filter.isValid(&inner)) return core::fail(why, "filter." + inner);
   if (!detection_noise.isValid(&inner)) return core::fail(why, "detection_noise." + inner);
+  if (!(std::isfinite(obstacle_shape_share) && obstacle_shape_share >= 0.0))
+    return core::fail(why, "obstacle_shape_share: must be >= 0");
+  if (!(std::isfinite(truncated_obstacle_share) && truncated_obstacle_share >= 0.0))
+    return core::fail(why, "truncated_obstacle_share: must be >= 0");
   return true;
 }
 
@@ -107,6 +111,12 @@ MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
     estimation::ObstacleMeasurement m;
     m.center =
         worldMeasurement(ob.center, frame.t, world_T_body, camera_, options_.detection_noise);
+    const double share =
+        ob.truncated ? options_.truncated_obstacle_share : options_.obstacle_shape_share;
+    const Eigen::Vector3d shape_variance_camera = (share * ob.extent).array().square();
+    const Eigen::Matrix3d world_R_camera = world_T_camera.linear();
+    m.center.covariance_world +=
+        world_R_camera * shape_variance_camera.asDiagonal() * world_R_camera.transpose();
     m.semi_axes = ob.extent.cwiseMax(0.05);
     batch.obstacles.push_back(m);
   }

@@ -339,6 +339,30 @@ TEST(GateDetectorScenes, PartialViewsAtTheImageBorder) {
       errors.size());
 }
 
+TEST(GateDetectorScenes, ObstacleCutByTheImageBorderIsMarkedTruncated) {
+  // A sphere straight ahead is whole; the same sphere centred on the image's left border is
+  // half in view: marked truncated, and its fitted centre is pulled into the image (why the
+  // closed loop trusts it less: runtime::PerceptionOptions::truncated_obstacle_share).
+  constexpr double kRange = 6.0, kRadius = 0.5;  // m
+  constexpr double kWholeCenterMax = 0.1;        // m: trimmed-extent centre of a whole sphere
+  constexpr double kCutCenterMin = 0.2;          // m: about half the radius for half a sphere
+  const core::PinholeCamera camera = testCamera();
+  for (const bool at_border : {false, true}) {
+    sim::World world;
+    const double y = at_border ? kRange * camera.cx / camera.fx : 0.0;  // u = 0 at x = kRange
+    const Eigen::Vector3d center(kRange, y, 1.5);
+    world.addSphere(center, kRadius);
+    const perception::FrameDetections d = detectIn(world, bodyAt({0, 0, 1.5}), 7, 0.0015, true);
+    ASSERT_EQ(d.obstacles.size(), 1u) << at_border;
+    EXPECT_EQ(d.obstacles[0].truncated, at_border);
+    const double error = (d.obstacles[0].center - center).norm();
+    if (at_border)
+      EXPECT_GT(error, kCutCenterMin);
+    else
+      EXPECT_LT(error, kWholeCenterMax);
+  }
+}
+
 TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
   core::Gate g = ring({5.0, 0.0, 1.8}, 0.8, 0);
   g.motion =

@@ -33,6 +33,9 @@ struct ObstacleDetection {
   /// Semi-axes (m) of an ellipsoid aligned with the axes of the frame the detection is in.
   Eigen::Vector3d extent = Eigen::Vector3d::Zero();
   int points = 0;
+  /// The object's segment reaches the image border: centre and extent are those of the part in
+  /// view (biased towards the image centre, by up to the object's size).
+  bool truncated = false;
 };
 
 struct DetectionTimings {

@@ -33,6 +33,20 @@ struct PerceptionOptions {
   bool use_map_tube_radius = true;
   DetectionFilterOptions filter;
   estimation::DetectionNoise detection_noise;
+  /// An obstacle's centre is fitted to its visible surface, so beyond the depth noise it is
+  /// uncertain by a share of its size: per camera axis std share x the detected semi-axis,
+  /// added in quadrature. Measured in closed loop (default track, seeds 1000..1005, 421
+  /// detections): rms error / |semi-axes| 0.24 for whole segments and 0.82 for segments cut by
+  /// the image border, where the depth noise alone claims a 0.04-0.06 m std per axis against
+  /// median errors of 0.16 / 0.38 m. >= 0. Both 0 (the depth noise alone) by default: with
+  /// 0.25 / 0.8 the default track completed 189 / 200 (O1 predictions ran away: see
+  /// estimation::WorldTrackerOptions::obstacle_reset_margin), with 0 / 0.8 191 / 200 although
+  /// the obstacles' 0.25 s prediction error fell from 0.73 / 0.68 m median to 0.32 / 0.48 m
+  /// (O1 / O2), against 196 / 200.
+  double obstacle_shape_share = 0.0;
+  /// The same share for an obstacle whose segment reaches the image border
+  /// (perception::ObstacleDetection::truncated). >= 0.
+  double truncated_obstacle_share = 0.0;
   bool isValid(std::string* why) const;
 };
 
