@@ -65,6 +65,8 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
     return fail(why, "extent_time_constant: must be >= 0");
   if (confirm_updates < 0) return fail(why, "confirm_updates: must be >= 0");
   if (!(obstacle_max_offset > 0.0)) return fail(why, "obstacle_max_offset: must be > 0");
+  if (!(obstacle_reset_margin >= 0.0))
+    return fail(why, "obstacle_reset_margin: must be >= 0 (+inf: off)");
   if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
   if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
     return fail(why, "spawn_min_std: must be > 0");
@@ -103,11 +105,31 @@ WorldTracker::WorldTracker(const core::Track& prior_map, const WorldTrackerOptio
   }
   for (size_t i = 0; i < prior_map.obstacles.size(); ++i) {
     const core::Obstacle& obstacle = prior_map.obstacles[i];
-    MotionTrackerOptions motion = options.obstacle_motion;
-    if (!options.obstacle_bounds.empty()) motion.bounds = options.obstacle_bounds[i];
     obstacles_.push_back(
-        ObstacleTrack{MotionTracker(obstacle.center, options.min_prior_std, t0, motion), obstacle,
-                      true, std::numeric_limits<double>::quiet_NaN(), t0});
+        ObstacleTrack{MotionTracker(obstacle.center, options.min_prior_std, t0, obstacleMotion(i)),
+                      obstacle, true, std::numeric_limits<double>::quiet_NaN(), t0});
+  }
+}
+
+MotionTrackerOptions WorldTracker::obstacleMotion(std::size_t i) const {
+  MotionTrackerOptions motion = options_.obstacle_motion;
+  if (!options_.obstacle_bounds.empty()) motion.bounds = options_.obstacle_bounds[i];
+  return motion;
+}
+
+void WorldTracker::restartLostObstacles(double t) {
+  // Prior tracks come first in obstacles_ and are never dropped.
+  for (std::size_t i = 0; i < prior_map_.obstacles.size(); ++i) {
+    const core::Obstacle& prior = prior_map_.obstacles[i];
+    const MotionTrackerOptions motion = obstacleMotion(i);
+    const double range = motion.bounds.max_excursion > 0.0 ? motion.bounds.max_excursion
+                                                           : options_.obstacle_max_offset;
+    ObstacleTrack& o = obstacles_[i];
+    const Eigen::Vector3d p_world = o.tracker.prediction()->position(t);
+    // A non-finite prediction is lost as well.
+    if ((p_world - prior.center).norm() <= range + options_.obstacle_reset_margin) continue;
+    o.tracker = MotionTracker(prior.center, options_.min_prior_std, t, motion);
+    ++obstacle_resets_;
   }
 }
 
@@ -146,6 +168,7 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
                                            t_now - o.last_time > options_.drop_after;
                                   }),
                    obstacles_.end());
+  if (std::isfinite(t_now)) restartLostObstacles(t_now);
 
   std::vector<const PositionMeasurement*> ptrs;
   for (const auto& d : detections) ptrs.push_back(&d.center);

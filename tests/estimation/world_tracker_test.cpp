@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <random>
 
@@ -202,8 +203,8 @@ TEST(WorldTracker, PriorObstacleIgnoresDetectionsFarFromItsPriorCentre) {
   far.semi_axes = Eigen::Vector3d::Constant(0.5);
   EXPECT_EQ(tracker.updateObstacles({far})[0], -1);
   ObstacleMeasurement near = far;
-  near.center = detect(o.center + Eigen::Vector3d(0.0, options.obstacle_max_offset - 0.5, 0.0),
-                       6.1, &rng);
+  near.center =
+      detect(o.center + Eigen::Vector3d(0.0, options.obstacle_max_offset - 0.5, 0.0), 6.1, &rng);
   EXPECT_EQ(tracker.updateObstacles({near})[0], 0);
 }
 
@@ -246,6 +247,53 @@ TEST(WorldTracker, SpawnsConfirmsAndDropsObstacleTracks) {
   EXPECT_LT((predicted.obstacles[0].semi_axes - Eigen::Vector3d(0.4, 0.4, 0.6)).norm(), 1e-9);
 }
 
+// A prior obstacle seen moving for 1.5 s and then out of view for 4.5 s: its constant-velocity
+// prediction runs on, 7 m past the 3 m range the map publishes. When the obstacle is seen
+// again inside its range, the lost track restarts from the prior and takes the detection;
+// with the restart off, the detection is too far from the prediction to be associated.
+TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
+  constexpr double kSpeed = 1.5, kRange = 3.0;  // m/s, m: published bounds
+  constexpr double kSeen = 1.5, kBack = 6.0;    // s: seen until, seen again at
+  constexpr double kReacquired = 0.2;   // m: prediction error 0.5 s past 0.5 s of new detections
+  constexpr double kResetMargin = 1.0;  // m
+  core::Track map;
+  core::Obstacle o;
+  o.id = "o";
+  o.center = Eigen::Vector3d(15.0, 2.0, 2.0);
+  o.motion = std::make_shared<core::StaticMotion>(o.center);
+  map.obstacles.push_back(o);
+  const auto away =
+      std::make_shared<core::LinearMotion>(o.center, kSpeed * Eigen::Vector3d::UnitY(), 0.0);
+  const auto back = std::make_shared<core::StaticMotion>(o.center - 1.0 * Eigen::Vector3d::UnitY());
+  for (const bool restart : {false, true}) {
+    WorldTrackerOptions options;
+    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
+    // The periodic models (bounded by the range themselves) off: the CV model runs on.
+    MotionTrackerOptions& motion = options.obstacle_motion;
+    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
+    motion.enable_harmonic = false;
+    options.obstacle_reset_margin =
+        restart ? kResetMargin : std::numeric_limits<double>::infinity();
+    WorldTracker tracker(map, options);
+    std::mt19937 rng(12);
+    auto seen = [&](const core::TimeFunction& truth, double t) {
+      ObstacleMeasurement m;
+      m.center = detect(truth.position(t), t, &rng);
+      m.semi_axes = Eigen::Vector3d::Constant(0.4);
+      return tracker.updateObstacles({m})[0];
+    };
+    for (int i = 1; i <= static_cast<int>(kSeen * kRate); ++i) ASSERT_EQ(seen(*away, i / kRate), 0);
+    const double off = (tracker.obstaclePrediction(0)->position(kBack) - o.center).norm();
+    ASSERT_GT(off, kRange + kResetMargin + 3.0) << "no run-on";
+    EXPECT_EQ(seen(*back, kBack), restart ? 0 : -1);
+    EXPECT_EQ(tracker.obstacleResets(), restart ? 1 : 0);
+    if (!restart) continue;
+    for (int i = 1; i <= 15; ++i) ASSERT_EQ(seen(*back, kBack + i / kRate), 0);
+    EXPECT_LT((tracker.obstaclePrediction(0)->position(kBack + 1.0) - back->position(0.0)).norm(),
+              kReacquired);
+  }
+}
+
 TEST(WorldTrackerOptions, RejectsInvalid) {
   WorldTrackerOptions o;
   std::string why;
@@ -257,6 +305,10 @@ TEST(WorldTrackerOptions, RejectsInvalid) {
   o.obstacle_motion.min_period = -1.0;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("obstacle_motion.min_period"), std::string::npos);
+  o = WorldTrackerOptions();
+  o.obstacle_reset_margin = std::nan("");
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("obstacle_reset_margin"), std::string::npos);
   EXPECT_THROW(WorldTracker(core::Track(), o), std::invalid_argument);
 }
 

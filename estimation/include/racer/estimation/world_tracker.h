@@ -38,6 +38,13 @@ struct WorldTrackerOptions {
   /// m: a prior-map obstacle is only associated with detections this close to its prior
   /// centre (its range of motion plus the prior error).
   double obstacle_max_offset = 4.0;
+  /// m: a prior-map obstacle whose track predicts it farther from its prior centre than its
+  /// range (the published max_excursion, else obstacle_max_offset) plus this margin has lost
+  /// lock: a constant-velocity model ran on while the obstacle was out of view, and detections
+  /// of it were then too far from the prediction to be associated (default track seed 1147:
+  /// O1 predicted 12 m from where it was seen for 4 s). At the next frame with obstacle
+  /// detections it restarts from the prior, as at t0. >= 0; +inf disables.
+  double obstacle_reset_margin = 1.0;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
   /// Start a new obstacle track for an obstacle detection outside every obstacle's gate
@@ -94,10 +101,16 @@ class WorldTracker {
   /// what the planner should plan against.
   core::Track predictedTrack() const;
   double associationGate() const { return gate_threshold_; }
+  /// Prior obstacle tracks restarted so far (WorldTrackerOptions::obstacle_reset_margin).
+  int obstacleResets() const { return obstacle_resets_; }
 
  private:
   std::vector<int> associate(const std::vector<const MotionTracker*>& trackers,
                              const std::vector<const PositionMeasurement*>& detections) const;
+  /// Motion options of prior obstacle i (obstacle_motion with its published bounds).
+  MotionTrackerOptions obstacleMotion(std::size_t i) const;
+  /// Restarts the prior obstacle tracks predicted out of their range at t.
+  void restartLostObstacles(double t);
 
   struct ObstacleTrack {
     MotionTracker tracker;
@@ -113,6 +126,7 @@ class WorldTracker {
   std::vector<MotionTracker> gate_trackers_;
   std::vector<ObstacleTrack> obstacles_;
   int spawned_count_ = 0;
+  int obstacle_resets_ = 0;
 };
 
 }  // namespace racer::estimation
