@@ -33,6 +33,17 @@ PositionMeasurement detect(const Eigen::Vector3d& p, double t, std::mt19937* rng
   return m;
 }
 
+// A map holding one static prior obstacle "o" at `center`.
+core::Track oneObstacleMap(const Eigen::Vector3d& center) {
+  core::Track map;
+  core::Obstacle o;
+  o.id = "o";
+  o.center = center;
+  o.motion = std::make_shared<core::StaticMotion>(center);
+  map.obstacles.push_back(o);
+  return map;
+}
+
 TEST(ChiSquare, KnownQuantiles) {
   // Tabulated chi-square(3) quantiles (e.g. NIST/SEMATECH e-Handbook, table 1.3.6.7.4).
   EXPECT_NEAR(chiSquare3Quantile(0.95), 7.815, 1e-3);
@@ -189,12 +200,8 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
 // detection farther than obstacle_max_offset from its prior centre (clutter 40 m away once
 // captured a track and its motion model in the closed loop).
 TEST(WorldTracker, PriorObstacleIgnoresDetectionsFarFromItsPriorCentre) {
-  core::Track map;
-  core::Obstacle o;
-  o.id = "o";
-  o.center = Eigen::Vector3d(2.0, 24.0, 2.0);
-  o.motion = std::make_shared<core::StaticMotion>(o.center);
-  map.obstacles.push_back(o);
+  const core::Track map = oneObstacleMap(Eigen::Vector3d(2.0, 24.0, 2.0));
+  const core::Obstacle& o = map.obstacles[0];
   WorldTrackerOptions options;
   WorldTracker tracker(map, options);
   std::mt19937 rng(3);
@@ -256,12 +263,8 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
   constexpr double kSeen = 1.5, kBack = 6.0;    // s: seen until, seen again at
   constexpr double kReacquired = 0.2;   // m: prediction error 0.5 s past 0.5 s of new detections
   constexpr double kResetMargin = 1.0;  // m
-  core::Track map;
-  core::Obstacle o;
-  o.id = "o";
-  o.center = Eigen::Vector3d(15.0, 2.0, 2.0);
-  o.motion = std::make_shared<core::StaticMotion>(o.center);
-  map.obstacles.push_back(o);
+  const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
+  const core::Obstacle& o = map.obstacles[0];
   const auto away =
       std::make_shared<core::LinearMotion>(o.center, kSpeed * Eigen::Vector3d::UnitY(), 0.0);
   const auto back = std::make_shared<core::StaticMotion>(o.center - 1.0 * Eigen::Vector3d::UnitY());
