@@ -112,7 +112,8 @@ nlohmann::json detectJson(const core::PinholeCamera& camera, const float* depth_
   }
   nlohmann::json obstacles = nlohmann::json::array();
   for (const perception::ObstacleDetection& o : det.obstacles)
-    obstacles.push_back({{"center", vec(o.center)}, {"extent", vec(o.extent)}});
+    obstacles.push_back(
+        {{"center", vec(o.center)}, {"extent", vec(o.extent)}, {"truncated", o.truncated}});
   out["gates"] = gates;
   out["obstacles"] = obstacles;
   out["ms"] = det.summary.timings.total_ms;

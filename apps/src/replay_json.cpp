@@ -29,7 +29,8 @@ nlohmann::json frameJson(const runtime::ReplayFrame& r, const std::string& origi
     gates.push_back(jg);
   }
   for (const perception::ObstacleDetection& ob : b.obstacles_world)
-    obstacles.push_back({{"center", vec(ob.center)}, {"extent", vec(ob.extent)}});
+    obstacles.push_back(
+        {{"center", vec(ob.center)}, {"extent", vec(ob.extent)}, {"truncated", ob.truncated}});
   nlohmann::json line = {{"t", b.t}, {"frame", origin}, {"gates", gates}, {"obstacles", obstacles}};
   if (!b.ok) line["error"] = b.message;
   if (truth) {

@@ -79,7 +79,9 @@ TEST_F(DetectCommand, PngInCameraAndWorldFrames) {
   EXPECT_NEAR(g["radius"].get<double>(), 0.8, kRadiusTolerance);
   EXPECT_GT(g["inliers"].get<int>(), 100);
   EXPECT_GT(g["confidence"].get<double>(), 0.5);
-  EXPECT_TRUE(j.contains("obstacles"));
+  // The pole, wholly in view: an obstacle that is not cut by the image border.
+  ASSERT_FALSE(j["obstacles"].empty()) << cam.out;
+  for (const auto& o : j["obstacles"]) EXPECT_EQ(o["truncated"], false) << o.dump();
   EXPECT_TRUE(j["ms"].is_number());
 
   // Body at (0, 0, 1.4), identity attitude: outputs in the world frame.
