@@ -163,7 +163,7 @@ void Replanner::rescue(const RacingProblem& problem,
   const RacingOptimizer optimizer(quadrotor_, stiffer);
   for (std::size_t c = 0; c < results.size(); ++c) {
     if (!penaltiesViolated(problem, quadrotor_, options_.racing, results[c].summary)) continue;
-    // From where the candidate ended: L-BFGS stops at once there, then the escalations run.
+    // From where the candidate ended (L-BFGS resumes there), then the escalations.
     RacingResult r = optimizer.solve(problem, &results[c].solution);
     if (!r.summary.usable) return;  // one try: a rescue is for a plan in flight in trouble now
     r.summary.message = "rescue of " + guesses[c].first + ": " + r.summary.message;
