@@ -42,7 +42,8 @@ struct PerceptionOptions {
   /// 0.25 / 0.8 the default track completed 189 / 200 (O1 predictions ran away: see
   /// estimation::WorldTrackerOptions::obstacle_reset_margin), with 0 / 0.8 191 / 200 although
   /// the obstacles' 0.25 s prediction error fell from 0.73 / 0.68 m median to 0.32 / 0.48 m
-  /// (O1 / O2), against 196 / 200.
+  /// (O1 / O2), against 196 / 200; with the lost-track restart as well, 191 / 200 (0.25 / 0.8)
+  /// and 193 / 200 (0 / 0.8) against 196 / 200.
   double obstacle_shape_share = 0.0;
   /// The same share for an obstacle whose segment reaches the image border
   /// (perception::ObstacleDetection::truncated). >= 0.
