@@ -58,9 +58,10 @@ for h in "${harnesses[@]}"; do
   done
   echo "fuzz.sh: $h for $seconds s ($(ls "$corpus" | wc -l) corpus files)" >&2
   # -timeout: one input may take at most 10 s (a hang is a finding); the problem harness runs
-  # whole plans (a mutated seed may plan more gates): 120 s. -rss_limit_mb: 2 GB.
+  # whole plans, and a mutated seed may plan a whole track (`horizon: all`: 2-3 minutes in this
+  # build): 300 s. -rss_limit_mb: 2 GB.
   per_input=10
-  [ "$h" = problem_yaml_fuzz ] && per_input=120
+  [ "$h" = problem_yaml_fuzz ] && per_input=300
   if ! (cd "$findings" && "$root/$tree/bin/$h" -max_total_time="$seconds" -timeout="$per_input" \
         -rss_limit_mb=2048 -max_len=65536 -print_final_stats=1 "$root/$corpus" \
         >"$root/$tree/findings/$h.log" 2>&1); then
