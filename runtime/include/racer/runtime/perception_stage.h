@@ -37,7 +37,7 @@ struct PerceptionOptions {
   /// uncertain by a share of its size: per camera axis std share x the detected semi-axis,
   /// added in quadrature. Measured in closed loop (default track, seeds 1000..1005, 421
   /// detections): rms error / |semi-axes| 0.24 for whole segments and 0.82 for segments cut by
-  /// the image border, where the depth noise alone claims a 0.04-0.06 m std per axis against
+  /// the image border, where the depth noise alone claims a 0.02-0.06 m std per axis against
   /// median errors of 0.16 / 0.38 m. >= 0. Both 0 (the depth noise alone) by default: with
   /// 0.25 / 0.8 the default track completed 189 / 200 (O1 predictions ran away: see
   /// estimation::WorldTrackerOptions::obstacle_reset_margin), with 0 / 0.8 191 / 200 although
