@@ -111,9 +111,14 @@ WorldTracker::WorldTracker(const core::Track& prior_map, const WorldTrackerOptio
   }
 }
 
+const MotionBounds& WorldTracker::obstacleBounds(std::size_t i) const {
+  return options_.obstacle_bounds.empty() ? options_.obstacle_motion.bounds
+                                          : options_.obstacle_bounds[i];
+}
+
 MotionTrackerOptions WorldTracker::obstacleMotion(std::size_t i) const {
   MotionTrackerOptions motion = options_.obstacle_motion;
-  if (!options_.obstacle_bounds.empty()) motion.bounds = options_.obstacle_bounds[i];
+  motion.bounds = obstacleBounds(i);
   return motion;
 }
 
@@ -121,14 +126,13 @@ void WorldTracker::restartLostObstacles(double t) {
   // Prior tracks come first in obstacles_ and are never dropped.
   for (std::size_t i = 0; i < prior_map_.obstacles.size(); ++i) {
     const core::Obstacle& prior = prior_map_.obstacles[i];
-    const MotionTrackerOptions motion = obstacleMotion(i);
-    const double range = motion.bounds.max_excursion > 0.0 ? motion.bounds.max_excursion
-                                                           : options_.obstacle_max_offset;
+    const double excursion = obstacleBounds(i).max_excursion;
+    const double range = excursion > 0.0 ? excursion : options_.obstacle_max_offset;
     ObstacleTrack& o = obstacles_[i];
     const Eigen::Vector3d p_world = o.tracker.prediction()->position(t);
     // A non-finite prediction is lost as well.
     if ((p_world - prior.center).norm() <= range + options_.obstacle_reset_margin) continue;
-    o.tracker = MotionTracker(prior.center, options_.min_prior_std, t, motion);
+    o.tracker = MotionTracker(prior.center, options_.min_prior_std, t, obstacleMotion(i));
     ++obstacle_resets_;
   }
 }

@@ -410,10 +410,8 @@ bool Pipeline::collect(double t) {
   }
   if (verbose_) {
     const bool rescued = decision.verdict == Verdict::kRescue;
-    const planning::RacingSummary& flown =
-        rescued ? c.outcome.rescue->summary : c.outcome.best.summary;
     std::string times;
-    for (double g : flown.gate_times) times += " " + formatFixed(g);
+    for (double g : c.outcome.flyable()->summary.gate_times) times += " " + formatFixed(g);
     for (const planning::GateTarget& g : c.input.gates)
       if (std::isfinite(g.earliest_crossing))
         times += " (not before " + formatFixed(g.earliest_crossing) + ")";

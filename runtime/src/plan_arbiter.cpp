@@ -224,7 +224,7 @@ Decision PlanArbiter::decide(const PlanCandidate& c, const core::PiecewisePolyno
   if (!(outcome.accepted || rescue) || !c.trajectory)
     return {Verdict::kRejected,
             outcome.reason.empty() ? outcome.best.summary.message : outcome.reason};
-  const planning::RacingSummary& summary = rescue ? outcome.rescue->summary : outcome.best.summary;
+  const planning::RacingSummary& summary = outcome.flyable()->summary;
   // A start below min_height (a take-off) only may not go lower than the start.
   double lowest_at = 0.0;
   const double lowest = lowestHeight(*c.trajectory, c.input.time, &lowest_at);

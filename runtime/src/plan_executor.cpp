@@ -47,12 +47,9 @@ double solveCandidate(planning::Replanner& replanner, PlanCandidate* c, int repe
     ++solves;
   } while (solves < repetitions || watch.ms() < min_ms);
   const double ms = watch.ms();
-  if (c->outcome.accepted)
-    c->trajectory = std::make_shared<core::PiecewisePolynomial>(replanner.trajectory());
-  else if (c->outcome.rescue)
-    c->trajectory = std::make_shared<core::PiecewisePolynomial>(c->outcome.rescue->trajectory);
-  else
-    c->trajectory = nullptr;
+  const planning::RacingResult* flyable = c->outcome.flyable();
+  c->trajectory =
+      flyable ? std::make_shared<core::PiecewisePolynomial>(flyable->trajectory) : nullptr;
   return solves == 1 && c->outcome.compute_ms > 0.0 ? c->outcome.compute_ms : ms;
 }
 

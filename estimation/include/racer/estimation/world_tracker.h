@@ -107,6 +107,8 @@ class WorldTracker {
  private:
   std::vector<int> associate(const std::vector<const MotionTracker*>& trackers,
                              const std::vector<const PositionMeasurement*>& detections) const;
+  /// Published bounds of prior obstacle i (obstacle_bounds[i], else obstacle_motion.bounds).
+  const MotionBounds& obstacleBounds(std::size_t i) const;
   /// Motion options of prior obstacle i (obstacle_motion with its published bounds).
   MotionTrackerOptions obstacleMotion(std::size_t i) const;
   /// Restarts the prior obstacle tracks predicted out of their range at t.

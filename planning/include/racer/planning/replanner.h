@@ -63,6 +63,11 @@ struct ReplanOutcome {
   std::optional<RacingResult> rescue;
   std::vector<TopologyCandidate> candidates;
   double compute_ms = 0.0;  ///< wall time of the whole replan
+  /// The result that may be flown: best when accepted, else the rescue; null for neither.
+  const RacingResult* flyable() const {
+    if (accepted) return &best;
+    return rescue ? &*rescue : nullptr;
+  }
 };
 
 /// Topology initial guesses: `base` plus, for each obstacle whose predicted position lies
