@@ -1,12 +1,11 @@
 # libFuzzer harnesses: one executable per fuzz/*_fuzz.cpp (new harnesses are picked up by the
-# glob). Built only with clang and -DRACER_FUZZ=ON, in a separate tree:
-#   CC=clang CXX=clang++ cmake -S . -B build-fuzz -DRACER_FUZZ=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo
-#   scripts/fuzz.sh SECONDS
+# glob). Built only with clang and -DRACER_FUZZ=ON, in the instrumented tree that the ASan test
+# run shares (scripts/asan_tree.sh configures build-asan/; scripts/fuzz.sh SECONDS runs them).
 # The racer libraries get -fsanitize=fuzzer-no-link,address,undefined through
 # racer_build_options (top-level CMakeLists.txt); the harnesses link -fsanitize=fuzzer.
 # The loaders (racer::io) and the CLI sources of `racer traj` / `racer plan` are compiled into a
-# small support library here instead of linking racer::apps, so that the fuzz tree does not
-# build perception and control.
+# small support library here instead of linking racer::apps, so that `--target racer_fuzz`
+# alone does not build perception and control.
 set(apps_dir ${PROJECT_SOURCE_DIR}/apps/src)
 add_library(racer_fuzz_apps STATIC
   ${apps_dir}/command.cpp ${apps_dir}/cmd_traj.cpp ${apps_dir}/cmd_plan.cpp)

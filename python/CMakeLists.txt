@@ -19,12 +19,21 @@ if(BUILD_TESTING)
     # An instrumented module needs its sanitizer runtime loaded first into the (uninstrumented)
     # interpreter. Leak checking stays off in this one process: CPython does not free its heap
     # at exit, so every run would report the interpreter's own allocations.
-    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libasan.so
-      OUTPUT_VARIABLE racer_libasan OUTPUT_STRIP_TRAILING_WHITESPACE)
-    execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libubsan.so
-      OUTPUT_VARIABLE racer_libubsan OUTPUT_STRIP_TRAILING_WHITESPACE)
+    # GCC ships ASan and UBSan as two shared runtimes; clang's shared ASan runtime holds both.
+    if(CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+      set(racer_sanitizer_runtimes libclang_rt.asan-${CMAKE_SYSTEM_PROCESSOR}.so)
+    else()
+      set(racer_sanitizer_runtimes libasan.so libubsan.so)
+    endif()
+    set(racer_preload "")
+    foreach(runtime ${racer_sanitizer_runtimes})
+      execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=${runtime}
+        OUTPUT_VARIABLE runtime_path OUTPUT_STRIP_TRAILING_WHITESPACE)
+      list(APPEND racer_preload ${runtime_path})
+    endforeach()
+    list(JOIN racer_preload ":" racer_preload)
     set_property(TEST python_tests APPEND PROPERTY ENVIRONMENT
-      "LD_PRELOAD=${racer_libasan}:${racer_libubsan}"
+      "LD_PRELOAD=${racer_preload}"
       "ASAN_OPTIONS=detect_leaks=0:halt_on_error=1")
   elseif(RACER_TSAN)
     execute_process(COMMAND ${CMAKE_CXX_COMPILER} -print-file-name=libtsan.so

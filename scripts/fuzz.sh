@@ -1,19 +1,17 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer harness of fuzz/ for SECONDS each, one after another (the machine has two
-# cores shared with other jobs). Builds build-fuzz/ with clang and -DRACER_FUZZ=ON first.
+# cores shared with other jobs). Builds them first in build-asan/ (scripts/asan_tree.sh: clang,
+# ASan + UBSan and libFuzzer's coverage instrumentation), the tree of the ASan test run, so that
+# CI compiles the libraries once for both.
 # Seed corpora come from config/, datasets/sample and the test bags; findings (crash-*, leak-*,
-# timeout-*, oom-*) are written to build-fuzz/findings/<harness>/ and make the script fail.
+# timeout-*, oom-*) are written to build-asan/findings/<harness>/ and make the script fail.
 #   scripts/fuzz.sh [SECONDS=20] [HARNESS...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-20}"
 shift || true
 root="$PWD"
-tree=build-fuzz
-CC=clang CXX=clang++ cmake -S . -B "$tree" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DRACER_FUZZ=ON \
-  -DBUILD_TESTING=OFF -DRACER_BUILD_BENCHMARKS=OFF -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g" \
-  ${CMAKE_CXX_COMPILER_LAUNCHER:+-DCMAKE_CXX_COMPILER_LAUNCHER=$CMAKE_CXX_COMPILER_LAUNCHER} \
-  >/dev/null
+tree=$(scripts/asan_tree.sh)
 build_start=$(date +%s)
 cmake --build "$tree" -j2 --target racer_fuzz
 echo "fuzz.sh: build took $(( $(date +%s) - build_start )) s" >&2

@@ -1,26 +1,30 @@
 #!/usr/bin/env bash
 # CI steps after scripts/test.sh:
-#  1. ASan + UBSan (RACER_SANITIZE=ON, -O1) over the whole test suite in build-asan/ (the racer
-#     binary the CLI tests run is instrumented too), except RACER_ASAN_EXCLUDE below.
+#  1. ASan + UBSan over the whole test suite in build-asan/ (scripts/asan_tree.sh: clang, -O1,
+#     the tree scripts/fuzz.sh builds its harnesses in; the racer binary the CLI tests run is
+#     instrumented too), except RACER_SANITIZE_EXCLUDE below.
 #  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the worker
 #     pools, the replanner's candidate threads (racing_optimizer_test, `racer plan` local
 #     replans, closed-loop runs), the live loop (grabber thread) and `racer live`.
-# Suppressions in scripts/sanitizer/ cover third-party driver plugins only (see the files).
+# Suppressions in scripts/sanitizer/ cover third-party libraries only (see the files).
 #   scripts/test_sanitize.sh [asan|tsan|all]   (default all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/install_deps.sh
 which="${1:-all}"
 jobs=2  # the CI machine has two cores
-# Closed-loop integration tests: minutes each under ASan on 2 cores; the same code paths run in
-# the CLI tests (simulate, replay, record). Excluded from the ASan run only.
-RACER_ASAN_EXCLUDE='ClosedLoop\.'
+# Tests that assert wall-clock real-time behaviour of the racer binary (frames dropped, latency,
+# a UDP vehicle keeping pace): a sanitizer's 2-15x slowdown breaks their premise, not the code.
+# Their code runs instrumented in other tests: the live loop on simulated time (live_test),
+# `racer live`'s options and errors, the MAVLink threads (flight_link_test,
+# offboard_client_test). They run in the uninstrumented suite (scripts/test.sh).
+RACER_SANITIZE_EXCLUDE='LiveCommand\.ReplayKeepsRealTime|LiveCommand\.TwiceOverloaded|LiveCommand\.SlowPlanner|LiveCommand\.DurationAndSpeed|SitlCommand\.SampleTrack'
 # Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
-# the whole suite but RACER_ASAN_EXCLUDE, as the ASan run). The default is the multi-threaded
-# parts: the worker pool, the replanner's candidates (racing_optimizer_test), the planner's
-# evaluation threads (racing_cost_test), batch runs, the
-# renderer's rows, the live loop's grabber thread, `racer live` / `plan` / `simulate` / `fly` /
-# `sitl` (planning thread, MAVLink threads) through the racer binary.
+# the whole suite but RACER_SANITIZE_EXCLUDE, as the ASan run). The default is the
+# multi-threaded parts: the worker pool, the replanner's candidates (racing_optimizer_test), the
+# planner's evaluation threads (racing_cost_test), batch runs, the renderer's rows, the live
+# loop's grabber thread, `racer live` / `plan` / `simulate` / `fly` / `sitl` (planning thread,
+# MAVLink threads) through the racer binary.
 read -r -a tsan_targets <<< "${RACER_TSAN_TARGETS:-worker_pool_test racing_optimizer_test racing_cost_test batch_test depth_camera_test live_test live_command_test plan_command_test fly_command_test sitl_command_test flight_link_test offboard_client_test racer}"
 
 supp="$PWD/scripts/sanitizer"
@@ -33,27 +37,16 @@ step() { echo "test_sanitize: $1 took $(( $(date +%s) - $2 )) s" >&2; }
 
 if [ "$which" = all ] || [ "$which" = asan ]; then
   start=$(date +%s)
-  cmake -S . -B build-asan "${flags[@]}" -DRACER_SANITIZE=ON >/dev/null
+  tree=$(scripts/asan_tree.sh)
   # Set before the build too: gtest test discovery runs each test executable at build time.
   export ASAN_OPTIONS="detect_leaks=1:abort_on_error=0:halt_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1"
   export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1:suppressions=$supp/ubsan.supp"
-  # The labels of RACER_ASAN_LABELS (default: the whole suite but the closed-loop runs).
-  if [ -n "${RACER_ASAN_LABELS:-}" ]; then
-    asan_targets=()
-    for dir in ${RACER_ASAN_LABELS//|/ }; do
-      for src in tests/"$dir"/*_test.cpp; do asan_targets+=("$(basename "$src" .cpp)"); done
-    done
-    cmake --build build-asan -j"$jobs" --target "${asan_targets[@]}"
-  else
-    cmake --build build-asan -j"$jobs"
-  fi
+  cmake --build "$tree" -j"$jobs"
   step "ASan build" "$start"
   start=$(date +%s)
-  label_args=()
-  [ -n "${RACER_ASAN_LABELS:-}" ] && label_args=(-L "${RACER_ASAN_LABELS}")
-  ctest --test-dir build-asan "${label_args[@]}" -E "$RACER_ASAN_EXCLUDE|_NOT_BUILT" \
-    --output-on-failure -j"$jobs" --timeout 900
+  ctest --test-dir "$tree" -E "$RACER_SANITIZE_EXCLUDE" --output-on-failure -j"$jobs" \
+    --timeout 900
   step "ASan + UBSan tests" "$start"
   unset ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS
 fi
@@ -63,10 +56,10 @@ if [ "$which" = all ] || [ "$which" = tsan ]; then
   cmake -S . -B build-tsan "${flags[@]}" -DRACER_TSAN=ON >/dev/null
   # Set before the build too: gtest test discovery runs each test executable at build time.
   export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
-  tsan_exclude='_NOT_BUILT|python_tests'  # the Python module is built with "all" only
+  tsan_exclude="$RACER_SANITIZE_EXCLUDE|_NOT_BUILT|python_tests"  # python: built with "all" only
   if [ "${tsan_targets[*]}" = all ]; then
     cmake --build build-tsan -j"$jobs"
-    tsan_exclude="$RACER_ASAN_EXCLUDE|_NOT_BUILT"
+    tsan_exclude="$RACER_SANITIZE_EXCLUDE|_NOT_BUILT"
   else
     cmake --build build-tsan -j"$jobs" --target "${tsan_targets[@]}"
   fi

@@ -30,7 +30,7 @@ endif()
 
 # Tests of wall-clock real-time behaviour (frame drops, latency) run alone, never beside
 # another test competing for the two cores.
-set(RACER_REAL_TIME_TESTS live_test live_command_test sitl_command_test)
+set(RACER_REAL_TIME_TESTS live_command_test sitl_command_test)
 
 # racer_add_tests(<label> <libs...>): one executable per *_test.cpp in the calling folder. Its
 # tests carry <label> and the folder's name (`ctest -L planning`, the sanitizer steps' labels).

@@ -1,5 +1,5 @@
 // Real-time loop of `racer live`: grabber thread -> single-slot mailbox -> processing thread
-// (see live.h), device specs and the replay device.
+// (see live.h), its time bases (wall clock, simulated), device specs and the replay device.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -15,11 +15,22 @@ double msBetween(LiveClock::time_point a, LiveClock::time_point b) {
   return std::chrono::duration<double, std::milli>(b - a).count();
 }
 
-/// A recorded DepthSource released on the wall clock at its recorded rate.
+LiveClock::duration toDuration(double seconds) {
+  return std::chrono::duration_cast<LiveClock::duration>(std::chrono::duration<double>(seconds));
+}
+
+class WallLiveTime : public LiveTime {
+ public:
+  LiveClock::time_point now() const override { return LiveClock::now(); }
+  void sleepUntil(LiveClock::time_point t) override { std::this_thread::sleep_until(t); }
+};
+
+/// A recorded DepthSource released on a time base at its recorded rate.
 class ReplayDevice : public LiveDevice {
  public:
-  ReplayDevice(std::unique_ptr<DepthSource> source, std::string name, ReplayDeviceOptions options)
-      : source_(std::move(source)), name_(std::move(name)), options_(options) {}
+  ReplayDevice(std::unique_ptr<DepthSource> source, std::string name, ReplayDeviceOptions options,
+               LiveTime& time)
+      : source_(std::move(source)), name_(std::move(name)), options_(options), time_(time) {}
 
   Grab grab(double timeout_s, DepthImage* image) override {
     if (!have_pending_) {
@@ -28,19 +39,16 @@ class ReplayDevice : public LiveDevice {
       if (!started_) {
         started_ = true;
         t0_ = pending_.t;
-        start_ = LiveClock::now();
+        start_ = time_.now();
       }
     }
-    const auto offset =
-        std::chrono::duration<double>(std::max(0.0, (pending_.t - t0_) / options_.speed));
-    const auto release = start_ + std::chrono::duration_cast<LiveClock::duration>(offset);
-    const auto give_up = LiveClock::now() + std::chrono::duration_cast<LiveClock::duration>(
-                                                std::chrono::duration<double>(timeout_s));
+    const auto release = start_ + toDuration(std::max(0.0, (pending_.t - t0_) / options_.speed));
+    const auto give_up = time_.now() + toDuration(timeout_s);
     if (release > give_up) {
-      std::this_thread::sleep_until(give_up);
+      time_.sleepUntil(give_up);
       return Grab::kTimeout;
     }
-    std::this_thread::sleep_until(release);
+    time_.sleepUntil(release);
     *image = std::move(pending_);
     have_pending_ = false;
     return Grab::kFrame;
@@ -53,6 +61,7 @@ class ReplayDevice : public LiveDevice {
   std::unique_ptr<DepthSource> source_;
   std::string name_;
   ReplayDeviceOptions options_;
+  LiveTime& time_;
   DepthImage pending_;
   bool have_pending_ = false;
   bool started_ = false;
@@ -61,6 +70,69 @@ class ReplayDevice : public LiveDevice {
 };
 
 }  // namespace
+
+void LiveTime::sleepFor(double seconds) { sleepUntil(now() + toDuration(seconds)); }
+
+LiveTime& wallLiveTime() {
+  static WallLiveTime time;
+  return time;
+}
+
+LiveClock::time_point SimulatedLiveTime::now() const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return now_;
+}
+
+void SimulatedLiveTime::sleepUntil(LiveClock::time_point t) {
+  std::unique_lock<std::mutex> lock(mutex_);
+  if (t <= now_) return;
+  Sleeper self{t};
+  sleepers_.push_back(&self);
+  ++blocked_;
+  advanceIfAllBlocked();
+  woken_.wait(lock, [&] { return self.woken; });
+  sleepers_.erase(std::find(sleepers_.begin(), sleepers_.end(), &self));
+}
+
+void SimulatedLiveTime::enter() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++participants_;
+}
+
+void SimulatedLiveTime::leave() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  --participants_;
+  advanceIfAllBlocked();
+}
+
+void SimulatedLiveTime::blockIdle() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  ++blocked_;
+  advanceIfAllBlocked();
+}
+
+void SimulatedLiveTime::unblockIdle() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  --blocked_;
+}
+
+void SimulatedLiveTime::advanceIfAllBlocked() {
+  if (blocked_ < participants_) return;
+  const Sleeper* earliest = nullptr;
+  for (const Sleeper* s : sleepers_)
+    if (!s->woken && (!earliest || s->wake < earliest->wake)) earliest = s;
+  if (!earliest) return;  // every participant idle: nothing can move time
+  now_ = std::max(now_, earliest->wake);
+  // The woken count as running from here, before they are scheduled, so that no other thread
+  // blocking meanwhile moves time past them.
+  for (Sleeper* s : sleepers_) {
+    if (!s->woken && s->wake <= now_) {
+      s->woken = true;
+      --blocked_;
+    }
+  }
+  woken_.notify_all();
+}
 
 DeviceSpec parseDeviceSpec(const std::string& text) {
   const std::size_t colon = text.find(':');
@@ -94,11 +166,17 @@ bool ReplayDeviceOptions::isValid(std::string* why) const {
 }
 
 std::unique_ptr<LiveDevice> openReplay(std::unique_ptr<DepthSource> source, const std::string& name,
-                                       ReplayDeviceOptions options) {
+                                       ReplayDeviceOptions options, LiveTime& time) {
   std::string why;
   if (!options.isValid(&why)) throw std::invalid_argument("ReplayDeviceOptions: " + why);
   if (!source) throw std::invalid_argument("openReplay: no source");
-  return std::make_unique<ReplayDevice>(std::move(source), name, options);
+  return std::make_unique<ReplayDevice>(std::move(source), name, options, time);
+}
+
+void LatestFrameMailbox::wakeIdleTaker() {
+  if (!taker_idle_) return;
+  taker_idle_ = false;
+  time_.unblockIdle();
 }
 
 bool LatestFrameMailbox::put(LiveFrame frame) {
@@ -107,6 +185,7 @@ bool LatestFrameMailbox::put(LiveFrame frame) {
     std::lock_guard<std::mutex> lock(mutex_);
     replaced = slot_.has_value();
     slot_ = std::move(frame);
+    wakeIdleTaker();
   }
   ready_.notify_one();
   return replaced;
@@ -114,6 +193,10 @@ bool LatestFrameMailbox::put(LiveFrame frame) {
 
 bool LatestFrameMailbox::take(LiveFrame* frame) {
   std::unique_lock<std::mutex> lock(mutex_);
+  if (!slot_ && !closed_) {
+    taker_idle_ = true;
+    time_.blockIdle();
+  }
   ready_.wait(lock, [&] { return slot_.has_value() || closed_; });
   if (!slot_) return false;
   *frame = std::move(*slot_);
@@ -125,6 +208,7 @@ void LatestFrameMailbox::close() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     closed_ = true;
+    wakeIdleTaker();
   }
   ready_.notify_all();
 }
@@ -149,23 +233,22 @@ bool LiveLoopOptions::isValid(std::string* why) const {
 }
 
 LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
-                      const LiveLoopOptions& options) {
+                      const LiveLoopOptions& options, LiveTime& time) {
   std::string why;
   if (!options.isValid(&why)) throw std::invalid_argument("LiveLoopOptions: " + why);
-  LatestFrameMailbox mailbox;
+  LatestFrameMailbox mailbox(time);
   std::atomic<bool> stop{false};
   std::atomic<std::int64_t> captured{0}, replaced{0};
   std::exception_ptr grab_error;
   bool stream_ended = false;
 
-  const LiveClock::time_point start = LiveClock::now();
+  const LiveClock::time_point start = time.now();
   const LiveClock::time_point deadline =
-      options.duration > 0.0 ? start + std::chrono::duration_cast<LiveClock::duration>(
-                                           std::chrono::duration<double>(options.duration))
-                             : LiveClock::time_point::max();
+      options.duration > 0.0 ? start + toDuration(options.duration) : LiveClock::time_point::max();
   // Short grab slices keep the grabber responsive to stop; grab_timeout is their sum.
   const double slice = std::min(0.1, options.grab_timeout);
 
+  time.enter();  // the grabber takes part in the time base from before it starts
   std::thread grabber([&] {
     try {
       std::int64_t sequence = 0;
@@ -185,7 +268,7 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
           continue;
         }
         waited = 0.0;
-        frame.captured = LiveClock::now();
+        frame.captured = time.now();
         if (frame.captured >= deadline) break;  // not counted: after the run
         frame.sequence = sequence++;
         captured.fetch_add(1);
@@ -195,6 +278,7 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
       grab_error = std::current_exception();
     }
     mailbox.close();
+    time.leave();
   });
 
   LiveStats stats;
@@ -203,13 +287,13 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
   try {
     LiveFrame frame;
     while (mailbox.take(&frame)) {
-      const LiveClock::time_point begin = LiveClock::now();
+      const LiveClock::time_point begin = time.now();
       if (begin >= deadline) {
         ++left_at_stop;
         break;
       }
       for (int k = 0; k < options.overload; ++k) process(frame, k);
-      const LiveClock::time_point end = LiveClock::now();
+      const LiveClock::time_point end = time.now();
       ++stats.processed;
       stats.latency_ms.push_back(msBetween(frame.captured, end));
       stats.wait_ms.push_back(msBetween(frame.captured, begin));
@@ -221,7 +305,9 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
   }
   stop.store(true);
   mailbox.close();
+  time.blockIdle();  // the grabber may still sleep on the time base until its grab slice ends
   grabber.join();
+  time.unblockIdle();
   if (mailbox.discard()) ++left_at_stop;
   if (process_error) std::rethrow_exception(process_error);
   if (grab_error) std::rethrow_exception(grab_error);
@@ -229,7 +315,7 @@ LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
   stats.captured = captured.load();
   stats.dropped = replaced.load() + left_at_stop;
   stats.driver_drops = device.driverDrops();
-  stats.wall_s = std::chrono::duration<double>(LiveClock::now() - start).count();
+  stats.wall_s = std::chrono::duration<double>(time.now() - start).count();
   stats.stop_reason = stream_ended ? "end of stream" : "duration";
   return stats;
 }

@@ -1,11 +1,14 @@
 // Real-time loop of `racer live`: mailbox semantics, a replayed 30 Hz stream kept in real time,
-// 2x overload dropping frames instead of queueing latency, device failures as one-line errors.
-// These run on the wall clock, so bounds are generous and justified against a loaded CI machine.
+// overload dropping frames instead of queueing latency, device failures as one-line errors.
+// The loop runs on a SimulatedLiveTime (processing "takes" simulated time), so every count and
+// latency is exact and no test sleeps; the wall clock is exercised end to end by `racer live`
+// (tests/apps/live_command_test.cpp).
 #include "racer/datasets/live.h"
 
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <mutex>
 #include <thread>
 
 namespace racer::datasets {
@@ -13,6 +16,9 @@ namespace {
 
 constexpr double kRate = 30.0;  // Hz, the camera rate of the pipeline
 constexpr double kPeriodMs = 1000.0 / kRate;
+// Simulated times are whole nanoseconds: a duration of d seconds is d truncated to 1 ns, and a
+// sum of up to a few hundred such sleeps stays within 1 us of the exact value.
+constexpr double kTimeToleranceMs = 1e-3;
 
 /// n frames of a small constant image at kRate on a clock starting at t0.
 class SyntheticSource : public DepthSource {
@@ -45,19 +51,21 @@ class SyntheticSource : public DepthSource {
 /// A device that never delivers a frame.
 class SilentDevice : public LiveDevice {
  public:
+  explicit SilentDevice(LiveTime& time) : time_(time) {}
   Grab grab(double timeout_s, DepthImage*) override {
-    std::this_thread::sleep_for(std::chrono::duration<double>(timeout_s));
+    time_.sleepFor(timeout_s);
     return Grab::kTimeout;
   }
   const core::PinholeCamera& camera() const override { return camera_; }
   std::string name() const override { return "silent"; }
 
  private:
+  LiveTime& time_;
   core::PinholeCamera camera_;
 };
 
-void sleepMs(double ms) {
-  std::this_thread::sleep_for(std::chrono::duration<double, std::milli>(ms));
+double msSinceEpoch(const LiveTime& time) {
+  return std::chrono::duration<double, std::milli>(time.now().time_since_epoch()).count();
 }
 
 LiveFrame frame(std::int64_t sequence) {
@@ -83,15 +91,49 @@ TEST(LatestFrameMailbox, KeepsOnlyTheNewestFrame) {
 }
 
 TEST(LatestFrameMailbox, TakeWaitsForAFrame) {
-  LatestFrameMailbox box;
+  SimulatedLiveTime time;
+  LatestFrameMailbox box(time);
+  time.enter();
   std::thread producer([&] {
-    sleepMs(50);
+    time.sleepFor(0.050);
     box.put(frame(7));
+    time.leave();
   });
   LiveFrame got;
-  ASSERT_TRUE(box.take(&got));
+  ASSERT_TRUE(box.take(&got));  // idle: time moves to the producer's wake-up
   EXPECT_EQ(got.sequence, 7);
+  EXPECT_NEAR(msSinceEpoch(time), 50.0, kTimeToleranceMs);
   producer.join();
+}
+
+TEST(SimulatedLiveTime, StandsStillWhileAThreadRunsAndJumpsWhenAllSleep) {
+  SimulatedLiveTime time;
+  std::mutex mutex;
+  std::vector<std::pair<char, double>> events;
+  auto record = [&](char who) {
+    std::lock_guard<std::mutex> lock(mutex);
+    events.emplace_back(who, msSinceEpoch(time));
+  };
+  time.enter();
+  std::thread b([&] {
+    time.sleepFor(0.015);
+    record('B');
+    time.leave();
+  });
+  // However long this thread takes on the wall clock between its sleeps, B cannot be woken at
+  // 15 ms before this thread sleeps past it.
+  time.sleepFor(0.010);
+  record('A');
+  time.sleepFor(0.010);
+  record('A');
+  b.join();
+  ASSERT_EQ(events.size(), 3u);
+  EXPECT_EQ(events[0].first, 'A');
+  EXPECT_NEAR(events[0].second, 10.0, kTimeToleranceMs);
+  EXPECT_EQ(events[1].first, 'B');
+  EXPECT_NEAR(events[1].second, 15.0, kTimeToleranceMs);
+  EXPECT_EQ(events[2].first, 'A');
+  EXPECT_NEAR(events[2].second, 20.0, kTimeToleranceMs);
 }
 
 TEST(DeviceSpec, ParsesTheThreeKinds) {
@@ -110,97 +152,112 @@ TEST(DeviceSpec, ParsesTheThreeKinds) {
 }
 
 TEST(LiveLoop, ReplayKeepsRealTimeAt30Hz) {
-  // 150 frames = 5 s. Processing sleeps 5 ms, far below the 33 ms period: a frame is dropped
-  // only if the processing thread stalls by more than ~28 ms. Allow 2 % (3 frames) for
-  // scheduler stalls on a loaded 2-core CI machine; a quiet machine drops none.
+  // 150 frames = 4.97 s at 30 Hz. Processing takes 5 ms, far below the 33 ms period: no frame
+  // waits, none is dropped, each is done 5 ms after its release.
   constexpr int kFrames = 150;
-  constexpr double kMaxDropShare = 0.02;
-  constexpr double kProcessMs = 5.0;
-  auto device = openReplay(std::make_unique<SyntheticSource>(kFrames), "replay:synthetic");
+  constexpr double kProcessS = 0.005;
+  SimulatedLiveTime time;
+  auto device =
+      openReplay(std::make_unique<SyntheticSource>(kFrames), "replay:synthetic", {}, time);
   std::vector<double> frame_times;
   const LiveStats stats = runLiveLoop(
       *device,
       [&](const LiveFrame& f, int) {
         frame_times.push_back(f.image.t);
-        sleepMs(kProcessMs);
+        time.sleepFor(kProcessS);
       },
-      LiveLoopOptions{});
+      LiveLoopOptions{}, time);
   EXPECT_EQ(stats.stop_reason, "end of stream");
   EXPECT_EQ(stats.captured, kFrames);
-  EXPECT_EQ(stats.captured, stats.processed + stats.dropped);
-  EXPECT_LE(stats.dropRate(), kMaxDropShare);
-  // Released at the recorded rate: 149 periods = 4.97 s; +0.5 s for start-up and stalls.
-  EXPECT_GE(stats.wall_s, (kFrames - 1) / kRate - 0.05);
-  EXPECT_LE(stats.wall_s, (kFrames - 1) / kRate + 0.5);
-  // Latency = wait + 5 ms processing; the median is unaffected by rare stalls: < 1 period.
-  EXPECT_LT(medianP95(stats.latency_ms).first, kPeriodMs);
+  EXPECT_EQ(stats.processed, kFrames);
+  EXPECT_EQ(stats.dropped, 0);
+  // Released at the recorded rate: the last frame at 149 periods, done 5 ms later.
+  EXPECT_NEAR(stats.wall_s * 1e3, (kFrames - 1) * kPeriodMs + kProcessS * 1e3, kTimeToleranceMs);
+  const auto [median, p95] = medianP95(stats.latency_ms);
+  EXPECT_NEAR(median, kProcessS * 1e3, kTimeToleranceMs);
+  EXPECT_NEAR(p95, kProcessS * 1e3, kTimeToleranceMs);
+  EXPECT_NEAR(medianP95(stats.wait_ms).second, 0.0, kTimeToleranceMs);
   // Recorded timestamps pass through unchanged, in order.
-  ASSERT_FALSE(frame_times.empty());
+  ASSERT_EQ(frame_times.size(), std::size_t(kFrames));
   EXPECT_DOUBLE_EQ(frame_times.front(), 100.0);
   EXPECT_TRUE(std::is_sorted(frame_times.begin(), frame_times.end()));
 }
 
-TEST(LiveLoop, TwiceOverloadedDropsFramesInsteadOfBuildingLatency) {
-  // Each repetition costs one frame period; overload 2 makes processing take 2 periods, so
-  // about every other frame must be dropped (0.5). A queue instead would hold 75 frames after
-  // 5 s: 2.5 s of latency. Bounds: drop share in [0.35, 0.65]; p95 latency below
-  // process (2 periods) + wait (at most 1 period) + 100 ms for stalls = 200 ms.
+TEST(LiveLoop, OverloadDropsFramesInsteadOfBuildingLatency) {
+  // Each of the 2 repetitions costs 41.1 ms: 82.2 ms = 2.466 periods per processed frame. A
+  // processing run that starts at 82.2 k ms takes the newest frame released by then (one
+  // released before is dropped); no end falls on a release (nearest 67 us apart), so the order
+  // is never the scheduler's. Runs start at 0, 82.2, ..., 4932 ms (k = 0..60; frame 147), then
+  // 5014.2 ms takes frame 149 (148 replaced): 62 processed, 88 dropped. A queue instead would
+  // process all 150, the last done at 12.33 s: 7.4 s after its release.
   constexpr int kFrames = 150;
-  auto device = openReplay(std::make_unique<SyntheticSource>(kFrames), "replay:synthetic");
+  constexpr double kRepetitionS = 0.0411;
+  constexpr int kProcessed = 62;
+  SimulatedLiveTime time;
+  auto device =
+      openReplay(std::make_unique<SyntheticSource>(kFrames), "replay:synthetic", {}, time);
   LiveLoopOptions options;
   options.overload = 2;
   int calls = 0;
+  std::vector<std::int64_t> sequences;
   const LiveStats stats = runLiveLoop(
       *device,
-      [&](const LiveFrame&, int) {
+      [&](const LiveFrame& f, int repetition) {
         ++calls;
-        sleepMs(kPeriodMs);
+        if (repetition == 0) sequences.push_back(f.sequence);
+        time.sleepFor(kRepetitionS);
       },
-      options);
+      options, time);
   EXPECT_EQ(stats.captured, kFrames);
-  EXPECT_EQ(stats.captured, stats.processed + stats.dropped);
+  EXPECT_EQ(stats.processed, kProcessed);
+  EXPECT_EQ(stats.dropped, kFrames - kProcessed);
   EXPECT_EQ(calls, 2 * stats.processed);
-  EXPECT_GE(stats.dropRate(), 0.35);
-  EXPECT_LE(stats.dropRate(), 0.65);
-  const auto [median, p95] = medianP95(stats.latency_ms);
-  EXPECT_GE(median, 2 * kPeriodMs);  // processing alone takes 2 periods
-  EXPECT_LT(p95, 3 * kPeriodMs + 100.0);
-  // No growth: the last frames wait no longer than the first ones (+ 1 period for stalls).
-  const std::size_t n = stats.latency_ms.size();
-  ASSERT_GE(n, 20u);
-  double first = 0, last = 0;
-  for (std::size_t i = 0; i < 10; ++i) first += stats.latency_ms[i] / 10;
-  for (std::size_t i = n - 10; i < n; ++i) last += stats.latency_ms[i] / 10;
-  EXPECT_LT(last, first + kPeriodMs);
+  ASSERT_EQ(sequences.size(), std::size_t(kProcessed));
+  EXPECT_EQ(sequences[1], 2);  // 82.2 ms: frames 1 (33.3 ms) and 2 (66.7 ms) arrived, 1 dropped
+  EXPECT_EQ(sequences[kProcessed - 2], 147);
+  EXPECT_EQ(sequences.back(), 149);
+  // Latency = processing (82.2 ms) + the wait since the frame's release (< 1 period, as a newer
+  // frame would have replaced it), for the later frames as for the first: no growth. The last
+  // frame has no successor: released at 4966.7 ms, taken at 5014.2, done at 5096.4 ms.
+  ASSERT_EQ(stats.latency_ms.size(), std::size_t(kProcessed));
+  for (int i = 0; i + 1 < kProcessed; ++i) {
+    EXPECT_GE(stats.latency_ms[i], 2e3 * kRepetitionS - kTimeToleranceMs) << i;
+    EXPECT_LT(stats.latency_ms[i], 2e3 * kRepetitionS + kPeriodMs) << i;
+  }
+  EXPECT_NEAR(stats.latency_ms.back(), 5096.4 - 149 * kPeriodMs, kTimeToleranceMs);
+  EXPECT_NEAR(stats.wall_s * 1e3, 5096.4, kTimeToleranceMs);
 }
 
 TEST(LiveLoop, DurationStopsAnEndlessStream) {
-  // 1 s of a 10 000-frame stream: ~30 frames captured; +-6 for start-up and stalls.
-  auto device = openReplay(std::make_unique<SyntheticSource>(10000), "replay:synthetic");
+  // 1 s of a 10 000-frame stream with instant processing: frames 0..29 (frame 30 is released
+  // at the deadline, after the run), none dropped.
+  SimulatedLiveTime time;
+  auto device = openReplay(std::make_unique<SyntheticSource>(10000), "replay:synthetic", {}, time);
   LiveLoopOptions options;
   options.duration = 1.0;
   const LiveStats stats = runLiveLoop(
-      *device, [](const LiveFrame&, int) {}, options);
+      *device, [](const LiveFrame&, int) {}, options, time);
   EXPECT_EQ(stats.stop_reason, "duration");
-  EXPECT_NEAR(stats.captured, 30, 6);
-  EXPECT_EQ(stats.captured, stats.processed + stats.dropped);
-  EXPECT_NEAR(stats.wall_s, 1.0, 0.3);
+  EXPECT_EQ(stats.captured, 30);
+  EXPECT_EQ(stats.processed, 30);
+  EXPECT_EQ(stats.dropped, 0);
+  EXPECT_NEAR(stats.wall_s * 1e3, 1000.0, kTimeToleranceMs);
 }
 
 TEST(LiveLoop, DeviceWithoutFramesFailsAfterTheGrabTimeout) {
-  SilentDevice device;
+  SimulatedLiveTime time;
+  SilentDevice device(time);
   LiveLoopOptions options;
   options.grab_timeout = 0.3;
-  const auto start = std::chrono::steady_clock::now();
   try {
     runLiveLoop(
-        device, [](const LiveFrame&, int) {}, options);
+        device, [](const LiveFrame&, int) {}, options, time);
     FAIL() << "expected DeviceError";
   } catch (const DeviceError& e) {
     EXPECT_NE(std::string(e.what()).find("silent: no frame for"), std::string::npos) << e.what();
   }
-  const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  EXPECT_LT(s, 2.0);  // 0.3 s + one 0.1 s grab slice, with room for a slow machine
+  // Three 0.1 s grab slices.
+  EXPECT_NEAR(msSinceEpoch(time), 300.0, kTimeToleranceMs);
 }
 
 TEST(LiveLoop, ARecordedGapLongerThanTheGrabTimeoutIsNoFailure) {
@@ -217,13 +274,14 @@ TEST(LiveLoop, ARecordedGapLongerThanTheGrabTimeoutIsNoFailure) {
    private:
     int calls_ = 0;
   };
-  auto device = openReplay(std::make_unique<GapSource>(), "replay:gap");
+  SimulatedLiveTime time;
+  auto device = openReplay(std::make_unique<GapSource>(), "replay:gap", {}, time);
   LiveLoopOptions options;
   options.grab_timeout = 0.3;
   const LiveStats stats = runLiveLoop(
-      *device, [](const LiveFrame&, int) {}, options);
+      *device, [](const LiveFrame&, int) {}, options, time);
   EXPECT_EQ(stats.processed, 2);
-  EXPECT_NEAR(stats.wall_s, 1.0, 0.3);
+  EXPECT_NEAR(stats.wall_s * 1e3, 1000.0, kTimeToleranceMs);
 }
 
 TEST(LiveLoop, ProcessingErrorsPropagateAndStopTheGrabber) {

@@ -72,17 +72,72 @@ struct V4l2Options {
 std::unique_ptr<LiveDevice> openV4l2(const std::string& path, const core::PinholeCamera& camera,
                                      V4l2Options options = {});
 
+using LiveClock = std::chrono::steady_clock;
+
+/// Time base of the live loop and of the replay device: the wall clock in flight
+/// (wallLiveTime()); tests pass a SimulatedLiveTime, so that the loop's dropping and latency
+/// logic runs deterministically, without sleeps.
+class LiveTime {
+ public:
+  virtual ~LiveTime() = default;
+  virtual LiveClock::time_point now() const = 0;
+  /// Blocks the calling thread until now() >= t.
+  virtual void sleepUntil(LiveClock::time_point t) = 0;
+  void sleepFor(double seconds);
+  /// For a simulated time base (no-ops on the wall clock): a thread joins (enter) or leaves the
+  /// threads whose progress time waits for, or is about to block (blockIdle) on something other
+  /// than time (a frame, a thread's end) until unblockIdle. The waker calls unblockIdle on the
+  /// waiter's behalf, before it can block itself (LatestFrameMailbox::put).
+  virtual void enter() {}
+  virtual void leave() {}
+  virtual void blockIdle() {}
+  virtual void unblockIdle() {}
+};
+/// The process's steady clock and std::this_thread::sleep_until.
+LiveTime& wallLiveTime();
+
+/// Discrete-event time shared by the threads of one live loop: time stands still while any
+/// participating thread runs, and jumps to the earliest wake-up once every participant is
+/// blocked (asleep in sleepUntil, or idle: waiting for a frame or a thread's end). Starts with
+/// one participant (the thread that runs the loop; runLiveLoop enters its grabber thread) at
+/// LiveClock's epoch. "Work" on a participant is a sleepFor of its duration. A wait that
+/// nothing can end (every participant idle) blocks for ever, as it would on the wall clock.
+class SimulatedLiveTime : public LiveTime {
+ public:
+  LiveClock::time_point now() const override;
+  void sleepUntil(LiveClock::time_point t) override;
+  void enter() override;
+  void leave() override;
+  void blockIdle() override;
+  void unblockIdle() override;
+
+ private:
+  struct Sleeper {
+    LiveClock::time_point wake;
+    bool woken = false;
+  };
+  void advanceIfAllBlocked();  // with mutex_ held
+
+  mutable std::mutex mutex_;
+  std::condition_variable woken_;
+  LiveClock::time_point now_{};
+  int participants_ = 1;
+  int blocked_ = 0;
+  std::vector<Sleeper*> sleepers_;
+};
+
 struct ReplayDeviceOptions {
   /// Playback speed: 1 = the recorded rate; frame k is released at
   /// start + (t_k - t_0) / speed on the wall clock.
   double speed = 1.0;
   bool isValid(std::string* why) const;
 };
-/// A recorded source released at its recorded rate on the wall clock. Frames are decoded
-/// before their release time (as a driver delivers finished frames). Frames keep their
-/// recorded timestamps, so odometry from the recording lines up.
+/// A recorded source released at its recorded rate on `time` (the wall clock unless given).
+/// Frames are decoded before their release time (as a driver delivers finished frames). Frames
+/// keep their recorded timestamps, so odometry from the recording lines up.
 std::unique_ptr<LiveDevice> openReplay(std::unique_ptr<DepthSource> source, const std::string& name,
-                                       ReplayDeviceOptions options = {});
+                                       ReplayDeviceOptions options = {},
+                                       LiveTime& time = wallLiveTime());
 
 /// Pose of the body in the world for a frame time. Replay: the dataset's poses; devices: a
 /// constant pose (no odometry on this machine; plug a VIO / mocap source in here).
@@ -122,9 +177,7 @@ class PoseHistoryOdometry : public OdometrySource {
   double gap_;
 };
 
-using LiveClock = std::chrono::steady_clock;
-
-/// One captured frame with the wall-clock time it arrived from the device.
+/// One captured frame with the time (of the loop's time base) it arrived from the device.
 struct LiveFrame {
   DepthImage image;
   LiveClock::time_point captured{};
@@ -132,9 +185,11 @@ struct LiveFrame {
 };
 
 /// Single-slot mailbox between the grabber and the processing thread: put() replaces a frame
-/// that was not taken yet (the caller counts it as dropped), take() waits for a frame.
+/// that was not taken yet (the caller counts it as dropped), take() waits for a frame (idle on
+/// `time` while it waits).
 class LatestFrameMailbox {
  public:
+  explicit LatestFrameMailbox(LiveTime& time = wallLiveTime()) : time_(time) {}
   /// Stores the frame; returns true when it replaced one that was never taken.
   bool put(LiveFrame frame);
   /// Waits for a frame or close(); false when closed and empty.
@@ -145,14 +200,18 @@ class LatestFrameMailbox {
   bool discard();
 
  private:
+  void wakeIdleTaker();  // with mutex_ held
+
+  LiveTime& time_;
   std::mutex mutex_;
   std::condition_variable ready_;
   std::optional<LiveFrame> slot_;
   bool closed_ = false;
+  bool taker_idle_ = false;  // a take() is waiting and counted idle on time_
 };
 
 struct LiveLoopOptions {
-  double duration = 0.0;      ///< s of wall clock; 0 = until the device ends (replay)
+  double duration = 0.0;      ///< s of the loop's time; 0 = until the device ends (replay)
   int overload = 1;           ///< testing aid: each frame's processing runs this many times
   double grab_timeout = 2.0;  ///< s without a frame = device failure (not for scheduled())
   bool isValid(std::string* why) const;
@@ -175,10 +234,11 @@ struct LiveStats {
 using LiveProcess = std::function<void(const LiveFrame& frame, int repetition)>;
 
 /// Runs the grabber thread and processes on the calling thread until the device ends or
-/// options.duration passed. Throws DeviceError from the device (after stopping the grabber),
+/// options.duration passed on `time` (the wall clock unless given; a replay device must run on
+/// the same time base). Throws DeviceError from the device (after stopping the grabber),
 /// std::invalid_argument for invalid options; exceptions from `process` propagate likewise.
 LiveStats runLiveLoop(LiveDevice& device, const LiveProcess& process,
-                      const LiveLoopOptions& options);
+                      const LiveLoopOptions& options, LiveTime& time = wallLiveTime());
 
 /// Median and 95th percentile (nearest rank) of values; {0, 0} when empty.
 std::pair<double, double> medianP95(std::vector<double> values);
