@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "racer/core/random.h"
 #include "racer/core/status.h"
 #include "racer/runtime/perception_stage.h"
 
@@ -47,7 +48,8 @@ FaultProfile drawFaultMix(std::uint32_t seed, const FaultMixBounds& bounds) {
   f.planner_failure_rate = bounds.max_planner_failure_rate * unit(rng);
   if (unit(rng) < bounds.odometry_jump_probability) {
     f.jump_time = bounds.min_jump_time + (bounds.max_jump_time - bounds.min_jump_time) * unit(rng);
-    Eigen::Vector3d direction(normal(rng), normal(rng), 0.3 * normal(rng));
+    Eigen::Vector3d direction = core::drawVector3(normal, rng);
+    direction.z() *= 0.3;  // mostly horizontal
     if (direction.norm() < 1e-9) direction = Eigen::Vector3d::UnitX();
     f.jump_offset = (bounds.min_jump + (bounds.max_jump - bounds.min_jump) * unit(rng)) *
                     direction.normalized();

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "racer/core/random.h"
 #include "racer/core/status.h"
 
 namespace racer::sim {
@@ -45,7 +46,7 @@ OdometryErrorModel::OdometryErrorModel(const OdometryErrorOptions& options, std:
   if (!options_.isValid(&why)) throw std::invalid_argument("OdometryErrorOptions." + why);
   if (!(std::isfinite(mass) && mass > 0.0 && std::isfinite(gravity) && gravity > 0.0))
     throw std::invalid_argument("OdometryErrorModel: mass and gravity must be > 0");
-  Eigen::Vector3d direction(normal_(rng_), normal_(rng_), normal_(rng_));
+  const Eigen::Vector3d direction = core::drawVector3(normal_, rng_);
   drift_direction_ = direction.norm() > 1e-12 ? direction.normalized() : Eigen::Vector3d::UnitX();
   yaw_bias_ = options_.yaw_drift_per_distance * normal_(rng_);
 }
@@ -83,7 +84,7 @@ void OdometryErrorModel::observe(double t, const core::QuadrotorState& truth) {
     yaw_error_ += yaw_bias_ * ds;
     distance_ += ds;
     if (ds > 0.0) {  // random walk of the drift direction on the unit sphere
-      const Eigen::Vector3d step(normal_(rng_), normal_(rng_), normal_(rng_));
+      const Eigen::Vector3d step = core::drawVector3(normal_, rng_);
       const Eigen::Vector3d tangent = step - step.dot(drift_direction_) * drift_direction_;
       drift_direction_ =
           (drift_direction_ + tangent * std::sqrt(ds / options_.correlation_length)).normalized();

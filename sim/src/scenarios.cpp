@@ -166,8 +166,10 @@ bool makeScenario(const ScenarioOptions& o, const core::PinholeCamera& camera, s
                            : o.tube_diameter;
       half_height = gate.radius + 0.5 * gate.thickness;
     } else {
-      gate.size = Eigen::Vector2d(uni(o.rect_size_min.x(), o.rect_size_max.x()),
-                                  uni(o.rect_size_min.y(), o.rect_size_max.y()));
+      // Height drawn before width (core/random.h: the recorded order).
+      const double size_y = uni(o.rect_size_min.y(), o.rect_size_max.y());
+      const double size_x = uni(o.rect_size_min.x(), o.rect_size_max.x());
+      gate.size = Eigen::Vector2d(size_x, size_y);
       gate.thickness = o.rect_thickness;
       half_height = 0.5 * gate.size.y() + gate.thickness;
     }
@@ -216,7 +218,8 @@ bool makeScenario(const ScenarioOptions& o, const core::PinholeCamera& camera, s
     for (int k = 0; k < o.poles; ++k) {
       double along;
       const Eigen::Vector2d xy = clutterXY(&along);
-      world.addPole(xy, uni(0.03, 0.12), uni(1.5, 4.0));
+      const double pole_height = uni(1.5, 4.0);  // before the radius (core/random.h)
+      world.addPole(xy, uni(0.03, 0.12), pole_height);
     }
     for (int k = 0; k < o.spheres; ++k) {
       double along;

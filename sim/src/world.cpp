@@ -3,6 +3,8 @@
 #include <cmath>
 #include <random>
 
+#include "racer/core/random.h"
+
 namespace racer::sim {
 
 World::World(const core::Track& track) {
@@ -128,7 +130,7 @@ std::vector<core::Gate> World::priorMap(std::uint32_t seed) const {
   std::vector<core::Gate> prior = gates_;
   for (core::Gate& g : prior) {
     // Uniform in a ball: isotropic direction, radius r = R U^(1/3) (volume element r^2 dr).
-    Eigen::Vector3d dir(normal(rng), normal(rng), normal(rng));
+    Eigen::Vector3d dir = core::drawVector3(normal, rng);
     const double r = g.prior_uncertainty * std::cbrt(uniform(rng));
     if (dir.norm() < 1e-12) dir = Eigen::Vector3d::UnitX();
     const Eigen::Vector3d offset = r * dir.normalized();
