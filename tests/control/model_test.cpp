@@ -5,6 +5,7 @@
 
 #include "racer/control/flat_reference.h"
 #include "racer/control/quadrotor_model.h"
+#include "racer/core/random.h"
 
 namespace racer::control {
 namespace {
@@ -29,10 +30,10 @@ TEST(QuadrotorModel, JacobiansMatchFiniteDifferences) {
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int trial = 0; trial < 30; ++trial) {
     ModelState x;
-    x.p_world = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 5.0;
-    x.v_world = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 6.0;
-    x.world_q_body = expQuaternion(Eigen::Vector3d(u(rng), u(rng), u(rng)) * 1.2);
-    ModelInput in{10.0 + 8.0 * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)) * 5.0};
+    x.p_world = core::drawVector3(u, rng) * 5.0;
+    x.v_world = core::drawVector3(u, rng) * 6.0;
+    x.world_q_body = expQuaternion(core::drawVector3(u, rng) * 1.2);
+    ModelInput in{10.0 + 8.0 * u(rng), core::drawVector3(u, rng) * 5.0};
     if (trial == 0) in.body_rate.setZero();  // the small-angle branch
     const double dt = 0.05;
     StateJacobian A;
@@ -105,7 +106,7 @@ TEST(Lie, ExpLogAndRightJacobian) {
   std::mt19937 rng(2);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < 20; ++i) {
-    const Eigen::Vector3d phi = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 1.5;
+    const Eigen::Vector3d phi = core::drawVector3(u, rng) * 1.5;
     EXPECT_LT((logQuaternion(expQuaternion(phi)) - phi).norm(), 1e-12);
     const Eigen::Matrix3d Jr = rightJacobian(phi);
     for (int j = 0; j < 3; ++j) {
@@ -124,7 +125,7 @@ TEST(Lie, InverseRightJacobian) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   for (int i = 0; i < 20; ++i) {
-    const Eigen::Vector3d phi = Eigen::Vector3d(u(rng), u(rng), u(rng)) * (i == 0 ? 1e-7 : 1.5);
+    const Eigen::Vector3d phi = core::drawVector3(u, rng) * (i == 0 ? 1e-7 : 1.5);
     EXPECT_LT((inverseRightJacobian(phi) * rightJacobian(phi) - Eigen::Matrix3d::Identity()).norm(),
               1e-12);
   }

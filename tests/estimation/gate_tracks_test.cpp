@@ -10,6 +10,8 @@
 #include <limits>
 #include <random>
 
+#include "racer/core/random.h"
+
 namespace racer::estimation {
 namespace {
 
@@ -135,8 +137,7 @@ TEST_P(MovingGateIdentification, StatusFollowsTheFirstTurningPoint) {
   const int frames = static_cast<int>(std::lround((reversal + 1.4) / kFrameDt));
   for (int k = 0; k <= frames; ++k) {
     const double t = k * kFrameDt;
-    tracks.updateGates(
-        {detection(truth(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
+    tracks.updateGates({detection(truth(t) + core::drawVector3(noise, rng), t)});
     status = tracks.gateMotionStatus(0);
     if (t < reversal) {
       EXPECT_FALSE(status.identified) << "straight travel pins no phase, t=" << t;
@@ -246,7 +247,7 @@ TEST(GateTracks, ResetOfALearntMovingGateDropsHistoryBeyondItsExcursion) {
   double t = 0.0;
   for (int k = 1; k <= 30; ++k) {
     t = 0.2 + k * kFrameDt;
-    tracks.updateGates({detection(truth + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), t)});
+    tracks.updateGates({detection(truth + core::drawVector3(noise, rng), t)});
   }
   EXPECT_EQ(tracks.resets(), 1);
   EXPECT_LT((tracks.gatePrediction(0)->position(t) - truth).norm(), kPredictionTolerance);
@@ -285,8 +286,7 @@ TEST(GateTracks, PriorPatternPlusOffsetConverges) {
   GateTracks tracks(map, options);
   for (int k = 0; k < 60; ++k) {
     const double t = k * kFrameDt;
-    const Eigen::Vector3d p =
-        truth.position(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    const Eigen::Vector3d p = truth.position(t) + core::drawVector3(noise, rng);
     tracks.updateGates({detection(p, t)});
   }
   EXPECT_EQ(tracks.resets(), 0);
@@ -331,8 +331,7 @@ TEST(GateTracks, PositionStdIsThePriorThenShrinksWithDetections) {
   std::normal_distribution<double> noise(0.0, kMeasurementStd);
   const Eigen::Vector3d a_true(10.2, 0.1, 2.0);
   for (int k = 0; k < 20; ++k)
-    tracks.updateGates(
-        {detection(a_true + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)), k * kFrameDt)});
+    tracks.updateGates({detection(a_true + core::drawVector3(noise, rng), k * kFrameDt)});
   const double now = 20 * kFrameDt;
   const double std_now = tracks.gatePositionStd(0, now);
   EXPECT_GT(std_now, 0.0);

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <random>
 
+#include "racer/core/random.h"
 #include "racer/estimation/motion_tracker.h"
 #include "racer/estimation/prediction.h"
 
@@ -75,7 +76,7 @@ TEST(HarmonicFilter, FrequencyConvergesFromBankHypothesis) {
   for (int i = 1; i <= 600; ++i) {
     const double t = i / 30.0;
     filter.predictTo(t);
-    filter.update(truth.position(t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)),
+    filter.update(truth.position(t) + core::drawVector3(noise, rng),
                   Eigen::Matrix3d::Identity() * 0.0025);
   }
   EXPECT_NEAR(filter.omega(), omega_true, kOmegaTolerance);

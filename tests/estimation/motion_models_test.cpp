@@ -16,6 +16,7 @@
 #include <random>
 #include <vector>
 
+#include "racer/core/random.h"
 #include "racer/estimation/motion_tracker.h"
 #include "racer/estimation/prediction.h"
 
@@ -46,7 +47,7 @@ PositionMeasurement noisy(const core::TimeFunction& truth, double t, std::mt1993
   std::normal_distribution<double> n(0.0, kNoiseStd);
   PositionMeasurement m;
   m.t = t;
-  m.position_world = truth.position(t) + Eigen::Vector3d(n(*rng), n(*rng), n(*rng));
+  m.position_world = truth.position(t) + core::drawVector3(n, *rng);
   m.covariance_world = Eigen::Matrix3d::Identity() * kNoiseStd * kNoiseStd;
   return m;
 }
@@ -93,9 +94,8 @@ TEST(PeriodicModels, JacobianMatchesFiniteDifferences) {
       if (circle) {
         p.theta(3) = 0.5 + std::abs(u(rng));  // r > 0
         p.theta(6) = p.theta(7) = 0.0;        // the local orientation parameters at 0
-        p.frame =
-            Eigen::AngleAxisd(3.0 * u(rng), Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized())
-                .toRotationMatrix();
+        p.frame = Eigen::AngleAxisd(3.0 * u(rng), core::drawVector3(u, rng).normalized())
+                      .toRotationMatrix();
       }
       const double t = p.t_ref + 2.0 * u(rng);
       if (shape == PeriodicShape::kBackAndForth) {
@@ -238,8 +238,7 @@ Identification run(const core::TimeFunction& truth, MotionModel expected, double
                    const MotionTrackerOptions& options = explicitModels()) {
   std::mt19937 rng(seed);
   std::normal_distribution<double> prior_noise(0.0, kPriorStd);
-  const Eigen::Vector3d prior =
-      truth.position(0.0) + Eigen::Vector3d(prior_noise(rng), prior_noise(rng), prior_noise(rng));
+  const Eigen::Vector3d prior = truth.position(0.0) + core::drawVector3(prior_noise, rng);
   MotionTracker tracker(prior, kPriorStd, 0.0, options);
   Identification out;
   for (int i = 1; i <= static_cast<int>(duration * kRate); ++i) {

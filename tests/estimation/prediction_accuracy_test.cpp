@@ -9,6 +9,7 @@
 #include <memory>
 #include <random>
 
+#include "racer/core/random.h"
 #include "racer/estimation/motion_tracker.h"
 
 namespace racer::estimation {
@@ -31,8 +32,7 @@ Errors runPrediction(const core::TimeFunction& truth, const MotionTrackerOptions
   std::mt19937 rng(seed);
   std::normal_distribution<double> noise(0.0, kNoiseStd);
   std::normal_distribution<double> prior_noise(0.0, kPriorStd);
-  const Eigen::Vector3d prior =
-      truth.position(0.0) + Eigen::Vector3d(prior_noise(rng), prior_noise(rng), prior_noise(rng));
+  const Eigen::Vector3d prior = truth.position(0.0) + core::drawVector3(prior_noise, rng);
   MotionTracker tracker(prior, kPriorStd, 0.0, options);
   double sum_sq[3] = {0, 0, 0};
   int count = 0;
@@ -40,7 +40,7 @@ Errors runPrediction(const core::TimeFunction& truth, const MotionTrackerOptions
   for (int i = 1; i <= steps; ++i) {
     PositionMeasurement m;
     m.t = i / kRate;
-    m.position_world = truth.position(m.t) + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    m.position_world = truth.position(m.t) + core::drawVector3(noise, rng);
     m.covariance_world = Eigen::Matrix3d::Identity() * kNoiseStd * kNoiseStd;
     EXPECT_TRUE(tracker.update(m));
     if (m.t < kWarmup || m.t + kHorizons[2] > kDuration) continue;

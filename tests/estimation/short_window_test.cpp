@@ -15,6 +15,7 @@
 #include <random>
 #include <vector>
 
+#include "racer/core/random.h"
 #include "racer/core/track.h"
 #include "racer/estimation/motion_models.h"
 #include "racer/estimation/motion_tracker.h"
@@ -58,7 +59,7 @@ Stats shortLooks(const core::TimeFunctionPtr& truth, const Eigen::Vector3d& cent
   options.bounds.max_excursion = bound.max_excursion;
   std::vector<double> errors[2];
   for (int look = 0; look < kLooks; ++look) {
-    Eigen::Vector3d dir(normal(rng), normal(rng), normal(rng));
+    Eigen::Vector3d dir = core::drawVector3(normal, rng);
     const Eigen::Vector3d prior =
         center + prior_radius * std::cbrt(uniform(rng)) * dir.normalized();
     const double t0 = 10.0 + period * uniform(rng);
@@ -70,8 +71,7 @@ Stats shortLooks(const core::TimeFunctionPtr& truth, const Eigen::Vector3d& cent
       const double sigma = kNoiseFloor + kNoisePerM * range;
       PositionMeasurement m;
       m.t = t;
-      m.position_world =
-          truth->position(t) + sigma * Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+      m.position_world = truth->position(t) + sigma * core::drawVector3(normal, rng);
       m.covariance_world = Eigen::Matrix3d::Identity() * sigma * sigma;
       EXPECT_TRUE(tracker.update(m));
       if (t - t0 < kSettle) continue;
@@ -198,7 +198,7 @@ TEST(ShortWindow, BackAndForthIdentifiedAtATurningPoint) {
   for (double t = 0.35; t <= 1.15 + 1e-9; t += 1.0 / kRate) {
     PositionMeasurement m;
     m.t = t;
-    m.position_world = truth.position(t) + Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+    m.position_world = truth.position(t) + core::drawVector3(normal, rng);
     m.covariance_world = Eigen::Matrix3d::Identity() * 0.05 * 0.05;
     ASSERT_TRUE(tracker.update(m));
   }

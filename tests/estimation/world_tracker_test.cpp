@@ -8,6 +8,8 @@
 #include <memory>
 #include <random>
 
+#include "racer/core/random.h"
+
 namespace racer::estimation {
 namespace {
 
@@ -28,7 +30,7 @@ PositionMeasurement detect(const Eigen::Vector3d& p, double t, std::mt19937* rng
   std::normal_distribution<double> n(0.0, kNoiseStd);
   PositionMeasurement m;
   m.t = t;
-  m.position_world = p + Eigen::Vector3d(n(*rng), n(*rng), n(*rng));
+  m.position_world = p + core::drawVector3(n, *rng);
   m.covariance_world = Eigen::Matrix3d::Identity() * kNoiseStd * kNoiseStd;
   return m;
 }
@@ -187,7 +189,7 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
     const double t = i / kRate;
     ObstacleMeasurement m;
     m.center = detect(truth->position(t), t, &rng);
-    m.semi_axes = axes_true + Eigen::Vector3d(n(rng), n(rng), n(rng));
+    m.semi_axes = axes_true + core::drawVector3(n, rng);
     ASSERT_EQ(tracker.updateObstacles({m})[0], 0) << t;
   }
   EXPECT_LT((tracker.obstacleSemiAxes(0) - axes_true).norm(), kExtentError);

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "racer/core/random.h"
 #include "racer/planning/flatness.h"
 
 namespace racer::planning {
@@ -47,7 +48,7 @@ class FlatnessBatchTest : public ::testing::TestWithParam<int> {
     std::mt19937 rng(1000 + GetParam());
     std::uniform_real_distribution<double> u(-1.0, 1.0);
     const auto vec = [&](double scale) -> Eigen::Vector3d {
-      return Eigen::Vector3d(u(rng), u(rng), u(rng)) * scale;
+      return core::drawVector3(u, rng) * scale;
     };
     std::vector<Point> points(FlatnessBatch::kPoints);
     for (Point& p : points) {

@@ -8,6 +8,8 @@
 #include <functional>
 #include <random>
 
+#include "racer/core/random.h"
+
 namespace racer::planning {
 namespace {
 
@@ -102,8 +104,9 @@ TEST(FlatnessMap, OutputsSatisfyTheDragDynamics) {
   for (const auto& p : {noDrag(), someDrag()}) {
     FlatnessMap map(p);
     for (int k = 0; k < kRandomSamples; ++k) {
-      const Eigen::Vector3d v(uv(rng), uv(rng), uv(rng)), a(ua(rng), ua(rng), ua(rng)),
-          j(uj(rng), uj(rng), uj(rng));
+      const Eigen::Vector3d v = core::drawVector3(uv, rng);
+      const Eigen::Vector3d a = core::drawVector3(ua, rng);
+      const Eigen::Vector3d j = core::drawVector3(uj, rng);
       const Outputs o = run(&map, v, a, j, uyaw(rng), uyaw(rng));
       const Eigen::Matrix3d R = rotation(o.quat);
       EXPECT_NEAR(o.quat.norm(), 1.0, kResidualTolerance);
@@ -282,7 +285,7 @@ void checkBackward(const core::QuadrotorParams& p, unsigned seed) {
     ++checked;
     const double wf = uw(rng);
     const Eigen::Vector4d wq(uw(rng), uw(rng), uw(rng), uw(rng));
-    const Eigen::Vector3d ww(uw(rng), uw(rng), uw(rng));
+    const Eigen::Vector3d ww = core::drawVector3(uw, rng);
     // Each output channel alone, then all together.
     for (int mode = 0; mode < 4; ++mode) {
       const double gf = (mode == 0 || mode == 3) ? wf : 0.0;

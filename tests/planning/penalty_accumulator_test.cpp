@@ -13,6 +13,7 @@
 #include <random>
 
 #include "penalty_test_support.h"
+#include "racer/core/random.h"
 #include "racer/planning/flatness.h"
 #include "racer/planning/penalties.h"
 
@@ -93,7 +94,7 @@ TEST(PenaltyAccumulator, JournalReplayedInOrderEqualsTheDirectSumAndStatisticsMe
   for (int k = 0; k < kSamples; ++k) {
     PenaltySample s;
     s.flat.thrust = 30.0 * u(rng);  // outside [2, 20] about 40 % of the time
-    s.flat.omega = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 8.0;
+    s.flat.omega = core::drawVector3(u, rng) * 8.0;
     const double factor = 0.01 + u(rng);
     PenaltyGradient g_direct, g_journal;
     g_direct.setZero();

@@ -10,6 +10,7 @@
 #include <random>
 #include <string>
 
+#include "racer/core/random.h"
 #include "racer/planning/penalty.h"
 
 namespace racer::planning {
@@ -88,13 +89,13 @@ inline PenaltySample randomSample(std::mt19937* rng) {
   std::uniform_real_distribution<double> u(-1, 1);
   PenaltySample s;
   s.t = 3.0 * u(*rng) + 3.0;
-  s.pos = 5.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
-  s.vel = 10.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
-  s.acc = 10.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
-  s.jerk = 30.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  s.pos = 5.0 * core::drawVector3(u, *rng);
+  s.vel = 10.0 * core::drawVector3(u, *rng);
+  s.acc = 10.0 * core::drawVector3(u, *rng);
+  s.jerk = 30.0 * core::drawVector3(u, *rng);
   s.flat.thrust = 20.0 * u(*rng) + 15.0;
   s.flat.quat = Eigen::Vector4d(u(*rng), u(*rng), u(*rng), u(*rng)).normalized();
-  s.flat.omega = 8.0 * Eigen::Vector3d(u(*rng), u(*rng), u(*rng));
+  s.flat.omega = 8.0 * core::drawVector3(u, *rng);
   return s;
 }
 
