@@ -19,6 +19,14 @@ jobs=2  # the CI machine has two cores
 # `racer live`'s options and errors, the MAVLink threads (flight_link_test,
 # offboard_client_test). They run in the uninstrumented suite (scripts/test.sh).
 RACER_SANITIZE_EXCLUDE='LiveCommand\.ReplayKeepsRealTime|LiveCommand\.TwiceOverloaded|LiveCommand\.SlowPlanner|LiveCommand\.DurationAndSpeed|SitlCommand\.SampleTrack'
+# Campaigns: statistical accuracy runs over tens of seeds or scenes, replays of whole
+# recordings and closed-loop laps. Instrumented they take 30-600 s each (estimation's fixed-size
+# Eigen code runs ~100x slower under ASan + UBSan + coverage), together over an hour on 2 cores,
+# so CI leaves them out; their code runs instrumented in the unit tests of the same files (one
+# scene, one track, one short run). RACER_SANITIZE_CAMPAIGNS=1 runs them too (README
+# "Reliability": the whole suite, measured locally).
+RACER_SANITIZE_CAMPAIGNS_RE='PredictionAccuracy\.|PredictionError\.|ShortWindow\.DefaultTrackObjects|^Identification\.|StereoAccuracy\.|GateAccuracy\.|RecordReplay\.ReplayReproduces|RecordReplay\.ReplayOfAFlight|RecordReplay\.CommittedSampleDataset|ReplayBag\.BagsReplayToTheDetections|DepthCamera\.TorusMatchesBruteForce|Mpc\.TracksFiveMetre|GateDetectorScenes\.PolesSpheres|ClosedLoop\.|^Batch\.'
+[ "${RACER_SANITIZE_CAMPAIGNS:-0}" = 1 ] || RACER_SANITIZE_EXCLUDE="$RACER_SANITIZE_EXCLUDE|$RACER_SANITIZE_CAMPAIGNS_RE"
 # Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
 # the whole suite but RACER_SANITIZE_EXCLUDE, as the ASan run). The default is the
 # multi-threaded parts: the worker pool, the replanner's candidates (racing_optimizer_test), the
