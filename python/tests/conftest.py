@@ -30,8 +30,12 @@ def racer_binary():
 def run_cli(racer_binary, repo):
     """Runs `racer ARGS...` from the repository root: (exit code, JSON or None, stderr)."""
 
+    # In a sanitizer build the interpreter runs with the sanitizer runtime preloaded (for the
+    # instrumented module); the racer executable links its own and must not inherit it.
+    env = {k: v for k, v in os.environ.items() if k != "LD_PRELOAD"}
+
     def run(*args):
-        proc = subprocess.run([str(racer_binary), *map(str, args)], cwd=repo,
+        proc = subprocess.run([str(racer_binary), *map(str, args)], cwd=repo, env=env,
                               capture_output=True, text=True, timeout=120)
         out = json.loads(proc.stdout) if proc.stdout.strip() else None
         return proc.returncode, out, proc.stderr.strip()
