@@ -26,7 +26,10 @@ RACER_SANITIZE_EXCLUDE='LiveCommand\.ReplayKeepsRealTime|LiveCommand\.TwiceOverl
 # scene, one track, one short run). RACER_SANITIZE_CAMPAIGNS=1 runs them too (README
 # "Reliability": the whole suite, measured locally).
 RACER_SANITIZE_CAMPAIGNS_RE='PredictionAccuracy\.|PredictionError\.|ShortWindow\.DefaultTrackObjects|^Identification\.|StereoAccuracy\.|GateAccuracy\.|RecordReplay\.ReplayReproduces|RecordReplay\.ReplayOfAFlight|RecordReplay\.CommittedSampleDataset|ReplayBag\.BagsReplayToTheDetections|DepthCamera\.TorusMatchesBruteForce|Mpc\.TracksFiveMetre|GateDetectorScenes\.PolesSpheres|ClosedLoop\.|^Batch\.'
-[ "${RACER_SANITIZE_CAMPAIGNS:-0}" = 1 ] || RACER_SANITIZE_EXCLUDE="$RACER_SANITIZE_EXCLUDE|$RACER_SANITIZE_CAMPAIGNS_RE"
+# What a run over the whole suite leaves out (ASan; TSan with "all"). A TSan target list runs
+# every test of its executables but the wall-clock ones.
+whole_suite_exclude="$RACER_SANITIZE_EXCLUDE"
+[ "${RACER_SANITIZE_CAMPAIGNS:-0}" = 1 ] || whole_suite_exclude="$whole_suite_exclude|$RACER_SANITIZE_CAMPAIGNS_RE"
 # Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
 # the whole suite but RACER_SANITIZE_EXCLUDE, as the ASan run). The default is the
 # multi-threaded parts: the worker pool, the replanner's candidates (racing_optimizer_test), the
@@ -53,7 +56,7 @@ if [ "$which" = all ] || [ "$which" = asan ]; then
   cmake --build "$tree" -j"$jobs"
   step "ASan build" "$start"
   start=$(date +%s)
-  ctest --test-dir "$tree" -E "$RACER_SANITIZE_EXCLUDE" --output-on-failure -j"$jobs" \
+  ctest --test-dir "$tree" -E "$whole_suite_exclude" --output-on-failure -j"$jobs" \
     --timeout 900
   step "ASan + UBSan tests" "$start"
   unset ASAN_OPTIONS LSAN_OPTIONS UBSAN_OPTIONS
@@ -67,7 +70,7 @@ if [ "$which" = all ] || [ "$which" = tsan ]; then
   tsan_exclude="$RACER_SANITIZE_EXCLUDE|_NOT_BUILT|python_tests"  # python: built with "all" only
   if [ "${tsan_targets[*]}" = all ]; then
     cmake --build build-tsan -j"$jobs"
-    tsan_exclude="$RACER_SANITIZE_EXCLUDE|_NOT_BUILT"
+    tsan_exclude="$whole_suite_exclude|_NOT_BUILT"
   else
     cmake --build build-tsan -j"$jobs" --target "${tsan_targets[@]}"
   fi
