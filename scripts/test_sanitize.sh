@@ -2,7 +2,8 @@
 # CI steps after scripts/test.sh:
 #  1. ASan + UBSan over the whole test suite in build-asan/ (scripts/asan_tree.sh: clang, -O1,
 #     the tree scripts/fuzz.sh builds its harnesses in; the racer binary the CLI tests run is
-#     instrumented too), except RACER_SANITIZE_EXCLUDE below.
+#     instrumented too), except the wall-clock tests and, unless RACER_SANITIZE_CAMPAIGNS=1,
+#     the campaigns (both below).
 #  2. TSan (RACER_TSAN=ON, -O1) over the multi-threaded tests in build-tsan/: the worker
 #     pools, the replanner's candidate threads (racing_optimizer_test, `racer plan` local
 #     replans, closed-loop runs), the live loop (grabber thread) and `racer live`.
@@ -31,7 +32,7 @@ RACER_SANITIZE_CAMPAIGNS_RE='PredictionAccuracy\.|PredictionError\.|ShortWindow\
 whole_suite_exclude="$RACER_SANITIZE_EXCLUDE"
 [ "${RACER_SANITIZE_CAMPAIGNS:-0}" = 1 ] || whole_suite_exclude="$whole_suite_exclude|$RACER_SANITIZE_CAMPAIGNS_RE"
 # Tests whose executables TSan builds and runs (RACER_TSAN_TARGETS, space-separated; "all" =
-# the whole suite but RACER_SANITIZE_EXCLUDE, as the ASan run). The default is the
+# the whole suite but what the ASan run leaves out). The default is the
 # multi-threaded parts: the worker pool, the replanner's candidates (racing_optimizer_test), the
 # planner's evaluation threads (racing_cost_test), batch runs, the renderer's rows, the live
 # loop's grabber thread, `racer live` / `plan` / `simulate` / `fly` / `sitl` (planning thread,
