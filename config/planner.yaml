@@ -17,6 +17,7 @@ gap_weight: 1.0e6          # lambda_g (G is O(1): keep lambda / rho = 100)
 obstacle_weight: 1.0e6     # lambda_d (likewise)
 gap_sample_range: 4        # n_ran
 obstacle_margin: 0.3       # m added to obstacle semi-axes
+obstacle_clearance: 0.0    # m, validation rejects plans nearer than this to an obstacle surface
 speed_max: 0.0             # m/s, 0 = no speed limit
 floor_height: off          # m, lowest allowed altitude (ground clearance), or off
 floor_weight: 1.0e6        # lambda_z

@@ -10,8 +10,12 @@
 #  - limit_margin 0.93 and max_iterations 200: the local settings the closed-loop results were
 #    measured with (planner.yaml's 0.97 / 40 are tuned for replans along a reference flown at
 #    the limits); top-level keys also reach `global:`, so it restates its own.
+#  - obstacle_clearance 0.15 m: a plan validation accepts stays a drone radius (the arm length
+#    of config/quadrotors/racer.yaml) from every predicted obstacle surface; with 0 plans
+#    passing 0.05-0.14 m from it were flown into obstacles whose prediction was 0.1 m off.
 # The known-gates ablation drops the speed bound (nothing has to be seen in time).
 speed_max: 9.0
+obstacle_clearance: 0.15
 floor_height: 0.5
 floor_lowest: 0.35
 limit_margin: 0.93

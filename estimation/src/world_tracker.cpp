@@ -67,6 +67,7 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
   if (!(obstacle_max_offset > 0.0)) return fail(why, "obstacle_max_offset: must be > 0");
   if (!(obstacle_reset_margin >= 0.0))
     return fail(why, "obstacle_reset_margin: must be >= 0 (+inf: off)");
+  if (obstacle_relock_frames < 0) return fail(why, "obstacle_relock_frames: must be >= 0");
   if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
   if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
     return fail(why, "spawn_min_std: must be > 0");
@@ -122,12 +123,16 @@ MotionTrackerOptions WorldTracker::obstacleMotion(std::size_t i) const {
   return motion;
 }
 
+double WorldTracker::obstacleRange(std::size_t i) const {
+  const double excursion = obstacleBounds(i).max_excursion;
+  return excursion > 0.0 ? excursion : options_.obstacle_max_offset;
+}
+
 void WorldTracker::restartLostObstacles(double t) {
   // Prior tracks come first in obstacles_ and are never dropped.
   for (std::size_t i = 0; i < prior_map_.obstacles.size(); ++i) {
     const core::Obstacle& prior = prior_map_.obstacles[i];
-    const double excursion = obstacleBounds(i).max_excursion;
-    const double range = excursion > 0.0 ? excursion : options_.obstacle_max_offset;
+    const double range = obstacleRange(i);
     ObstacleTrack& o = obstacles_[i];
     const Eigen::Vector3d p_world = o.tracker.prediction()->position(t);
     // A non-finite prediction is lost as well.
@@ -135,6 +140,48 @@ void WorldTracker::restartLostObstacles(double t) {
     o.tracker = MotionTracker(prior.center, options_.min_prior_std, t, obstacleMotion(i));
     ++obstacle_resets_;
   }
+}
+
+std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasurement>& detections,
+                                                std::vector<int>* assignment) {
+  std::vector<bool> relocked(detections.size(), false);
+  const std::size_t num_prior = prior_map_.obstacles.size();
+  std::vector<bool> taken(num_prior, false);
+  for (int j : *assignment)
+    if (j >= 0 && static_cast<std::size_t>(j) < num_prior) taken[j] = true;
+  // The prior obstacle each free detection can only be: within its range, nearest centre.
+  std::vector<int> candidate(num_prior, -1);
+  for (std::size_t k = 0; k < detections.size(); ++k) {
+    if ((*assignment)[k] >= 0) continue;
+    const Eigen::Vector3d& p = detections[k].center.position_world;
+    if (!p.allFinite()) continue;
+    int owner = -1;
+    double nearest = std::numeric_limits<double>::infinity();
+    for (std::size_t i = 0; i < num_prior; ++i) {
+      const double d = (p - prior_map_.obstacles[i].center).norm();
+      if (d < nearest) nearest = d, owner = static_cast<int>(i);
+    }
+    if (owner < 0 || nearest > obstacleRange(owner)) continue;
+    candidate[owner] = static_cast<int>(k);
+  }
+  for (std::size_t i = 0; i < num_prior; ++i) {
+    ObstacleTrack& o = obstacles_[i];
+    if (taken[i] || candidate[i] < 0) {
+      o.missed_frames = 0;
+      continue;
+    }
+    if (++o.missed_frames < options_.obstacle_relock_frames) continue;
+    const ObstacleMeasurement& d = detections[candidate[i]];
+    const double std_dev = std::max(std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
+                                    options_.spawn_min_std);
+    o.tracker = MotionTracker(d.center.position_world, std_dev, d.center.t, obstacleMotion(i));
+    o.last_time = d.center.t;
+    o.missed_frames = 0;
+    (*assignment)[candidate[i]] = static_cast<int>(i);
+    relocked[candidate[i]] = true;
+    ++obstacle_resets_;
+  }
+  return relocked;
 }
 
 std::vector<int> WorldTracker::associate(
@@ -191,6 +238,9 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
                               : std::numeric_limits<double>::infinity();
     }
   std::vector<int> assignment = associateNearestNeighbour(cost, gate_threshold_);
+  const std::vector<bool> relocked = options_.obstacle_relock_frames > 0
+                                         ? relockObstacles(detections, &assignment)
+                                         : std::vector<bool>(detections.size(), false);
   for (size_t i = 0; i < detections.size(); ++i) {
     const ObstacleMeasurement& d = detections[i];
     const bool extent_ok = (d.semi_axes.array() > 0.0).all() && d.semi_axes.allFinite();
@@ -211,7 +261,8 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
       continue;
     }
     ObstacleTrack& o = obstacles_[j];
-    if (!o.tracker.update(d.center)) continue;
+    // A relocked track starts at this detection already.
+    if (!relocked[i] && !o.tracker.update(d.center)) continue;
     o.last_time = d.center.t;
     if (!extent_ok) continue;
     // Exponential smoothing with a time constant: alpha = 1 - exp(-dt / T).

@@ -47,6 +47,8 @@ const std::map<std::string, Setter>& racingSetters() {
       {"obstacle_weight", [](const YamlField& f, O* o) { o->obstacle_weight = f.asDouble(); }},
       {"gap_sample_range", [](const YamlField& f, O* o) { o->gap_sample_range = f.asInt(); }},
       {"obstacle_margin", [](const YamlField& f, O* o) { o->obstacle_margin = f.asDouble(); }},
+      {"obstacle_clearance",
+       [](const YamlField& f, O* o) { o->obstacle_clearance = f.asDouble(); }},
       {"speed_max", [](const YamlField& f, O* o) { o->speed_max = f.asDouble(); }},
       {"floor_height",
        [](const YamlField& f, O* o) {

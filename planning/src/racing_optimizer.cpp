@@ -51,6 +51,8 @@ bool RacingOptions::isValid(std::string* why) const {
     if (!(w >= 0.0) || !std::isfinite(w)) return fail(why, "penalty weights must be >= 0");
   if (gap_sample_range < 0) return fail(why, "gap_sample_range must be >= 0");
   if (!(obstacle_margin >= 0.0)) return fail(why, "obstacle_margin must be >= 0");
+  if (!(obstacle_clearance >= 0.0 && std::isfinite(obstacle_clearance)))
+    return fail(why, "obstacle_clearance must be >= 0 and finite");
   if (!(speed_max >= 0.0)) return fail(why, "speed_max must be >= 0");
   if (!(floor_tolerance >= 0.0)) return fail(why, "floor_tolerance must be >= 0");
   if (std::isnan(floor_lowest) || floor_lowest == std::numeric_limits<double>::infinity())

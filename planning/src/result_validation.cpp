@@ -130,9 +130,12 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
         break;
       }
   }
-  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) {
+  if (!problem.obstacles.empty() &&
+      !(summary.stats.min_obstacle_clearance >= options.obstacle_clearance)) {
     usable = false;
     message << "; obstacle clearance " << summary.stats.min_obstacle_clearance << " m";
+    if (options.obstacle_clearance > 0.0)
+      message << " below obstacle_clearance " << options.obstacle_clearance;
   }
   if (std::isfinite(options.floor_height) &&
       !(summary.stats.min_height >= options.floor_height - options.floor_tolerance)) {
@@ -153,7 +156,9 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
 
 bool penaltiesViolated(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
                        const RacingOptions& options, const RacingSummary& summary) {
-  if (!problem.obstacles.empty() && !(summary.stats.min_obstacle_clearance >= 0.0)) return false;
+  if (!problem.obstacles.empty() &&
+      !(summary.stats.min_obstacle_clearance >= options.obstacle_clearance))
+    return false;
   if (!withinLimits(summary.stats, quadrotor, options.limit_tolerance, nullptr)) return true;
   return std::isfinite(options.floor_height) &&
          !(summary.stats.min_height >= options.floor_height - options.floor_tolerance);

@@ -34,6 +34,7 @@ void expectSameRacing(const planning::RacingOptions& a, const planning::RacingOp
   EXPECT_FIELD(a, b, obstacle_weight);
   EXPECT_FIELD(a, b, gap_sample_range);
   EXPECT_FIELD(a, b, obstacle_margin);
+  EXPECT_FIELD(a, b, obstacle_clearance);
   EXPECT_FIELD(a, b, speed_max);
   EXPECT_FIELD(a, b, floor_height);
   EXPECT_FIELD(a, b, floor_weight);

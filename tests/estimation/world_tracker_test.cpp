@@ -279,6 +279,7 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
     motion.enable_harmonic = false;
     options.obstacle_reset_margin =
         restart ? kResetMargin : std::numeric_limits<double>::infinity();
+    options.obstacle_relock_frames = restart ? 3 : 0;
     WorldTracker tracker(map, options);
     std::mt19937 rng(12);
     auto seen = [&](const core::TimeFunction& truth, double t) {
@@ -299,6 +300,57 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
   }
 }
 
+// A prior obstacle going back and forth along y within its published 3 m: seen moving out for
+// 1.2 s, out of view while it turns at its end, seen again coming back. The constant-velocity
+// prediction runs on past the turn and the detections fall outside its association gate. The
+// out-of-range restart is off here (in flight the prediction stayed inside range + margin:
+// default track seed 1062). With the relock, the third such detection in a row restarts the
+// track there and it follows the obstacle again.
+TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
+  constexpr double kSpeed = 1.5, kRange = 3.0;    // m/s, m: published bounds
+  constexpr double kLastSeen = 1.7, kBack = 2.3;  // s: out of view between, turn at 2 s
+  constexpr double kEnd = 3.0;                    // s: last detection
+  constexpr double kFollowed = 0.3;               // m: 0.25 s prediction error at the end
+  constexpr int kRelockFrames = 3;
+  const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
+  const core::BackAndForthMotion truth(map.obstacles[0].center, Eigen::Vector3d::UnitY(), kRange,
+                                       kSpeed, 0.0);
+  for (const int relock : {0, kRelockFrames}) {
+    WorldTrackerOptions options;
+    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
+    MotionTrackerOptions& motion = options.obstacle_motion;
+    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
+    motion.enable_harmonic = false;
+    options.obstacle_relock_frames = relock;
+    options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
+    WorldTracker tracker(map, options);
+    std::mt19937 rng(21);
+    auto seen = [&](double t) {
+      ObstacleMeasurement m;
+      m.center = detect(truth.position(t), t, &rng);
+      m.semi_axes = Eigen::Vector3d::Constant(0.4);
+      return tracker.updateObstacles({m})[0];
+    };
+    for (int i = 1; i <= static_cast<int>(kLastSeen * kRate); ++i) ASSERT_EQ(seen(i / kRate), 0);
+    std::vector<int> back;
+    for (int i = 0; i <= static_cast<int>((kEnd - kBack) * kRate); ++i)
+      back.push_back(seen(kBack + i / kRate));
+    const double off =
+        (tracker.obstaclePrediction(0)->position(kEnd + 0.25) - truth.position(kEnd + 0.25)).norm();
+    if (relock == 0) {
+      // The failure the relock is for: no detection after the turn is taken.
+      EXPECT_EQ(std::count(back.begin(), back.end(), -1), static_cast<long>(back.size()));
+      EXPECT_GT(off, 1.0);
+      EXPECT_EQ(tracker.obstacleResets(), 0);
+      continue;
+    }
+    for (int i = 0; i < kRelockFrames - 1; ++i) EXPECT_EQ(back[i], -1) << i;
+    for (std::size_t i = kRelockFrames - 1; i < back.size(); ++i) EXPECT_EQ(back[i], 0) << i;
+    EXPECT_EQ(tracker.obstacleResets(), 1);
+    EXPECT_LT(off, kFollowed);
+  }
+}
+
 TEST(WorldTrackerOptions, RejectsInvalid) {
   WorldTrackerOptions o;
   std::string why;
@@ -314,6 +366,10 @@ TEST(WorldTrackerOptions, RejectsInvalid) {
   o.obstacle_reset_margin = std::nan("");
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("obstacle_reset_margin"), std::string::npos);
+  o = WorldTrackerOptions();
+  o.obstacle_relock_frames = -1;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("obstacle_relock_frames"), std::string::npos);
   EXPECT_THROW(WorldTracker(core::Track(), o), std::invalid_argument);
 }
 

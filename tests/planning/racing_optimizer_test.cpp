@@ -284,6 +284,34 @@ TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
             problem.gates[2].attitude->tolerance * 1.1);
 }
 
+// obstacle_clearance only enters validation: the same solve is usable below its clearance and
+// rejected, saying why, above it.
+TEST(RacingOptimizer, ObstacleClearanceRejectsPlansNearerThanIt) {
+  const RacingProblem problem = fullProblem();
+  RacingOptions options;
+  options.max_iterations = 400;
+  options.crossing_search.enabled = false;
+  const core::QuadrotorParams quadrotor = testQuadrotor(true);
+  const RacingResult free = RacingOptimizer(quadrotor, options).solve(problem);
+  ASSERT_TRUE(free.summary.usable) << free.summary.message;
+  const double clearance = free.summary.stats.min_obstacle_clearance;
+  ASSERT_GT(clearance, 0.02);
+  constexpr double kStep = 0.01;  // m either side of the measured clearance
+  options.obstacle_clearance = clearance - kStep;
+  const RacingResult below = RacingOptimizer(quadrotor, options).solve(problem);
+  EXPECT_TRUE(below.summary.usable) << below.summary.message;
+  options.obstacle_clearance = clearance + kStep;
+  const RacingResult above = RacingOptimizer(quadrotor, options).solve(problem);
+  EXPECT_FALSE(above.summary.usable);
+  EXPECT_DOUBLE_EQ(above.summary.stats.min_obstacle_clearance, clearance);
+  EXPECT_NE(above.summary.message.find("below obstacle_clearance"), std::string::npos)
+      << above.summary.message;
+  options.obstacle_clearance = -0.1;
+  std::string why;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("obstacle_clearance"), std::string::npos) << why;
+}
+
 TEST(RacingOptimizer, SoftGatesTradeAccuracyForTime) {
   RacingProblem problem = fullProblem();
   problem.obstacles.clear();

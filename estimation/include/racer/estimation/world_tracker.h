@@ -45,6 +45,13 @@ struct WorldTrackerOptions {
   /// O1 predicted 12 m from where it was seen for 4 s). At the next frame with obstacle
   /// detections it restarts from the prior, as at t0. >= 0; +inf disables.
   double obstacle_reset_margin = 1.0;
+  /// Frames: a prior-map obstacle whose track takes no detection while a detection no track
+  /// takes lies within its range (as above, without the margin) and nearer its prior centre
+  /// than any other prior obstacle's, this many frames in a row, has lost lock as well (its
+  /// prediction ran on past a reversal and the detections fell outside the association gate:
+  /// default track seed 1062, O1 predicted 1.2 m off while seen for 0.15 s), and restarts at
+  /// that detection. >= 1; 0 disables.
+  int obstacle_relock_frames = 3;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
   /// Start a new obstacle track for an obstacle detection outside every obstacle's gate
@@ -101,7 +108,8 @@ class WorldTracker {
   /// what the planner should plan against.
   core::Track predictedTrack() const;
   double associationGate() const { return gate_threshold_; }
-  /// Prior obstacle tracks restarted so far (WorldTrackerOptions::obstacle_reset_margin).
+  /// Prior obstacle tracks restarted so far (WorldTrackerOptions::obstacle_reset_margin and
+  /// obstacle_relock_frames).
   int obstacleResets() const { return obstacle_resets_; }
 
  private:
@@ -113,13 +121,21 @@ class WorldTracker {
   MotionTrackerOptions obstacleMotion(std::size_t i) const;
   /// Restarts the prior obstacle tracks predicted out of their range at t.
   void restartLostObstacles(double t);
+  /// Range of prior obstacle i around its prior centre: max_excursion, else obstacle_max_offset.
+  double obstacleRange(std::size_t i) const;
+  /// Counts, per prior obstacle, the frames in a row with a detection only it can explain but
+  /// its track did not take (obstacle_relock_frames), and restarts it at the last such one.
+  /// Assigns that detection to it; returns, per detection, whether it restarted a track.
+  std::vector<bool> relockObstacles(const std::vector<ObstacleMeasurement>& detections,
+                                    std::vector<int>* assignment);
 
   struct ObstacleTrack {
     MotionTracker tracker;
     core::Obstacle description;  // id, extent (smoothed), orientation; motion unused
     bool from_prior = true;
-    double extent_time;  // time of the last extent update (NaN: none)
-    double last_time;    // time of the last associated detection (or of the spawn)
+    double extent_time;     // time of the last extent update (NaN: none)
+    double last_time;       // time of the last associated detection (or of the spawn)
+    int missed_frames = 0;  // frames in a row with an unexplained detection in its range
   };
 
   core::Track prior_map_;

@@ -54,7 +54,11 @@ struct RacingOptions {
   double obstacle_weight = 1.0e6;  ///< lambda_d
   int gap_sample_range = 4;        ///< n_ran: samples each side of an attitude gate
   double obstacle_margin = 0.3;    ///< m added to every semi-axis (drone radius + safety)
-  double speed_max = 0.0;          ///< m/s; 0 disables the speed penalty
+  /// m: validation rejects a plan that comes nearer than this to an obstacle's surface (the
+  /// penalty is soft, so a plan may end inside obstacle_margin). 0 only keeps the path
+  /// outside; flights set the drone's radius (config/planner_flight.yaml).
+  double obstacle_clearance = 0.0;
+  double speed_max = 0.0;  ///< m/s; 0 disables the speed penalty
   /// Lowest allowed altitude, m (ground clearance, penalised with floor_weight); NaN disables.
   double floor_height = std::numeric_limits<double>::quiet_NaN();
   double floor_weight = 1.0e6;  ///< lambda_z, 1/m^3 per second
