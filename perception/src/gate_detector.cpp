@@ -66,7 +66,17 @@ bool GateDetectorOptions::isValid(std::string* why) const {
     return fail(why, "max_bar_ratio: must be in (0, 0.5)");
   if (!(min_side_occupancy > 0.0 && min_side_occupancy <= 1.0))
     return fail(why, "min_side_occupancy: must be in (0, 1]");
+  if (min_observable_segments < 1 || min_observable_segments > 8)
+    return fail(why, "min_observable_segments: must be in 1..8");
+  if (min_rect_corners < 1 || min_rect_corners > 4)
+    return fail(why, "min_rect_corners: must be in 1..4");
+  if (!(max_opening_share >= 0.0 && max_opening_share <= 1.0))
+    return fail(why, "max_opening_share: must be in [0, 1]");
   if (!(rect_plane_band > 0.0)) return fail(why, "rect_plane_band: must be > 0");
+  if (!(max_rect_incidence_deg > 0.0 && max_rect_incidence_deg < 90.0))
+    return fail(why, "max_rect_incidence_deg: must be in (0, 90)");
+  if (!(rect_join_gap >= 0.0 && rect_join_gap < max_rect_side))
+    return fail(why, "rect_join_gap: must be in [0, max_rect_side)");
   return true;
 }
 
@@ -151,6 +161,9 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   const auto t_fit = Clock::now();
   im.consumed.assign(im.seg.points.size(), 0);
   im.in_candidates.assign(im.seg.points.size(), 0);
+  auto consumeCandidates = [&im]() {
+    for (int idx : im.candidates) im.consumed[idx] = 1;
+  };
   for (const Cluster& cluster : im.seg.clusters) {
     im.remaining.clear();
     for (int idx : cluster.cells)
@@ -160,30 +173,56 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       if (static_cast<int>(im.remaining.size()) < options_.segmentation.min_cluster_cells) break;
       GateDetection gate;
       if (!im.tryRing(im.remaining, &gate)) break;
-      // Under stereo noise a square frame can pass the ring tests; its corners (filled bar
-      // ends) fail a ring in the frame test, so a cluster passing both is a rectangle.
+      // Under stereo noise a square frame, or a piece of one, can pass the ring tests; its
+      // corners (filled bar ends) fail a ring in the frame test, so a cluster passing both is a
+      // rectangle.
       GateDetection rect;
-      if (k == 0 && options_.detect_rectangles && im.tryRectangle(im.remaining, &rect)) {
-        out.gates.push_back(rect);
-        for (int idx : im.remaining) im.consumed[idx] = 1;
-        im.remaining.clear();
-        any_gate = true;
-        break;
+      bool piece = false;
+      if (k == 0 && options_.detect_rectangles) {
+        if (im.tryRectangle(im.remaining, &rect, &piece)) {
+          out.gates.push_back(rect);
+          for (int idx : im.remaining) im.consumed[idx] = 1;
+          im.remaining.clear();
+          any_gate = true;
+          break;
+        }
+        if (piece && options_.rect_join_gap > 0.0 &&
+            im.tryRectangleCompleted(im.remaining, &rect)) {
+          out.gates.push_back(rect);
+          consumeCandidates();
+          im.remaining.clear();
+          any_gate = true;
+          break;
+        }
       }
       out.gates.push_back(gate);
       im.remaining.swap(im.kept);
       any_gate = true;
     }
-    if (!any_gate && options_.detect_rectangles) {
+    if (!any_gate && options_.detect_rectangles &&
+        static_cast<int>(im.remaining.size()) >= options_.segmentation.min_cluster_cells) {
       GateDetection gate;
-      if (im.tryRectangle(im.remaining, &gate)) {
+      bool piece = false;
+      if (im.tryRectangle(im.remaining, &gate, &piece)) {
         out.gates.push_back(gate);
         for (int idx : im.remaining) im.consumed[idx] = 1;
         im.remaining.clear();
+      } else if (piece && options_.rect_join_gap > 0.0 &&
+                 im.tryRectangleCompleted(im.remaining, &gate)) {
+        out.gates.push_back(gate);
+        consumeCandidates();
+        im.remaining.clear();
       }
     }
-    if (options_.detect_obstacles &&
-        static_cast<int>(im.remaining.size()) >= options_.obstacles.min_points) {
+  }
+  // Obstacles from what no gate explained, after all gates: a completion can take cells of a
+  // component handled earlier.
+  for (const Cluster& cluster : im.seg.clusters) {
+    if (!options_.detect_obstacles) break;
+    im.remaining.clear();
+    for (int idx : cluster.cells)
+      if (!im.consumed[idx]) im.remaining.push_back(idx);
+    if (static_cast<int>(im.remaining.size()) >= options_.obstacles.min_points) {
       im.obstacle_points.clear();
       for (int idx : im.remaining) im.obstacle_points.push_back(im.seg.points[idx]);
       ObstacleDetection obstacle;

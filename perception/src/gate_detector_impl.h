@@ -49,6 +49,21 @@ constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
 
+constexpr int kRectSegments = 8;             ///< segments per side of the occupancy test
+constexpr double kJoinSpanFootprints = 3.0;  ///< span tolerance of a joined piece, grid cells
+
+enum class PointView { kVisible, kOccluded, kOutside };
+
+/// Front plane of a rectangle hypothesis: a point on it (inlier mean), the normal away from the
+/// camera, in-plane axes (eu horizontal, ev up), the inlier band and the inlier count.
+struct RectPlane {
+  Eigen::Vector3d m = Eigen::Vector3d::Zero();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d eu = Eigen::Vector3d::UnitX(), ev = Eigen::Vector3d::UnitY();
+  double band = 0.0;
+  int inliers = 0;
+};
+
 constexpr double kMinTubeRadius = 0.003;  ///< m, floor of the estimated tube radius
 // Error model of the estimated tube radius (IQR of the cross-section offsets): ~25 % on the
 // stereo scenes of tests/perception/stereo_accuracy_test.cpp (median 7-9 mm on 2-6 cm tubes).
@@ -187,9 +202,35 @@ struct GateDetector::Impl {
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const;
 
+  /// Plane RANSAC (60 samples) on the cells, then refitRectanglePlane; false when under 60 % of
+  /// the cells are inliers or the plane is near-horizontal.
+  bool rectanglePlane(const std::vector<int>& cells, RectPlane* pl);
+
+  /// Total least-squares plane of the cells within pl->band of n.p = offset, with the in-plane
+  /// axes (ev: the expected up projected on the plane).
+  bool refitRectanglePlane(const std::vector<int>& cells, const Eigen::Vector3d& normal,
+                           double offset, RectPlane* pl);
+
+  /// In-plane coordinates (scratch_a along eu, scratch_b along ev) of the cells in the band.
+  void planeCoordinates(const std::vector<int>& cells, const RectPlane& pl);
+
+  /// Whether the plane point (x, y) projects outside the image or range, lies behind a surface
+  /// clearly in front of the plane (occluded), or could be seen.
+  PointView rectanglePointView(const RectPlane& pl, double x, double y) const;
+
+  /// Frame test on the coordinates of planeCoordinates: extents, bar width, side occupancy
+  /// over the observable segments, corners. `reached` tells whether the extents and the bar
+  /// width passed (a piece of a frame cut by an occluder gets that far).
+  bool frameTest(const RectPlane& pl, int n_cells, bool* reached, GateDetection* gate);
+
   /// Rectangle hypothesis: plane RANSAC, then a frame test in plane coordinates (horizontal u,
-  /// vertical v from the expected up direction; gates only yaw).
-  bool tryRectangle(const std::vector<int>& cells, GateDetection* gate);
+  /// vertical v from the expected up direction; gates only yaw). `piece`: see frameTest.
+  bool tryRectangle(const std::vector<int>& cells, GateDetection* gate, bool* piece);
+
+  /// Completion of a rectangle across pieces: the cells plus other unconsumed components in
+  /// their plane's band whose in-plane box lies within rect_join_gap of theirs (a pole in
+  /// front splits a frame in two), then the frame test on the union, left in `candidates`.
+  bool tryRectangleCompleted(const std::vector<int>& cells, GateDetection* gate);
 };
 
 }  // namespace racer::perception

@@ -25,6 +25,12 @@ struct XorShift32 {
   int below(int n) { return static_cast<int>(next() % static_cast<std::uint32_t>(n)); }
 };
 
+constexpr int kKeptLabel = -6;  ///< hollow plane patch, during the plane removal only
+// Size a patch needs to be kept as hollow: smaller ones are speckle in the band, whose
+// bounding boxes are mostly empty by chance.
+constexpr int kMinHollowPatchCells = 40;
+constexpr int kMinHollowCells = 16;  ///< central-box cells needed to call a patch hollow
+
 bool fail(std::string* why, const char* m) {
   if (why) *why = m;
   return false;
@@ -52,6 +58,9 @@ bool SegmentationOptions::isValid(std::string* why) const {
   if (!(min_plane_area > 0.0)) return fail(why, "min_plane_area: must be > 0");
   if (!(max_ground_prior_deg > 0.0 && max_ground_prior_deg < 90.0))
     return fail(why, "max_ground_prior_deg: must be in (0, 90)");
+  if (!(hollow_box > 0.0 && hollow_box < 1.0)) return fail(why, "hollow_box: must be in (0, 1)");
+  if (!(hollow_share > 0.0 && hollow_share <= 1.0))
+    return fail(why, "hollow_share: must be in (0, 1]");
   if (!(flying_jump > 0.0) || !(flying_sigmas >= 0.0))
     return fail(why, "flying_jump: must be > 0 (flying_sigmas >= 0)");
   return true;
@@ -292,10 +301,68 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
       if (area < o.min_plane_area) break;  // the largest remaining plane is small: stop
       const bool ground_like = !out->ground_found && d > 0.1f && n.dot(up) >= cos_prior;
       const int label = ground_like ? -2 : -4;
+      in_plane_.assign(static_cast<std::size_t>(gw) * gh, 0);
       for (int i = 0; i < gw * gh; ++i) {
         if (out->labels[i] != 0) continue;
         const Eigen::Vector3f& p = out->points[i];
-        if (std::abs(n.dot(p) + d) < band(p, n)) out->labels[i] = label;
+        if (std::abs(n.dot(p) + d) < band(p, n)) in_plane_[i] = 1;
+      }
+      // Removal per connected patch of inlier cells (8-neighbours, same depth-jump rule as the
+      // components): hollow patches (a gate frame in the plane's band) stay.
+      for (int start = 0; start < gw * gh; ++start) {
+        if (!in_plane_[start]) continue;
+        patch_.clear();
+        patch_.push_back(start);
+        in_plane_[start] = 0;
+        int i_min = gw, i_max = -1, j_min = gh, j_max = -1;
+        double patch_area = 0.0;
+        for (std::size_t head = 0; head < patch_.size(); ++head) {
+          const int cur = patch_[head];
+          const int ci = cur % gw, cj = cur / gw;
+          i_min = std::min(i_min, ci);
+          i_max = std::max(i_max, ci);
+          j_min = std::min(j_min, cj);
+          j_max = std::max(j_max, cj);
+          const Eigen::Vector3f& pc = out->points[cur];
+          const float cos_inc = std::max(0.2f, std::abs(n.dot(pc)) / std::max(pc.norm(), 1e-6f));
+          patch_area += cell_scale * pc.z() * pc.z() / cos_inc;
+          for (int dj = -1; dj <= 1; ++dj) {
+            for (int di = -1; di <= 1; ++di) {
+              const int ni = ci + di, nj = cj + dj;
+              if (ni < 0 || nj < 0 || ni >= gw || nj >= gh) continue;
+              const int nb = nj * gw + ni;
+              if (!in_plane_[nb]) continue;
+              const float zmin = std::min(pc.z(), out->points[nb].z());
+              const float jump = float(o.jump_abs + o.jump_rel * zmin) +
+                                 float(o.jump_sigmas * M_SQRT2) * ksig * zmin * zmin;
+              if (std::abs(out->points[nb].z() - pc.z()) > jump) continue;
+              in_plane_[nb] = 0;
+              patch_.push_back(nb);
+            }
+          }
+        }
+        bool keep = false;
+        if (o.keep_hollow_patches && patch_area < o.min_plane_area &&
+            static_cast<int>(patch_.size()) >= kMinHollowPatchCells) {
+          // The central box of the patch's bounding box: empty cells, or cells behind the
+          // plane (the background seen through an opening), count as seen through.
+          const double margin = 0.5 * (1.0 - o.hollow_box);
+          const int bi0 = i_min + int(std::ceil(margin * (i_max - i_min)));
+          const int bi1 = i_max - int(std::ceil(margin * (i_max - i_min)));
+          const int bj0 = j_min + int(std::ceil(margin * (j_max - j_min)));
+          const int bj1 = j_max - int(std::ceil(margin * (j_max - j_min)));
+          int cells = 0, through = 0;
+          for (int gj = bj0; gj <= bj1; ++gj) {
+            for (int gi = bi0; gi <= bi1; ++gi) {
+              const Eigen::Vector3f& p = out->points[gj * gw + gi];
+              ++cells;
+              if (!(p.z() > 0.0f) || n.dot(p) + d < -band(p, n)) ++through;
+            }
+          }
+          keep = cells >= kMinHollowCells && through >= o.hollow_share * cells;
+        }
+        const int patch_label = keep ? kKeptLabel : label;
+        for (int idx : patch_) out->labels[idx] = patch_label;
       }
       if (ground_like) {
         out->ground_found = true;
@@ -304,6 +371,9 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         out->planes.push_back(Eigen::Vector4d(n.x(), n.y(), n.z(), d));
       }
     }
+    // Kept patches were only hidden from the next planes' RANSAC.
+    for (int& l : out->labels)
+      if (l == kKeptLabel) l = 0;
   }
 }
 

@@ -62,11 +62,25 @@ struct GateDetectorOptions {
 
   // Rectangles.
   bool detect_rectangles = true;
-  double min_rect_side = 0.4;        ///< m, outer frame side range
-  double max_rect_side = 4.0;        ///< m
-  double max_bar_ratio = 0.25;       ///< bar width / smaller outer side (above: a solid plate)
-  double min_side_occupancy = 0.75;  ///< share of 8 segments per side holding points
-  double rect_plane_band = 0.06;     ///< m; plane inlier band = this + inlier_sigmas sigma(z)
+  double min_rect_side = 0.4;   ///< m, outer frame side range
+  double max_rect_side = 4.0;   ///< m
+  double max_bar_ratio = 0.25;  ///< bar width / smaller outer side (above: a solid plate)
+  /// Share of the observable segments (8 per side) holding points; a segment inside the image
+  /// behind something clearly in front of the plane (a pole) is not observable.
+  double min_side_occupancy = 0.75;
+  int min_observable_segments = 3;  ///< per side; fewer leave that edge of the frame unseen
+  int min_rect_corners = 2;         ///< of 4 corners holding bar ends; an empty one must be
+                                    ///< occluded or outside the image (rings leave all empty)
+  /// Share of the plane inliers allowed inside the opening (1.5 bar widths in from the outer
+  /// edges): a disc or a sphere's cap fills it.
+  double max_opening_share = 0.1;
+  double rect_plane_band = 0.06;  ///< m; plane inlier band = this + inlier_sigmas sigma(z)
+  /// deg; frame planes seen more obliquely (normal vs line of sight) are rejected
+  double max_rect_incidence_deg = 75.0;
+  /// m; a frame piece that fails the side tests is joined with other components in its plane
+  /// whose in-plane box lies within this gap of its own (the shadow of a pole in front: 6-16 cm
+  /// at 30-80 % of the range is 0.1-0.55 m wide at the gate), 0 = no completion.
+  double rect_join_gap = 0.6;
 
   /// False with "field: reason" when an option is out of range.
   bool isValid(std::string* why) const;

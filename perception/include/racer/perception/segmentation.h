@@ -44,6 +44,15 @@ struct SegmentationOptions {
   int plane_iterations = 60;
   double plane_distance = 0.04;  ///< m; plane band = this + 3 sigma(z) |cos(ray, n)|
   double min_plane_area = 3.0;   ///< m^2
+  /// With a band of several sigma(z) (0.3-0.4 m at 5 m under stereo noise) a plane found this
+  /// way also takes a gate frame standing in it. Each connected patch of the plane's inlier
+  /// cells (smaller than min_plane_area) is kept instead of removed when the camera sees
+  /// through the middle of its image bounding box (the central hollow_box share of each side):
+  /// at least hollow_share of the cells there are empty or lie behind the plane. A wall patch
+  /// is solid; a frame's or ring's middle is its opening.
+  bool keep_hollow_patches = true;
+  double hollow_box = 0.4;    ///< share of the bounding box's width / height, centred, (0, 1)
+  double hollow_share = 0.5;  ///< (0, 1]
   /// Without a reliable up direction, a removed plane below the camera whose normal is within
   /// this angle of the prior up is reported as the ground.
   double max_ground_prior_deg = 60.0;
@@ -102,6 +111,8 @@ class FrameSegmenter {
   std::vector<int> queue_, sample_;
   std::vector<float> sample_ratio_;
   std::vector<int> remaining_sample_;
+  std::vector<int> patch_;
+  std::vector<char> in_plane_;
 };
 
 }  // namespace racer::perception
