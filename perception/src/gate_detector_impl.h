@@ -51,6 +51,7 @@ constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measu
 
 constexpr int kRectSegments = 8;             ///< segments per side of the occupancy test
 constexpr double kJoinSpanFootprints = 3.0;  ///< span tolerance of a joined piece, grid cells
+constexpr int kMinOccluderCells = 3;  ///< of the 3 x 3 cells around a point, to call it hidden
 
 enum class PointView { kVisible, kOccluded, kOutside };
 

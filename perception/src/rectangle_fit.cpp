@@ -148,16 +148,19 @@ PointView GateDetector::Impl::rectanglePointView(const RectPlane& pl, double x, 
   // (a pole): the frame's bar there cannot be seen, so an empty segment says nothing.
   const int gi = std::min(int(u) / seg.stride, seg.grid_width - 1);
   const int gj = std::min(int(v) / seg.stride, seg.grid_height - 1);
+  // Several of the 3 x 3 cells must be in front: a lone flying pixel or a noise spike at
+  // range does not hide a bar.
   const double margin = 0.05 + pl.band;
+  int in_front = 0;
   for (int dj = -1; dj <= 1; ++dj) {
     for (int di = -1; di <= 1; ++di) {
       const int i = gi + di, j = gj + dj;
       if (i < 0 || j < 0 || i >= seg.grid_width || j >= seg.grid_height) continue;
       const float z = seg.points[j * seg.grid_width + i].z();
-      if (z > 0.0f && z < q.z() - margin) return PointView::kOccluded;
+      in_front += z > 0.0f && z < q.z() - margin;
     }
   }
-  return PointView::kVisible;
+  return in_front >= kMinOccluderCells ? PointView::kOccluded : PointView::kVisible;
 }
 
 bool GateDetector::Impl::frameTest(const RectPlane& pl, int n_cells, bool* reached,
@@ -311,8 +314,8 @@ bool GateDetector::Impl::tryRectangleCompleted(const std::vector<int>& cells, Ga
   // Span tolerance: the bar width allowed by max_bar_ratio on the piece's smaller side, at
   // least kJoinSpanFootprints grid cells at the piece's range.
   const double footprint = seg.stride * pl.m.z() / camera->fx;
-  const double span_tol = std::max(kJoinSpanFootprints * footprint,
-                                   0.5 * options.max_bar_ratio * std::min(a1 - a0, b1 - b0));
+  const double span_tol =
+      std::max(kJoinSpanFootprints * footprint, options.max_bar_ratio * std::min(a1 - a0, b1 - b0));
   int joined = 0;
   // Other unconsumed components in the plane's band whose in-plane box lies within the join
   // gap of the piece's (the other side of a pole in front) join it.
