@@ -21,6 +21,10 @@ constexpr double kNormalTolDeg = 3.0;
 constexpr double kRadiusTol = 0.03;         // m
 constexpr double kExactCenterTol = 0.005;   // m, noise-free frames
 constexpr double kPartialCenterMax = 0.15;  // m, any detection of a partially visible ring
+// Rectangles: edges from quantiles of the grid cells (gate_accuracy_test, full frames in view:
+// 1.7 cm median, 3.2 cm p95 centre error); a frame cut by a pole loses part of two bars.
+constexpr double kRectCenterTol = 0.05;  // m
+constexpr double kRectSizeTol = 0.08;    // m, opening width / height
 
 core::PinholeCamera testCamera() {
   core::PinholeCamera camera;
@@ -241,6 +245,46 @@ TEST(GateDetectorScenes, RingCutByAPoleInFront) {
   for (const perception::ObstacleDetection& o : d.obstacles)
     pole_reported |= (o.center.head<2>() - Eigen::Vector2d(3.0, 0.25)).norm() < 0.3;
   EXPECT_TRUE(pole_reported);
+}
+
+TEST(GateDetectorScenes, RectangleCutByAPoleInFront) {
+  // A pole between camera and frame cuts its top and bottom bars: two image components, each
+  // failing the side tests alone. The detector joins them and skips the hidden segments; with
+  // the completion off (rect_join_gap = 0) neither piece is a gate.
+  sim::World world;
+  core::Gate rect;
+  rect.shape = core::GateShape::kRectangle;
+  rect.size = {1.4, 1.2};
+  rect.thickness = 0.1;
+  rect.center = {6.0, 0.3, 1.8};
+  rect.yaw_deg = 15;
+  world.addGate(rect);
+  world.addPole({3.0, 0.2}, 0.08, 3.5);
+  const perception::FrameDetections d = detectIn(world, bodyAt({0, 0, 1.5}), 13, 0.0015, true);
+  ASSERT_EQ(d.gates.size(), 1u);
+  EXPECT_EQ(d.gates[0].shape, core::GateShape::kRectangle);
+  EXPECT_LT((d.gates[0].center - rect.center).norm(), kRectCenterTol);
+  EXPECT_LT((d.gates[0].size - rect.size).cwiseAbs().maxCoeff(), kRectSizeTol);
+  EXPECT_LT(angleDeg(d.gates[0].normal, rect.normal()), kNormalTolDeg);
+  EXPECT_LT(d.gates[0].visible_fraction, 1.0);  // the hidden segments were left out
+  bool pole_reported = false;
+  for (const perception::ObstacleDetection& o : d.obstacles)
+    pole_reported |= (o.center.head<2>() - Eigen::Vector2d(3.0, 0.2)).norm() < 0.3;
+  EXPECT_TRUE(pole_reported);
+
+  perception::GateDetectorOptions no_completion;
+  no_completion.rect_join_gap = 0.0;
+  const core::PinholeCamera camera = testCamera();
+  sim::RenderOptions r;
+  r.seed = 13;
+  r.noise_k = 0.0015;
+  r.dropout_probability = 0.005;
+  const Eigen::Isometry3d world_T_camera = bodyAt({0, 0, 1.5}) * camera.body_T_camera;
+  const sim::DepthImage img = sim::DepthCamera(camera, r).render(world, 0.0, world_T_camera);
+  const Eigen::Vector3d up_camera = perception::upInCamera(world_T_camera);
+  perception::GateDetector detector(no_completion);
+  EXPECT_TRUE(
+      detector.detect({img.width, img.height, img.depth.data()}, camera, &up_camera).gates.empty());
 }
 
 TEST(GateDetectorScenes, NoiseFreeRingIsExact) {
