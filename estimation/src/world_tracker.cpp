@@ -172,8 +172,12 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
     }
     if (++o.missed_frames < options_.obstacle_relock_frames) continue;
     const ObstacleMeasurement& d = detections[candidate[i]];
-    const double std_dev = std::max(std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
-                                    options_.spawn_min_std);
+    // The centre of a partial view is off by up to half the obstacle's size (the top of O1
+    // seen alone put it 0.5 m high: fault soak seed 62), so the restart is that uncertain and
+    // later detections move it.
+    const double std_dev =
+        std::max({std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
+                  options_.spawn_min_std, 0.5 * prior_map_.obstacles[i].semi_axes.maxCoeff()});
     o.tracker = MotionTracker(d.center.position_world, std_dev, d.center.t, obstacleMotion(i));
     o.last_time = d.center.t;
     o.missed_frames = 0;
