@@ -152,7 +152,9 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
   // The prior obstacle each free detection can only be: within its range, nearest centre.
   std::vector<int> candidate(num_prior, -1);
   for (std::size_t k = 0; k < detections.size(); ++k) {
-    if ((*assignment)[k] >= 0) continue;
+    // A truncated view's centre is off by up to the obstacle's size (O2 seen in slices from
+    // 1 m relocked three times in 0.5 s before the drone hit it: default track seed 1155).
+    if ((*assignment)[k] >= 0 || detections[k].truncated) continue;
     const Eigen::Vector3d& p = detections[k].center.position_world;
     if (!p.allFinite()) continue;
     int owner = -1;

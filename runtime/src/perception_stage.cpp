@@ -118,6 +118,7 @@ MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
     m.center.covariance_world +=
         world_R_camera * shape_variance_camera.asDiagonal() * world_R_camera.transpose();
     m.semi_axes = ob.extent.cwiseMax(0.05);
+    m.truncated = ob.truncated;
     batch.obstacles.push_back(m);
   }
   return batch;

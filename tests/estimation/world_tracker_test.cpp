@@ -7,6 +7,8 @@
 #include <limits>
 #include <memory>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "racer/core/random.h"
 
@@ -305,7 +307,7 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
 // prediction runs on past the turn and the detections fall outside its association gate. The
 // out-of-range restart is off here (in flight the prediction stayed inside range + margin:
 // default track seed 1062). With the relock, the third such detection in a row restarts the
-// track there and it follows the obstacle again.
+// track there and it follows the obstacle again; truncated detections never relock it.
 TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
   constexpr double kSpeed = 1.5, kRange = 3.0;    // m/s, m: published bounds
   constexpr double kLastSeen = 1.7, kBack = 2.3;  // s: out of view between, turn at 2 s
@@ -315,7 +317,10 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
   const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
   const core::BackAndForthMotion truth(map.obstacles[0].center, Eigen::Vector3d::UnitY(), kRange,
                                        kSpeed, 0.0);
-  for (const int relock : {0, kRelockFrames}) {
+  // Relock off; on; on but every detection after the turn truncated (its centre is not one
+  // to restart at).
+  for (const auto& [relock, truncated] :
+       {std::pair{0, false}, std::pair{kRelockFrames, false}, std::pair{kRelockFrames, true}}) {
     WorldTrackerOptions options;
     options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
     MotionTrackerOptions& motion = options.obstacle_motion;
@@ -325,19 +330,21 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
     options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
     WorldTracker tracker(map, options);
     std::mt19937 rng(21);
-    auto seen = [&](double t) {
+    auto seen = [&](double t, bool cut) {
       ObstacleMeasurement m;
       m.center = detect(truth.position(t), t, &rng);
       m.semi_axes = Eigen::Vector3d::Constant(0.4);
+      m.truncated = cut;
       return tracker.updateObstacles({m})[0];
     };
-    for (int i = 1; i <= static_cast<int>(kLastSeen * kRate); ++i) ASSERT_EQ(seen(i / kRate), 0);
+    for (int i = 1; i <= static_cast<int>(kLastSeen * kRate); ++i)
+      ASSERT_EQ(seen(i / kRate, false), 0);
     std::vector<int> back;
     for (int i = 0; i <= static_cast<int>((kEnd - kBack) * kRate); ++i)
-      back.push_back(seen(kBack + i / kRate));
+      back.push_back(seen(kBack + i / kRate, truncated));
     const double off =
         (tracker.obstaclePrediction(0)->position(kEnd + 0.25) - truth.position(kEnd + 0.25)).norm();
-    if (relock == 0) {
+    if (relock == 0 || truncated) {
       // The failure the relock is for: no detection after the turn is taken.
       EXPECT_EQ(std::count(back.begin(), back.end(), -1), static_cast<long>(back.size()));
       EXPECT_GT(off, 1.0);

@@ -16,6 +16,8 @@ namespace racer::estimation {
 struct ObstacleMeasurement {
   PositionMeasurement center;
   Eigen::Vector3d semi_axes = Eigen::Vector3d::Constant(0.5);  ///< m, > 0
+  /// The segment reached the image border: centre and extent are those of the part in view.
+  bool truncated = false;
 };
 
 /// Quantile of the chi-square distribution with 3 degrees of freedom, for p in (0, 1).
@@ -45,10 +47,10 @@ struct WorldTrackerOptions {
   /// O1 predicted 12 m from where it was seen for 4 s). At the next frame with obstacle
   /// detections it restarts from the prior, as at t0. >= 0; +inf disables.
   double obstacle_reset_margin = 1.0;
-  /// Frames: a prior-map obstacle whose track takes no detection while a detection no track
-  /// takes lies within its range (as above, without the margin) and nearer its prior centre
-  /// than any other prior obstacle's, this many frames in a row, has lost lock as well (its
-  /// prediction ran on past a reversal and the detections fell outside the association gate:
+  /// Frames: a prior-map obstacle whose track takes no detection while a whole (not truncated)
+  /// detection no track takes lies within its range (as above, without the margin) and nearer its
+  /// prior centre than any other prior obstacle's, this many frames in a row, has lost lock as well
+  /// (its prediction ran on past a reversal and the detections fell outside the association gate:
   /// default track seed 1062, O1 predicted 1.2 m off while seen for 0.15 s), and restarts at
   /// that detection. >= 1; 0 disables.
   int obstacle_relock_frames = 3;
