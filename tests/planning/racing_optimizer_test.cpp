@@ -260,15 +260,20 @@ TEST(RacingOptimizer, EarliestCrossingDelaysTheMovingGate) {
   for (double e : held.summary.gate_errors) EXPECT_LE(e, kGateTolerance);
 }
 
-TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
-  const RacingProblem problem = fullProblem();
+// fullProblem()'s settings: 400 iterations from the plain initial guess (5.5 s lap). From the
+// crossing-time search's seed the lap is 2.1 s and the soft gap-tilt penalty (lambda_g = 1e6)
+// lets |z_b - z_des|^2 reach 0.26-0.29 > 0.2.
+RacingOptions fullProblemOptions() {
   RacingOptions options;
   options.max_iterations = 400;
-  // The plain initial guess (5.5 s lap): from the crossing-time search's seed the lap is 2.1 s
-  // and the soft gap-tilt penalty (lambda_g = 1e6) lets |z_b - z_des|^2 reach 0.26-0.29 > 0.2.
   options.crossing_search.enabled = false;
+  return options;
+}
+
+TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
+  const RacingProblem problem = fullProblem();
   const core::QuadrotorParams quadrotor = testQuadrotor(true);
-  const RacingResult r = RacingOptimizer(quadrotor, options).solve(problem);
+  const RacingResult r = RacingOptimizer(quadrotor, fullProblemOptions()).solve(problem);
   ASSERT_TRUE(r.summary.usable) << r.summary.message << " clearance "
                                 << r.summary.stats.min_obstacle_clearance;
   EXPECT_GE(r.summary.stats.min_obstacle_clearance, 0.0);
@@ -288,9 +293,7 @@ TEST(RacingOptimizer, AvoidsMovingObstacleAndHoldsGapAttitude) {
 // rejected, saying why, above it.
 TEST(RacingOptimizer, ObstacleClearanceRejectsPlansNearerThanIt) {
   const RacingProblem problem = fullProblem();
-  RacingOptions options;
-  options.max_iterations = 400;
-  options.crossing_search.enabled = false;
+  RacingOptions options = fullProblemOptions();
   const core::QuadrotorParams quadrotor = testQuadrotor(true);
   const RacingResult free = RacingOptimizer(quadrotor, options).solve(problem);
   ASSERT_TRUE(free.summary.usable) << free.summary.message;
