@@ -18,6 +18,12 @@ double chiSquare3Cdf(double x) {
   if (x <= 0.0) return 0.0;
   return std::erf(std::sqrt(0.5 * x)) - std::sqrt(2.0 * x / M_PI) * std::exp(-0.5 * x);
 }
+
+/// Initial position std of a track started at a detection: its largest axis std, at least
+/// floor (a detector's covariance can be overconfident).
+double startStd(const PositionMeasurement& detection, double floor) {
+  return std::max(std::sqrt(detection.covariance_world.diagonal().maxCoeff()), floor);
+}
 }  // namespace
 
 double chiSquare3Quantile(double p) {
@@ -177,9 +183,8 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
     // The centre of a partial view is off by up to half the obstacle's size (the top of O1
     // seen alone put it 0.5 m high: fault soak seed 62), so the restart is that uncertain and
     // later detections move it.
-    const double std_dev =
-        std::max({std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
-                  options_.spawn_min_std, 0.5 * prior_map_.obstacles[i].semi_axes.maxCoeff()});
+    const double std_dev = std::max(startStd(d.center, options_.spawn_min_std),
+                                    0.5 * prior_map_.obstacles[i].semi_axes.maxCoeff());
     o.tracker = MotionTracker(d.center.position_world, std_dev, d.center.t, obstacleMotion(i));
     o.last_time = d.center.t;
     o.missed_frames = 0;
@@ -253,8 +258,7 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
     const int j = assignment[i];
     if (j < 0) {
       if (!options_.spawn_obstacles || !d.center.position_world.allFinite()) continue;
-      const double std_dev = std::max(std::sqrt(d.center.covariance_world.diagonal().maxCoeff()),
-                                      options_.spawn_min_std);
+      const double std_dev = startStd(d.center, options_.spawn_min_std);
       core::Obstacle description;
       description.id = "spawned_" + std::to_string(spawned_count_++);
       description.center = d.center.position_world;

@@ -161,8 +161,20 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   const auto t_fit = Clock::now();
   im.consumed.assign(im.seg.points.size(), 0);
   im.in_candidates.assign(im.seg.points.size(), 0);
-  auto consumeCandidates = [&im]() {
-    for (int idx : im.candidates) im.consumed[idx] = 1;
+  // A rectangle on the remaining cells, else (when they are a piece of one) on their union
+  // with the pieces beside them; the cells it explains are consumed.
+  auto findRectangle = [&im, this](GateDetection* rect) {
+    bool piece = false;
+    if (im.tryRectangle(im.remaining, rect, &piece)) {
+      for (int idx : im.remaining) im.consumed[idx] = 1;
+    } else if (piece && options_.rect_join_gap > 0.0 &&
+               im.tryRectangleCompleted(im.remaining, rect)) {
+      for (int idx : im.candidates) im.consumed[idx] = 1;
+    } else {
+      return false;
+    }
+    im.remaining.clear();
+    return true;
   };
   for (const Cluster& cluster : im.seg.clusters) {
     im.remaining.clear();
@@ -177,23 +189,10 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
       // corners (filled bar ends) fail a ring in the frame test, so a cluster passing both is a
       // rectangle.
       GateDetection rect;
-      bool piece = false;
-      if (k == 0 && options_.detect_rectangles) {
-        if (im.tryRectangle(im.remaining, &rect, &piece)) {
-          out.gates.push_back(rect);
-          for (int idx : im.remaining) im.consumed[idx] = 1;
-          im.remaining.clear();
-          any_gate = true;
-          break;
-        }
-        if (piece && options_.rect_join_gap > 0.0 &&
-            im.tryRectangleCompleted(im.remaining, &rect)) {
-          out.gates.push_back(rect);
-          consumeCandidates();
-          im.remaining.clear();
-          any_gate = true;
-          break;
-        }
+      if (k == 0 && options_.detect_rectangles && findRectangle(&rect)) {
+        out.gates.push_back(rect);
+        any_gate = true;
+        break;
       }
       out.gates.push_back(gate);
       im.remaining.swap(im.kept);
@@ -202,17 +201,7 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
     if (!any_gate && options_.detect_rectangles &&
         static_cast<int>(im.remaining.size()) >= options_.segmentation.min_cluster_cells) {
       GateDetection gate;
-      bool piece = false;
-      if (im.tryRectangle(im.remaining, &gate, &piece)) {
-        out.gates.push_back(gate);
-        for (int idx : im.remaining) im.consumed[idx] = 1;
-        im.remaining.clear();
-      } else if (piece && options_.rect_join_gap > 0.0 &&
-                 im.tryRectangleCompleted(im.remaining, &gate)) {
-        out.gates.push_back(gate);
-        consumeCandidates();
-        im.remaining.clear();
-      }
+      if (findRectangle(&gate)) out.gates.push_back(gate);
     }
   }
   // Obstacles from what no gate explained, after all gates: a completion can take cells of a

@@ -7,6 +7,19 @@
 
 namespace racer::perception {
 
+namespace {
+
+/// Where the camera ray through p meets the plane n.x = plane_d; p itself for rays more
+/// grazing than kMinRectRayCos.
+Eigen::Vector3d rayPlanePoint(const Eigen::Vector3d& p, const Eigen::Vector3d& normal,
+                              double plane_d) {
+  const Eigen::Vector3d ray = p.normalized();
+  const double rn = ray.dot(normal);
+  return std::abs(rn) > kMinRectRayCos ? Eigen::Vector3d((plane_d / rn) * ray) : p;
+}
+
+}  // namespace
+
 double GateDetector::Impl::barWidth(double a0, double a1, double b0, double b1,
                                     const Eigen::Vector3d& m, const Eigen::Vector3d& normal,
                                     const Eigen::Vector3d& eu, const Eigen::Vector3d& ev,
@@ -129,10 +142,7 @@ void GateDetector::Impl::planeCoordinates(const std::vector<int>& cells, const R
   for (int idx : cells) {
     const Eigen::Vector3d p = seg.points[idx].cast<double>();
     if (std::abs(pl.normal.dot(p - pl.m)) >= pl.band) continue;
-    const Eigen::Vector3d ray = p.normalized();
-    const double rn = ray.dot(pl.normal);
-    const Eigen::Vector3d q =
-        std::abs(rn) > kMinRectRayCos ? Eigen::Vector3d((plane_d / rn) * ray) : p;
+    const Eigen::Vector3d q = rayPlanePoint(p, pl.normal, plane_d);
     scratch_a.push_back((q - pl.m).dot(pl.eu));
     scratch_b.push_back((q - pl.m).dot(pl.ev));
   }
@@ -328,10 +338,7 @@ bool GateDetector::Impl::tryRectangleCompleted(const std::vector<int>& cells, Ga
       const Eigen::Vector3d p = seg.points[idx].cast<double>();
       if (std::abs(pl.normal.dot(p - pl.m)) >= pl.band) continue;
       ++in_band;
-      const Eigen::Vector3d ray = p.normalized();
-      const double rn = ray.dot(pl.normal);
-      const Eigen::Vector3d q =
-          std::abs(rn) > kMinRectRayCos ? Eigen::Vector3d((plane_d / rn) * ray) : p;
+      const Eigen::Vector3d q = rayPlanePoint(p, pl.normal, plane_d);
       const double x = (q - pl.m).dot(pl.eu), y = (q - pl.m).dot(pl.ev);
       c0 = std::min(c0, x);
       c1 = std::max(c1, x);

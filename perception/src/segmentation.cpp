@@ -31,6 +31,13 @@ constexpr int kKeptLabel = -6;  ///< hollow plane patch, during the plane remova
 constexpr int kMinHollowPatchCells = 40;
 constexpr int kMinHollowCells = 16;  ///< central-box cells needed to call a patch hollow
 
+/// Largest depth step between neighbouring cells of one surface at depth zmin: absolute +
+/// relative + jump_sigmas of the difference of two noisy depths (sigma = noise_k z^2 each).
+float depthJumpLimit(const SegmentationOptions& o, float zmin) {
+  return float(o.jump_abs + o.jump_rel * zmin) +
+         float(o.jump_sigmas * M_SQRT2) * float(o.noise_k) * zmin * zmin;
+}
+
 bool fail(std::string* why, const char* m) {
   if (why) *why = m;
   return false;
@@ -333,8 +340,7 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
               const int nb = nj * gw + ni;
               if (!in_plane_[nb]) continue;
               const float zmin = std::min(pc.z(), out->points[nb].z());
-              const float jump = float(o.jump_abs + o.jump_rel * zmin) +
-                                 float(o.jump_sigmas * M_SQRT2) * ksig * zmin * zmin;
+              const float jump = depthJumpLimit(o, zmin);
               if (std::abs(out->points[nb].z() - pc.z()) > jump) continue;
               in_plane_[nb] = 0;
               patch_.push_back(nb);
@@ -411,7 +417,6 @@ void FrameSegmenter::removeFlying(Segmentation* out) {
 void FrameSegmenter::connectComponents(Segmentation* out) {
   const SegmentationOptions& o = options_;
   const int gw = out->grid_width, gh = out->grid_height;
-  const float ksig = float(o.noise_k);
   // 3. Connected components over non-ground cells with a depth-jump criterion.
   const int r = o.neighbourhood;
   int next_label = 1;  // labels >= 1 during the flood fill, re-based to cluster indices below
@@ -436,8 +441,7 @@ void FrameSegmenter::connectComponents(Segmentation* out) {
           if (out->labels[nb] != 0) continue;
           const float zn = out->points[nb].z();
           const float zmin = std::min(zc, zn);
-          const float jump = float(o.jump_abs + o.jump_rel * zmin) +
-                             float(o.jump_sigmas * M_SQRT2) * ksig * zmin * zmin;
+          const float jump = depthJumpLimit(o, zmin);
           if (std::abs(zn - zc) > jump) continue;
           out->labels[nb] = label;
           q.push_back(nb);
