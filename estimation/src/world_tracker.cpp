@@ -74,6 +74,8 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
   if (!(obstacle_reset_margin >= 0.0))
     return fail(why, "obstacle_reset_margin: must be >= 0 (+inf: off)");
   if (obstacle_relock_frames < 0) return fail(why, "obstacle_relock_frames: must be >= 0");
+  if (!(obstacle_bound_margin >= 0.0))
+    return fail(why, "obstacle_bound_margin: must be >= 0 (+inf: off)");
   if (!(std::isfinite(drop_after) && drop_after > 0.0)) return fail(why, "drop_after: must be > 0");
   if (!(std::isfinite(spawn_min_std) && spawn_min_std > 0.0))
     return fail(why, "spawn_min_std: must be > 0");
@@ -157,10 +159,9 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
     if (j >= 0 && static_cast<std::size_t>(j) < num_prior) taken[j] = true;
   // The prior obstacle each free detection can only be: within its range, nearest centre.
   std::vector<int> candidate(num_prior, -1);
+  std::vector<bool> partial_only(num_prior, false);  // a free truncated view, no whole one
   for (std::size_t k = 0; k < detections.size(); ++k) {
-    // A truncated view's centre is off by up to the obstacle's size (O2 seen in slices from
-    // 1 m relocked three times in 0.5 s before the drone hit it: default track seed 1155).
-    if ((*assignment)[k] >= 0 || detections[k].truncated) continue;
+    if ((*assignment)[k] >= 0) continue;
     const Eigen::Vector3d& p = detections[k].center.position_world;
     if (!p.allFinite()) continue;
     int owner = -1;
@@ -170,10 +171,16 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
       if (d < nearest) nearest = d, owner = static_cast<int>(i);
     }
     if (owner < 0 || nearest > obstacleRange(owner)) continue;
-    candidate[owner] = static_cast<int>(k);
+    // A truncated view's centre is off by up to the obstacle's size (O2 seen in slices from
+    // 1 m relocked three times in 0.5 s before the drone hit it: default track seed 1155).
+    if (detections[k].truncated)
+      partial_only[owner] = true;
+    else
+      candidate[owner] = static_cast<int>(k);
   }
   for (std::size_t i = 0; i < num_prior; ++i) {
     ObstacleTrack& o = obstacles_[i];
+    if (!taken[i] && candidate[i] < 0 && partial_only[i]) continue;  // keeps the count
     if (taken[i] || candidate[i] < 0) {
       o.missed_frames = 0;
       continue;
@@ -292,7 +299,14 @@ bool WorldTracker::obstacleConfirmed(int i) const {
 }
 
 core::TimeFunctionPtr WorldTracker::obstaclePrediction(int i) const {
-  return obstacles_[i].tracker.prediction();
+  UncertainPredictionPtr prediction = obstacles_[i].tracker.uncertainPrediction();
+  if (static_cast<std::size_t>(i) >= prior_map_.obstacles.size() ||
+      !std::isfinite(options_.obstacle_bound_margin))
+    return prediction;
+  const double excursion = obstacleBounds(i).max_excursion;
+  if (!(excursion > 0.0)) return prediction;
+  return std::make_shared<BoundedPrediction>(std::move(prediction), prior_map_.obstacles[i].center,
+                                             excursion + options_.obstacle_bound_margin);
 }
 
 core::Track WorldTracker::predictedTrack() const {

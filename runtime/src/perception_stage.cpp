@@ -1,5 +1,6 @@
 #include "racer/runtime/perception_stage.h"
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -24,6 +25,8 @@ bool PerceptionOptions::isValid(std::string* why) const {
     return core::fail(why, "obstacle_shape_share: must be >= 0");
   if (!(std::isfinite(truncated_obstacle_share) && truncated_obstacle_share >= 0.0))
     return core::fail(why, "truncated_obstacle_share: must be >= 0");
+  if (!(partial_obstacle_ratio >= 0.0 && partial_obstacle_ratio <= 1.0))
+    return core::fail(why, "partial_obstacle_ratio: must be in [0, 1]");
   return true;
 }
 
@@ -64,6 +67,11 @@ PerceptionStage::PerceptionStage(core::PinholeCamera camera, core::Track map,
   std::string why;
   if (!options_.isValid(&why)) throw std::invalid_argument("perception options: " + why);
   if (!camera_.isValid(&why)) throw std::invalid_argument("camera: " + why);
+  for (std::size_t i = 0; i < map_.obstacles.size(); ++i) {
+    const double size = map_.obstacles[i].semi_axes.maxCoeff();
+    largest_obstacle_semi_axis_ = std::max(largest_obstacle_semi_axis_, size);
+    smallest_obstacle_size_ = i == 0 ? size : std::min(smallest_obstacle_size_, size);
+  }
 }
 
 MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
@@ -111,14 +119,18 @@ MeasurementBatch PerceptionStage::process(const core::DepthImageView& frame,
     estimation::ObstacleMeasurement m;
     m.center =
         worldMeasurement(ob.center, frame.t, world_T_body, camera_, options_.detection_noise);
+    const bool partial = ob.truncated || ob.extent.maxCoeff() < options_.partial_obstacle_ratio *
+                                                                    smallest_obstacle_size_;
+    const Eigen::Vector3d size_camera =
+        partial ? ob.extent.cwiseMax(largest_obstacle_semi_axis_) : ob.extent;
     const double share =
-        ob.truncated ? options_.truncated_obstacle_share : options_.obstacle_shape_share;
-    const Eigen::Vector3d shape_variance_camera = (share * ob.extent).array().square();
+        partial ? options_.truncated_obstacle_share : options_.obstacle_shape_share;
+    const Eigen::Vector3d shape_variance_camera = (share * size_camera).array().square();
     const Eigen::Matrix3d world_R_camera = world_T_camera.linear();
     m.center.covariance_world +=
         world_R_camera * shape_variance_camera.asDiagonal() * world_R_camera.transpose();
     m.semi_axes = ob.extent.cwiseMax(0.05);
-    m.truncated = ob.truncated;
+    m.truncated = partial;
     batch.obstacles.push_back(m);
   }
   return batch;

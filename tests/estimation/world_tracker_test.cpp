@@ -282,6 +282,8 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
     options.obstacle_reset_margin =
         restart ? kResetMargin : std::numeric_limits<double>::infinity();
     options.obstacle_relock_frames = restart ? 3 : 0;
+    // The run-on itself is what is measured: predictions unbounded (next tests for the bound).
+    options.obstacle_bound_margin = std::numeric_limits<double>::infinity();
     WorldTracker tracker(map, options);
     std::mt19937 rng(12);
     auto seen = [&](const core::TimeFunction& truth, double t) {
@@ -307,7 +309,8 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
 // prediction runs on past the turn and the detections fall outside its association gate. The
 // out-of-range restart is off here (in flight the prediction stayed inside range + margin:
 // default track seed 1062). With the relock, the third such detection in a row restarts the
-// track there and it follows the obstacle again; truncated detections never relock it.
+// track there and it follows the obstacle again; truncated detections never relock it, and
+// truncated ones between whole ones neither count nor break the run (fault soak seed 26).
 TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
   constexpr double kSpeed = 1.5, kRange = 3.0;    // m/s, m: published bounds
   constexpr double kLastSeen = 1.7, kBack = 2.3;  // s: out of view between, turn at 2 s
@@ -317,12 +320,15 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
   const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
   const core::BackAndForthMotion truth(map.obstacles[0].center, Eigen::Vector3d::UnitY(), kRange,
                                        kSpeed, 0.0);
+  enum class Cut { kNone, kAll, kEveryOther };
   // Relock off; on; on but every detection after the turn truncated (its centre is not one
-  // to restart at).
-  for (const auto& [relock, truncated] :
-       {std::pair{0, false}, std::pair{kRelockFrames, false}, std::pair{kRelockFrames, true}}) {
+  // to restart at); on with every other detection after the turn truncated.
+  for (const auto& [relock, cut] :
+       {std::pair{0, Cut::kNone}, std::pair{kRelockFrames, Cut::kNone},
+        std::pair{kRelockFrames, Cut::kAll}, std::pair{kRelockFrames, Cut::kEveryOther}}) {
     WorldTrackerOptions options;
     options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
+    options.obstacle_bound_margin = std::numeric_limits<double>::infinity();
     MotionTrackerOptions& motion = options.obstacle_motion;
     motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
     motion.enable_harmonic = false;
@@ -341,10 +347,21 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
       ASSERT_EQ(seen(i / kRate, false), 0);
     std::vector<int> back;
     for (int i = 0; i <= static_cast<int>((kEnd - kBack) * kRate); ++i)
-      back.push_back(seen(kBack + i / kRate, truncated));
+      back.push_back(
+          seen(kBack + i / kRate, cut == Cut::kAll || (cut == Cut::kEveryOther && i % 2)));
     const double off =
         (tracker.obstaclePrediction(0)->position(kEnd + 0.25) - truth.position(kEnd + 0.25)).norm();
-    if (relock == 0 || truncated) {
+    if (cut == Cut::kEveryOther) {
+      // Whole views at frames 0, 2, 4: the third of them relocks; cut views are not taken
+      // before it.
+      const int relock_frame = 2 * (kRelockFrames - 1);
+      for (int i = 0; i < relock_frame; ++i) EXPECT_EQ(back[i], -1) << i;
+      EXPECT_EQ(back[relock_frame], 0);
+      EXPECT_EQ(tracker.obstacleResets(), 1);
+      EXPECT_LT(off, kFollowed);
+      continue;
+    }
+    if (relock == 0 || cut == Cut::kAll) {
       // The failure the relock is for: no detection after the turn is taken.
       EXPECT_EQ(std::count(back.begin(), back.end(), -1), static_cast<long>(back.size()));
       EXPECT_GT(off, 1.0);
@@ -355,6 +372,44 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
     for (std::size_t i = kRelockFrames - 1; i < back.size(); ++i) EXPECT_EQ(back[i], 0) << i;
     EXPECT_EQ(tracker.obstacleResets(), 1);
     EXPECT_LT(off, kFollowed);
+  }
+}
+
+// A prior obstacle with a published 3 m range seen moving out at 1.5 m/s for 1 s, then out of
+// view for 4 s: the constant-velocity prediction would run on to 7.5 m from the centre. The
+// prediction stays within range + obstacle_bound_margin; with the bound off it runs on.
+TEST(WorldTracker, PriorObstaclePredictionStaysInsideItsPublishedRange) {
+  constexpr double kSpeed = 1.5, kRange = 3.0;  // m/s, m: published bounds
+  constexpr double kSeen = 1.0, kLater = 5.0;   // s
+  constexpr double kMargin = 0.5;               // m
+  constexpr double kBoundTol = 1e-9;            // m: projection onto the sphere
+  const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
+  const core::Obstacle& o = map.obstacles[0];
+  const core::LinearMotion away(o.center, kSpeed * Eigen::Vector3d::UnitY(), 0.0);
+  for (const double margin : {kMargin, std::numeric_limits<double>::infinity()}) {
+    WorldTrackerOptions options;
+    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
+    MotionTrackerOptions& motion = options.obstacle_motion;
+    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
+    motion.enable_harmonic = false;
+    options.obstacle_bound_margin = margin;
+    options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
+    WorldTracker tracker(map, options);
+    std::mt19937 rng(5);
+    for (int i = 1; i <= static_cast<int>(kSeen * kRate); ++i) {
+      ObstacleMeasurement m;
+      m.center = detect(away.position(i / kRate), i / kRate, &rng);
+      ASSERT_EQ(tracker.updateObstacles({m})[0], 0);
+    }
+    // While seen, inside its range: the bound changes nothing.
+    const double now =
+        (tracker.obstaclePrediction(0)->position(kSeen) - away.position(kSeen)).norm();
+    EXPECT_LT(now, 0.1);
+    const double later = (tracker.obstaclePrediction(0)->position(kLater) - o.center).norm();
+    if (std::isfinite(margin))
+      EXPECT_LE(later, kRange + kMargin + kBoundTol);
+    else
+      EXPECT_GT(later, kRange + kMargin + 2.0) << "no run-on without the bound";
   }
 }
 
@@ -373,6 +428,10 @@ TEST(WorldTrackerOptions, RejectsInvalid) {
   o.obstacle_reset_margin = std::nan("");
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("obstacle_reset_margin"), std::string::npos);
+  o = WorldTrackerOptions();
+  o.obstacle_bound_margin = -0.1;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("obstacle_bound_margin"), std::string::npos);
   o = WorldTrackerOptions();
   o.obstacle_relock_frames = -1;
   EXPECT_FALSE(o.isValid(&why));

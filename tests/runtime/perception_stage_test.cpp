@@ -1,9 +1,11 @@
 // PerceptionStage: obstacle measurements carry the shape share of their size in their
-// covariance (more for segments cut by the image border); options are checked.
+// covariance (for segments cut by the image border, of the map's largest obstacle at least);
+// options are checked.
 #include "racer/runtime/perception_stage.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -29,8 +31,18 @@ Eigen::Isometry3d bodyAt(const Eigen::Vector3d& p) {
   return T;
 }
 
+// A map whose one obstacle has `largest` as its largest semi-axis, m.
+core::Track mapWithObstacle(double largest) {
+  core::Track map;
+  core::Obstacle o;
+  o.semi_axes = Eigen::Vector3d(0.3, 0.4, largest);
+  map.obstacles.push_back(o);
+  return map;
+}
+
 // One frame of a sphere at `center` seen from (0, 0, 1.5), through a stage with `options`.
-MeasurementBatch seeSphere(const Eigen::Vector3d& center, const PerceptionOptions& options) {
+MeasurementBatch seeSphere(const Eigen::Vector3d& center, const PerceptionOptions& options,
+                           const core::Track& map = core::Track{}) {
   const core::PinholeCamera camera = testCamera();
   sim::World world;
   world.addSphere(center, 0.5);
@@ -39,14 +51,15 @@ MeasurementBatch seeSphere(const Eigen::Vector3d& center, const PerceptionOption
   const Eigen::Isometry3d world_T_body = bodyAt({0, 0, 1.5});
   const sim::DepthImage img =
       sim::DepthCamera(camera, render).render(world, 0.0, world_T_body * camera.body_T_camera);
-  PerceptionStage stage(camera, core::Track{}, options);
+  PerceptionStage stage(camera, map, options);
   return stage.process({img.width, img.height, img.depth.data(), 0.0}, world_T_body);
 }
 
-// The covariance the stage must give: depth noise at the centre + (share x semi-axes)^2, both
-// in the camera frame, rotated to the world.
+// The covariance the stage must give: depth noise at the centre + (share x size)^2, both in
+// the camera frame, rotated to the world; the size per axis is the detected semi-axis, at
+// least `min_size` (m).
 Eigen::Matrix3d expectedCovariance(const MeasurementBatch& batch, const PerceptionOptions& options,
-                                   double share) {
+                                   double share, double min_size = 0.0) {
   const core::PinholeCamera camera = testCamera();
   const Eigen::Isometry3d world_T_camera = batch.world_T_body * camera.body_T_camera;
   const perception::ObstacleDetection& ob = batch.obstacles_world[0];
@@ -58,7 +71,7 @@ Eigen::Matrix3d expectedCovariance(const MeasurementBatch& batch, const Percepti
   // body, forward-looking camera), so |R|^T undoes it exactly.
   const Eigen::Matrix3d R = world_T_camera.linear();
   const Eigen::Vector3d extent_camera = R.transpose().cwiseAbs() * ob.extent;
-  const Eigen::Vector3d shape = (share * extent_camera).array().square();
+  const Eigen::Vector3d shape = (share * extent_camera.cwiseMax(min_size)).array().square();
   return noise + R * shape.asDiagonal() * R.transpose();
 }
 
@@ -82,12 +95,60 @@ TEST(PerceptionStage, ObstacleCovarianceAddsTheShapeShareOfItsSize) {
   EXPECT_GT(cut.obstacles[0].center.covariance_world.trace(),
             expectedCovariance(cut, options, options.obstacle_shape_share).trace());
 
+  // A cut segment's unseen part can be as large as the map's largest obstacle (2 m here, far
+  // above the sphere's 0.5 m): that size, not the part in view, sets its std. A whole segment
+  // keeps its own size.
+  constexpr double kLargest = 2.0;  // m
+  const MeasurementBatch cut_known =
+      seeSphere({6.0, 6.0 * camera.cx / camera.fx, 1.5}, options, mapWithObstacle(kLargest));
+  ASSERT_EQ(cut_known.obstacles.size(), 1u);
+  ASSERT_TRUE(cut_known.obstacles_world[0].truncated);
+  EXPECT_TRUE(cut_known.obstacles[0].center.covariance_world.isApprox(
+      expectedCovariance(cut_known, options, options.truncated_obstacle_share, kLargest),
+      kCovarianceTol));
+  EXPECT_GT(cut_known.obstacles[0].center.covariance_world.trace(),
+            cut.obstacles[0].center.covariance_world.trace() +
+                2.0 * std::pow(options.truncated_obstacle_share * (kLargest - 0.5), 2));
+  EXPECT_TRUE(cut_known.obstacles[0].truncated);
+
+  // A whole segment far smaller than every obstacle of the map (a 0.5 m sphere against a
+  // smallest largest semi-axis of 2 m, ratio 0.5) is a partial view: treated like a cut one.
+  const MeasurementBatch small = seeSphere({6.0, 0.0, 1.5}, options, mapWithObstacle(kLargest));
+  ASSERT_EQ(small.obstacles.size(), 1u);
+  ASSERT_FALSE(small.obstacles_world[0].truncated);
+  EXPECT_TRUE(small.obstacles[0].truncated);
+  EXPECT_TRUE(small.obstacles[0].center.covariance_world.isApprox(
+      expectedCovariance(small, options, options.truncated_obstacle_share, kLargest),
+      kCovarianceTol));
+  // The same view against a map whose obstacles are its size (0.6 m > 0.5 x 0.6 m), or with
+  // the partial test off, is whole and keeps its own size.
+  for (const double ratio : {options.partial_obstacle_ratio, 0.0}) {
+    PerceptionOptions o = options;
+    o.partial_obstacle_ratio = ratio;
+    const MeasurementBatch whole_known =
+        seeSphere({6.0, 0.0, 1.5}, o, mapWithObstacle(ratio > 0.0 ? 0.6 : kLargest));
+    ASSERT_EQ(whole_known.obstacles.size(), 1u);
+    EXPECT_FALSE(whole_known.obstacles[0].truncated);
+    EXPECT_TRUE(whole_known.obstacles[0].center.covariance_world.isApprox(
+        expectedCovariance(whole_known, o, o.obstacle_shape_share), kCovarianceTol));
+  }
+
   // Shares of 0: the depth noise alone.
   options.obstacle_shape_share = 0.0;
   const MeasurementBatch plain = seeSphere({6.0, 0.0, 1.5}, options);
   ASSERT_EQ(plain.obstacles.size(), 1u);
   EXPECT_TRUE(plain.obstacles[0].center.covariance_world.isApprox(
       expectedCovariance(plain, options, 0.0), kCovarianceTol));
+}
+
+TEST(PerceptionStage, PartialRatioOutsideTheUnitIntervalIsRejectedByName) {
+  for (const double bad : {-0.1, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    PerceptionOptions options;
+    options.partial_obstacle_ratio = bad;
+    std::string why;
+    EXPECT_FALSE(options.isValid(&why));
+    EXPECT_NE(why.find("partial_obstacle_ratio"), std::string::npos) << why;
+  }
 }
 
 TEST(PerceptionStage, NegativeOrNonFiniteSharesAreRejectedByName) {

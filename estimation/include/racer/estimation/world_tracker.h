@@ -16,7 +16,9 @@ namespace racer::estimation {
 struct ObstacleMeasurement {
   PositionMeasurement center;
   Eigen::Vector3d semi_axes = Eigen::Vector3d::Constant(0.5);  ///< m, > 0
-  /// The segment reached the image border: centre and extent are those of the part in view.
+  /// Not a whole view: the segment reached the image border, or is far smaller than any
+  /// obstacle of the map (hidden in part behind something nearer); centre and extent are those
+  /// of the part in view.
   bool truncated = false;
 };
 
@@ -53,7 +55,17 @@ struct WorldTrackerOptions {
   /// (its prediction ran on past a reversal and the detections fell outside the association gate:
   /// default track seed 1062, O1 predicted 1.2 m off while seen for 0.15 s), and restarts at
   /// that detection. >= 1; 0 disables.
+  /// A frame whose only free detections near the obstacle are partial views (truncated) neither
+  /// counts nor breaks the run: cut views of O1 between whole ones kept resetting the count
+  /// while its prediction ran 1.6 m off (fault soak seed 26).
   int obstacle_relock_frames = 3;
+  /// m: the prediction of a prior-map obstacle with a published max_excursion stays within
+  /// max_excursion + this of its published centre (BoundedPrediction): a constant-velocity
+  /// track that ran on past a reversal unseen cannot leave the range the organiser published
+  /// (fault soak seed 26: O1 predicted 3.7 m from its centre with a 3 m range). The margin
+  /// covers the odometry's drift. The lost-lock restart above still tests the unbounded
+  /// prediction. >= 0; +inf disables.
+  double obstacle_bound_margin = 0.5;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
   /// Start a new obstacle track for an obstacle detection outside every obstacle's gate

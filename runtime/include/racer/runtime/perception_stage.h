@@ -46,8 +46,20 @@ struct PerceptionOptions {
   /// and 193 / 200 (0 / 0.8) against 196 / 200.
   double obstacle_shape_share = 0.0;
   /// The same share for an obstacle whose segment reaches the image border
-  /// (perception::ObstacleDetection::truncated). >= 0.
-  double truncated_obstacle_share = 0.0;
+  /// (perception::ObstacleDetection::truncated), applied per camera axis to the larger of the
+  /// detected semi-axis and the largest semi-axis of the map's obstacles: the part out of view
+  /// can be as large as the obstacle, while the part in view shrinks as the border cuts it (in
+  /// the default track's seed 1000, O1's truncated centres sat 0.39 m above the truth with a
+  /// visible extent of 0.13 m, so a share of the visible extent claimed a 0.1 m std). >= 0.
+  /// 0 by default (session 11 measured 0.8 of the visible extent; see above).
+  double truncated_obstacle_share = 0.5;
+  /// A detection whose largest detected semi-axis is below this share of the smallest largest
+  /// semi-axis among the map's obstacles is a partial view as well (its lower part hidden
+  /// behind a gate bar, say), treated like a truncated one: O1 of the default track (0.4 x 0.4
+  /// x 0.8 m) came out of such views at 0.14-0.27 m extent, 0.5-0.7 m above its centre, with
+  /// a 0.02 m std and not cut by the border. In [0, 1]; 0 disables. Whole views measured
+  /// 0.39-0.7 m on the default track's obstacles (smallest largest semi-axis 0.6 m).
+  double partial_obstacle_ratio = 0.5;
   bool isValid(std::string* why) const;
 };
 
@@ -88,6 +100,8 @@ class PerceptionStage {
  private:
   core::PinholeCamera camera_;
   core::Track map_;
+  double largest_obstacle_semi_axis_ = 0.0;  ///< m, over map_.obstacles
+  double smallest_obstacle_size_ = 0.0;  ///< m, min over map_.obstacles of the largest semi-axis
   PerceptionOptions options_;
   perception::GateDetector detector_;
 };
