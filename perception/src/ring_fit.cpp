@@ -459,7 +459,11 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
     const double phi = 2.0 * M_PI * k / kOutlineSamples;
     const Eigen::Vector3d p =
         circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    if (p.z() < cam.min_range) return;  // behind or at the camera: keep the cluster cells
+    if (p.z() < cam.min_range) {  // behind or at the camera: no ground cells
+      // Clear the marks here too: left set, they hid these cells from later completions.
+      for (int idx : candidates) in_candidates[idx] = 0;
+      return;
+    }
     const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
     u_min = std::min(u_min, u);
     u_max = std::max(u_max, u);
