@@ -74,6 +74,12 @@ constexpr double kMinTubeSigma = 0.003;  ///< m
 // sigma(z) at the centre: calibrated on stereo scenes of other seeds (131, 133) than the
 // accuracy test's, where the centres sit 0.1-0.3 sigma(z) too near with a fit sd << that.
 constexpr double kRingDepthModelShare = 0.2;
+// After the first refit, the tube rounds and the second completion changed the radius of the
+// accepted rings of the stereo bench scenes by -2 % .. +13 %. A refit that leaves the radius
+// range by more than this factor is a diverged fit (clutter or a wall piece, 1-50 m) that the
+// final radius test rejects: dropping it there left every detection of the stereo and clean
+// test scenes unchanged and skips about half of the refits.
+constexpr double kRadiusExitMargin = 1.25;
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -108,6 +114,7 @@ struct GateDetector::Impl {
 
   // Reused buffers.
   std::vector<RingPoint> ring_points;
+  std::vector<RingPoint> raw_points;  ///< ring_points before the tube-bias shift
   std::vector<char> inlier_flags;
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
@@ -125,7 +132,21 @@ struct GateDetector::Impl {
     return s.jump_abs + s.jump_rel * z + s.jump_sigmas * M_SQRT2 * s.sigma(z);
   }
 
+  /// Full-resolution points of the cells (within the segmentation's depth jump of their cell's
+  /// point), thinned evenly to refit_max_points, into raw_points; then applyTubeShift.
   void gatherFullResolution(const std::vector<int>& cells);
+
+  /// ring_points = raw_points moved along their rays by tube_bias tube_r (the tube rounds of
+  /// tryRing change only tube_r, so they re-shift instead of gathering again).
+  void applyTubeShift();
+
+  /// False when a refit radius is so far outside [min_radius, max_radius] that the later
+  /// rounds cannot bring it back (see kRadiusExitMargin): the hypothesis is dropped before the
+  /// remaining refits instead of at the final radius test.
+  bool radiusCanPass(double r) const {
+    return r >= options.min_radius / kRadiusExitMargin &&
+           r <= options.max_radius * kRadiusExitMargin;
+  }
 
   /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
   /// thinning by t a blob of L^2 pixels holds L^2 / t of them.

@@ -11,10 +11,9 @@
 namespace racer::perception {
 
 void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
-  ring_points.clear();
+  raw_points.clear();
   const core::PinholeCamera& cam = *camera;
   const int s = seg.stride;
-  const double shift = options.tube_bias * tube_r;
   for (int idx : cells) {
     const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
     const double zc = seg.points[idx].z();
@@ -26,20 +25,29 @@ void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
         if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
         if (std::abs(z - zc) > band) continue;
         const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
-        const Eigen::Vector3d ray = p_camera.normalized();
-        // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
-        ring_points.push_back({p_camera + shift * ray, ray, sigma(z)});
+        raw_points.push_back({p_camera, p_camera.normalized(), sigma(z)});
       }
     }
   }
   // Even thinning to a bounded count: the refit cost is linear in the points while the
   // estimate's noise only falls as 1 / sqrt(N).
   const int cap = options.refit_max_points;
-  const int n = static_cast<int>(ring_points.size());
+  const int n = static_cast<int>(raw_points.size());
   gathered = n;
   if (n > cap) {
-    for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
-    ring_points.resize(cap);
+    for (int i = 0; i < cap; ++i) raw_points[i] = raw_points[static_cast<long>(i) * n / cap];
+    raw_points.resize(cap);
+  }
+  applyTubeShift();
+}
+
+void GateDetector::Impl::applyTubeShift() {
+  // Tube-bias correction: move each surface point back along its ray by (pi/4) r.
+  const double shift = options.tube_bias * tube_r;
+  ring_points.resize(raw_points.size());
+  for (std::size_t i = 0; i < raw_points.size(); ++i) {
+    const RingPoint& raw = raw_points[i];
+    ring_points[i] = {raw.p + shift * raw.ray, raw.ray, raw.sigma};
   }
 }
 
@@ -353,6 +361,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   gatherFullResolution(candidates);
   Eigen::Matrix3d cov;
   int inliers = refine(&circle, &cov);
+  if (!radiusCanPass(circle.radius)) return false;
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -366,8 +375,9 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     if (r_est > options.max_tube_radius) return false;
     const double previous = tube_r;
     tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
-    gatherFullResolution(candidates);
+    applyTubeShift();  // same candidates: only the bias shift changes
     inliers = refine(&circle, &cov);
+    if (!radiusCanPass(circle.radius)) return false;
     if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
   }
   // Second completion with the refined circle: the RANSAC circle of a partial arc can miss
