@@ -52,16 +52,17 @@ FrameCheck checkDepthFrame(const DepthFrame& frame, const core::PinholeCamera& c
   const std::size_t n = static_cast<std::size_t>(frame.width) * frame.height;
   int negative = 0;
   const float lo = static_cast<float>(camera.min_range), hi = static_cast<float>(camera.max_range);
+  // Branch-free counts (the compiler vectorises them): this pass touches every pixel.
+  int non_finite = 0, valid = 0;
   for (std::size_t i = 0; i < n; ++i) {
     const float z = frame.depth[i];
-    if (!std::isfinite(z)) {
-      ++check.non_finite_pixels;
-    } else if (z < 0.0f) {
-      ++negative;
-    } else if (z >= lo && z <= hi && z > 0.0f) {
-      ++check.valid_pixels;
-    }
+    const bool finite = std::isfinite(z);
+    non_finite += !finite;
+    negative += finite & (z < 0.0f);
+    valid += finite & (z >= lo) & (z <= hi) & (z > 0.0f);
   }
+  check.non_finite_pixels = non_finite;
+  check.valid_pixels = valid;
   if (check.non_finite_pixels > 0 && !allow_non_finite) {
     check.status = FrameStatus::kNonFiniteDepth;
     check.message = std::to_string(check.non_finite_pixels) + " NaN/Inf depth values";

@@ -83,8 +83,11 @@ bool GateDetector::Impl::rectanglePlane(const std::vector<int>& cells, RectPlane
     nn.normalize();
     const double d = -nn.dot(a);
     int count = 0;
-    for (int idx : cells)
-      if (std::abs(nn.dot(seg.points[idx].cast<double>()) + d) < band) ++count;
+    for (int k = 0; k < n; ++k) {
+      // Stop once the remaining cells cannot beat the best plane (same winner).
+      if ((k & 63) == 0 && count + (n - k) <= best) break;
+      if (std::abs(nn.dot(seg.points[cells[k]].cast<double>()) + d) < band) ++count;
+    }
     if (count > best) {
       best = count;
       best_n = nn;

@@ -172,7 +172,9 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
       const float d = -n.dot(a);
       if (d < 0.1f) continue;  // the camera must be above the plane
       int count = 0;
-      for (std::size_t k = 0; k < sample_.size(); ++k) {
+      for (int k = 0; k < m; ++k) {
+        // Stop once the rest of the sample cannot beat the best plane (same winner).
+        if ((k & 63) == 0 && count + (m - k) <= best_count) break;
         const Eigen::Vector3f& p = out->points[sample_[k]];
         if (std::abs(n.dot(p) + d) < groundBand(p, sample_ratio_[k], n)) ++count;
       }
@@ -238,6 +240,16 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         if (out->labels[i] == 0 && (seen++ % step) == 0) sample_.push_back(i);
     }
     const float cos_prior = float(std::cos(o.max_ground_prior_deg * M_PI / 180.0));
+    // Per cell, once per frame instead of per plane hypothesis: |p| (floored) and the
+    // 3 sigma(z) factor of the band.
+    const int cells = gw * gh;
+    range_.resize(cells);
+    noise3_.resize(cells);
+    for (int i = 0; i < cells; ++i) {
+      const Eigen::Vector3f& p = out->points[i];
+      range_[i] = std::max(p.norm(), 1e-6f);
+      noise3_[i] = 3.0f * ksig * p.z() * p.z();
+    }
     XorShift32 rng(o.seed * 2654435761u + 17u);
     // Metric area of one grid cell at depth z seen at incidence cos: (s z / f)^2 / cos.
     const float cell_scale = float(s) * float(s) / (fx * fy);
@@ -250,9 +262,9 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
       int best_count = 0;
       Eigen::Vector3f best_n = Eigen::Vector3f::Zero();
       float best_d = 0.0f;
-      auto band = [&](const Eigen::Vector3f& p, const Eigen::Vector3f& n) {
-        return float(o.plane_distance) +
-               3.0f * ksig * p.z() * p.z() * std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f);
+      // Band of cell i: plane_distance + 3 sigma(z) |cos(ray, n)|.
+      auto band = [&](int i, const Eigen::Vector3f& n) {
+        return float(o.plane_distance) + noise3_[i] * std::abs(n.dot(out->points[i])) / range_[i];
       };
       for (int it = 0; it < o.plane_iterations; ++it) {
         const Eigen::Vector3f& a = out->points[remaining_sample_[rng.below(m)]];
@@ -264,9 +276,11 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         n /= len;
         const float d = -n.dot(a);
         int count = 0;
-        for (int i : remaining_sample_) {
-          const Eigen::Vector3f& p = out->points[i];
-          if (std::abs(n.dot(p) + d) < band(p, n)) ++count;
+        for (int k = 0; k < m; ++k) {
+          // Stop once the rest of the sample cannot beat the best plane (same winner).
+          if ((k & 63) == 0 && count + (m - k) <= best_count) break;
+          const int i = remaining_sample_[k];
+          if (std::abs(n.dot(out->points[i]) + d) < band(i, n)) ++count;
         }
         if (count > best_count) {
           best_count = count;
@@ -281,7 +295,7 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
       int count = 0;
       for (int i : remaining_sample_) {
         const Eigen::Vector3f& p = out->points[i];
-        if (std::abs(best_n.dot(p) + best_d) < band(p, best_n)) {
+        if (std::abs(best_n.dot(p) + best_d) < band(i, best_n)) {
           mean += p.cast<double>();
           scatter += p.cast<double>() * p.cast<double>().transpose();
           ++count;
@@ -296,24 +310,21 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         n = -n;
         d = -d;
       }
-      // Area of the inlier cells over the whole grid (the sample only found the plane).
+      // Area of the inlier cells over the whole grid (the sample only found the plane), and
+      // the inlier flags in the same pass.
       double area = 0.0;
+      in_plane_.assign(static_cast<std::size_t>(gw) * gh, 0);
       for (int i = 0; i < gw * gh; ++i) {
         if (out->labels[i] != 0) continue;
         const Eigen::Vector3f& p = out->points[i];
-        if (std::abs(n.dot(p) + d) >= band(p, n)) continue;
-        const float cos_inc = std::max(0.2f, std::abs(n.dot(p)) / std::max(p.norm(), 1e-6f));
+        if (std::abs(n.dot(p) + d) >= band(i, n)) continue;
+        in_plane_[i] = 1;
+        const float cos_inc = std::max(0.2f, std::abs(n.dot(p)) / range_[i]);
         area += cell_scale * p.z() * p.z() / cos_inc;
       }
       if (area < o.min_plane_area) break;  // the largest remaining plane is small: stop
       const bool ground_like = !out->ground_found && d > 0.1f && n.dot(up) >= cos_prior;
       const int label = ground_like ? -2 : -4;
-      in_plane_.assign(static_cast<std::size_t>(gw) * gh, 0);
-      for (int i = 0; i < gw * gh; ++i) {
-        if (out->labels[i] != 0) continue;
-        const Eigen::Vector3f& p = out->points[i];
-        if (std::abs(n.dot(p) + d) < band(p, n)) in_plane_[i] = 1;
-      }
       // Removal per connected patch of inlier cells (8-neighbours, same depth-jump rule as the
       // components): hollow patches (a gate frame in the plane's band) stay.
       for (int start = 0; start < gw * gh; ++start) {
@@ -331,7 +342,7 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
           j_min = std::min(j_min, cj);
           j_max = std::max(j_max, cj);
           const Eigen::Vector3f& pc = out->points[cur];
-          const float cos_inc = std::max(0.2f, std::abs(n.dot(pc)) / std::max(pc.norm(), 1e-6f));
+          const float cos_inc = std::max(0.2f, std::abs(n.dot(pc)) / range_[cur]);
           patch_area += cell_scale * pc.z() * pc.z() / cos_inc;
           for (int dj = -1; dj <= 1; ++dj) {
             for (int di = -1; di <= 1; ++di) {
@@ -357,15 +368,16 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
           const int bi1 = i_max - int(std::ceil(margin * (i_max - i_min)));
           const int bj0 = j_min + int(std::ceil(margin * (j_max - j_min)));
           const int bj1 = j_max - int(std::ceil(margin * (j_max - j_min)));
-          int cells = 0, through = 0;
+          int box_cells = 0, through = 0;
           for (int gj = bj0; gj <= bj1; ++gj) {
             for (int gi = bi0; gi <= bi1; ++gi) {
-              const Eigen::Vector3f& p = out->points[gj * gw + gi];
-              ++cells;
-              if (!(p.z() > 0.0f) || n.dot(p) + d < -band(p, n)) ++through;
+              const int idx = gj * gw + gi;
+              const Eigen::Vector3f& p = out->points[idx];
+              ++box_cells;
+              if (!(p.z() > 0.0f) || n.dot(p) + d < -band(idx, n)) ++through;
             }
           }
-          keep = cells >= kMinHollowCells && through >= o.hollow_share * cells;
+          keep = box_cells >= kMinHollowCells && through >= o.hollow_share * box_cells;
         }
         const int patch_label = keep ? kKeptLabel : label;
         for (int idx : patch_) out->labels[idx] = patch_label;

@@ -113,6 +113,7 @@ class FrameSegmenter {
   std::vector<int> remaining_sample_;
   std::vector<int> patch_;
   std::vector<char> in_plane_;
+  std::vector<float> range_, noise3_;  ///< per cell: max(|p|, 1e-6), 3 noise_k z^2
 };
 
 }  // namespace racer::perception
