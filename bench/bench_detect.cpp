@@ -109,6 +109,7 @@ void runStereo(benchmark::State& state, core::GateShape shape) {
     detector.detect({f.width, f.height, f.depth.data()}, camera);
   std::size_t i = 0, gates = 0;
   std::vector<double> ms;
+  double check = 0, cloud = 0, ground = 0, segment = 0, fit = 0;
   for (auto _ : state) {
     const sim::DepthImage& f = frames[i++ % frames.size()];
     const double t0 = threadCpuMs();
@@ -116,10 +117,23 @@ void runStereo(benchmark::State& state, core::GateShape shape) {
         detector.detect({f.width, f.height, f.depth.data()}, camera);
     ms.push_back(threadCpuMs() - t0);
     gates += det.gates.size();
+    // Per-stage split (the detector's own wall-clock timings, means per frame).
+    const perception::DetectionTimings& t = det.summary.timings;
+    check += t.check_ms;
+    cloud += t.cloud_ms;
+    ground += t.ground_ms;
+    segment += t.segment_ms;
+    fit += t.fit_ms;
     benchmark::DoNotOptimize(det.gates.data());
   }
   std::sort(ms.begin(), ms.end());
-  state.counters["gates_per_frame"] = gates / static_cast<double>(state.iterations());
+  const double n = static_cast<double>(state.iterations());
+  state.counters["gates_per_frame"] = gates / n;
+  state.counters["check_ms"] = check / n;
+  state.counters["grid_ms"] = cloud / n;
+  state.counters["ground_ms"] = ground / n;
+  state.counters["segment_ms"] = segment / n;
+  state.counters["fit_ms"] = fit / n;
   state.counters["median_ms"] = ms.empty() ? 0.0 : ms[ms.size() / 2];
   state.counters["p95_ms"] = ms.empty() ? 0.0 : ms[std::min(ms.size() - 1, ms.size() * 95 / 100)];
 }

@@ -161,6 +161,15 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
   const auto t_fit = Clock::now();
   im.consumed.assign(im.seg.points.size(), 0);
   im.in_candidates.assign(im.seg.points.size(), 0);
+  // Bounding sphere of each component, for the completion's distance bound.
+  im.cluster_extent.resize(im.seg.clusters.size());
+  for (std::size_t k = 0; k < im.seg.clusters.size(); ++k) {
+    const Cluster& c = im.seg.clusters[k];
+    double r2 = 0.0;
+    for (int idx : c.cells)
+      r2 = std::max(r2, double((im.seg.points[idx] - c.centroid).squaredNorm()));
+    im.cluster_extent[k] = std::sqrt(r2);
+  }
   // A rectangle on the remaining cells, else (when they are a piece of one) on their union
   // with the pieces beside them; the cells it explains are consumed.
   auto findRectangle = [&im, this](GateDetection* rect) {

@@ -118,6 +118,7 @@ struct GateDetector::Impl {
   std::vector<char> inlier_flags;
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
+  std::vector<double> cluster_extent;  ///< m, per component: largest cell distance to centroid
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
@@ -220,6 +221,14 @@ struct GateDetector::Impl {
   /// tube and the noise: the completion takes ground cells, so a circle through the ground
   /// (ground + clutter) must not pass as a gate standing on it.
   bool belowGround(const Circle3& c) const;
+
+  /// Distance of a point to a circle (the curve): sqrt(h^2 + (rho - R)^2).
+  static double pointToCircle(const Eigen::Vector3d& p, const Circle3& c) {
+    const Eigen::Vector3d q = p - c.center;
+    const double h = q.dot(c.normal);
+    const double radial = (q - h * c.normal).norm() - c.radius;
+    return std::sqrt(h * h + radial * radial);
+  }
 
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const;

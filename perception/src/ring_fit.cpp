@@ -14,29 +14,44 @@ void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
   raw_points.clear();
   const core::PinholeCamera& cam = *camera;
   const int s = seg.stride;
-  for (int idx : cells) {
-    const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
-    const double zc = seg.points[idx].z();
-    const double band = jump(zc);
-    for (int dv = 0; dv < s; ++dv) {
-      for (int du = 0; du < s; ++du) {
-        const int u = gi * s + du, v = gj * s + dv;
-        const double z = frame->at(u, v);
-        if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
-        if (std::abs(z - zc) > band) continue;
-        const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
-        raw_points.push_back({p_camera, p_camera.normalized(), sigma(z)});
+  // Visits the pixels of the cells that belong to their cell's surface, in a fixed order.
+  auto forEachPixel = [&](auto&& f) {
+    for (int idx : cells) {
+      const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
+      const double zc = seg.points[idx].z();
+      const double band = jump(zc);
+      for (int dv = 0; dv < s; ++dv) {
+        for (int du = 0; du < s; ++du) {
+          const int u = gi * s + du, v = gj * s + dv;
+          const double z = frame->at(u, v);
+          if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
+          if (std::abs(z - zc) > band) continue;
+          f(u, v, z);
+        }
       }
     }
-  }
+  };
+  auto emit = [&](int u, int v, double z) {
+    const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
+    raw_points.push_back({p_camera, p_camera.normalized(), sigma(z)});
+  };
   // Even thinning to a bounded count: the refit cost is linear in the points while the
-  // estimate's noise only falls as 1 / sqrt(N).
+  // estimate's noise only falls as 1 / sqrt(N). The pixels are counted first, so only the
+  // kept ones (pixel i * n / cap, i < cap) are back-projected.
   const int cap = options.refit_max_points;
-  const int n = static_cast<int>(raw_points.size());
+  int n = 0;
+  forEachPixel([&n](int, int, double) { ++n; });
   gathered = n;
-  if (n > cap) {
-    for (int i = 0; i < cap; ++i) raw_points[i] = raw_points[static_cast<long>(i) * n / cap];
-    raw_points.resize(cap);
+  if (n <= cap) {
+    forEachPixel(emit);
+  } else {
+    long next = 0, k = 0;
+    int i = 0;
+    forEachPixel([&](int u, int v, double z) {
+      if (k++ != next) return;
+      emit(u, v, z);
+      next = static_cast<long>(++i) * n / cap;
+    });
   }
   applyTubeShift();
 }
@@ -113,10 +128,14 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
         J1 /= sh;
         J2 /= sr;
         const double r1 = hh / sh, r2 = (rho - c->radius) / sr;
-        JtJ.noalias() += J1 * J1.transpose() + J2 * J2.transpose();
+        // Lower triangle only (JtJ is symmetric; mirrored below).
+        for (int col = 0; col < 6; ++col)
+          for (int row = col; row < 6; ++row)
+            JtJ(row, col) += J1[row] * J1[col] + J2[row] * J2[col];
         Jtr.noalias() += J1 * r1 + J2 * r2;
         cost += r1 * r1 + r2 * r2;
       }
+      JtJ.triangularView<Eigen::StrictlyUpper>() = JtJ.transpose();
       Eigen::Matrix<double, 6, 6> A = JtJ;
       A.diagonal() *= (1.0 + lambda);
       const Eigen::Matrix<double, 6, 1> delta = -A.ldlt().solve(Jtr);
@@ -444,8 +463,16 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
                                             double thr) {
   candidates.assign(cells.begin(), cells.end());
   for (int idx : cells) in_candidates[idx] = 1;
-  // Cells of other, unconsumed components on the RANSAC circle (3-D distance).
-  for (const Cluster& other : seg.clusters) {
+  // Cells of other, unconsumed components on the RANSAC circle (3-D distance). The distance
+  // to a circle is 1-Lipschitz, and a cell's bias-corrected point lies within extent + shift of
+  // its component's centroid: a component whose centroid is farther than thr + extent + shift
+  // from the circle has no cell within thr (the 1 mm absorbs rounding).
+  const double shift = options.tube_bias * tube_r;
+  for (std::size_t k = 0; k < seg.clusters.size(); ++k) {
+    const Cluster& other = seg.clusters[k];
+    if (pointToCircle(other.centroid.cast<double>(), circle) >
+        thr + cluster_extent[k] + shift + 1e-3)
+      continue;
     for (int idx : other.cells) {
       if (in_candidates[idx] || consumed[idx]) continue;
       if (distanceToCircle(idx, circle) <= thr) {
