@@ -80,8 +80,16 @@ constexpr double kRingDepthModelShare = 0.2;
 // final radius test rejects: dropping it there left every detection of the stereo and clean
 // test scenes unchanged and skips about half of the refits.
 constexpr double kRadiusExitMargin = 1.25;
-constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
-constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
+// Slack of the early ring tests (earlyRingTests) against the final ones. On the first refit
+// the accepted rings of the stereo bench and test scenes had coverage >= 0.29, visible share
+// >= 0.5, blocked share <= 0.63 and roundness RMS at most 0.4 mm above its limit: the second
+// completion and the tube rounds still add arcs and move the circle.
+constexpr double kEarlyCoverageShare = 0.25;    ///< of min_coverage
+constexpr double kEarlyVisibleShare = 0.8;      ///< of min_visible
+constexpr double kEarlyBlockedFactor = 2.0;     ///< of max_blocked
+constexpr double kEarlyRoundnessSlack = 0.005;  ///< m, over the roundness limit
+constexpr int kTubeRadiusRounds = 3;            ///< estimate -> refit rounds at most
+constexpr double kTubeRadiusConverged = 0.05;   ///< relative growth that ends the rounds
 
 inline double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
@@ -216,6 +224,11 @@ struct GateDetector::Impl {
   /// components on the circle (an occluder in front of the ring, e.g. a pole, cuts it into
   /// several), and cells removed as ground that lie on the circle's tube.
   void completeCandidates(const std::vector<int>& cells, const Circle3& circle, double thr);
+
+  /// The final coverage, visibility, hole and roundness tests with the slack of the kEarly*
+  /// constants, on the first refit: a hypothesis that fails them by that much is dropped
+  /// before the tube rounds and the second completion (most of a hypothesis's cost).
+  bool earlyRingTests(const Circle3& c);
 
   /// True when the circle reaches below the ground plane found in the frame by more than the
   /// tube and the noise: the completion takes ground cells, so a circle through the ground

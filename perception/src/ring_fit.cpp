@@ -146,6 +146,8 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       (void)cost;
       if (delta.norm() < 1e-6 * c->radius) break;
     }
+    // Diverged (see radiusCanPass): the caller drops the hypothesis, skip the next round.
+    if (!radiusCanPass(c->radius)) return 0;
   }
   // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
   // chi-square (residuals are normalised by their assumed sigmas).
@@ -381,6 +383,7 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   Eigen::Matrix3d cov;
   int inliers = refine(&circle, &cov);
   if (!radiusCanPass(circle.radius)) return false;
+  if (options.early_ring_tests && !earlyRingTests(circle)) return false;
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -535,6 +538,15 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
     }
   }
   for (int idx : candidates) in_candidates[idx] = 0;
+}
+
+bool GateDetector::Impl::earlyRingTests(const Circle3& c) {
+  double covered, visible;
+  coverage(c, &covered, &visible);
+  if (covered < kEarlyCoverageShare * options.min_coverage) return false;
+  if (visible < kEarlyVisibleShare * options.min_visible) return false;
+  if (holeBlockedShare(c) > kEarlyBlockedFactor * options.max_blocked) return false;
+  return roundnessRms(c) <= options.max_roundness_rms + roundnessNoise(c) + kEarlyRoundnessSlack;
 }
 
 bool GateDetector::Impl::belowGround(const Circle3& c) const {

@@ -58,6 +58,10 @@ struct GateDetectorOptions {
   double max_roundness_rms = 0.01;  ///< m (+ expected noise): RMS of per-bin mean radial
                                     ///< residuals; square frames fail it
   int min_ring_inliers = 25;        ///< full-resolution points
+  /// Run the coverage, visibility, hole and roundness tests, with slack, already on the first
+  /// refit and drop a hypothesis failing them before the remaining refits (saves time; the
+  /// final tests decide either way).
+  bool early_ring_tests = true;
   int max_rings_per_cluster = 2;
 
   // Rectangles.
