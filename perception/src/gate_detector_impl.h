@@ -124,6 +124,7 @@ struct GateDetector::Impl {
   std::vector<RingPoint> ring_points;
   std::vector<RingPoint> raw_points;  ///< ring_points before the tube-bias shift
   std::vector<char> inlier_flags;
+  std::vector<int> inlier_index;  ///< indices of the set inlier_flags, per refine round
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
   std::vector<double> cluster_extent;  ///< m, per component: largest cell distance to centroid

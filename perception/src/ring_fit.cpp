@@ -92,15 +92,17 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
   inlier_flags.assign(n, 0);
   int inliers = 0;
   const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
+  const double st2 = st * st;
   Eigen::Matrix<double, 6, 6> JtJ;
   for (int round = 0; round < options.refit_rounds; ++round) {
-    inliers = 0;
     double h, radial;
     Eigen::Vector3d w_hat;
+    inlier_index.clear();
     for (int i = 0; i < n; ++i) {
       inlier_flags[i] = isInlier(ring_points[i], *c, &h, &radial, &w_hat);
-      inliers += inlier_flags[i];
+      if (inlier_flags[i]) inlier_index.push_back(i);
     }
+    inliers = static_cast<int>(inlier_index.size());
     if (inliers < 6) return inliers;
     double lambda = 1e-6;
     for (int it = 0; it < 5; ++it) {
@@ -108,32 +110,29 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       tangentBasis(c->normal, &b1, &b2);
       JtJ.setZero();
       Eigen::Matrix<double, 6, 1> Jtr = Eigen::Matrix<double, 6, 1>::Zero();
-      double cost = 0.0;
-      for (int i = 0; i < n; ++i) {
-        if (!inlier_flags[i]) continue;
+      for (int i : inlier_index) {
         const RingPoint& rp = ring_points[i];
         const Eigen::Vector3d q = rp.p - c->center;
         const double hh = q.dot(c->normal);
         const Eigen::Vector3d w = q - hh * c->normal;
         const double rho = w.norm();
         if (!(rho > 1e-9)) continue;
-        const Eigen::Vector3d wh = w / rho;
-        const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
-        const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
+        const Eigen::Vector3d wh = w * (1.0 / rho);
+        // Weights 1 / sigma^2 of the two residuals (no square roots: the normal equations
+        // need only the squared sigmas).
+        const double wt_h = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(c->normal)));
+        const double wt_r = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
         // d h / d(c, a1, a2, R) = (-n, q.b1, q.b2, 0); d rho / d(...) = (-w^, -h w^.b1,
         // -h w^.b2, -1) (normal perturbed as n + a1 b1 + a2 b2).
         Eigen::Matrix<double, 6, 1> J1, J2;
         J1 << -c->normal, q.dot(b1), q.dot(b2), 0.0;
         J2 << -wh, -hh * wh.dot(b1), -hh * wh.dot(b2), -1.0;
-        J1 /= sh;
-        J2 /= sr;
-        const double r1 = hh / sh, r2 = (rho - c->radius) / sr;
+        const Eigen::Matrix<double, 6, 1> W1 = wt_h * J1, W2 = wt_r * J2;
         // Lower triangle only (JtJ is symmetric; mirrored below).
         for (int col = 0; col < 6; ++col)
           for (int row = col; row < 6; ++row)
-            JtJ(row, col) += J1[row] * J1[col] + J2[row] * J2[col];
-        Jtr.noalias() += J1 * r1 + J2 * r2;
-        cost += r1 * r1 + r2 * r2;
+            JtJ(row, col) += W1[row] * J1[col] + W2[row] * J2[col];
+        Jtr.noalias() += W1 * hh + W2 * (rho - c->radius);
       }
       JtJ.triangularView<Eigen::StrictlyUpper>() = JtJ.transpose();
       Eigen::Matrix<double, 6, 6> A = JtJ;
@@ -143,7 +142,6 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       c->center += delta.head<3>();
       c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
       c->radius += delta[5];
-      (void)cost;
       if (delta.norm() < 1e-6 * c->radius) break;
     }
     // Diverged (see radiusCanPass): the caller drops the hypothesis, skip the next round.
@@ -153,16 +151,14 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
   // chi-square (residuals are normalised by their assumed sigmas).
   double chi2 = 0.0;
   int used = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!inlier_flags[i]) continue;
+  for (int i : inlier_index) {
     const RingPoint& rp = ring_points[i];
     const Eigen::Vector3d q = rp.p - c->center;
     const double hh = q.dot(c->normal);
     const double rho = (q - hh * c->normal).norm();
-    const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
     const Eigen::Vector3d wh = (q - hh * c->normal) / std::max(rho, 1e-9);
-    const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
-    chi2 += (hh / sh) * (hh / sh) + ((rho - c->radius) / sr) * ((rho - c->radius) / sr);
+    chi2 += sq(hh) / (st2 + sq(rp.sigma * rp.ray.dot(c->normal))) +
+            sq(rho - c->radius) / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
     ++used;
   }
   const double dof = std::max(1, 2 * used - 6);
