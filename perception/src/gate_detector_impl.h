@@ -80,16 +80,22 @@ constexpr double kRingDepthModelShare = 0.2;
 // final radius test rejects: dropping it there left every detection of the stereo and clean
 // test scenes unchanged and skips about half of the refits.
 constexpr double kRadiusExitMargin = 1.25;
-// Slack of the early ring tests (earlyRingTests) against the final ones. On the first refit
-// the accepted rings of the stereo bench and test scenes had coverage >= 0.29, visible share
-// >= 0.5, blocked share <= 0.63 and roundness RMS at most 0.4 mm above its limit: the second
-// completion and the tube rounds still add arcs and move the circle.
-constexpr double kEarlyCoverageShare = 0.25;    ///< of min_coverage
-constexpr double kEarlyVisibleShare = 0.8;      ///< of min_visible
-constexpr double kEarlyBlockedFactor = 2.0;     ///< of max_blocked
-constexpr double kEarlyRoundnessSlack = 0.005;  ///< m, over the roundness limit
-constexpr int kTubeRadiusRounds = 3;            ///< estimate -> refit rounds at most
-constexpr double kTubeRadiusConverged = 0.05;   ///< relative growth that ends the rounds
+/// Slack of the early ring tests (earlyRingTests) against the final ones.
+struct EarlySlack {
+  double coverage_share;   ///< of min_coverage
+  double visible_share;    ///< of min_visible
+  double blocked_factor;   ///< of max_blocked
+  double roundness_slack;  ///< m, over the roundness limit
+};
+// The accepted rings of the stereo bench and test scenes had, after the first Gauss-Newton
+// round of the first refit: coverage >= 0.26, visible share >= 0.44, blocked share <= 0.60,
+// roundness RMS <= limit + 5.6 mm; after the whole first refit: coverage >= 0.29, visible
+// share >= 0.5, blocked share <= 0.63, roundness <= limit + 0.4 mm. The second completion
+// and the tube rounds still add arcs and move the circle, hence the slack.
+constexpr EarlySlack kEarlyAfterFirstRound{0.25, 0.7, 2.25, 0.010};
+constexpr EarlySlack kEarlyAfterFirstRefit{0.25, 0.8, 2.0, 0.005};
+constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
+constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
 inline double quantile(std::vector<double>* v, double f) {
   if (v->empty()) return 0.0;
@@ -173,7 +179,10 @@ struct GateDetector::Impl {
   /// point-to-circle distance; cf. Eberly, "Fitting 3D data with a cylinder/circle"), each
   /// scaled by its expected noise. Parameters: centre (3), normal (2 tangent angles), radius.
   /// Returns the number of inliers; fills the 3x3 centre covariance.
-  int refine(Circle3* c, Eigen::Matrix3d* center_cov);
+  /// With `first_round_slack`, a circle failing earlyRingTests after the first round returns
+  /// -1 (dropped) without the next rounds.
+  int refine(Circle3* c, Eigen::Matrix3d* center_cov,
+             const EarlySlack* first_round_slack = nullptr);
 
   /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
   /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance
@@ -226,10 +235,10 @@ struct GateDetector::Impl {
   /// several), and cells removed as ground that lie on the circle's tube.
   void completeCandidates(const std::vector<int>& cells, const Circle3& circle, double thr);
 
-  /// The final coverage, visibility, hole and roundness tests with the slack of the kEarly*
-  /// constants, on the first refit: a hypothesis that fails them by that much is dropped
-  /// before the tube rounds and the second completion (most of a hypothesis's cost).
-  bool earlyRingTests(const Circle3& c);
+  /// The final coverage, visibility, hole and roundness tests with slack: a hypothesis that
+  /// fails them by that much in the first refit is dropped before the rest of the refits (most
+  /// of a hypothesis's cost).
+  bool earlyRingTests(const Circle3& c, const EarlySlack& slack);
 
   /// True when the circle reaches below the ground plane found in the frame by more than the
   /// tube and the noise: the completion takes ground cells, so a circle through the ground

@@ -87,7 +87,8 @@ bool GateDetector::Impl::isInlier(const RingPoint& rp, const Circle3& c, double*
   return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
 }
 
-int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
+int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov,
+                               const EarlySlack* first_round_slack) {
   const int n = static_cast<int>(ring_points.size());
   inlier_flags.assign(n, 0);
   int inliers = 0;
@@ -146,6 +147,7 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
     }
     // Diverged (see radiusCanPass): the caller drops the hypothesis, skip the next round.
     if (!radiusCanPass(c->radius)) return 0;
+    if (round == 0 && first_round_slack && !earlyRingTests(*c, *first_round_slack)) return -1;
   }
   // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
   // chi-square (residuals are normalised by their assumed sigmas).
@@ -377,9 +379,9 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
   gatherFullResolution(candidates);
   Eigen::Matrix3d cov;
-  int inliers = refine(&circle, &cov);
-  if (!radiusCanPass(circle.radius)) return false;
-  if (options.early_ring_tests && !earlyRingTests(circle)) return false;
+  int inliers = refine(&circle, &cov, options.early_ring_tests ? &kEarlyAfterFirstRound : nullptr);
+  if (inliers < 0 || !radiusCanPass(circle.radius)) return false;
+  if (options.early_ring_tests && !earlyRingTests(circle, kEarlyAfterFirstRefit)) return false;
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -536,13 +538,13 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
   for (int idx : candidates) in_candidates[idx] = 0;
 }
 
-bool GateDetector::Impl::earlyRingTests(const Circle3& c) {
+bool GateDetector::Impl::earlyRingTests(const Circle3& c, const EarlySlack& slack) {
   double covered, visible;
   coverage(c, &covered, &visible);
-  if (covered < kEarlyCoverageShare * options.min_coverage) return false;
-  if (visible < kEarlyVisibleShare * options.min_visible) return false;
-  if (holeBlockedShare(c) > kEarlyBlockedFactor * options.max_blocked) return false;
-  return roundnessRms(c) <= options.max_roundness_rms + roundnessNoise(c) + kEarlyRoundnessSlack;
+  if (covered < slack.coverage_share * options.min_coverage) return false;
+  if (visible < slack.visible_share * options.min_visible) return false;
+  if (holeBlockedShare(c) > slack.blocked_factor * options.max_blocked) return false;
+  return roundnessRms(c) <= options.max_roundness_rms + roundnessNoise(c) + slack.roundness_slack;
 }
 
 bool GateDetector::Impl::belowGround(const Circle3& c) const {
