@@ -49,6 +49,7 @@ constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
 
+constexpr int kMaxAngularBins = 360;         ///< upper limit of GateDetectorOptions::angular_bins
 constexpr int kRectSegments = 8;             ///< segments per side of the occupancy test
 constexpr double kJoinSpanFootprints = 3.0;  ///< span tolerance of a joined piece, grid cells
 constexpr int kMinOccluderCells = 3;  ///< of the 3 x 3 cells around a point, to call it hidden
@@ -92,6 +93,10 @@ struct EarlySlack {
 // roundness RMS <= limit + 5.6 mm; after the whole first refit: coverage >= 0.29, visible
 // share >= 0.5, blocked share <= 0.63, roundness <= limit + 0.4 mm. The second completion
 // and the tube rounds still add arcs and move the circle, hence the slack.
+// On the RANSAC circle (prior tube) the accepted rings had a visible share >= 0.56 and a
+// blocked share <= 0.78.
+constexpr double kEarlyRansacVisibleShare = 0.9;    ///< of min_visible
+constexpr double kEarlyRansacBlockedFactor = 2.25;  ///< of max_blocked
 constexpr EarlySlack kEarlyAfterFirstRound{0.25, 0.7, 2.25, 0.010};
 constexpr EarlySlack kEarlyAfterFirstRefit{0.25, 0.8, 2.0, 0.005};
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
@@ -198,6 +203,13 @@ struct GateDetector::Impl {
   /// observable when its circle point projects outside the image or the range, or when the
   /// frame shows something clearly in front of it (occlusion).
   void coverage(const Circle3& c, double* covered, double* visible) const;
+
+  /// Whether angular bin b (of angular_bins, from e1 towards e2) of the circle is observable.
+  bool binObservable(const Circle3& c, const Eigen::Vector3d& e1, const Eigen::Vector3d& e2,
+                     int b) const;
+
+  /// Share of observable bins (the `visible` of coverage), without points.
+  double visibleShare(const Circle3& c) const;
 
   /// Roundness: RMS over angular bins of the mean radial residual of the inliers. A ring's
   /// profile is flat; a square frame's inliers follow R (1 / cos(phi) - 1) and swing by several

@@ -5,6 +5,7 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <array>
 
 #include "gate_detector_impl.h"
 
@@ -198,9 +199,32 @@ double GateDetector::Impl::estimateTubeRadius(const Circle3& c) {
   return std::sqrt(std::max(0.0, sq(q75 - q25) - 0.25 * pixel2));
 }
 
+bool GateDetector::Impl::binObservable(const Circle3& c, const Eigen::Vector3d& e1,
+                                       const Eigen::Vector3d& e2, int b) const {
+  const core::PinholeCamera& cam = *camera;
+  const double phi = (b + 0.5) * 2.0 * M_PI / options.angular_bins;
+  // Front surface of the tube at this angle (what the camera would see).
+  Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+  p -= tube_r * p.normalized();
+  if (p.z() < cam.min_range || p.z() > cam.max_range) return false;
+  const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+  if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) return false;
+  const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
+  const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
+  return !(z > 0.0f && z < p.z() - margin);  // not occluded by something in front
+}
+
+double GateDetector::Impl::visibleShare(const Circle3& c) const {
+  Eigen::Vector3d e1, e2;
+  tangentBasis(c.normal, &e1, &e2);
+  int n_obs = 0;
+  for (int b = 0; b < options.angular_bins; ++b) n_obs += binObservable(c, e1, e2, b);
+  return double(n_obs) / options.angular_bins;
+}
+
 void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* visible) const {
   const int bins = options.angular_bins;
-  std::vector<char> occupied(bins, 0), observable(bins, 0);
+  std::array<char, kMaxAngularBins> occupied{};
   Eigen::Vector3d e1, e2;
   tangentBasis(c.normal, &e1, &e2);
   for (std::size_t i = 0; i < ring_points.size(); ++i) {
@@ -210,20 +234,9 @@ void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* vis
     if (phi < 0) phi += 2.0 * M_PI;
     occupied[std::min(bins - 1, int(phi / (2.0 * M_PI) * bins))] = 1;
   }
-  const core::PinholeCamera& cam = *camera;
   int n_obs = 0, n_cov = 0;
   for (int b = 0; b < bins; ++b) {
-    const double phi = (b + 0.5) * 2.0 * M_PI / bins;
-    // Front surface of the tube at this angle (what the camera would see).
-    Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    p -= tube_r * p.normalized();
-    if (p.z() < cam.min_range || p.z() > cam.max_range) continue;
-    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
-    if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) continue;
-    const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
-    const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
-    if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
-    observable[b] = 1;
+    if (!binObservable(c, e1, e2, b)) continue;
     ++n_obs;
     n_cov += occupied[b];
   }
@@ -373,6 +386,13 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle.center = coeff.head<3>().cast<double>();
   circle.radius = coeff[3];
   circle.normal = coeff.tail<3>().cast<double>().normalized();
+
+  // Visibility and hole tests need no points: with slack already on the RANSAC circle, before
+  // the completion, the gathering and any refit.
+  if (options.early_ring_tests &&
+      (visibleShare(circle) < kEarlyRansacVisibleShare * options.min_visible ||
+       holeBlockedShare(circle) > kEarlyRansacBlockedFactor * options.max_blocked))
+    return false;
 
   completeCandidates(cells, circle, thr);
 
