@@ -241,15 +241,19 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
     }
     const float cos_prior = float(std::cos(o.max_ground_prior_deg * M_PI / 180.0));
     // Per cell, once per frame instead of per plane hypothesis: |p| (floored) and the
-    // 3 sigma(z) factor of the band.
+    // 3 sigma(z) factor of the band (1e-6 and 0 for empty cells, whose point is 0).
     const int cells = gw * gh;
-    range_.resize(cells);
-    noise3_.resize(cells);
+    range_.assign(cells, 1e-6f);
+    noise3_.assign(cells, 0.0f);
+    free_.clear();  // unassigned cells, ascending
     for (int i = 0; i < cells; ++i) {
       const Eigen::Vector3f& p = out->points[i];
+      if (!(p.z() > 0.0f)) continue;
       range_[i] = std::max(p.norm(), 1e-6f);
       noise3_[i] = 3.0f * ksig * p.z() * p.z();
+      if (out->labels[i] == 0) free_.push_back(i);
     }
+    in_plane_.assign(static_cast<std::size_t>(cells), 0);
     XorShift32 rng(o.seed * 2654435761u + 17u);
     // Metric area of one grid cell at depth z seen at incidence cos: (s z / f)^2 / cos.
     const float cell_scale = float(s) * float(s) / (fx * fy);
@@ -311,23 +315,31 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         d = -d;
       }
       // Area of the inlier cells over the whole grid (the sample only found the plane), and
-      // the inlier flags in the same pass.
+      // the inlier flags in the same pass, over the cells still unassigned.
       double area = 0.0;
-      in_plane_.assign(static_cast<std::size_t>(gw) * gh, 0);
-      for (int i = 0; i < gw * gh; ++i) {
+      std::size_t kept = 0;
+      inliers_.clear();
+      for (int i : free_) {
         if (out->labels[i] != 0) continue;
+        free_[kept++] = i;
         const Eigen::Vector3f& p = out->points[i];
         if (std::abs(n.dot(p) + d) >= band(i, n)) continue;
         in_plane_[i] = 1;
+        inliers_.push_back(i);
         const float cos_inc = std::max(0.2f, std::abs(n.dot(p)) / range_[i]);
         area += cell_scale * p.z() * p.z() / cos_inc;
       }
-      if (area < o.min_plane_area) break;  // the largest remaining plane is small: stop
+      free_.resize(kept);
+      if (area < o.min_plane_area) {  // the largest remaining plane is small: stop
+        for (int i : inliers_) in_plane_[i] = 0;
+        break;
+      }
       const bool ground_like = !out->ground_found && d > 0.1f && n.dot(up) >= cos_prior;
       const int label = ground_like ? -2 : -4;
       // Removal per connected patch of inlier cells (8-neighbours, same depth-jump rule as the
       // components): hollow patches (a gate frame in the plane's band) stay.
-      for (int start = 0; start < gw * gh; ++start) {
+      // Every inlier ends in one patch, which clears its flag: in_plane_ is all 0 afterwards.
+      for (int start : inliers_) {
         if (!in_plane_[start]) continue;
         patch_.clear();
         patch_.push_back(start);

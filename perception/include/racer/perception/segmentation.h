@@ -114,6 +114,7 @@ class FrameSegmenter {
   std::vector<int> patch_;
   std::vector<char> in_plane_;
   std::vector<float> range_, noise3_;  ///< per cell: max(|p|, 1e-6), 3 noise_k z^2
+  std::vector<int> free_, inliers_;    ///< plane removal: unassigned cells, a plane's inliers
 };
 
 }  // namespace racer::perception
