@@ -427,5 +427,44 @@ TEST(GateDetectorScenes, MovingGateRenderedAtTime) {
   }
 }
 
+// The early ring tests (on the RANSAC circle and the first refit) only skip work: on stereo
+// scenes (seeds other than the accuracy test's) every gate and obstacle is the same with them
+// off. Fails when their slack drops a ring that the final tests would accept.
+TEST(GateDetectorScenes, EarlyRingTestsChangeNoDetection) {
+  core::PinholeCamera camera = testCamera();
+  camera.fx = camera.fy = 337.2;  // stereo model of config/cameras/d435_stereo_640x480.yaml
+  camera.min_range = 0.3;
+  camera.stereo.baseline = 0.05;
+  camera.stereo.subpixel = 0.07;
+  perception::GateDetectorOptions off;
+  off.early_ring_tests = false;
+  int gates = 0;
+  for (core::GateShape shape : {core::GateShape::kRing, core::GateShape::kRectangle}) {
+    perception::GateDetector with_early, without_early(off);
+    const sim::ScenarioOptions options = sim::realisticScenarioOptions(shape);
+    std::mt19937 rng(shape == core::GateShape::kRing ? 41 : 42);
+    for (int i = 0; i < 12; ++i) {
+      sim::Scenario sc;
+      if (!sim::makeScenario(options, camera, &rng, &sc)) continue;
+      sim::RenderOptions render;
+      render.seed = 500 + i;
+      const sim::DepthImage img =
+          sim::DepthCamera(camera, render).render(sc.scene(), sc.world_T_camera);
+      const perception::DepthFrame frame{img.width, img.height, img.depth.data()};
+      const perception::FrameDetections a = with_early.detect(frame, camera);
+      const perception::FrameDetections b = without_early.detect(frame, camera);
+      ASSERT_EQ(a.gates.size(), b.gates.size()) << "scene " << i;
+      ASSERT_EQ(a.obstacles.size(), b.obstacles.size()) << "scene " << i;
+      for (std::size_t k = 0; k < a.gates.size(); ++k) {
+        EXPECT_EQ(a.gates[k].shape, b.gates[k].shape) << "scene " << i;
+        EXPECT_LT((a.gates[k].center - b.gates[k].center).norm(), 1e-9) << "scene " << i;
+        EXPECT_NEAR(a.gates[k].radius, b.gates[k].radius, 1e-9) << "scene " << i;
+      }
+      gates += static_cast<int>(a.gates.size());
+    }
+  }
+  EXPECT_GE(gates, 12);  // the scenes do hold gates the comparison covers
+}
+
 }  // namespace
 }  // namespace racer
