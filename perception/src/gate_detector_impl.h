@@ -49,6 +49,7 @@ constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below 
 constexpr double kMinRectRayCos = 0.2;  ///< rays more grazing than this keep their point
 constexpr int kMinBarPoints = 20;       ///< inliers on a bar direction to measure its width
 
+constexpr int kMaxAngularBins = 360;         ///< upper limit of GateDetectorOptions::angular_bins
 constexpr int kRectSegments = 8;             ///< segments per side of the occupancy test
 constexpr double kJoinSpanFootprints = 3.0;  ///< span tolerance of a joined piece, grid cells
 constexpr int kMinOccluderCells = 3;  ///< of the 3 x 3 cells around a point, to call it hidden
@@ -74,6 +75,30 @@ constexpr double kMinTubeSigma = 0.003;  ///< m
 // sigma(z) at the centre: calibrated on stereo scenes of other seeds (131, 133) than the
 // accuracy test's, where the centres sit 0.1-0.3 sigma(z) too near with a fit sd << that.
 constexpr double kRingDepthModelShare = 0.2;
+// After the first refit, the tube rounds and the second completion changed the radius of the
+// accepted rings of the stereo bench scenes by -2 % .. +13 %. A refit that leaves the radius
+// range by more than this factor is a diverged fit (clutter or a wall piece, 1-50 m) that the
+// final radius test rejects: dropping it there left every detection of the stereo and clean
+// test scenes unchanged and skips about half of the refits.
+constexpr double kRadiusExitMargin = 1.25;
+/// Slack of the early ring tests (earlyRingTests) against the final ones.
+struct EarlySlack {
+  double coverage_share;   ///< of min_coverage
+  double visible_share;    ///< of min_visible
+  double blocked_factor;   ///< of max_blocked
+  double roundness_slack;  ///< m, over the roundness limit
+};
+// The accepted rings of the stereo bench and test scenes had, after the first Gauss-Newton
+// round of the first refit: coverage >= 0.26, visible share >= 0.44, blocked share <= 0.60,
+// roundness RMS <= limit + 5.6 mm; after the whole first refit: coverage >= 0.29, visible
+// share >= 0.5, blocked share <= 0.63, roundness <= limit + 0.4 mm. The second completion
+// and the tube rounds still add arcs and move the circle, hence the slack.
+// On the RANSAC circle (prior tube) the accepted rings had a visible share >= 0.56 and a
+// blocked share <= 0.78.
+constexpr double kEarlyRansacVisibleShare = 0.9;    ///< of min_visible
+constexpr double kEarlyRansacBlockedFactor = 2.25;  ///< of max_blocked
+constexpr EarlySlack kEarlyAfterFirstRound{0.25, 0.7, 2.25, 0.010};
+constexpr EarlySlack kEarlyAfterFirstRefit{0.25, 0.8, 2.0, 0.005};
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -108,9 +133,12 @@ struct GateDetector::Impl {
 
   // Reused buffers.
   std::vector<RingPoint> ring_points;
+  std::vector<RingPoint> raw_points;  ///< ring_points before the tube-bias shift
   std::vector<char> inlier_flags;
+  std::vector<int> inlier_index;  ///< indices of the set inlier_flags, per refine round
   std::vector<int> remaining, kept, candidates;
   std::vector<char> consumed, in_candidates;  // per grid cell
+  std::vector<double> cluster_extent;  ///< m, per component: largest cell distance to centroid
   pcl::Indices ransac_indices;
   std::vector<double> bin_sum;
   std::vector<int> bin_count;
@@ -125,7 +153,21 @@ struct GateDetector::Impl {
     return s.jump_abs + s.jump_rel * z + s.jump_sigmas * M_SQRT2 * s.sigma(z);
   }
 
+  /// Full-resolution points of the cells (within the segmentation's depth jump of their cell's
+  /// point), thinned evenly to refit_max_points, into raw_points; then applyTubeShift.
   void gatherFullResolution(const std::vector<int>& cells);
+
+  /// ring_points = raw_points moved along their rays by tube_bias tube_r (the tube rounds of
+  /// tryRing change only tube_r, so they re-shift instead of gathering again).
+  void applyTubeShift();
+
+  /// False when a refit radius is so far outside [min_radius, max_radius] that the later
+  /// rounds cannot bring it back (see kRadiusExitMargin): the hypothesis is dropped before the
+  /// remaining refits instead of at the final radius test.
+  bool radiusCanPass(double r) const {
+    return r >= options.min_radius / kRadiusExitMargin &&
+           r <= options.max_radius * kRadiusExitMargin;
+  }
 
   /// Variance inflation of a mean over the (thinned) refit points for correlated noise: after
   /// thinning by t a blob of L^2 pixels holds L^2 / t of them.
@@ -142,7 +184,10 @@ struct GateDetector::Impl {
   /// point-to-circle distance; cf. Eberly, "Fitting 3D data with a cylinder/circle"), each
   /// scaled by its expected noise. Parameters: centre (3), normal (2 tangent angles), radius.
   /// Returns the number of inliers; fills the 3x3 centre covariance.
-  int refine(Circle3* c, Eigen::Matrix3d* center_cov);
+  /// With `first_round_slack`, a circle failing earlyRingTests after the first round returns
+  /// -1 (dropped) without the next rounds.
+  int refine(Circle3* c, Eigen::Matrix3d* center_cov,
+             const EarlySlack* first_round_slack = nullptr);
 
   /// Tube radius from the width of the tube's cross-section in the image. Each inlier's ray
   /// meets the ring plane at a radial offset x_plane from the centre line; the ray's distance
@@ -158,6 +203,13 @@ struct GateDetector::Impl {
   /// observable when its circle point projects outside the image or the range, or when the
   /// frame shows something clearly in front of it (occlusion).
   void coverage(const Circle3& c, double* covered, double* visible) const;
+
+  /// Whether angular bin b (of angular_bins, from e1 towards e2) of the circle is observable.
+  bool binObservable(const Circle3& c, const Eigen::Vector3d& e1, const Eigen::Vector3d& e2,
+                     int b) const;
+
+  /// Share of observable bins (the `visible` of coverage), without points.
+  double visibleShare(const Circle3& c) const;
 
   /// Roundness: RMS over angular bins of the mean radial residual of the inliers. A ring's
   /// profile is flat; a square frame's inliers follow R (1 / cos(phi) - 1) and swing by several
@@ -195,10 +247,23 @@ struct GateDetector::Impl {
   /// several), and cells removed as ground that lie on the circle's tube.
   void completeCandidates(const std::vector<int>& cells, const Circle3& circle, double thr);
 
+  /// The final coverage, visibility, hole and roundness tests with slack: a hypothesis that
+  /// fails them by that much in the first refit is dropped before the rest of the refits (most
+  /// of a hypothesis's cost).
+  bool earlyRingTests(const Circle3& c, const EarlySlack& slack);
+
   /// True when the circle reaches below the ground plane found in the frame by more than the
   /// tube and the noise: the completion takes ground cells, so a circle through the ground
   /// (ground + clutter) must not pass as a gate standing on it.
   bool belowGround(const Circle3& c) const;
+
+  /// Distance of a point to a circle (the curve): sqrt(h^2 + (rho - R)^2).
+  static double pointToCircle(const Eigen::Vector3d& p, const Circle3& c) {
+    const Eigen::Vector3d q = p - c.center;
+    const double h = q.dot(c.normal);
+    const double radial = (q - h * c.normal).norm() - c.radius;
+    return std::sqrt(h * h + radial * radial);
+  }
 
   /// Distance of a grid cell's (bias-corrected) point to a circle.
   double distanceToCircle(int idx, const Circle3& c) const;

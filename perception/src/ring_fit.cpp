@@ -5,41 +5,65 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <array>
 
 #include "gate_detector_impl.h"
 
 namespace racer::perception {
 
 void GateDetector::Impl::gatherFullResolution(const std::vector<int>& cells) {
-  ring_points.clear();
+  raw_points.clear();
   const core::PinholeCamera& cam = *camera;
   const int s = seg.stride;
-  const double shift = options.tube_bias * tube_r;
-  for (int idx : cells) {
-    const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
-    const double zc = seg.points[idx].z();
-    const double band = jump(zc);
-    for (int dv = 0; dv < s; ++dv) {
-      for (int du = 0; du < s; ++du) {
-        const int u = gi * s + du, v = gj * s + dv;
-        const double z = frame->at(u, v);
-        if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
-        if (std::abs(z - zc) > band) continue;
-        const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
-        const Eigen::Vector3d ray = p_camera.normalized();
-        // Tube-bias correction: move the surface point back along its ray by (pi/4) r.
-        ring_points.push_back({p_camera + shift * ray, ray, sigma(z)});
+  // Visits the pixels of the cells that belong to their cell's surface, in a fixed order.
+  auto forEachPixel = [&](auto&& f) {
+    for (int idx : cells) {
+      const int gi = idx % seg.grid_width, gj = idx / seg.grid_width;
+      const double zc = seg.points[idx].z();
+      const double band = jump(zc);
+      for (int dv = 0; dv < s; ++dv) {
+        for (int du = 0; du < s; ++du) {
+          const int u = gi * s + du, v = gj * s + dv;
+          const double z = frame->at(u, v);
+          if (!(z >= cam.min_range && z <= cam.max_range && z > 0.0)) continue;
+          if (std::abs(z - zc) > band) continue;
+          f(u, v, z);
+        }
       }
     }
-  }
+  };
+  auto emit = [&](int u, int v, double z) {
+    const Eigen::Vector3d p_camera(z * (u - cam.cx) / cam.fx, z * (v - cam.cy) / cam.fy, z);
+    raw_points.push_back({p_camera, p_camera.normalized(), sigma(z)});
+  };
   // Even thinning to a bounded count: the refit cost is linear in the points while the
-  // estimate's noise only falls as 1 / sqrt(N).
+  // estimate's noise only falls as 1 / sqrt(N). The pixels are counted first, so only the
+  // kept ones (pixel i * n / cap, i < cap) are back-projected.
   const int cap = options.refit_max_points;
-  const int n = static_cast<int>(ring_points.size());
+  int n = 0;
+  forEachPixel([&n](int, int, double) { ++n; });
   gathered = n;
-  if (n > cap) {
-    for (int i = 0; i < cap; ++i) ring_points[i] = ring_points[static_cast<long>(i) * n / cap];
-    ring_points.resize(cap);
+  if (n <= cap) {
+    forEachPixel(emit);
+  } else {
+    long next = 0, k = 0;
+    int i = 0;
+    forEachPixel([&](int u, int v, double z) {
+      if (k++ != next) return;
+      emit(u, v, z);
+      next = static_cast<long>(++i) * n / cap;
+    });
+  }
+  applyTubeShift();
+}
+
+void GateDetector::Impl::applyTubeShift() {
+  // Tube-bias correction: move each surface point back along its ray by (pi/4) r.
+  const double shift = options.tube_bias * tube_r;
+  ring_points.resize(raw_points.size());
+  for (std::size_t i = 0; i < raw_points.size(); ++i) {
+    const RingPoint& raw = raw_points[i];
+    ring_points[i] = {raw.p + shift * raw.ray, raw.ray, raw.sigma};
   }
 }
 
@@ -64,20 +88,23 @@ bool GateDetector::Impl::isInlier(const RingPoint& rp, const Circle3& c, double*
   return std::abs(*h) <= band_h && std::abs(*radial) <= band_r;
 }
 
-int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
+int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov,
+                               const EarlySlack* first_round_slack) {
   const int n = static_cast<int>(ring_points.size());
   inlier_flags.assign(n, 0);
   int inliers = 0;
   const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
+  const double st2 = st * st;
   Eigen::Matrix<double, 6, 6> JtJ;
   for (int round = 0; round < options.refit_rounds; ++round) {
-    inliers = 0;
     double h, radial;
     Eigen::Vector3d w_hat;
+    inlier_index.clear();
     for (int i = 0; i < n; ++i) {
       inlier_flags[i] = isInlier(ring_points[i], *c, &h, &radial, &w_hat);
-      inliers += inlier_flags[i];
+      if (inlier_flags[i]) inlier_index.push_back(i);
     }
+    inliers = static_cast<int>(inlier_index.size());
     if (inliers < 6) return inliers;
     double lambda = 1e-6;
     for (int it = 0; it < 5; ++it) {
@@ -85,30 +112,31 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       tangentBasis(c->normal, &b1, &b2);
       JtJ.setZero();
       Eigen::Matrix<double, 6, 1> Jtr = Eigen::Matrix<double, 6, 1>::Zero();
-      double cost = 0.0;
-      for (int i = 0; i < n; ++i) {
-        if (!inlier_flags[i]) continue;
+      for (int i : inlier_index) {
         const RingPoint& rp = ring_points[i];
         const Eigen::Vector3d q = rp.p - c->center;
         const double hh = q.dot(c->normal);
         const Eigen::Vector3d w = q - hh * c->normal;
         const double rho = w.norm();
         if (!(rho > 1e-9)) continue;
-        const Eigen::Vector3d wh = w / rho;
-        const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
-        const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
+        const Eigen::Vector3d wh = w * (1.0 / rho);
+        // Weights 1 / sigma^2 of the two residuals (no square roots: the normal equations
+        // need only the squared sigmas).
+        const double wt_h = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(c->normal)));
+        const double wt_r = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
         // d h / d(c, a1, a2, R) = (-n, q.b1, q.b2, 0); d rho / d(...) = (-w^, -h w^.b1,
         // -h w^.b2, -1) (normal perturbed as n + a1 b1 + a2 b2).
         Eigen::Matrix<double, 6, 1> J1, J2;
         J1 << -c->normal, q.dot(b1), q.dot(b2), 0.0;
         J2 << -wh, -hh * wh.dot(b1), -hh * wh.dot(b2), -1.0;
-        J1 /= sh;
-        J2 /= sr;
-        const double r1 = hh / sh, r2 = (rho - c->radius) / sr;
-        JtJ.noalias() += J1 * J1.transpose() + J2 * J2.transpose();
-        Jtr.noalias() += J1 * r1 + J2 * r2;
-        cost += r1 * r1 + r2 * r2;
+        const Eigen::Matrix<double, 6, 1> W1 = wt_h * J1, W2 = wt_r * J2;
+        // Lower triangle only (JtJ is symmetric; mirrored below).
+        for (int col = 0; col < 6; ++col)
+          for (int row = col; row < 6; ++row)
+            JtJ(row, col) += W1[row] * J1[col] + W2[row] * J2[col];
+        Jtr.noalias() += W1 * hh + W2 * (rho - c->radius);
       }
+      JtJ.triangularView<Eigen::StrictlyUpper>() = JtJ.transpose();
       Eigen::Matrix<double, 6, 6> A = JtJ;
       A.diagonal() *= (1.0 + lambda);
       const Eigen::Matrix<double, 6, 1> delta = -A.ldlt().solve(Jtr);
@@ -116,24 +144,24 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov) {
       c->center += delta.head<3>();
       c->normal = (c->normal + delta[3] * b1 + delta[4] * b2).normalized();
       c->radius += delta[5];
-      (void)cost;
       if (delta.norm() < 1e-6 * c->radius) break;
     }
+    // Diverged (see radiusCanPass): the caller drops the hypothesis, skip the next round.
+    if (!radiusCanPass(c->radius)) return 0;
+    if (round == 0 && first_round_slack && !earlyRingTests(*c, *first_round_slack)) return -1;
   }
   // Covariance of the weighted least-squares estimate, (J^T W J)^-1 scaled by the reduced
   // chi-square (residuals are normalised by their assumed sigmas).
   double chi2 = 0.0;
   int used = 0;
-  for (int i = 0; i < n; ++i) {
-    if (!inlier_flags[i]) continue;
+  for (int i : inlier_index) {
     const RingPoint& rp = ring_points[i];
     const Eigen::Vector3d q = rp.p - c->center;
     const double hh = q.dot(c->normal);
     const double rho = (q - hh * c->normal).norm();
-    const double sh = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(c->normal)));
     const Eigen::Vector3d wh = (q - hh * c->normal) / std::max(rho, 1e-9);
-    const double sr = std::sqrt(st * st + sq(rp.sigma * rp.ray.dot(wh)));
-    chi2 += (hh / sh) * (hh / sh) + ((rho - c->radius) / sr) * ((rho - c->radius) / sr);
+    chi2 += sq(hh) / (st2 + sq(rp.sigma * rp.ray.dot(c->normal))) +
+            sq(rho - c->radius) / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
     ++used;
   }
   const double dof = std::max(1, 2 * used - 6);
@@ -171,9 +199,32 @@ double GateDetector::Impl::estimateTubeRadius(const Circle3& c) {
   return std::sqrt(std::max(0.0, sq(q75 - q25) - 0.25 * pixel2));
 }
 
+bool GateDetector::Impl::binObservable(const Circle3& c, const Eigen::Vector3d& e1,
+                                       const Eigen::Vector3d& e2, int b) const {
+  const core::PinholeCamera& cam = *camera;
+  const double phi = (b + 0.5) * 2.0 * M_PI / options.angular_bins;
+  // Front surface of the tube at this angle (what the camera would see).
+  Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
+  p -= tube_r * p.normalized();
+  if (p.z() < cam.min_range || p.z() > cam.max_range) return false;
+  const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
+  if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) return false;
+  const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
+  const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
+  return !(z > 0.0f && z < p.z() - margin);  // not occluded by something in front
+}
+
+double GateDetector::Impl::visibleShare(const Circle3& c) const {
+  Eigen::Vector3d e1, e2;
+  tangentBasis(c.normal, &e1, &e2);
+  int n_obs = 0;
+  for (int b = 0; b < options.angular_bins; ++b) n_obs += binObservable(c, e1, e2, b);
+  return double(n_obs) / options.angular_bins;
+}
+
 void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* visible) const {
   const int bins = options.angular_bins;
-  std::vector<char> occupied(bins, 0), observable(bins, 0);
+  std::array<char, kMaxAngularBins> occupied{};
   Eigen::Vector3d e1, e2;
   tangentBasis(c.normal, &e1, &e2);
   for (std::size_t i = 0; i < ring_points.size(); ++i) {
@@ -183,20 +234,9 @@ void GateDetector::Impl::coverage(const Circle3& c, double* covered, double* vis
     if (phi < 0) phi += 2.0 * M_PI;
     occupied[std::min(bins - 1, int(phi / (2.0 * M_PI) * bins))] = 1;
   }
-  const core::PinholeCamera& cam = *camera;
   int n_obs = 0, n_cov = 0;
   for (int b = 0; b < bins; ++b) {
-    const double phi = (b + 0.5) * 2.0 * M_PI / bins;
-    // Front surface of the tube at this angle (what the camera would see).
-    Eigen::Vector3d p = c.center + c.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    p -= tube_r * p.normalized();
-    if (p.z() < cam.min_range || p.z() > cam.max_range) continue;
-    const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
-    if (u < 0.5 || v < 0.5 || u > cam.width - 1.5 || v > cam.height - 1.5) continue;
-    const float z = frame->at(int(std::lround(u)), int(std::lround(v)));
-    const double margin = tube_r + 0.05 + options.inlier_sigmas * sigma(p.z());
-    if (z > 0.0f && z < p.z() - margin) continue;  // occluded by something in front
-    observable[b] = 1;
+    if (!binObservable(c, e1, e2, b)) continue;
     ++n_obs;
     n_cov += occupied[b];
   }
@@ -347,12 +387,21 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
   circle.radius = coeff[3];
   circle.normal = coeff.tail<3>().cast<double>().normalized();
 
+  // Visibility and hole tests need no points: with slack already on the RANSAC circle, before
+  // the completion, the gathering and any refit.
+  if (options.early_ring_tests &&
+      (visibleShare(circle) < kEarlyRansacVisibleShare * options.min_visible ||
+       holeBlockedShare(circle) > kEarlyRansacBlockedFactor * options.max_blocked))
+    return false;
+
   completeCandidates(cells, circle, thr);
 
   // Own refit on the full-resolution, bias-corrected points (PCL 1.13's optimiser is a no-op).
   gatherFullResolution(candidates);
   Eigen::Matrix3d cov;
-  int inliers = refine(&circle, &cov);
+  int inliers = refine(&circle, &cov, options.early_ring_tests ? &kEarlyAfterFirstRound : nullptr);
+  if (inliers < 0 || !radiusCanPass(circle.radius)) return false;
+  if (options.early_ring_tests && !earlyRingTests(circle, kEarlyAfterFirstRefit)) return false;
   // Tube size from the data: re-fit with the measured tube radius (bias shift and bands). The
   // inlier band of a fit clips a tube thicker than the radius it assumed, so the estimate is
   // repeated until it stops growing by more than kTubeRadiusConverged.
@@ -366,8 +415,9 @@ bool GateDetector::Impl::tryRing(const std::vector<int>& cells, GateDetection* g
     if (r_est > options.max_tube_radius) return false;
     const double previous = tube_r;
     tube_r = std::clamp(r_est, kMinTubeRadius, options.max_tube_radius);
-    gatherFullResolution(candidates);
+    applyTubeShift();  // same candidates: only the bias shift changes
     inliers = refine(&circle, &cov);
+    if (!radiusCanPass(circle.radius)) return false;
     if (round > 0 && tube_r < (1.0 + kTubeRadiusConverged) * previous) break;
   }
   // Second completion with the refined circle: the RANSAC circle of a partial arc can miss
@@ -434,8 +484,16 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
                                             double thr) {
   candidates.assign(cells.begin(), cells.end());
   for (int idx : cells) in_candidates[idx] = 1;
-  // Cells of other, unconsumed components on the RANSAC circle (3-D distance).
-  for (const Cluster& other : seg.clusters) {
+  // Cells of other, unconsumed components on the RANSAC circle (3-D distance). The distance
+  // to a circle is 1-Lipschitz, and a cell's bias-corrected point lies within extent + shift of
+  // its component's centroid: a component whose centroid is farther than thr + extent + shift
+  // from the circle has no cell within thr (the 1 mm absorbs rounding).
+  const double shift = options.tube_bias * tube_r;
+  for (std::size_t k = 0; k < seg.clusters.size(); ++k) {
+    const Cluster& other = seg.clusters[k];
+    if (pointToCircle(other.centroid.cast<double>(), circle) >
+        thr + cluster_extent[k] + shift + 1e-3)
+      continue;
     for (int idx : other.cells) {
       if (in_candidates[idx] || consumed[idx]) continue;
       if (distanceToCircle(idx, circle) <= thr) {
@@ -459,7 +517,11 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
     const double phi = 2.0 * M_PI * k / kOutlineSamples;
     const Eigen::Vector3d p =
         circle.center + circle.radius * (std::cos(phi) * e1 + std::sin(phi) * e2);
-    if (p.z() < cam.min_range) return;  // behind or at the camera: keep the cluster cells
+    if (p.z() < cam.min_range) {  // behind or at the camera: no ground cells
+      // Clear the marks here too: left set, they hid these cells from later completions.
+      for (int idx : candidates) in_candidates[idx] = 0;
+      return;
+    }
     const double u = cam.fx * p.x() / p.z() + cam.cx, v = cam.fy * p.y() / p.z() + cam.cy;
     u_min = std::min(u_min, u);
     u_max = std::max(u_max, u);
@@ -494,6 +556,15 @@ void GateDetector::Impl::completeCandidates(const std::vector<int>& cells, const
     }
   }
   for (int idx : candidates) in_candidates[idx] = 0;
+}
+
+bool GateDetector::Impl::earlyRingTests(const Circle3& c, const EarlySlack& slack) {
+  double covered, visible;
+  coverage(c, &covered, &visible);
+  if (covered < slack.coverage_share * options.min_coverage) return false;
+  if (visible < slack.visible_share * options.min_visible) return false;
+  if (holeBlockedShare(c) > slack.blocked_factor * options.max_blocked) return false;
+  return roundnessRms(c) <= options.max_roundness_rms + roundnessNoise(c) + slack.roundness_slack;
 }
 
 bool GateDetector::Impl::belowGround(const Circle3& c) const {
