@@ -48,6 +48,21 @@ core::Track oneObstacleMap(const Eigen::Vector3d& center) {
   return map;
 }
 
+// One prior obstacle's tracker with published bounds and the constant-velocity models alone
+// (the periodic models bound themselves by the range): the run-on past a turn is then the
+// failure under test. The lost-lock restart and the prediction bound are off; tests turn on
+// what they test.
+WorldTrackerOptions constantVelocityObstacleOptions(double speed, double range) {
+  WorldTrackerOptions options;
+  options.obstacle_bounds = {MotionBounds{speed, range}};
+  MotionTrackerOptions& motion = options.obstacle_motion;
+  motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
+  motion.enable_harmonic = false;
+  options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
+  options.obstacle_bound_margin = std::numeric_limits<double>::infinity();
+  return options;
+}
+
 TEST(ChiSquare, KnownQuantiles) {
   // Tabulated chi-square(3) quantiles (e.g. NIST/SEMATECH e-Handbook, table 1.3.6.7.4).
   EXPECT_NEAR(chiSquare3Quantile(0.95), 7.815, 1e-3);
@@ -273,17 +288,9 @@ TEST(WorldTracker, PriorObstaclePredictedOutOfItsRangeRestarts) {
       std::make_shared<core::LinearMotion>(o.center, kSpeed * Eigen::Vector3d::UnitY(), 0.0);
   const auto back = std::make_shared<core::StaticMotion>(o.center - 1.0 * Eigen::Vector3d::UnitY());
   for (const bool restart : {false, true}) {
-    WorldTrackerOptions options;
-    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
-    // The periodic models (bounded by the range themselves) off: the CV model runs on.
-    MotionTrackerOptions& motion = options.obstacle_motion;
-    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
-    motion.enable_harmonic = false;
-    options.obstacle_reset_margin =
-        restart ? kResetMargin : std::numeric_limits<double>::infinity();
+    WorldTrackerOptions options = constantVelocityObstacleOptions(kSpeed, kRange);
+    if (restart) options.obstacle_reset_margin = kResetMargin;
     options.obstacle_relock_frames = restart ? 3 : 0;
-    // The run-on itself is what is measured: predictions unbounded (next tests for the bound).
-    options.obstacle_bound_margin = std::numeric_limits<double>::infinity();
     WorldTracker tracker(map, options);
     std::mt19937 rng(12);
     auto seen = [&](const core::TimeFunction& truth, double t) {
@@ -326,14 +333,8 @@ TEST(WorldTracker, PriorObstacleMissedPastATurnRelocksOnItsDetections) {
   for (const auto& [relock, cut] :
        {std::pair{0, Cut::kNone}, std::pair{kRelockFrames, Cut::kNone},
         std::pair{kRelockFrames, Cut::kAll}, std::pair{kRelockFrames, Cut::kEveryOther}}) {
-    WorldTrackerOptions options;
-    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
-    options.obstacle_bound_margin = std::numeric_limits<double>::infinity();
-    MotionTrackerOptions& motion = options.obstacle_motion;
-    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
-    motion.enable_harmonic = false;
+    WorldTrackerOptions options = constantVelocityObstacleOptions(kSpeed, kRange);
     options.obstacle_relock_frames = relock;
-    options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
     WorldTracker tracker(map, options);
     std::mt19937 rng(21);
     auto seen = [&](double t, bool cut) {
@@ -387,13 +388,8 @@ TEST(WorldTracker, PriorObstaclePredictionStaysInsideItsPublishedRange) {
   const core::Obstacle& o = map.obstacles[0];
   const core::LinearMotion away(o.center, kSpeed * Eigen::Vector3d::UnitY(), 0.0);
   for (const double margin : {kMargin, std::numeric_limits<double>::infinity()}) {
-    WorldTrackerOptions options;
-    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
-    MotionTrackerOptions& motion = options.obstacle_motion;
-    motion.enable_back_and_forth = motion.enable_sinusoid = motion.enable_circle = false;
-    motion.enable_harmonic = false;
+    WorldTrackerOptions options = constantVelocityObstacleOptions(kSpeed, kRange);
     options.obstacle_bound_margin = margin;
-    options.obstacle_reset_margin = std::numeric_limits<double>::infinity();
     WorldTracker tracker(map, options);
     std::mt19937 rng(5);
     for (int i = 1; i <= static_cast<int>(kSeen * kRate); ++i) {

@@ -51,7 +51,11 @@ struct PerceptionOptions {
   /// can be as large as the obstacle, while the part in view shrinks as the border cuts it (in
   /// the default track's seed 1000, O1's truncated centres sat 0.39 m above the truth with a
   /// visible extent of 0.13 m, so a share of the visible extent claimed a 0.1 m std). >= 0.
-  /// 0 by default (session 11 measured 0.8 of the visible extent; see above).
+  /// With 0.5 (and partial_obstacle_ratio, obstacle_bound_margin and the relock rule of
+  /// session 17) the obstacles' 0.25 s prediction error on the default track fell from
+  /// 0.60 / 1.87 m (O1, median / p95) and 0.42 / 1.68 m (O2) to 0.29 / 0.87 and 0.31 / 1.41 m;
+  /// completions 191 / 200 against 194 / 200 (within the scatter), fault soak 1..200 152 + 24
+  /// safe stops against 140 + 30.
   double truncated_obstacle_share = 0.5;
   /// A detection whose largest detected semi-axis is below this share of the smallest largest
   /// semi-axis among the map's obstacles is a partial view as well (its lower part hidden
