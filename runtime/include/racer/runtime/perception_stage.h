@@ -54,8 +54,8 @@ struct PerceptionOptions {
   /// With 0.5 (and partial_obstacle_ratio, obstacle_bound_margin and the relock rule of
   /// session 17) the obstacles' 0.25 s prediction error on the default track fell from
   /// 0.60 / 1.87 m (O1, median / p95) and 0.42 / 1.68 m (O2) to 0.29 / 0.87 and 0.31 / 1.41 m;
-  /// completions 191 / 200 against 194 / 200 (within the scatter), fault soak 1..200 152 + 24
-  /// safe stops against 140 + 30.
+  /// completions 191 / 200 against 194 / 200 and fault soak 1..200 142 + 26 safe
+  /// stops against 140 + 30 (both within the scatter).
   double truncated_obstacle_share = 0.5;
   /// A detection whose largest detected semi-axis is below this share of the smallest largest
   /// semi-axis among the map's obstacles is a partial view as well (its lower part hidden
