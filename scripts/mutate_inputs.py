@@ -280,7 +280,8 @@ class Generator:
                                    "validation_samples_per_piece", "samples_per_piece",
                                    "pieces_per_segment", "time_weight", "speed_max",
                                    "floor_height", "initial_speed_factors", "gap_sample_range",
-                                   "limit_margin", "obstacle_margin", "evaluation_threads"])
+                                   "limit_margin", "obstacle_margin", "evaluation_threads",
+                                   "obstacle_clearance", "jerk_continuity_weight"])
             problem.setdefault("planner", {})[key] = copy.deepcopy(
                 self.rng.choice(INTERESTING))
         track, _ = self.maybe_special(d, "track.yaml", track_text, 0.05)

@@ -133,8 +133,10 @@ void applyPlannerConfig(const YamlField& node, PlannerConfig* config) {
       if (config->replanner.rescue_escalations < 0 || config->replanner.rescue_escalations > 10)
         node[key].fail("must be in 0..10");
     } else if (key == "threads") {
+      // One candidate per thread at most; 2^31 threads hung the pool's start (campaign case).
       config->replanner.threads = node[key].asInt();
-      if (config->replanner.threads < 1) node[key].fail("must be >= 1");
+      if (config->replanner.threads < 1 || config->replanner.threads > planning::kMaxPlannerThreads)
+        node[key].fail("must be in 1.." + std::to_string(planning::kMaxPlannerThreads));
     } else if (key == "global") {
       global_given = true;
     } else {

@@ -80,8 +80,8 @@ bool RacingOptions::isValid(std::string* why) const {
     return fail(why, "penalty_escalations must be in 0..10");
   if (!(penalty_escalation_factor > 1.0) || !std::isfinite(penalty_escalation_factor))
     return fail(why, "penalty_escalation_factor must be > 1");
-  if (evaluation_threads < 1 || evaluation_threads > 64)
-    return fail(why, "evaluation_threads must be in 1..64");
+  if (evaluation_threads < 1 || evaluation_threads > kMaxPlannerThreads)
+    return fail(why, "evaluation_threads must be in 1.." + std::to_string(kMaxPlannerThreads));
   if (!(gate_margin >= 0.0) || !std::isfinite(gate_margin))
     return fail(why, "gate_margin must be >= 0");
   if (!(max_detour_factor == 0.0 || max_detour_factor >= 1.0) || !std::isfinite(max_detour_factor))

@@ -33,8 +33,8 @@ bool ReplannerOptions::isValid(std::string* why) const {
     if (why) *why = "topology_offset must be >= 0";
     return false;
   }
-  if (threads < 1) {
-    if (why) *why = "threads must be >= 1";
+  if (threads < 1 || threads > kMaxPlannerThreads) {
+    if (why) *why = "threads must be in 1.." + std::to_string(kMaxPlannerThreads);
     return false;
   }
   if (!(topology_min_gain >= 0.0 && topology_min_gain < 1.0)) {

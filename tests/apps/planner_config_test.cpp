@@ -114,5 +114,27 @@ TEST(PlannerConfig, RescueEscalationsAreReadAndRangeChecked) {
   }
 }
 
+// Campaign finding: `threads: 2147483647` started a pool of 2^31 threads and hung.
+TEST(PlannerConfig, ThreadCountsAreRangeChecked) {
+  PlannerConfig config = loadPlannerConfig(kConfig + "/planner.yaml");
+  applyPlannerConfig(YamlField(YAML::Load("{threads: 3}"), "override.yaml", ""), &config);
+  EXPECT_EQ(config.replanner.threads, 3);
+  for (const char* bad : {"{threads: 0}", "{threads: 65}", "{threads: 2147483647}"}) {
+    try {
+      applyPlannerConfig(YamlField(YAML::Load(bad), "override.yaml", ""), &config);
+      ADD_FAILURE() << bad << " was accepted";
+    } catch (const std::exception& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("override.yaml"), std::string::npos) << what;
+      EXPECT_NE(what.find("threads"), std::string::npos) << what;
+    }
+  }
+  planning::ReplannerOptions options;
+  options.threads = planning::kMaxPlannerThreads + 1;
+  std::string why;
+  EXPECT_FALSE(options.isValid(&why));
+  EXPECT_NE(why.find("threads"), std::string::npos) << why;
+}
+
 }  // namespace
 }  // namespace racer::apps

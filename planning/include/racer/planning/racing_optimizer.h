@@ -29,6 +29,11 @@
 
 namespace racer::planning {
 
+/// Upper bound of every planner thread count (RacingOptions::evaluation_threads,
+/// ReplannerOptions::threads): far above the cores of a flight computer, and small enough that
+/// a pool starts at once.
+inline constexpr int kMaxPlannerThreads = 64;
+
 /// kHard: the paper's hard constraint at the gate centre; kSoft: lambda |p - g|^2; kOpening:
 /// hard, anywhere inside the opening minus a margin (gate_opening.h).
 enum class GateConstraintMode { kHard, kSoft, kOpening };

@@ -25,7 +25,7 @@ struct ReplannerOptions {
   /// than this fraction of the direct time. 0 (default): the fastest usable candidate wins
   /// (0.02 made default-track seed 4 1.2 s slower in the closed loop).
   double topology_min_gain = 0.0;
-  int threads = 2;  ///< parallel candidate optimisations
+  int threads = 2;  ///< parallel candidate optimisations, 1..kMaxPlannerThreads
   /// When no candidate is usable, the first one (direct, then the topologies in order) that
   /// failed only on the thrust or body-rate limits or the floor is solved again with penalty
   /// continuation (RacingOptions::penalty_escalations) up to this many times. A usable result
