@@ -48,8 +48,8 @@ topologies: true           # local replans: also try paths around obstacles
 topology_offset: 0.5       # m
 topology_min_gain: 0.0     # fraction a path around an obstacle must beat a usable direct one by
 rescue_escalations: 0      # no usable candidate: re-solve one with stiffer penalties, flown only if the plan in flight is unsafe
-threads: 2
-evaluation_threads: 1      # threads sharing one cost evaluation (segments split; same results for any count)
+threads: 2                 # parallel candidate optimisations (topologies), 1..64
+evaluation_threads: 1      # threads sharing one cost evaluation (segments split; same results for any count), 1..64
 global:
   pieces_per_segment: 3
   samples_per_piece: 12
