@@ -97,21 +97,25 @@ TEST(PlannerConfig, ComparisonSeesADifference) {
   EXPECT_NE(config.replanner.racing.gate_margin, planning::RacingOptions{}.gate_margin);
 }
 
+// `override` applied on top of config must throw, naming the override file and `field`.
+void expectRejectedByName(const char* override, const char* field, PlannerConfig* config) {
+  try {
+    applyPlannerConfig(YamlField(YAML::Load(override), "override.yaml", ""), config);
+    ADD_FAILURE() << override << " was accepted";
+  } catch (const std::exception& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("override.yaml"), std::string::npos) << what;
+    EXPECT_NE(what.find(field), std::string::npos) << what;
+  }
+}
+
 TEST(PlannerConfig, RescueEscalationsAreReadAndRangeChecked) {
   PlannerConfig config = loadPlannerConfig(kConfig + "/planner.yaml");
   applyPlannerConfig(YamlField(YAML::Load("{rescue_escalations: 2}"), "override.yaml", ""),
                      &config);
   EXPECT_EQ(config.replanner.rescue_escalations, 2);
-  for (const char* bad : {"{rescue_escalations: -1}", "{rescue_escalations: 11}"}) {
-    try {
-      applyPlannerConfig(YamlField(YAML::Load(bad), "override.yaml", ""), &config);
-      ADD_FAILURE() << bad << " was accepted";
-    } catch (const std::exception& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find("override.yaml"), std::string::npos) << what;
-      EXPECT_NE(what.find("rescue_escalations"), std::string::npos) << what;
-    }
-  }
+  for (const char* bad : {"{rescue_escalations: -1}", "{rescue_escalations: 11}"})
+    expectRejectedByName(bad, "rescue_escalations", &config);
 }
 
 // Campaign finding: `threads: 2147483647` started a pool of 2^31 threads and hung.
@@ -119,16 +123,8 @@ TEST(PlannerConfig, ThreadCountsAreRangeChecked) {
   PlannerConfig config = loadPlannerConfig(kConfig + "/planner.yaml");
   applyPlannerConfig(YamlField(YAML::Load("{threads: 3}"), "override.yaml", ""), &config);
   EXPECT_EQ(config.replanner.threads, 3);
-  for (const char* bad : {"{threads: 0}", "{threads: 65}", "{threads: 2147483647}"}) {
-    try {
-      applyPlannerConfig(YamlField(YAML::Load(bad), "override.yaml", ""), &config);
-      ADD_FAILURE() << bad << " was accepted";
-    } catch (const std::exception& e) {
-      const std::string what = e.what();
-      EXPECT_NE(what.find("override.yaml"), std::string::npos) << what;
-      EXPECT_NE(what.find("threads"), std::string::npos) << what;
-    }
-  }
+  for (const char* bad : {"{threads: 0}", "{threads: 65}", "{threads: 2147483647}"})
+    expectRejectedByName(bad, "threads", &config);
   planning::ReplannerOptions options;
   options.threads = planning::kMaxPlannerThreads + 1;
   std::string why;
