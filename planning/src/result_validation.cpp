@@ -104,6 +104,18 @@ bool passesQualityGuard(const RacingProblem& problem, const core::QuadrotorParam
   return ok;
 }
 
+// The checks validateResult and penaltiesViolated share: the plan stays obstacle_clearance
+// from every predicted obstacle surface, and above floor_height - floor_tolerance.
+bool keepsObstacleClearance(const RacingProblem& problem, const RacingOptions& options,
+                            const TrajectoryStats& stats) {
+  return problem.obstacles.empty() || stats.min_obstacle_clearance >= options.obstacle_clearance;
+}
+
+bool keepsFloor(const RacingOptions& options, const TrajectoryStats& stats) {
+  return !std::isfinite(options.floor_height) ||
+         stats.min_height >= options.floor_height - options.floor_tolerance;
+}
+
 }  // namespace
 
 void validateResult(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
@@ -130,15 +142,13 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
         break;
       }
   }
-  if (!problem.obstacles.empty() &&
-      !(summary.stats.min_obstacle_clearance >= options.obstacle_clearance)) {
+  if (!keepsObstacleClearance(problem, options, summary.stats)) {
     usable = false;
     message << "; obstacle clearance " << summary.stats.min_obstacle_clearance << " m";
     if (options.obstacle_clearance > 0.0)
       message << " below obstacle_clearance " << options.obstacle_clearance;
   }
-  if (std::isfinite(options.floor_height) &&
-      !(summary.stats.min_height >= options.floor_height - options.floor_tolerance)) {
+  if (!keepsFloor(options, summary.stats)) {
     usable = false;
     message << "; " << summary.stats.min_height << " m above the ground, below floor_height "
             << options.floor_height << " - " << options.floor_tolerance;
@@ -156,12 +166,9 @@ void validateResult(const RacingProblem& problem, const core::QuadrotorParams& q
 
 bool penaltiesViolated(const RacingProblem& problem, const core::QuadrotorParams& quadrotor,
                        const RacingOptions& options, const RacingSummary& summary) {
-  if (!problem.obstacles.empty() &&
-      !(summary.stats.min_obstacle_clearance >= options.obstacle_clearance))
-    return false;
+  if (!keepsObstacleClearance(problem, options, summary.stats)) return false;
   if (!withinLimits(summary.stats, quadrotor, options.limit_tolerance, nullptr)) return true;
-  return std::isfinite(options.floor_height) &&
-         !(summary.stats.min_height >= options.floor_height - options.floor_tolerance);
+  return !keepsFloor(options, summary.stats);
 }
 
 }  // namespace racer::planning

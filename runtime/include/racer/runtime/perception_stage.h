@@ -58,8 +58,8 @@ struct PerceptionOptions {
   /// stops against 140 + 30 (both within the scatter).
   double truncated_obstacle_share = 0.5;
   /// A detection whose largest detected semi-axis is below this share of the smallest largest
-  /// semi-axis among the map's obstacles is a partial view as well (its lower part hidden
-  /// behind a gate bar, say), treated like a truncated one: O1 of the default track (0.4 x 0.4
+  /// semi-axis among the map's obstacles is a partial view as well (part of it hidden behind
+  /// something nearer), treated like a truncated one: O1 of the default track (0.4 x 0.4
   /// x 0.8 m) came out of such views at 0.14-0.27 m extent, 0.5-0.7 m above its centre, with
   /// a 0.02 m std and not cut by the border. In [0, 1]; 0 disables. Whole views measured
   /// 0.39-0.7 m on the default track's obstacles (smallest largest semi-axis 0.6 m).
