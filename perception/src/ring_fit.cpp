@@ -95,6 +95,11 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov,
   int inliers = 0;
   const double st = 0.5 * tube_r + 0.003;  // spread of points on the tube
   const double st2 = st * st;
+  // Variance of a point's residual along the unit direction d (the normal for the height,
+  // w^ for the radial residual): tube spread plus its depth noise projected on d.
+  auto variance = [st2](const RingPoint& rp, const Eigen::Vector3d& d) {
+    return st2 + sq(rp.sigma * rp.ray.dot(d));
+  };
   Eigen::Matrix<double, 6, 6> JtJ;
   for (int round = 0; round < options.refit_rounds; ++round) {
     double h, radial;
@@ -122,8 +127,8 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov,
         const Eigen::Vector3d wh = w * (1.0 / rho);
         // Weights 1 / sigma^2 of the two residuals (no square roots: the normal equations
         // need only the squared sigmas).
-        const double wt_h = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(c->normal)));
-        const double wt_r = 1.0 / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
+        const double wt_h = 1.0 / variance(rp, c->normal);
+        const double wt_r = 1.0 / variance(rp, wh);
         // d h / d(c, a1, a2, R) = (-n, q.b1, q.b2, 0); d rho / d(...) = (-w^, -h w^.b1,
         // -h w^.b2, -1) (normal perturbed as n + a1 b1 + a2 b2).
         Eigen::Matrix<double, 6, 1> J1, J2;
@@ -160,8 +165,7 @@ int GateDetector::Impl::refine(Circle3* c, Eigen::Matrix3d* center_cov,
     const double hh = q.dot(c->normal);
     const double rho = (q - hh * c->normal).norm();
     const Eigen::Vector3d wh = (q - hh * c->normal) / std::max(rho, 1e-9);
-    chi2 += sq(hh) / (st2 + sq(rp.sigma * rp.ray.dot(c->normal))) +
-            sq(rho - c->radius) / (st2 + sq(rp.sigma * rp.ray.dot(wh)));
+    chi2 += sq(hh) / variance(rp, c->normal) + sq(rho - c->radius) / variance(rp, wh);
     ++used;
   }
   const double dof = std::max(1, 2 * used - 6);
