@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <array>
 
+#include "consensus_count.h"
 #include "gate_detector_impl.h"
 
 namespace racer::perception {
@@ -82,12 +83,9 @@ bool GateDetector::Impl::rectanglePlane(const std::vector<int>& cells, RectPlane
     if (!(nn.norm() > 1e-9)) continue;
     nn.normalize();
     const double d = -nn.dot(a);
-    int count = 0;
-    for (int k = 0; k < n; ++k) {
-      // Stop once the remaining cells cannot beat the best plane (same winner).
-      if ((k & 63) == 0 && count + (n - k) <= best) break;
-      if (std::abs(nn.dot(seg.points[cells[k]].cast<double>()) + d) < band) ++count;
-    }
+    const int count = countUnlessBeaten(n, best, [&](int k) {
+      return std::abs(nn.dot(seg.points[cells[k]].cast<double>()) + d) < band;
+    });
     if (count > best) {
       best = count;
       best_n = nn;

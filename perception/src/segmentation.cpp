@@ -5,6 +5,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "consensus_count.h"
+
 namespace racer::perception {
 namespace {
 
@@ -171,13 +173,10 @@ void FrameSegmenter::removeGround(const Eigen::Vector3f& up, Segmentation* out) 
       if (n.dot(up) < cos_tilt) continue;
       const float d = -n.dot(a);
       if (d < 0.1f) continue;  // the camera must be above the plane
-      int count = 0;
-      for (int k = 0; k < m; ++k) {
-        // Stop once the rest of the sample cannot beat the best plane (same winner).
-        if ((k & 63) == 0 && count + (m - k) <= best_count) break;
+      const int count = countUnlessBeaten(m, best_count, [&](int k) {
         const Eigen::Vector3f& p = out->points[sample_[k]];
-        if (std::abs(n.dot(p) + d) < groundBand(p, sample_ratio_[k], n)) ++count;
-      }
+        return std::abs(n.dot(p) + d) < groundBand(p, sample_ratio_[k], n);
+      });
       if (count > best_count) {
         best_count = count;
         best_n = n;
@@ -279,13 +278,10 @@ void FrameSegmenter::removePlanes(const Eigen::Vector3f& up, const core::Pinhole
         if (!(len > 1e-9f)) continue;
         n /= len;
         const float d = -n.dot(a);
-        int count = 0;
-        for (int k = 0; k < m; ++k) {
-          // Stop once the rest of the sample cannot beat the best plane (same winner).
-          if ((k & 63) == 0 && count + (m - k) <= best_count) break;
+        const int count = countUnlessBeaten(m, best_count, [&](int k) {
           const int i = remaining_sample_[k];
-          if (std::abs(n.dot(out->points[i]) + d) < band(i, n)) ++count;
-        }
+          return std::abs(n.dot(out->points[i]) + d) < band(i, n);
+        });
         if (count > best_count) {
           best_count = count;
           best_n = n;
