@@ -429,7 +429,8 @@ bool MotionTracker::update(const PositionMeasurement& m) {
       // Only a fit whose turning point is in the data: before it, the fit's turning points
       // are placed by the prior map's centre (2 m off) and the CV / harmonic scores decide
       // (selecting such fits cost 15 more G2 failures in 101 closed-loop runs).
-      if (!f || !f->selectable() || !f->turningPointObserved()) continue;
+      if (!f || !f->selectable() || (options_.require_turning_point && !f->turningPointObserved()))
+        continue;
       const double chi2 = f->windowChiSquarePerDof();
       if (chi2 <= best_chi2) best_chi2 = chi2, periodic = static_cast<int>(i);
     }

@@ -128,6 +128,7 @@ const MotionBounds& WorldTracker::obstacleBounds(std::size_t i) const {
 MotionTrackerOptions WorldTracker::obstacleMotion(std::size_t i) const {
   MotionTrackerOptions motion = options_.obstacle_motion;
   motion.bounds = obstacleBounds(i);
+  motion.require_turning_point = options_.obstacle_fits_need_turning_point;
   return motion;
 }
 
@@ -148,6 +149,18 @@ void WorldTracker::restartLostObstacles(double t) {
     o.tracker = MotionTracker(prior.center, options_.min_prior_std, t, obstacleMotion(i));
     ++obstacle_resets_;
   }
+}
+
+void WorldTracker::restartObstacleAt(std::size_t i, const PositionMeasurement& at,
+                                     double start_std) {
+  // Seeded like the first track, at the published centre: it is the centre of the motion that
+  // the periodic fits take as their prior (obstacle_motion); the detection then moves the
+  // static and constant-velocity filters there.
+  PositionMeasurement wide = at;
+  wide.covariance_world += Eigen::Matrix3d::Identity() * (start_std * start_std);
+  obstacles_[i].tracker = MotionTracker(prior_map_.obstacles[i].center, options_.min_prior_std,
+                                        at.t, obstacleMotion(i));
+  obstacles_[i].tracker.update(wide);
 }
 
 std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasurement>& detections,
@@ -192,7 +205,7 @@ std::vector<bool> WorldTracker::relockObstacles(const std::vector<ObstacleMeasur
     // later detections move it.
     const double std_dev = std::max(startStd(d.center, options_.spawn_min_std),
                                     0.5 * prior_map_.obstacles[i].semi_axes.maxCoeff());
-    o.tracker = MotionTracker(d.center.position_world, std_dev, d.center.t, obstacleMotion(i));
+    restartObstacleAt(i, d.center, std_dev);
     o.last_time = d.center.t;
     o.missed_frames = 0;
     (*assignment)[candidate[i]] = static_cast<int>(i);

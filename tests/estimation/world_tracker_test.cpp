@@ -409,6 +409,44 @@ TEST(WorldTracker, PriorObstaclePredictionStaysInsideItsPublishedRange) {
   }
 }
 
+// Default track seed 1089 in miniature: a prior obstacle going back and forth along y within
+// its published 3 m at 1.5 m/s (an 8 s period) is seen moving out for 0.9 s and then turns out
+// of view. Its published centre is its motion centre, so the back-and-forth fit at the bounds
+// is pinned by that one look and predicts the turn; requiring a turning point in the data (as
+// for gates, whose prior centres are metres off) leaves the selection to the one-step scores,
+// whose constant-velocity and harmonic filters run on past the turn.
+TEST(WorldTracker, PriorObstacleFitAtItsBoundsPredictsTheTurnFromOneLook) {
+  constexpr double kSpeed = 1.5, kRange = 3.0;  // m/s, m: published bounds (and the truth)
+  constexpr double kLook[2] = {0.8, 1.7};       // s: in view (turn at 2 s)
+  constexpr double kAfterTurn = 2.8;            // s: 1.1 s after the last detection
+  constexpr double kPinned = 0.25;              // m: 2 x the fit's error here (0.13, seed 31)
+  constexpr double kRunOn = 0.85;               // m: half the error without it (1.7)
+  const core::Track map = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
+  const core::BackAndForthMotion truth(map.obstacles[0].center, Eigen::Vector3d::UnitY(), kRange,
+                                       kSpeed, 0.0);
+  for (const bool require_turning_point : {false, true}) {
+    WorldTrackerOptions options;
+    options.obstacle_bounds = {MotionBounds{kSpeed, kRange}};
+    options.obstacle_fits_need_turning_point = require_turning_point;
+    WorldTracker tracker(map, options);
+    std::mt19937 rng(31);
+    for (int i = static_cast<int>(std::ceil(kLook[0] * kRate)); i <= kLook[1] * kRate; ++i) {
+      ObstacleMeasurement m;
+      m.center = detect(truth.position(i / kRate), i / kRate, &rng);
+      m.semi_axes = Eigen::Vector3d::Constant(0.4);
+      ASSERT_EQ(tracker.updateObstacles({m})[0], 0);
+    }
+    const double error =
+        (tracker.obstaclePrediction(0)->position(kAfterTurn) - truth.position(kAfterTurn)).norm();
+    if (require_turning_point) {
+      EXPECT_GT(error, kRunOn);
+    } else {
+      EXPECT_EQ(tracker.obstacleTracker(0).selectedModel(), MotionModel::kBackAndForth);
+      EXPECT_LT(error, kPinned);
+    }
+  }
+}
+
 TEST(WorldTrackerOptions, RejectsInvalid) {
   WorldTrackerOptions o;
   std::string why;

@@ -112,6 +112,13 @@ struct MotionTrackerOptions {
   /// chi-square per degree of freedom is at most this (> 0) is consistent, and the best such
   /// fit is selected over the scores (see MotionTracker::update).
   double max_consistent_chi_square = 2.0;
+  /// The consistent fit above is selected only once its turning point is in the data
+  /// (PeriodicWindowFilter::turningPointObserved): a gate's prior centre can be metres off, and
+  /// before a turning point is seen the fit's turning points are placed by it. false: any
+  /// consistent fit, for a point whose motion centre is published precisely (an obstacle of
+  /// the map): a fit at the published bounds about a known centre is pinned by one look between
+  /// turning points.
+  bool require_turning_point = true;
   // --- model selection
   /// s: time constant of the exponential forgetting of each model's summed innovation
   /// log-likelihood (score <- exp(-dt/T) score + log N(innovation; 0, S)).
