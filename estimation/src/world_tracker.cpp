@@ -67,6 +67,8 @@ bool WorldTrackerOptions::isValid(std::string* why) const {
     return fail(why, "gate_probability: must be in (0, 1)");
   if (!(std::isfinite(min_prior_std) && min_prior_std > 0.0))
     return fail(why, "min_prior_std: must be > 0");
+  if (!(obstacle_min_extent_share >= 0.0 && obstacle_min_extent_share <= 1.0))
+    return fail(why, "obstacle_min_extent_share: must be in [0, 1]");
   if (!(std::isfinite(extent_time_constant) && extent_time_constant >= 0.0))
     return fail(why, "extent_time_constant: must be >= 0");
   if (confirm_updates < 0) return fail(why, "confirm_updates: must be >= 0");
@@ -301,6 +303,9 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
                              : 1.0 - std::exp(-std::max(d.center.t - o.extent_time, 0.0) /
                                               options_.extent_time_constant);
     o.description.semi_axes += alpha * (d.semi_axes - o.description.semi_axes);
+    if (o.from_prior && static_cast<std::size_t>(j) < prior_map_.obstacles.size())
+      o.description.semi_axes = o.description.semi_axes.cwiseMax(
+          options_.obstacle_min_extent_share * prior_map_.obstacles[j].semi_axes);
     o.extent_time = d.center.t;
   }
   return assignment;

@@ -199,7 +199,9 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
   map.obstacles.push_back(o);
   const Eigen::Vector3d axes_true(0.6, 0.4, 0.8);
   auto truth = std::make_shared<core::LinearMotion>(o.center, Eigen::Vector3d(0.0, -0.5, 0.0), 0.0);
-  WorldTracker tracker(map, WorldTrackerOptions());
+  WorldTrackerOptions options;
+  options.obstacle_min_extent_share = 0.0;  // the map's extent is the wrong one here
+  WorldTracker tracker(map, options);
   std::mt19937 rng(8);
   std::normal_distribution<double> n(0.0, 0.05);
   for (int i = 1; i <= 90; ++i) {
@@ -213,6 +215,35 @@ TEST(WorldTracker, ObstacleExtentIsSmoothed) {
   EXPECT_LT((tracker.obstaclePrediction(0)->position(3.5) - truth->position(3.5)).norm(),
             kCenterError);
   EXPECT_LT((tracker.predictedTrack().obstacles[0].semi_axes - axes_true).norm(), kExtentError);
+}
+
+// Views of a prior obstacle smaller than the map says (its top cut off as the drone closes in,
+// not marked truncated): the smoothed extent stays at the published semi-axes, and follows a
+// detected extent above them.
+TEST(WorldTracker, PriorObstacleExtentStaysAtLeastThePublishedOne) {
+  constexpr double kExtentError = 0.02;  // m, after 3 s of noisy extents (2 cm noise)
+  const core::Track map = [] {
+    core::Track m = oneObstacleMap(Eigen::Vector3d(15.0, 2.0, 2.0));
+    m.obstacles[0].semi_axes = Eigen::Vector3d(0.4, 0.4, 0.8);
+    return m;
+  }();
+  const Eigen::Vector3d seen(0.35, 0.45, 0.3);  // x, z below the map's, y above
+  for (const double share : {1.0, 0.0}) {
+    WorldTrackerOptions options;
+    options.obstacle_min_extent_share = share;
+    WorldTracker tracker(map, options);
+    std::mt19937 rng(9);
+    std::normal_distribution<double> n(0.0, 0.02);
+    for (int i = 1; i <= 90; ++i) {
+      ObstacleMeasurement m;
+      m.center = detect(map.obstacles[0].center, i / kRate, &rng);
+      m.semi_axes = seen + core::drawVector3(n, rng);
+      ASSERT_EQ(tracker.updateObstacles({m})[0], 0);
+    }
+    const Eigen::Vector3d expected =
+        share > 0.0 ? Eigen::Vector3d(seen.cwiseMax(map.obstacles[0].semi_axes)) : seen;
+    EXPECT_LT((tracker.obstacleSemiAxes(0) - expected).norm(), kExtentError) << share;
+  }
 }
 
 // A prior obstacle left unobserved for seconds has a wide covariance; it must still not take a
@@ -466,6 +497,10 @@ TEST(WorldTrackerOptions, RejectsInvalid) {
   o.obstacle_bound_margin = -0.1;
   EXPECT_FALSE(o.isValid(&why));
   EXPECT_NE(why.find("obstacle_bound_margin"), std::string::npos);
+  o = WorldTrackerOptions();
+  o.obstacle_min_extent_share = 1.5;
+  EXPECT_FALSE(o.isValid(&why));
+  EXPECT_NE(why.find("obstacle_min_extent_share"), std::string::npos);
   o = WorldTrackerOptions();
   o.obstacle_relock_frames = -1;
   EXPECT_FALSE(o.isValid(&why));

@@ -74,6 +74,13 @@ struct WorldTrackerOptions {
   /// covers the odometry's drift. The lost-lock restart above still tests the unbounded
   /// prediction. >= 0; +inf disables.
   double obstacle_bound_margin = 0.5;
+  /// A prior-map obstacle's smoothed semi-axes stay at least this share of its published ones
+  /// ([0, 1]; 0: off). Detections see the front surface only and lose the grazing rim, and as
+  /// the drone closes in the image cuts the obstacle without every such view being marked
+  /// truncated: default track seeds 1116 and 1159 hit O1 (0.4 x 0.4 x 0.8 m) tracked to 0.06 m
+  /// but with semi-axes of 0.22-0.33 m for its 0.8 m, passing over what the planner took for its
+  /// top.
+  double obstacle_min_extent_share = 1.0;
   /// s: time constant of the exponential smoothing of obstacle semi-axes.
   double extent_time_constant = 0.5;
   /// Start a new obstacle track for an obstacle detection outside every obstacle's gate
