@@ -3,6 +3,7 @@
 #include <pcl/console/print.h>
 
 #include <chrono>
+#include <functional>
 
 #include "gate_detector_impl.h"
 
@@ -75,6 +76,9 @@ bool GateDetectorOptions::isValid(std::string* why) const {
   if (!(rect_plane_band > 0.0)) return fail(why, "rect_plane_band: must be > 0");
   if (!(max_rect_incidence_deg > 0.0 && max_rect_incidence_deg < 90.0))
     return fail(why, "max_rect_incidence_deg: must be in (0, 90)");
+  if (!(ring_plane_cell_sigmas >= 0.0)) return fail(why, "ring_plane_cell_sigmas: must be >= 0");
+  if (!(ring_join_gap >= 0.0 && ring_join_gap < max_radius))
+    return fail(why, "ring_join_gap: must be in [0, max_radius)");
   if (!(rect_join_gap >= 0.0 && rect_join_gap < max_rect_side))
     return fail(why, "rect_join_gap: must be in [0, max_rect_side)");
   return true;
@@ -91,7 +95,7 @@ GateDetector::Impl::Impl(const GateDetectorOptions& o)
   cloud->points.resize(3);
   cloud->width = 3;
   cloud->height = 1;
-  circle_model.reset(new pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>(cloud));
+  circle_model = std::make_shared<CircleModel>(cloud);
 }
 
 Eigen::Vector3d upInCamera(const Eigen::Isometry3d& world_T_camera) {
@@ -185,6 +189,13 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
     im.remaining.clear();
     return true;
   };
+  // Groups of small pieces first: a piece alone can pass the ring tests with a wrong circle
+  // (a 45-cell arc of a 1 m ring at 5 m gave R = 1.12 m, 25 cm off) and so hide its group.
+  if (options_.detect_rings && options_.ring_join_gap > 0.0) {
+    std::function<bool(GateDetection*)> rectangle;
+    if (options_.detect_rectangles) rectangle = findRectangle;
+    im.joinRingPieces(rectangle, &out.gates);
+  }
   for (const Cluster& cluster : im.seg.clusters) {
     im.remaining.clear();
     for (int idx : cluster.cells)

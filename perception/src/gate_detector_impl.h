@@ -10,6 +10,8 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <memory>
 #include <vector>
 
 #include "racer/perception/gate_detector.h"
@@ -25,6 +27,18 @@ inline void tangentBasis(const Eigen::Vector3d& n, Eigen::Vector3d* b1, Eigen::V
   *b1 = Eigen::Vector3d(1.0 + sign * n.x() * n.x() * a, sign * b, -sign * n.x());
   *b2 = Eigen::Vector3d(b, sign + n.y() * n.y() * a, -n.y());
 }
+
+/// PCL's circle model with access to its sample generator. The model keeps one generator for
+/// its lifetime, so every RANSAC draws from where the previous one stopped: joinRingPieces
+/// saves and restores it, and a frame where no group of pieces is accepted then gets the same
+/// detections as without that pass.
+class CircleModel : public pcl::SampleConsensusModelCircle3D<pcl::PointXYZ> {
+ public:
+  using pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::SampleConsensusModelCircle3D;
+  boost::mt19937 generator() const { return rng_alg_; }
+  /// rng_gen_ draws through a reference to rng_alg_, so assigning the state is enough.
+  void setGenerator(const boost::mt19937& g) { rng_alg_ = g; }
+};
 
 struct Circle3 {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
@@ -43,6 +57,7 @@ inline double sq(double x) { return x * x; }
 
 // Segmentation labels (racer/perception/segmentation.h).
 constexpr int kGroundLabel = -2;
+constexpr int kPlaneLabel = -4;  ///< a removed large plane other than the ground (a wall)
 
 constexpr double kGroundSlack = 0.05;  ///< m, ground-plane error allowed below a ring
 
@@ -99,6 +114,14 @@ constexpr double kEarlyRansacVisibleShare = 0.9;    ///< of min_visible
 constexpr double kEarlyRansacBlockedFactor = 2.25;  ///< of max_blocked
 constexpr EarlySlack kEarlyAfterFirstRound{0.25, 0.7, 2.25, 0.010};
 constexpr EarlySlack kEarlyAfterFirstRefit{0.25, 0.8, 2.0, 0.005};
+// Largest component joinRingPieces takes as a piece: the ring pieces the join found on the
+// stereo scenes were 10-160 cells; larger components (poles, walls' remnants, clutter) carry
+// their own circle or none. In scratch runs of an earlier variant (join after the
+// per-component fits) over 480 stereo ring scenes of seeds 31-83, taking every size grouped
+// poles with clutter and found 7 rings fewer than 200 cells; 100 cells found 4 fewer, 400 the
+// same with one more false detection.
+constexpr int kMaxRingPieceCells = 200;
+constexpr int kMinJoinedPieceCells = 20;       ///< cells a piece must have on a joined ring
 constexpr int kTubeRadiusRounds = 3;           ///< estimate -> refit rounds at most
 constexpr double kTubeRadiusConverged = 0.05;  ///< relative growth that ends the rounds
 
@@ -118,7 +141,7 @@ struct GateDetector::Impl {
   ObstacleDetector obstacles;
   Segmentation seg;
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud;
-  pcl::SampleConsensusModelCircle3D<pcl::PointXYZ>::Ptr circle_model;
+  std::shared_ptr<CircleModel> circle_model;
 
   // Per-frame context.
   const DepthFrame* frame = nullptr;
@@ -224,6 +247,21 @@ struct GateDetector::Impl {
   /// the background (or nothing); a sphere, disc or plate blocks these rays. Samples outside
   /// the image are skipped; returns 1 when none is observable.
   double holeBlockedShare(const Circle3& c) const;
+
+  /// Depth along the unit ray of the removed large plane (seg.planes) nearest to depth z on
+  /// that ray, or 0 when no plane is crossed in front of the camera.
+  double removedPlaneDepth(const Eigen::Vector3d& ray, double z) const;
+
+  /// Ring arcs split into several components (a thin tube at range, cut by the stereo noise, the
+  /// flying-pixel and wall removal, or by a pole in front): when no piece alone carries the
+  /// circle (its RANSAC circle is a small arc's guess), the completion from it never finds the
+  /// others. Unconsumed components of at most kMaxRingPieceCells cells whose image boxes lie
+  /// within ring_join_gap (metric, at their range) of each other and whose centroids lie
+  /// within a ring's diameter are grouped (union-find), and each group of two or more is tried
+  /// as one ring. A group passing the ring
+  /// tests is also offered to `rectangle` (when set; it tries `remaining`), as a component is.
+  void joinRingPieces(const std::function<bool(GateDetection*)>& rectangle,
+                      std::vector<GateDetection>* gates);
 
   /// Ring hypothesis on the given cells. On success fills `gate` and returns true.
   bool tryRing(const std::vector<int>& cells, GateDetection* gate);

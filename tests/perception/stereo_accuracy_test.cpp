@@ -133,15 +133,16 @@ struct Tolerances {
 // Calibrated 3-dof covariance: mean NEES 3; accepted within [0.5, 2] x 3 (issue 13).
 constexpr double kMinMeanNees = 1.5;
 constexpr double kMaxMeanNees = 6.0;
-// Asserted tolerances: what the detector achieves on these scenes today (rings 0.875 recall,
-// rings on the ground 0.85-0.875, rectangles 0.875; precision 0.94-1.0; rectangle centres
-// 2.3-2.4 cm median, 5.4-5.6 cm p95), with margin for the sampling of 40 scenes (one miss =
-// 0.025 recall, one false detection ~0.03 precision): two misses, one false detection. The
-// targets of the detection issue are stricter (recall 0.97, precision 0.99): see the table
-// printed by the test. NEES (mean 2.2-4.4 today) is asserted for every family.
-constexpr Tolerances kRingTolerances{0.85, 0.94, 0.025, 0.06, 2.0, true};
+// Asserted tolerances: what the detector achieves on these scenes today (rings 0.925 recall,
+// rings on the ground 0.925-0.95, rectangles 0.875; precision 1.0; ring centres 1.0-1.4 cm
+// median, 3.1-5.9 cm p95; rectangle centres 2.3-2.4 cm median, 5.4-5.6 cm p95), with margin
+// for the sampling of 40 scenes (one miss = 0.025 recall, one false detection ~0.03
+// precision): two misses, one false detection. The targets of the detection issue are
+// stricter (recall 0.97, precision 0.99): see the table printed by the test. NEES (mean
+// 2.4-5.7 today) is asserted for every family.
+constexpr Tolerances kRingTolerances{0.875, 0.97, 0.02, 0.06, 2.0, true};
 constexpr Tolerances kRectangleTolerances{0.825, 0.96, 0.03, 0.07, 2.0, true};
-constexpr Tolerances kGroundTolerances{0.80, 0.92, 0.025, 0.06, 2.0, true};
+constexpr Tolerances kGroundTolerances{0.875, 0.97, 0.02, 0.06, 2.0, true};
 
 /// Runs one scene family with and without the pose, prints its rows of the accuracy and NEES
 /// tables, and asserts the tolerances on both runs.
