@@ -190,7 +190,8 @@ FrameDetections GateDetector::detect(const DepthFrame& frame, const core::Pinhol
     return true;
   };
   // Groups of small pieces first: a piece alone can pass the ring tests with a wrong circle
-  // (a 45-cell arc of a 1 m ring at 5 m gave R = 1.12 m, 25 cm off) and so hide its group.
+  // (in one run, a 45-cell arc of a 1 m ring at 5 m gave R = 1.12 m, 25 cm off) and so hide
+  // its group.
   if (options_.detect_rings && options_.ring_join_gap > 0.0) {
     std::function<bool(GateDetection*)> rectangle;
     if (options_.detect_rectangles) rectangle = findRectangle;

@@ -67,11 +67,12 @@ struct GateDetectorOptions {
   /// the image and at least this many sigma(z) in front of that plane (a wall close behind
   /// the ring swallows its tube at range); 0 = wall cells are never taken.
   double ring_plane_cell_sigmas = 2.0;
-  /// m; small components (arcs) whose image boxes lie within this gap of each other (at their
-  /// range) and whose centroids lie within 2 max_radius are tried as one ring before the
-  /// per-component fits (a thin tube at range, or one cut by a pole or a wall's plane removal,
-  /// falls apart into arcs too short to carry a circle each). As rect_join_gap: the shadow of
-  /// a 6-16 cm pole at 30-80 % of the range is 0.1-0.55 m wide at the gate. 0 = off.
+  /// m; small components (arcs, at most 200 grid cells) whose image boxes lie within this gap
+  /// of each other (at their range) and whose centroids lie within 2 max_radius are tried as
+  /// one ring before the per-component fits (a thin tube at range, or one cut by a pole or a
+  /// wall's plane removal, falls apart into arcs too short to carry a circle each). As
+  /// rect_join_gap: the shadow of a 6-16 cm pole at 30-80 % of the range is 0.1-0.55 m wide
+  /// at the gate. 0 = off.
   double ring_join_gap = 0.6;
 
   // Rectangles.
