@@ -666,7 +666,10 @@ void GateDetector::Impl::joinRingPieces(const std::function<bool(GateDetection*)
       for (int idx : seg.clusters[pieces[i].cluster].cells) on += consumed[idx];
       if (on >= kMinJoinedPieceCells) ++pieces_on_ring;
     }
-    if (pieces_on_ring < 2) {
+    // And the noise band must be narrower than the circle: 3 sigma(z) of 1.2 m at 10 m lets
+    // pieces of clutter near the ground form a 1 m circle (stereo closed loop, seed 1000).
+    const bool resolved = options.inlier_sigmas * sigma(gate.center.z()) < gate.radius;
+    if (pieces_on_ring < 2 || !resolved) {
       for (int idx : candidates) consumed[idx] = 0;
       continue;
     }
