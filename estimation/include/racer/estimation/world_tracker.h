@@ -157,8 +157,8 @@ class WorldTracker {
   /// Assigns that detection to it; returns, per detection, whether it restarted a track.
   std::vector<bool> relockObstacles(const std::vector<ObstacleMeasurement>& detections,
                                     std::vector<int>* assignment);
-  /// Restarts prior obstacle i's track at detection `at`, taken with a std of at least
-  /// start_std (m).
+  /// Restarts prior obstacle i's track at detection `at`, whose covariance is widened by
+  /// start_std (m) per axis.
   void restartObstacleAt(std::size_t i, const PositionMeasurement& at, double start_std);
 
   struct ObstacleTrack {
