@@ -1,7 +1,8 @@
 #pragma once
 // Internal to racer_perception (not installed): the detector's per-frame state and the ring /
 // rectangle fits it runs per cluster. gate_detector.cpp drives them (GateDetector::detect),
-// ring_fit.cpp holds the ring hypothesis, rectangle_fit.cpp the rectangle hypothesis.
+// ring_fit.cpp holds the ring hypothesis, ring_completion.cpp the completion of rings from
+// ground and wall cells and from pieces, rectangle_fit.cpp the rectangle hypothesis.
 
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
