@@ -427,9 +427,9 @@ bool MotionTracker::update(const PositionMeasurement& m) {
     for (size_t i = 0; i < filters_.size(); ++i) {
       const auto* f = dynamic_cast<const PeriodicWindowFilter*>(filters_[i].get());
       // Only a fit whose turning point is in the data (require_turning_point; obstacles about
-      // their published centre need none): before it, the fit's turning points
-      // are placed by the prior map's centre (2 m off) and the CV / harmonic scores decide
-      // (selecting such fits cost 15 more G2 failures in 101 closed-loop runs).
+      // their published centre need none): before it, the fit's turning points are placed by
+      // the prior map's centre (2 m off) and the CV / harmonic scores decide (selecting such
+      // fits cost 15 more G2 failures in 101 closed-loop runs).
       if (!f || !f->selectable() || (options_.require_turning_point && !f->turningPointObserved()))
         continue;
       const double chi2 = f->windowChiSquarePerDof();

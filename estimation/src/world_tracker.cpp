@@ -303,7 +303,7 @@ std::vector<int> WorldTracker::updateObstacles(const std::vector<ObstacleMeasure
                              : 1.0 - std::exp(-std::max(d.center.t - o.extent_time, 0.0) /
                                               options_.extent_time_constant);
     o.description.semi_axes += alpha * (d.semi_axes - o.description.semi_axes);
-    if (o.from_prior && static_cast<std::size_t>(j) < prior_map_.obstacles.size())
+    if (o.from_prior)  // prior tracks come first: j indexes prior_map_.obstacles
       o.description.semi_axes = o.description.semi_axes.cwiseMax(
           options_.obstacle_min_extent_share * prior_map_.obstacles[j].semi_axes);
     o.extent_time = d.center.t;
